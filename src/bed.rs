@@ -1,0 +1,216 @@
+//! Bed generation (MODEL.md 9): size classes of equal total volume, the drum size from
+//! the fill, a deterministic pour without overlaps, and the choice of wet particles.
+
+use crate::drum::Drum;
+use crate::physics;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Diameters of the classes: evenly spaced from `d_min` to `alpha d_min`
+/// (for 3 classes: `d_min`, `(1+alpha)/2 d_min`, `alpha d_min`).
+pub fn class_diameters(d_min: f64, alpha: f64, classes: u32) -> Vec<f64> {
+    if classes == 1 {
+        return vec![d_min];
+    }
+    (0..classes).map(|k| d_min * (1.0 + (alpha - 1.0) * k as f64 / (classes - 1) as f64)).collect()
+}
+
+/// Particle counts per class with equal total volume per class, summing to `count`
+/// (largest-remainder rounding, deterministic).
+pub fn class_counts(count: usize, diameters: &[f64]) -> Vec<usize> {
+    let w: Vec<f64> = diameters.iter().map(|d| 1.0 / (d * d * d)).collect();
+    let total: f64 = w.iter().sum();
+    let exact: Vec<f64> = w.iter().map(|x| count as f64 * x / total).collect();
+    let mut n: Vec<usize> = exact.iter().map(|x| x.floor() as usize).collect();
+    let mut rest = count - n.iter().sum::<usize>();
+    let mut order: Vec<usize> = (0..n.len()).collect();
+    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b)));
+    for &k in order.iter().cycle() {
+        if rest == 0 {
+            break;
+        }
+        n[k] += 1;
+        rest -= 1;
+    }
+    n
+}
+
+/// Solid volume (m^3) of the bed.
+pub fn solid_volume(diameters: &[f64], counts: &[usize]) -> f64 {
+    diameters.iter().zip(counts).map(|(d, &n)| n as f64 * physics::sphere_volume(0.5 * d)).sum()
+}
+
+/// MODEL.md 9 choice: bed volume = solid volume / 0.6.
+pub const BED_SOLID_FRACTION: f64 = 0.6;
+
+/// Drum diameter (m) for a fill: bed volume / drum volume = fill, with the drum's
+/// length given or equal to the diameter. Uses the circle's area (the facets' area is
+/// within 0.3 % of it at 48 facets).
+pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
+    let drum_volume = solid / BED_SOLID_FRACTION / fill;
+    match length {
+        Some(l) => (4.0 * drum_volume / (std::f64::consts::PI * l)).sqrt(),
+        None => (4.0 * drum_volume / std::f64::consts::PI).cbrt(),
+    }
+}
+
+/// Pour `diameters x counts` into the drum at random, without overlaps (random
+/// sequential addition, largest first), deterministic from `seed`. Returns positions
+/// and radii in the order placed, or an error saying how many fitted.
+pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut order: Vec<(f64, usize)> = diameters.iter().cloned().zip(counts.iter().cloned()).collect();
+    order.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let d_max = order[0].0;
+    let cell = d_max;
+    let half = DVec3::new(0.5 * drum.diameter, 0.5 * drum.length, 0.5 * drum.diameter);
+    let dims = ((2.0 * half / cell).ceil() + DVec3::ONE).as_uvec3();
+    let (nx, ny, nz) = (dims.x as usize, dims.y as usize, dims.z as usize);
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny * nz];
+    let cell_of = |p: DVec3| -> (usize, usize, usize) {
+        let c = ((p + half) / cell).floor();
+        ((c.x as usize).min(nx - 1), (c.y as usize).min(ny - 1), (c.z as usize).min(nz - 1))
+    };
+    let mut pos: Vec<DVec3> = Vec::new();
+    let mut rad: Vec<f64> = Vec::new();
+    let total: usize = counts.iter().sum();
+    for (d, n) in order {
+        let r = 0.5 * d;
+        // Keep a small gap to the walls so that nothing starts in contact.
+        let rho_max = drum.apothem - r * 1.05;
+        let y_max = 0.5 * drum.length - r * 1.05;
+        if rho_max <= 0.0 || y_max < 0.0 {
+            return Err(format!("a particle of diameter {d:.3e} m does not fit in the drum"));
+        }
+        let mut placed = 0;
+        let mut tries = 0usize;
+        while placed < n {
+            tries += 1;
+            if tries > 2000 * n + 100_000 {
+                return Err(format!(
+                    "could pour only {} of {total} particles into the drum without overlap; lower bed.fill or bed.count",
+                    pos.len()
+                ));
+            }
+            // Uniform in the disc of radius rho_max and in y.
+            let (u, a, yy): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
+            let rho = rho_max * u.sqrt();
+            let ang = a * std::f64::consts::TAU;
+            let p = DVec3::new(rho * ang.cos(), (2.0 * yy - 1.0) * y_max, rho * ang.sin());
+            let (cx, cy, cz) = cell_of(p);
+            let mut ok = true;
+            'outer: for z in cz.saturating_sub(1)..(cz + 2).min(nz) {
+                for y in cy.saturating_sub(1)..(cy + 2).min(ny) {
+                    for x in cx.saturating_sub(1)..(cx + 2).min(nx) {
+                        for &q in &grid[(z * ny + y) * nx + x] {
+                            let q = q as usize;
+                            let s = rad[q] + r;
+                            if (pos[q] - p).length_squared() < s * s {
+                                ok = false;
+                                break 'outer;
+                            }
+                        }
+                    }
+                }
+            }
+            if ok {
+                grid[(cz * ny + cy) * nx + cx].push(pos.len() as u32);
+                pos.push(p);
+                rad.push(r);
+                placed += 1;
+            }
+        }
+    }
+    Ok((pos, rad))
+}
+
+/// MODEL.md 9: the `granule` particles nearest the centre top of the bed, and
+/// `free_wet` others chosen at random. The centre top is taken (choice) at the bed's
+/// mean x, y = 0, and the highest particle top within one largest diameter of that x.
+/// Returns (seed, free) as particle indices, both sorted.
+pub fn choose_wet(
+    pos: &[DVec3],
+    radius: &[f64],
+    granule: usize,
+    free_wet: usize,
+    seed: u64,
+) -> (Vec<u32>, Vec<u32>, DVec3) {
+    let n = pos.len();
+    let xc = pos.iter().map(|p| p.x).sum::<f64>() / n as f64;
+    let dmax = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
+    let ztop = pos
+        .iter()
+        .zip(radius)
+        .filter(|(p, _)| (p.x - xc).abs() < dmax)
+        .map(|(p, r)| p.z + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let point = DVec3::new(xc, 0.0, ztop);
+    let mut idx: Vec<u32> = (0..n as u32).collect();
+    idx.sort_by(|&a, &b| {
+        (pos[a as usize] - point)
+            .length_squared()
+            .total_cmp(&(pos[b as usize] - point).length_squared())
+            .then(a.cmp(&b))
+    });
+    let mut seed_set: Vec<u32> = idx[..granule].to_vec();
+    seed_set.sort_unstable();
+    let mut rest: Vec<u32> = idx[granule..].to_vec();
+    rest.sort_unstable();
+    // Partial Fisher-Yates with the scene's seed (a stream distinct from the pour's).
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5745_5444_454d_0001);
+    for k in 0..free_wet {
+        let j = rng.gen_range(k..rest.len());
+        rest.swap(k, j);
+    }
+    let mut free: Vec<u32> = rest[..free_wet].to_vec();
+    free.sort_unstable();
+    (seed_set, free, point)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classes_have_equal_volume_and_the_right_sizes() {
+        let d = class_diameters(1e-5, 3.0, 3);
+        assert_eq!(d, vec![1e-5, 2e-5, 3e-5]);
+        let n = class_counts(5000, &d);
+        assert_eq!(n.iter().sum::<usize>(), 5000);
+        let v: Vec<f64> = d.iter().zip(&n).map(|(d, &n)| n as f64 * d * d * d).collect();
+        // Rounding to whole particles: one particle of the largest class in ~150.
+        for x in &v {
+            assert!((x / v[0] - 1.0).abs() < 0.02, "{v:?}");
+        }
+    }
+
+    #[test]
+    fn drum_size_matches_model_md() {
+        // MODEL.md 9: about 30 d_min at alpha = 1 (5000 particles, 20 % fill, L = D).
+        let d = class_diameters(1e-5, 1.0, 1);
+        let s = solid_volume(&d, &[5000]);
+        let dd = diameter_for_fill(s, 0.2, None);
+        assert!((dd / 1e-5 - 30.3).abs() < 0.5, "{dd}");
+        let d = class_diameters(1e-5, 5.0, 3);
+        let s = solid_volume(&d, &class_counts(5000, &d));
+        let dd = diameter_for_fill(s, 0.2, None);
+        assert!((dd / 1e-5 - 43.0).abs() < 1.5, "{}", dd / 1e-5);
+    }
+
+    #[test]
+    fn pour_has_no_overlap_and_is_deterministic() {
+        let drum = Drum::new(4e-4, 4e-4, 48, 0.0);
+        let d = class_diameters(1e-5, 3.0, 3);
+        let n = class_counts(2000, &d);
+        let (p1, r1) = pour(&drum, &d, &n, 7).unwrap();
+        let (p2, _) = pour(&drum, &d, &n, 7).unwrap();
+        assert_eq!(p1, p2);
+        for i in 0..p1.len() {
+            assert!(drum.contains(p1[i], 0.0));
+            for j in 0..i {
+                assert!((p1[i] - p1[j]).length() >= r1[i] + r1[j]);
+            }
+        }
+    }
+}

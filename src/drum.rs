@@ -1,0 +1,193 @@
+//! The faceted rotating drum of MODEL.md 8: `N_f` planar facets whose edges lie on the
+//! circle of diameter `D` (the first edge at angle 0 from +x at t = 0), closed by end
+//! planes at `y = +-L/2`, all turning about +y at `omega`.
+//!
+//! Angles are measured from +x towards -z, the sense in which a rotation about +y turns
+//! the x-z plane, so the drum frame is the lab frame turned by `phase = omega t`.
+
+use glam::DVec3;
+use std::f64::consts::PI;
+
+#[derive(Debug, Clone)]
+pub struct Drum {
+    /// m, diameter of the circle through the facet edges
+    pub diameter: f64,
+    /// m, distance between the end planes
+    pub length: f64,
+    pub facets: u32,
+    /// rad/s about +y
+    pub omega: f64,
+    /// angular width of a facet (rad)
+    pub facet_angle: f64,
+    /// distance from the axis to a facet plane (m)
+    pub apothem: f64,
+    /// half the chord of a facet (m)
+    pub half_chord: f64,
+}
+
+/// A particle-wall contact, as the contact laws need it.
+#[derive(Debug, Clone, Copy)]
+pub struct WallContact {
+    /// facet index, or `facets` (+y end) / `facets + 1` (-y end)
+    pub wall: u32,
+    /// unit normal from the particle centre towards the wall
+    pub n: DVec3,
+    /// gap (m), negative = overlap
+    pub delta: f64,
+}
+
+impl Drum {
+    pub fn new(diameter: f64, length: f64, facets: u32, omega: f64) -> Drum {
+        let facet_angle = 2.0 * PI / facets as f64;
+        Drum {
+            diameter,
+            length,
+            facets,
+            omega,
+            facet_angle,
+            apothem: 0.5 * diameter * (0.5 * facet_angle).cos(),
+            half_chord: 0.5 * diameter * (0.5 * facet_angle).sin(),
+        }
+    }
+
+    /// `Omega = sqrt(2 g Fr / D)`, paper eq. (11).
+    pub fn omega_from_froude(froude: f64, g: f64, diameter: f64) -> f64 {
+        (2.0 * g * froude / diameter).sqrt()
+    }
+
+    /// Rotation period (s); infinite for a drum at rest.
+    pub fn period(&self) -> f64 {
+        2.0 * PI / self.omega.abs()
+    }
+
+    /// Angle the drum has turned through at time t, reduced to [0, 2 pi).
+    pub fn phase(&self, t: f64) -> f64 {
+        (self.omega * t).rem_euclid(2.0 * PI)
+    }
+
+    /// Velocity of the drum's material point at `p` (m/s): `Omega x p`.
+    #[inline(always)]
+    pub fn wall_velocity(&self, p: DVec3) -> DVec3 {
+        DVec3::new(self.omega * p.z, 0.0, -self.omega * p.x)
+    }
+
+    /// Whether a particle centre has left the drum (beyond the circle or an end plane).
+    #[inline(always)]
+    pub fn escaped(&self, r: DVec3) -> bool {
+        let rr = 0.5 * self.diameter;
+        r.x * r.x + r.z * r.z > rr * rr || r.y.abs() > 0.5 * self.length
+    }
+
+    /// Whether a centre lies inside the facet prism at the given phase (for validating
+    /// explicit particles).
+    pub fn contains(&self, r: DVec3, phase: f64) -> bool {
+        if r.y.abs() > 0.5 * self.length {
+            return false;
+        }
+        (0..self.facets).all(|k| {
+            let (o, _) = self.facet_frame(k, phase);
+            r.x * o.x + r.z * o.z <= self.apothem
+        })
+    }
+
+    /// Outward unit normal and tangent of facet k at the given phase.
+    #[inline(always)]
+    fn facet_frame(&self, k: u32, phase: f64) -> (DVec3, DVec3) {
+        let a = (k as f64 + 0.5) * self.facet_angle + phase;
+        let (s, c) = a.sin_cos();
+        (DVec3::new(c, 0.0, -s), DVec3::new(-s, 0.0, -c))
+    }
+
+    /// The walls a sphere overlaps (gap < 0), written to `out`; returns how many.
+    ///
+    /// A facet counts only while the centre projects inside its strip: inside a convex
+    /// prism every centre projects into at least one facet, so this never misses a
+    /// contact, and it never adds a spurious one through a facet's edge.
+    #[inline]
+    pub fn contacts(&self, r: DVec3, radius: f64, phase: f64, out: &mut [WallContact; 4]) -> usize {
+        let mut count = 0;
+        let rp2 = r.x * r.x + r.z * r.z;
+        let reach = self.apothem - radius;
+        // Far from the mantle: no facet can be touched (the cheap, common case).
+        if reach <= 0.0 || rp2 >= reach * reach {
+            let psi = (-r.z).atan2(r.x);
+            let rel = (psi - phase).rem_euclid(2.0 * PI);
+            let k0 = ((rel / self.facet_angle) as i64).min(self.facets as i64 - 1);
+            let nf = self.facets as i64;
+            for dk in [-1i64, 0, 1] {
+                let k = (k0 + dk).rem_euclid(nf) as u32;
+                if nf < 3 && dk != 0 {
+                    continue;
+                }
+                let (o, t) = self.facet_frame(k, phase);
+                let s = r.x * t.x + r.z * t.z;
+                if s.abs() > self.half_chord {
+                    continue;
+                }
+                let delta = self.apothem - (r.x * o.x + r.z * o.z) - radius;
+                if delta < 0.0 {
+                    out[count] = WallContact { wall: k, n: o, delta };
+                    count += 1;
+                }
+            }
+        }
+        let h = 0.5 * self.length;
+        let dp = h - r.y - radius;
+        if dp < 0.0 {
+            out[count] = WallContact { wall: self.facets, n: DVec3::Y, delta: dp };
+            count += 1;
+        }
+        let dm = h + r.y - radius;
+        if dm < 0.0 {
+            out[count] = WallContact { wall: self.facets + 1, n: -DVec3::Y, delta: dm };
+            count += 1;
+        }
+        count
+    }
+
+    /// Drum volume (m^3) of the faceted prism.
+    pub fn volume(&self) -> f64 {
+        0.5 * self.facets as f64 * self.diameter * self.diameter * 0.25 * self.facet_angle.sin() * self.length
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resting_sphere_touches_exactly_the_facet_below_it() {
+        let d = Drum::new(1.0, 1.0, 48, 0.0);
+        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+        // Facet 11's midpoint is at (11.5 * 7.5) degrees from +x towards -z.
+        let a = 11.5 * d.facet_angle;
+        let r = DVec3::new(a.cos(), 0.0, -a.sin()) * (d.apothem - 0.009);
+        assert_eq!(d.contacts(r, 0.01, 0.0, &mut out), 1);
+        assert_eq!(out[0].wall, 11);
+        assert!((out[0].delta + 0.001).abs() < 1e-12);
+        // The same point turned with the drum touches the same facet.
+        let ph = 0.3;
+        let rt = DVec3::new((a + ph).cos(), 0.0, -(a + ph).sin()) * (d.apothem - 0.009);
+        assert_eq!(d.contacts(rt, 0.01, ph, &mut out), 1);
+        assert_eq!(out[0].wall, 11);
+    }
+
+    #[test]
+    fn near_a_vertex_both_facets_are_found() {
+        let d = Drum::new(1.0, 1.0, 12, 0.0);
+        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+        // Just inside vertex 3, a sphere of radius 0.05 overlaps facets 2 and 3.
+        let a = 3.0 * d.facet_angle;
+        let r = DVec3::new(a.cos(), 0.0, -a.sin()) * 0.46;
+        let n = d.contacts(r, 0.05, 0.0, &mut out);
+        let walls: Vec<u32> = out[..n].iter().map(|c| c.wall).collect();
+        assert_eq!(walls, vec![2, 3]);
+    }
+
+    #[test]
+    fn wall_velocity_turns_about_plus_y() {
+        let d = Drum::new(1.0, 1.0, 48, 2.0);
+        // A point at +x moves towards -z under a rotation about +y.
+        assert_eq!(d.wall_velocity(DVec3::X), DVec3::new(0.0, 0.0, -2.0));
+    }
+}

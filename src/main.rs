@@ -1,0 +1,103 @@
+//! The `wetdem` command line (docs/scene.md): `run`, `info`; no subcommand runs the
+//! built-in quick scene.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use wetdem::run::{execute, RunError, RunOptions};
+use wetdem::scene;
+
+#[derive(Parser)]
+#[command(name = "wetdem", version, about = "DEM of wet granular media in a rotating drum")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Backend {
+    /// a hardware GPU when one is found, else the CPU engine
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene file (without one: the built-in quick scene, configs/quick.toml)
+    Run {
+        /// scene file (TOML)
+        scene: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// output directory (overrides output.dir)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// override a scene key, e.g. --set time.dt=5e-8 (repeatable)
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// replace the results already in the output directory
+        #[arg(long)]
+        force: bool,
+        /// worker threads of the CPU engine (overrides numerics.threads; 0 = all cores)
+        #[arg(long)]
+        threads: Option<usize>,
+        /// no progress output
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Show the compute devices found and the one a run would use
+    Info,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let command = cli.command.unwrap_or(Command::Run {
+        scene: None,
+        backend: Backend::Auto,
+        out: None,
+        sets: Vec::new(),
+        force: false,
+        threads: None,
+        quiet: false,
+    });
+    match command {
+        Command::Info => {
+            println!("CPU engine: {} threads available (f64, rayon)", rayon::current_num_threads());
+            println!("GPU engine: not built yet; `--backend auto` uses the CPU engine");
+            ExitCode::SUCCESS
+        }
+        Command::Run { scene, backend, out, sets, force, threads, quiet } => {
+            if backend == Backend::Gpu {
+                eprintln!("error: --backend gpu: the GPU engine is not available yet in this build; use --backend cpu (or auto)");
+                return ExitCode::from(2);
+            }
+            let parsed = match &scene {
+                Some(p) => scene::load_scene(p, &sets),
+                None => scene::parse_scene("configs/quick.toml (built in)", scene::QUICK_SCENE, &sets),
+            };
+            let (sc, src) = match parsed {
+                Ok(v) => v,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let src = if scene.is_none() { scene::Source { name: "quick".into(), ..src } } else { src };
+            match execute(&sc, &src, &RunOptions { out, force, quiet, threads }) {
+                Ok(r) => {
+                    println!("results in {}", r.dir.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(match e {
+                        RunError::BadInput(_) => 2,
+                        RunError::Unstable(_) => 3,
+                        RunError::Other(_) => 1,
+                    })
+                }
+            }
+        }
+    }
+}

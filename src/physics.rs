@@ -1,0 +1,263 @@
+//! The force laws of `docs/model.md` (the project's copy of MODEL.md), as pure functions.
+//!
+//! Every engine (the CPU reference here, the WGSL kernels later) and every closed-form
+//! test calls these and nothing else, so the law lives in one place per language.
+//! Sign convention (MODEL.md 2): a scalar normal force `F > 0` is repulsive; the force on
+//! particle i is `-F n`, on j `+F n`, with `n` pointing from i to j.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// How the normal dashpot, lubrication and tangential dashpot are integrated (MODEL.md 6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Viscous {
+    /// `c_eff = (m/dt)(1 - exp(-c dt/m))`: cannot reverse a relative velocity (default).
+    Exponential,
+    /// The literal law `c`; stable only for `c dt/m < 2`.
+    Explicit,
+}
+
+/// Geometry and kinematics of a pair (MODEL.md 2).
+#[derive(Debug, Clone, Copy)]
+pub struct PairKinematics {
+    /// Unit vector from i to j.
+    pub n: DVec3,
+    /// Gap `|d| - R_i - R_j` (m); negative = overlap.
+    pub delta: f64,
+    /// Normal approach speed `u . n` (m/s), > 0 while the gap closes.
+    pub vn: f64,
+    /// Tangential relative velocity of the contact point (m/s).
+    pub ut: DVec3,
+}
+
+/// MODEL.md 2: pair kinematics from the states of i and j. Symmetric by construction:
+/// swapping i and j negates `n`, `ut` exactly (IEEE negation is exact), which keeps
+/// the action-reaction pair exact when each side is computed separately.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn pair_kinematics(
+    ri: DVec3,
+    rj: DVec3,
+    vi: DVec3,
+    vj: DVec3,
+    wi: DVec3,
+    wj: DVec3,
+    radius_i: f64,
+    radius_j: f64,
+) -> PairKinematics {
+    let d = rj - ri;
+    let dist = d.length();
+    let n = d / dist;
+    let delta = dist - radius_i - radius_j;
+    let u = (vi + wi.cross(radius_i * n)) - (vj + wj.cross(-radius_j * n));
+    let vn = u.dot(n);
+    let ut = u - vn * n;
+    PairKinematics { n, delta, vn, ut }
+}
+
+/// MODEL.md 2: effective mass `m_i m_j / (m_i + m_j)` (kg); symmetric in i, j.
+#[inline(always)]
+pub fn effective_mass(mi: f64, mj: f64) -> f64 {
+    mi * mj / (mi + mj)
+}
+
+/// MODEL.md 6: the damping coefficient actually applied (N s/m) for a physical
+/// coefficient `c` on a pair of effective mass `m` with time step `dt`.
+/// Exponential: `(m/dt)(1 - exp(-c dt/m))`, equal to `c` to first order in `c dt/m`.
+#[inline(always)]
+pub fn effective_damping(c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
+    match viscous {
+        Viscous::Explicit => c,
+        Viscous::Exponential => {
+            if c <= 0.0 {
+                0.0
+            } else {
+                // -expm1 keeps full precision when c dt/m is tiny.
+                -(m / dt) * (-c * dt / m).exp_m1()
+            }
+        }
+    }
+}
+
+/// Paper eq. (2), MODEL.md 3: normal contact force (N, > 0 repulsive) for overlap
+/// `-delta` and approach speed `vn`: `kn (-delta) + gamma_n vn`. `clamp` (the
+/// `clamp_normal` option) forbids an attractive dashpot pull at separation.
+#[inline(always)]
+pub fn normal_contact_force(kn: f64, gamma_n: f64, delta: f64, vn: f64, clamp: bool) -> f64 {
+    let f = kn * (-delta) + gamma_n * vn;
+    if clamp {
+        f.max(0.0)
+    } else {
+        f
+    }
+}
+
+/// Paper eq. (3), MODEL.md 3: the tangential spring-dashpot with Coulomb limit.
+/// `xi` is the spring of the previous step; returns `(Ft, xi_new)` where `Ft` is the
+/// force on i (on j: `-Ft`). `fn_contact` is the section-3 normal force only.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn tangential_force(
+    xi: DVec3,
+    ut: DVec3,
+    n: DVec3,
+    dt: f64,
+    kt: f64,
+    gamma_t: f64,
+    mu: f64,
+    fn_contact: f64,
+) -> (DVec3, DVec3) {
+    // Increment, then rotate into the current tangent plane keeping the length.
+    let mut s = xi + ut * dt;
+    let len = s.length();
+    s -= s.dot(n) * n;
+    let len_new = s.length();
+    if len_new > 0.0 {
+        s *= len / len_new;
+    }
+    let trial = -kt * s - gamma_t * ut;
+    let limit = mu * fn_contact.max(0.0);
+    let t2 = trial.length_squared();
+    if t2 > limit * limit {
+        let ft = trial * (limit / t2.sqrt());
+        let s_slip = if kt > 0.0 { -(ft + gamma_t * ut) / kt } else { DVec3::ZERO };
+        (ft, s_slip)
+    } else {
+        (trial, s)
+    }
+}
+
+/// MODEL.md 4: `kappa = 2 pi gamma_s cos(theta)` (N/m).
+#[inline]
+pub fn capillary_kappa(surface_tension: f64, contact_angle: f64) -> f64 {
+    2.0 * PI * surface_tension * contact_angle.cos()
+}
+
+/// Paper eq. (7), MODEL.md 4: rupture distance `(1 + theta/2) V_b^(1/3)` (m),
+/// theta in radians.
+#[inline(always)]
+pub fn rupture_distance(contact_angle: f64, vb: f64) -> f64 {
+    (1.0 + 0.5 * contact_angle) * vb.cbrt()
+}
+
+/// Paper eq. (6), MODEL.md 4: decay length `lambda = c r^(-1/2) sqrt(V_b / Rh)` (m),
+/// `r = max(R_i/R_j, R_j/R_i)`, `Rh` the harmonic radius.
+#[inline(always)]
+pub fn capillary_lambda(lambda_c: f64, ratio: f64, vb: f64, rh: f64) -> f64 {
+    lambda_c * (vb / (ratio * rh)).sqrt()
+}
+
+/// Paper eqs. (4)-(5), MODEL.md 4: capillary normal force (N, negative = attractive)
+/// at gap `delta` for a bond with decay length `lambda` and rupture distance `d_rupt`.
+#[inline(always)]
+pub fn capillary_force(kappa: f64, rg: f64, delta: f64, lambda: f64, d_rupt: f64) -> f64 {
+    if delta < 0.0 {
+        -kappa * rg
+    } else if delta <= d_rupt {
+        -kappa * rg * (-delta / lambda).exp()
+    } else {
+        0.0
+    }
+}
+
+/// The work (J) a bond does against separation from contact to rupture: the integral of
+/// paper eq. (5) over `0..d_rupt`, `kappa Rg lambda (1 - exp(-d_rupt/lambda))`.
+pub fn capillary_work(kappa: f64, rg: f64, lambda: f64, d_rupt: f64) -> f64 {
+    kappa * rg * lambda * (-(-d_rupt / lambda).exp_m1())
+}
+
+/// Paper eqs. (8)-(10), MODEL.md 5: the lubrication coefficient `c_lub = F_v / v_n`
+/// (N s/m) at gap `delta`, with the asperity cut-off `delta0`.
+#[inline(always)]
+pub fn lubrication_coefficient(rg: f64, viscosity: f64, delta: f64, delta0: f64) -> f64 {
+    1.5 * PI * rg * rg * viscosity / (delta.max(0.0) + delta0)
+}
+
+/// MODEL.md 4: the liquid of a bond, `L_i/n_i + L_j/n_j` (m^3).
+#[inline(always)]
+pub fn bond_volume(li: f64, ni: u32, lj: f64, nj: u32) -> f64 {
+    li / ni as f64 + lj / nj as f64
+}
+
+/// Static radii of a pair (MODEL.md 2): geometric mean, harmonic mean and ratio >= 1.
+#[derive(Debug, Clone, Copy)]
+pub struct PairRadii {
+    pub rg: f64,
+    pub rh: f64,
+    pub ratio: f64,
+}
+
+#[inline(always)]
+pub fn pair_radii(radius_i: f64, radius_j: f64) -> PairRadii {
+    let (a, b) = if radius_i <= radius_j { (radius_i, radius_j) } else { (radius_j, radius_i) };
+    PairRadii { rg: (a * b).sqrt(), rh: 2.0 * a * b / (a + b), ratio: b / a }
+}
+
+/// Coefficient of restitution of the linear spring-dashpot for damping ratio `zeta`
+/// (the closed form the head-on test checks).
+pub fn restitution(zeta: f64) -> f64 {
+    (-zeta * PI / (1.0 - zeta * zeta).sqrt()).exp()
+}
+
+/// Undamped collision time `pi sqrt(m_eff / kn)` (s), MODEL.md 6.
+pub fn collision_time(m_eff: f64, kn: f64) -> f64 {
+    PI * (m_eff / kn).sqrt()
+}
+
+/// Mass of a sphere (kg).
+pub fn sphere_mass(density: f64, radius: f64) -> f64 {
+    density * sphere_volume(radius)
+}
+
+/// Volume of a sphere (m^3).
+pub fn sphere_volume(radius: f64) -> f64 {
+    4.0 / 3.0 * PI * radius * radius * radius
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exponential_damping_tends_to_explicit_for_small_steps() {
+        // c dt/m = 1e-6: the first-order term dominates, relative difference ~ x/2 = 5e-7.
+        let c = effective_damping(1.0, 1.0, 1e-6, Viscous::Exponential);
+        assert!((c - 1.0).abs() < 1e-6, "{c}");
+        // Large c dt/m: the exponential form saturates at m/dt (never reverses velocity).
+        let c = effective_damping(1e3, 1.0, 1.0, Viscous::Exponential);
+        assert!((c - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pair_kinematics_is_antisymmetric() {
+        let ri = DVec3::new(0.1, 0.2, -0.3);
+        let rj = DVec3::new(0.1 + 1.9e-3, 0.2 + 3e-4, -0.3 - 1e-4);
+        let (vi, vj) = (DVec3::new(0.3, -0.1, 0.2), DVec3::new(-0.2, 0.05, 0.01));
+        let (wi, wj) = (DVec3::new(10.0, 3.0, -2.0), DVec3::new(-5.0, 1.0, 8.0));
+        let a = pair_kinematics(ri, rj, vi, vj, wi, wj, 1e-3, 0.9e-3);
+        let b = pair_kinematics(rj, ri, vj, vi, wj, wi, 0.9e-3, 1e-3);
+        assert_eq!(a.n, -b.n);
+        assert_eq!(a.ut, -b.ut);
+        assert_eq!(a.vn, b.vn);
+        assert_eq!(a.delta, b.delta);
+    }
+
+    #[test]
+    fn coulomb_limit_caps_the_tangential_force() {
+        let n = DVec3::Z;
+        let (ft, xi) = tangential_force(DVec3::ZERO, DVec3::X, n, 1.0, 10.0, 0.0, 0.5, 2.0);
+        assert!((ft.length() - 1.0).abs() < 1e-15);
+        // Slip: the spring is reset to what reproduces the capped force.
+        assert!((-10.0 * xi - ft).length() < 1e-15);
+    }
+
+    #[test]
+    fn capillary_force_is_continuous_at_contact() {
+        let f0 = capillary_force(1.0, 1.0, -1e-300, 0.1, 1.0);
+        let f1 = capillary_force(1.0, 1.0, 0.0, 0.1, 1.0);
+        assert_eq!(f0, f1);
+        assert_eq!(capillary_force(1.0, 1.0, 1.0000001, 0.1, 1.0), 0.0);
+    }
+}

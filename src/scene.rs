@@ -1,0 +1,656 @@
+//! Scene files (`docs/scene.md`): TOML, parsed with serde, validated with errors that name
+//! the key, its line and what would be valid. `--set key.path=value` overrides apply to
+//! the parsed tree before it is typed, so they are checked exactly like the file.
+
+use crate::physics::Viscous;
+use serde::de::{self, Visitor};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::fmt;
+use std::path::Path;
+
+/// A bad scene: what is wrong, which key, where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    pub key: Option<String>,
+    pub line: Option<usize>,
+    pub message: String,
+    /// The file (or "--set") the error comes from.
+    pub source: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.source)?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        if let Some(k) = &self.key {
+            write!(f, ": `{k}`")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// `time.dt`: seconds, or `"auto"` (smallest collision time / `steps_per_collision`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Dt {
+    Seconds(f64),
+    Auto,
+}
+
+impl Serialize for Dt {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Dt::Seconds(v) => s.serialize_f64(*v),
+            Dt::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Dt {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Dt;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a time step in seconds (e.g. 1e-7) or \"auto\"")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Dt, E> {
+                Ok(Dt::Seconds(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Dt, E> {
+                Ok(Dt::Seconds(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Dt, E> {
+                if v == "auto" {
+                    Ok(Dt::Auto)
+                } else {
+                    Err(E::custom(format!(
+                        "expected a time step in seconds or \"auto\", found \"{v}\""
+                    )))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// A whole scene file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// m/s^2
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    #[serde(default)]
+    pub material: Material,
+    #[serde(default)]
+    pub liquid: Liquid,
+    pub time: Time,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drum: Option<DrumSpec>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bed: Option<BedSpec>,
+    #[serde(default)]
+    pub numerics: Numerics,
+    #[serde(default)]
+    pub output: Output,
+    #[serde(default, rename = "particle", skip_serializing_if = "Vec::is_empty")]
+    pub particles: Vec<ParticleSpec>,
+}
+
+/// Contact law parameters; defaults are the paper's Table 1.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Material {
+    /// kg/m^3
+    pub density: f64,
+    /// N/m, normal spring
+    pub kn: f64,
+    /// N/m, tangential spring
+    pub kt: f64,
+    /// N s/m, normal dashpot
+    pub gamma_n: f64,
+    /// N s/m, tangential dashpot
+    pub gamma_t: f64,
+    /// Coulomb coefficient (dimensionless)
+    pub friction: f64,
+    /// clamp the contact normal force at >= 0 (MODEL.md 3 choice)
+    pub clamp_normal: bool,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            density: 3500.0,
+            kn: 100.0,
+            kt: 80.0,
+            gamma_n: 5e-5,
+            gamma_t: 5e-5,
+            friction: 0.5,
+            clamp_normal: false,
+        }
+    }
+}
+
+/// Liquid bridge parameters; defaults are the paper's Table 1.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Liquid {
+    /// N/m
+    pub surface_tension: f64,
+    /// degrees
+    pub contact_angle_deg: f64,
+    /// Pa s
+    pub viscosity: f64,
+    /// V_liquid / V_wet_particle (dimensionless)
+    pub liquid_content: f64,
+    /// delta_0 / d_min (dimensionless)
+    pub asperity: f64,
+    /// prefactor c of the decay length (dimensionless)
+    pub lambda_c: f64,
+}
+
+impl Default for Liquid {
+    fn default() -> Self {
+        Liquid {
+            surface_tension: 0.072,
+            contact_angle_deg: 30.0,
+            viscosity: 1e-3,
+            liquid_content: 0.09,
+            asperity: 5e-4,
+            lambda_c: 0.9,
+        }
+    }
+}
+
+fn default_spc() -> f64 {
+    20.0
+}
+fn default_viscous() -> Viscous {
+    Viscous::Exponential
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// s, or "auto"
+    pub dt: Dt,
+    /// number of steps after the bed is wetted (or from t = 0 without a bed)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// drum rotations instead of steps (needs [drum])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotations: Option<f64>,
+    /// "exponential" or "explicit"
+    #[serde(default = "default_viscous")]
+    pub viscous: Viscous,
+    /// run even when dt exceeds a stability limit
+    #[serde(default)]
+    pub allow_unstable: bool,
+    /// steps per smallest collision time for dt = "auto"
+    #[serde(default = "default_spc")]
+    pub steps_per_collision: f64,
+}
+
+fn default_facets() -> u32 {
+    48
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrumSpec {
+    /// m (optional with bed.fill)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diameter: Option<f64>,
+    /// m (optional; default = diameter)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f64>,
+    /// number of planar facets
+    #[serde(default = "default_facets")]
+    pub facets: u32,
+    /// Froude number Omega^2 D / (2 g) (default 0.5 when omega is not given)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub froude: Option<f64>,
+    /// rad/s, instead of froude
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn three() -> u32 {
+    3
+}
+fn hundred() -> usize {
+    100
+}
+fn two_hundred() -> usize {
+    200
+}
+fn seed_one() -> u64 {
+    1
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BedSpec {
+    /// number of particles
+    pub count: usize,
+    /// m, smallest diameter
+    pub d_min: f64,
+    /// alpha = d_max / d_min
+    pub size_ratio: f64,
+    /// number of size classes (equal volume each)
+    #[serde(default = "three")]
+    pub classes: u32,
+    /// bed volume (solid / 0.6) / drum volume
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fill: Option<f64>,
+    /// dry rotations before wetting
+    #[serde(default = "one")]
+    pub settle_rotations: f64,
+    /// seed granule size (particles)
+    #[serde(default = "hundred")]
+    pub granule: usize,
+    /// free wet particles
+    #[serde(default = "two_hundred")]
+    pub free_wet: usize,
+    /// random seed
+    #[serde(default = "seed_one")]
+    pub seed: u64,
+}
+
+fn default_skin() -> f64 {
+    0.2
+}
+
+/// Numerical knobs that do not change the model.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Verlet skin as a fraction of the smallest diameter
+    #[serde(default = "default_skin")]
+    pub skin: f64,
+    /// worker threads of the CPU engine (0 = all cores)
+    #[serde(default)]
+    pub threads: usize,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics { skin: default_skin(), threads: 0 }
+    }
+}
+
+fn ten() -> u32 {
+    10
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// directory (default: runs/<scene name>, numbered when it already holds results)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dir: Option<String>,
+    /// steps between particle-state files (0 = only the final state)
+    #[serde(default)]
+    pub state_every: u64,
+    /// granule samples per drum rotation
+    #[serde(default = "ten")]
+    pub samples_per_rotation: u32,
+    /// steps between granule samples without a drum
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub granule_every: Option<u64>,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output { dir: None, state_every: 0, samples_per_rotation: 10, granule_every: None }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    /// m
+    pub pos: [f64; 3],
+    /// m/s
+    #[serde(default)]
+    pub vel: [f64; 3],
+    /// rad/s
+    #[serde(default)]
+    pub omega: [f64; 3],
+    /// m
+    pub radius: f64,
+    #[serde(default)]
+    pub wet: bool,
+}
+
+/// The scene text as loaded, for locating keys in error messages.
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub name: String,
+    pub text: String,
+    /// keys set on the command line (dotted paths)
+    pub overridden: Vec<String>,
+}
+
+impl Source {
+    /// The error for `key`, with its line in the file (or naming --set).
+    pub fn error(&self, key: &str, message: impl Into<String>) -> SceneError {
+        if self.overridden.iter().any(|k| k == key) {
+            return SceneError {
+                key: Some(key.into()),
+                line: None,
+                message: message.into(),
+                source: "--set".into(),
+            };
+        }
+        SceneError {
+            key: Some(key.into()),
+            line: locate_key(&self.text, key),
+            message: message.into(),
+            source: self.name.clone(),
+        }
+    }
+}
+
+/// Line (1-based) of a dotted key such as `drum.diameter` or `particle[2].radius`.
+/// A table with no such key gives the line of its header.
+pub fn locate_key(text: &str, key: &str) -> Option<usize> {
+    let (table, leaf) = match key.rfind('.') {
+        Some(p) => (&key[..p], &key[p + 1..]),
+        None => ("", key),
+    };
+    let (table_name, index) = match table.find('[') {
+        Some(p) => (&table[..p], table[p + 1..table.len() - 1].parse::<usize>().ok()),
+        None => (table, None),
+    };
+    let mut current = String::new();
+    let mut array_count: std::collections::HashMap<String, usize> = Default::default();
+    let mut current_index: Option<usize> = None;
+    let mut header_line = None;
+    for (no, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(rest) = line.strip_prefix("[[") {
+            let name = rest.split("]]").next().unwrap_or("").trim().to_string();
+            let c = array_count.entry(name.clone()).or_insert(0);
+            current_index = Some(*c);
+            *c += 1;
+            current = name;
+        } else if let Some(rest) = line.strip_prefix('[') {
+            current = rest.split(']').next().unwrap_or("").trim().to_string();
+            current_index = None;
+        } else if current == table_name && current_index == index {
+            let k = line.split('=').next().unwrap_or("").trim();
+            if line.contains('=') && k == leaf {
+                return Some(no + 1);
+            }
+            continue;
+        } else {
+            continue;
+        }
+        if current == table_name && current_index == index {
+            header_line = Some(no + 1);
+        }
+    }
+    if table_name.is_empty() {
+        None
+    } else {
+        header_line
+    }
+}
+
+fn line_of_offset(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+/// Parse a `key.path=value` override. The value is read as TOML (numbers, booleans,
+/// strings in quotes, arrays); anything that is not valid TOML is taken as a string.
+pub fn parse_override(s: &str) -> Result<(String, toml::Value), SceneError> {
+    let bad = |m: String| SceneError { key: None, line: None, message: m, source: "--set".into() };
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| bad(format!("`{s}` is not of the form key.path=value (e.g. time.dt=5e-8)")))?;
+    let k = k.trim();
+    if k.is_empty() {
+        return Err(bad(format!("`{s}` has no key before '='")));
+    }
+    let v = v.trim();
+    let value = match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+        Ok(mut t) => t.remove("v").expect("parsed v"),
+        Err(_) => toml::Value::String(v.to_string()),
+    };
+    Ok((k.to_string(), value))
+}
+
+fn apply_override(root: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), SceneError> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut table = root;
+    for p in &parts[..parts.len() - 1] {
+        let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        table = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(SceneError {
+                    key: Some(key.into()),
+                    line: None,
+                    message: format!("`{p}` is not a table, so `{key}` cannot be set"),
+                    source: "--set".into(),
+                })
+            }
+        };
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// Parse a scene from text, apply overrides, and validate it.
+pub fn parse_scene(name: &str, text: &str, overrides: &[String]) -> Result<(Scene, Source), SceneError> {
+    let file_error = |e: toml::de::Error| SceneError {
+        key: None,
+        line: e.span().map(|s| line_of_offset(text, s.start)),
+        message: e.message().trim().to_string(),
+        source: name.to_string(),
+    };
+    // First the file alone, so that its own errors carry its line numbers.
+    let mut scene: Scene = toml::from_str(text).map_err(file_error)?;
+    let mut overridden = Vec::new();
+    if !overrides.is_empty() {
+        let mut table: toml::Table = toml::from_str(text).map_err(file_error)?;
+        for o in overrides {
+            let (k, v) = parse_override(o)?;
+            apply_override(&mut table, &k, v)?;
+            overridden.push(k);
+        }
+        scene = Scene::deserialize(toml::Value::Table(table)).map_err(|e| SceneError {
+            key: None,
+            line: None,
+            message: format!("{} (after applying {})", e.message().trim(), overridden.join(", ")),
+            source: "--set".into(),
+        })?;
+    }
+    let source = Source { name: name.to_string(), text: text.to_string(), overridden };
+    validate(&scene, &source)?;
+    Ok((scene, source))
+}
+
+/// Load a scene file.
+pub fn load_scene(path: &Path, overrides: &[String]) -> Result<(Scene, Source), SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        key: None,
+        line: None,
+        message: format!("cannot read the scene file: {e}"),
+        source: path.display().to_string(),
+    })?;
+    parse_scene(&path.display().to_string(), &text, overrides)
+}
+
+/// The built-in default scene (`configs/quick.toml`).
+pub const QUICK_SCENE: &str = include_str!("../configs/quick.toml");
+
+fn check(cond: bool, src: &Source, key: &str, msg: impl FnOnce() -> String) -> Result<(), SceneError> {
+    if cond {
+        Ok(())
+    } else {
+        Err(src.error(key, msg()))
+    }
+}
+
+fn positive(v: f64, src: &Source, key: &str, unit: &str) -> Result<(), SceneError> {
+    check(v.is_finite() && v > 0.0, src, key, || format!("must be a positive number of {unit}, got {v}"))
+}
+
+fn non_negative(v: f64, src: &Source, key: &str, unit: &str) -> Result<(), SceneError> {
+    check(v.is_finite() && v >= 0.0, src, key, || format!("must be >= 0 {unit}, got {v}"))
+}
+
+/// Range checks that do not need the generated geometry (those live in `setup`).
+pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
+    check(s.gravity.iter().all(|g| g.is_finite()), src, "gravity", || {
+        format!("must be three finite numbers (m/s^2), got {:?}", s.gravity)
+    })?;
+    let m = &s.material;
+    positive(m.density, src, "material.density", "kg/m^3")?;
+    positive(m.kn, src, "material.kn", "N/m")?;
+    non_negative(m.kt, src, "material.kt", "N/m")?;
+    non_negative(m.gamma_n, src, "material.gamma_n", "N s/m")?;
+    non_negative(m.gamma_t, src, "material.gamma_t", "N s/m")?;
+    non_negative(m.friction, src, "material.friction", "")?;
+    check(m.kt > 0.0 || m.friction == 0.0, src, "material.kt", || {
+        "must be > 0 when material.friction > 0 (the tangential spring carries the friction)".into()
+    })?;
+    let l = &s.liquid;
+    non_negative(l.surface_tension, src, "liquid.surface_tension", "N/m")?;
+    check(
+        l.contact_angle_deg.is_finite() && (0.0..90.0).contains(&l.contact_angle_deg),
+        src,
+        "liquid.contact_angle_deg",
+        || format!("must be in [0, 90) degrees (a wetting liquid), got {}", l.contact_angle_deg),
+    )?;
+    non_negative(l.viscosity, src, "liquid.viscosity", "Pa s")?;
+    check(
+        l.liquid_content.is_finite() && l.liquid_content > 0.0 && l.liquid_content < 1.0,
+        src,
+        "liquid.liquid_content",
+        || format!("must be in (0, 1) (liquid volume / particle volume), got {}", l.liquid_content),
+    )?;
+    positive(l.asperity, src, "liquid.asperity", "d_min (it keeps lubrication finite at contact)")?;
+    positive(l.lambda_c, src, "liquid.lambda_c", "(dimensionless)")?;
+    let t = &s.time;
+    if let Dt::Seconds(dt) = t.dt {
+        positive(dt, src, "time.dt", "seconds (or \"auto\")")?;
+    }
+    positive(t.steps_per_collision, src, "time.steps_per_collision", "steps")?;
+    match (t.steps, t.rotations) {
+        (Some(_), Some(_)) => {
+            return Err(src.error("time.rotations", "give either time.steps or time.rotations, not both"))
+        }
+        (None, None) => {
+            return Err(src.error("time.steps", "missing: give time.steps (a count) or time.rotations (needs [drum])"))
+        }
+        (Some(n), None) => check(n > 0, src, "time.steps", || "must be at least 1".into())?,
+        (None, Some(r)) => {
+            positive(r, src, "time.rotations", "rotations")?;
+            check(s.drum.is_some(), src, "time.rotations", || {
+                "needs a [drum] (rotations are drum turns); use time.steps instead".into()
+            })?;
+        }
+    }
+    if let Some(d) = &s.drum {
+        if let Some(v) = d.diameter {
+            positive(v, src, "drum.diameter", "m")?;
+        }
+        if let Some(v) = d.length {
+            positive(v, src, "drum.length", "m")?;
+        }
+        check(d.facets >= 3, src, "drum.facets", || format!("must be at least 3, got {}", d.facets))?;
+        check(!(d.froude.is_some() && d.omega.is_some()), src, "drum.omega", || {
+            "give either drum.froude or drum.omega, not both".into()
+        })?;
+        if let Some(f) = d.froude {
+            non_negative(f, src, "drum.froude", "(dimensionless)")?;
+        }
+        if let Some(w) = d.omega {
+            check(w.is_finite(), src, "drum.omega", || format!("must be a finite number of rad/s, got {w}"))?;
+        }
+        check(d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()), src, "drum.diameter", || {
+            "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
+        })?;
+    }
+    if let Some(b) = &s.bed {
+        check(s.drum.is_some(), src, "bed", || "a [bed] needs a [drum] to be poured into".into())?;
+        check(s.particles.is_empty(), src, "bed", || {
+            "a [bed] cannot be combined with [[particle]] entries; use one or the other".into()
+        })?;
+        check(b.count > 0, src, "bed.count", || "must be at least 1".into())?;
+        positive(b.d_min, src, "bed.d_min", "m")?;
+        check(b.size_ratio.is_finite() && b.size_ratio >= 1.0, src, "bed.size_ratio", || {
+            format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio)
+        })?;
+        check(b.classes >= 1, src, "bed.classes", || "must be at least 1".into())?;
+        if let Some(f) = b.fill {
+            check(f.is_finite() && f > 0.0 && f <= 0.5, src, "bed.fill", || {
+                format!("must be in (0, 0.5] (bed volume / drum volume; more cannot be poured), got {f}")
+            })?;
+        }
+        non_negative(b.settle_rotations, src, "bed.settle_rotations", "rotations")?;
+        check(b.granule >= 1, src, "bed.granule", || "must be at least 1 (the seed granule)".into())?;
+        check(b.granule + b.free_wet <= b.count, src, "bed.free_wet", || {
+            format!(
+                "bed.granule + bed.free_wet = {} exceeds bed.count = {}",
+                b.granule + b.free_wet,
+                b.count
+            )
+        })?;
+    }
+    if s.bed.is_none() && s.particles.is_empty() {
+        return Err(src.error("particle", "the scene has no particles: add a [bed] or [[particle]] entries"));
+    }
+    for (i, p) in s.particles.iter().enumerate() {
+        let key = |k: &str| format!("particle[{i}].{k}");
+        positive(p.radius, src, &key("radius"), "m")?;
+        for (name, v) in [("pos", p.pos), ("vel", p.vel), ("omega", p.omega)] {
+            check(v.iter().all(|x| x.is_finite()), src, &key(name), || format!("must be finite, got {v:?}"))?;
+        }
+    }
+    check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
+        format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
+    })?;
+    check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
+        "must be at least 1 (MODEL.md 9 asks for 10 or more)".into()
+    })?;
+    if let Some(g) = s.output.granule_every {
+        check(g >= 1, src, "output.granule_every", || "must be at least 1 step".into())?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn locate_finds_keys_in_tables_and_arrays() {
+        let text = "gravity = [0,0,-1]\n[drum]\ndiameter = 1\n[[particle]]\nradius = 1\n[[particle]]\nradius = 2\n";
+        assert_eq!(locate_key(text, "drum.diameter"), Some(3));
+        assert_eq!(locate_key(text, "particle[1].radius"), Some(7));
+        assert_eq!(locate_key(text, "gravity"), Some(1));
+        assert_eq!(locate_key(text, "drum.facets"), Some(2));
+    }
+
+    #[test]
+    fn override_values_are_typed() {
+        assert_eq!(parse_override("time.dt=5e-8").unwrap().1, toml::Value::Float(5e-8));
+        assert_eq!(parse_override("time.dt=auto").unwrap().1, toml::Value::String("auto".into()));
+        assert!(parse_override("nonsense").is_err());
+    }
+}
