@@ -9,6 +9,7 @@
 use crate::drum::{Drum, WallContact};
 use crate::neighbor::{split_rows, NeighborList, SearchInput};
 use crate::physics::{self, Viscous};
+use crate::scene::{Liquid, Material};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -33,6 +34,35 @@ pub struct Params {
     pub dt: f64,
     pub viscous: Viscous,
     pub gravity: DVec3,
+}
+
+impl Params {
+    /// The laws' parameters for a material and liquid, smallest diameter `d_min` (m).
+    pub fn new(
+        m: &Material,
+        l: &Liquid,
+        d_min: f64,
+        dt: f64,
+        viscous: Viscous,
+        gravity: DVec3,
+    ) -> Params {
+        Params {
+            kn: m.kn,
+            kt: m.kt,
+            gamma_n: m.gamma_n,
+            gamma_t: m.gamma_t,
+            friction: m.friction,
+            clamp_normal: m.clamp_normal,
+            kappa: physics::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
+            theta: l.contact_angle_deg.to_radians(),
+            viscosity: l.viscosity,
+            delta0: l.asperity * d_min,
+            lambda_c: l.lambda_c,
+            dt,
+            viscous,
+            gravity,
+        }
+    }
 }
 
 /// The particles, structure of arrays, in engine order (`id` maps to the user's order).
@@ -212,11 +242,24 @@ impl Engine {
     fn set_density(&mut self, density: f64) {
         let dt = self.params.dt;
         let v = self.params.viscous;
-        self.mass = self.p.radius.iter().map(|&r| physics::sphere_mass(density, r)).collect();
+        self.mass = self
+            .p
+            .radius
+            .iter()
+            .map(|&r| physics::sphere_mass(density, r))
+            .collect();
         self.inv_mass = self.mass.iter().map(|m| 1.0 / m).collect();
-        self.inv_inertia =
-            self.mass.iter().zip(&self.p.radius).map(|(m, r)| 1.0 / (0.4 * m * r * r)).collect();
-        self.wall_gn = self.mass.iter().map(|&m| physics::effective_damping(self.params.gamma_n, m, dt, v)).collect();
+        self.inv_inertia = self
+            .mass
+            .iter()
+            .zip(&self.p.radius)
+            .map(|(m, r)| 1.0 / (0.4 * m * r * r))
+            .collect();
+        self.wall_gn = self
+            .mass
+            .iter()
+            .map(|&m| physics::effective_damping(self.params.gamma_n, m, dt, v))
+            .collect();
         self.wall_gt = self
             .mass
             .iter()
@@ -233,7 +276,13 @@ impl Engine {
             .radius
             .iter()
             .zip(&self.p.wet)
-            .map(|(&r, &wet)| if wet { w * physics::sphere_volume(r) } else { 0.0 })
+            .map(|(&r, &wet)| {
+                if wet {
+                    w * physics::sphere_volume(r)
+                } else {
+                    0.0
+                }
+            })
             .collect();
         self.any_wet = self.p.wet.iter().filter(|&&w| w).count() >= 2;
         self.rebuild();
@@ -264,7 +313,10 @@ impl Engine {
         list.builds = self.list.builds + 1;
         let map = list.map_from(&self.list);
         let old = std::mem::take(&mut self.slots);
-        let carried_history = old.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
+        let carried_history = old
+            .iter()
+            .filter(|s| s.flags & (CONTACT | BOND) != 0)
+            .count();
         let (mass, wet) = (&self.mass, &self.p.wet);
         let prm = &self.params;
         let slots: Vec<Slot> = (0..list.len())
@@ -276,7 +328,12 @@ impl Engine {
                 let mut slot = Slot {
                     meff,
                     gn: physics::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
-                    gt: physics::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
+                    gt: physics::effective_damping(
+                        prm.gamma_t,
+                        2.0 / 7.0 * meff,
+                        prm.dt,
+                        prm.viscous,
+                    ),
                     flags: if wet[i] && wet[j] { WETPAIR } else { 0 },
                     ..Default::default()
                 };
@@ -293,7 +350,10 @@ impl Engine {
                 slot
             })
             .collect();
-        let kept = slots.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
+        let kept = slots
+            .iter()
+            .filter(|s| s.flags & (CONTACT | BOND) != 0)
+            .count();
         self.lost_history += carried_history.saturating_sub(kept) as u64;
         self.slots = slots;
         self.out = vec![SlotOut::default(); list.len()];
@@ -334,16 +394,20 @@ impl Engine {
             }
         });
         let slots = &self.slots;
-        self.nbonds.par_iter_mut().enumerate().with_min_len(ROWS_PER_TASK).for_each(|(i, nb)| {
-            let mut c = 0;
-            for k in list.row(i) {
-                c += (slots[k].flags & BOND != 0) as u32;
-            }
-            for &k in list.reverse(i) {
-                c += (slots[k as usize].flags & BOND != 0) as u32;
-            }
-            *nb = c;
-        });
+        self.nbonds
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(ROWS_PER_TASK)
+            .for_each(|(i, nb)| {
+                let mut c = 0;
+                for k in list.row(i) {
+                    c += (slots[k].flags & BOND != 0) as u32;
+                }
+                for &k in list.reverse(i) {
+                    c += (slots[k as usize].flags & BOND != 0) as u32;
+                }
+                *nb = c;
+            });
     }
 
     /// Pair forces into the per-slot outputs (MODEL.md 3-6), bond liquid (MODEL.md 4 c).
@@ -354,74 +418,101 @@ impl Engine {
         let list = &self.list;
         let cs = split_rows(&list.start, &mut self.slots, ROWS_PER_TASK);
         let co = split_rows(&list.start, &mut self.out, ROWS_PER_TASK);
-        cs.into_par_iter().zip(co).for_each(|((rows, slots), (_, outs))| {
-            let base = list.start[rows.start] as usize;
-            for i in rows {
-                let (ri, rad_i) = (pos[i], radius[i]);
-                for k in list.row(i) {
-                    let j = list.nbr[k] as usize;
-                    let s = &mut slots[k - base];
-                    let o = &mut outs[k - base];
-                    let rsum = rad_i + radius[j];
-                    let bonded = s.flags & BOND != 0;
-                    let d2 = (pos[j] - ri).length_squared();
-                    if d2 >= rsum * rsum && !bonded {
-                        // Apart and unbonded: the spring is deleted (MODEL.md 3).
-                        s.flags &= !CONTACT;
-                        s.xi = DVec3::ZERO;
-                        *o = SlotOut::default();
-                        continue;
-                    }
-                    let kin = physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
-                    let mut f_normal = 0.0;
-                    let mut ft = DVec3::ZERO;
-                    let mut c_lub_eff = 0.0;
-                    let c_lub = if bonded && prm.viscosity > 0.0 {
-                        physics::lubrication_coefficient((rad_i * radius[j]).sqrt(), prm.viscosity, kin.delta, prm.delta0)
-                    } else {
-                        0.0
-                    };
-                    if kin.delta < 0.0 {
-                        // Dashpot and lubrication act together on the same relative speed,
-                        // so the exponential treatment applies to their sum (MODEL.md 6).
-                        let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
-                            let c = prm.gamma_n + c_lub;
-                            let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
-                            c_lub_eff = ce * c_lub / c;
-                            ce * prm.gamma_n / c
-                        } else {
-                            c_lub_eff = c_lub;
-                            s.gn
-                        };
-                        let fnc = physics::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
-                        let (f, xi) = physics::tangential_force(
-                            s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc,
-                        );
-                        ft = f;
-                        s.xi = xi;
-                        s.flags |= CONTACT;
-                        f_normal += fnc;
-                    } else {
-                        s.flags &= !CONTACT;
-                        s.xi = DVec3::ZERO;
-                        if c_lub > 0.0 {
-                            c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
+        cs.into_par_iter()
+            .zip(co)
+            .for_each(|((rows, slots), (_, outs))| {
+                let base = list.start[rows.start] as usize;
+                for i in rows {
+                    let (ri, rad_i) = (pos[i], radius[i]);
+                    for k in list.row(i) {
+                        let j = list.nbr[k] as usize;
+                        let s = &mut slots[k - base];
+                        let o = &mut outs[k - base];
+                        let rsum = rad_i + radius[j];
+                        let bonded = s.flags & BOND != 0;
+                        let d2 = (pos[j] - ri).length_squared();
+                        if d2 >= rsum * rsum && !bonded {
+                            // Apart and unbonded: the spring is deleted (MODEL.md 3).
+                            s.flags &= !CONTACT;
+                            s.xi = DVec3::ZERO;
+                            *o = SlotOut::default();
+                            continue;
                         }
+                        let kin = physics::pair_kinematics(
+                            ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j],
+                        );
+                        let mut f_normal = 0.0;
+                        let mut ft = DVec3::ZERO;
+                        let mut c_lub_eff = 0.0;
+                        let c_lub = if bonded && prm.viscosity > 0.0 {
+                            physics::lubrication_coefficient(
+                                (rad_i * radius[j]).sqrt(),
+                                prm.viscosity,
+                                kin.delta,
+                                prm.delta0,
+                            )
+                        } else {
+                            0.0
+                        };
+                        if kin.delta < 0.0 {
+                            // Dashpot and lubrication act together on the same relative speed,
+                            // so the exponential treatment applies to their sum (MODEL.md 6).
+                            let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
+                                let c = prm.gamma_n + c_lub;
+                                let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
+                                c_lub_eff = ce * c_lub / c;
+                                ce * prm.gamma_n / c
+                            } else {
+                                c_lub_eff = c_lub;
+                                s.gn
+                            };
+                            let fnc = physics::normal_contact_force(
+                                prm.kn,
+                                gn,
+                                kin.delta,
+                                kin.vn,
+                                prm.clamp_normal,
+                            );
+                            let (f, xi) = physics::tangential_force(
+                                s.xi,
+                                kin.ut,
+                                kin.n,
+                                prm.dt,
+                                prm.kt,
+                                s.gt,
+                                prm.friction,
+                                fnc,
+                            );
+                            ft = f;
+                            s.xi = xi;
+                            s.flags |= CONTACT;
+                            f_normal += fnc;
+                        } else {
+                            s.flags &= !CONTACT;
+                            s.xi = DVec3::ZERO;
+                            if c_lub > 0.0 {
+                                c_lub_eff =
+                                    physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
+                            }
+                        }
+                        if bonded {
+                            let vb =
+                                physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+                            s.vb = vb;
+                            let pr = physics::pair_radii(rad_i, radius[j]);
+                            let d_rupt = physics::rupture_distance(prm.theta, vb);
+                            let lambda =
+                                physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                            f_normal += physics::capillary_force(
+                                prm.kappa, pr.rg, kin.delta, lambda, d_rupt,
+                            );
+                            f_normal += c_lub_eff * kin.vn;
+                        }
+                        o.f = -f_normal * kin.n + ft;
+                        o.tq = kin.n.cross(ft);
                     }
-                    if bonded {
-                        let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                        s.vb = vb;
-                        let pr = physics::pair_radii(rad_i, radius[j]);
-                        let d_rupt = physics::rupture_distance(prm.theta, vb);
-                        let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-                        f_normal += physics::capillary_force(prm.kappa, pr.rg, kin.delta, lambda, d_rupt);
-                        f_normal += c_lub_eff * kin.vn;
-                    }
-                    o.f = -f_normal * kin.n + ft;
-                    o.tq = kin.n.cross(ft);
                 }
-            }
-        });
+            });
     }
 
     /// Per particle: walls, gather of pair forces, gravity. With `kick`, also the second
@@ -459,7 +550,9 @@ impl Engine {
                 }
                 let mut t = radius[i] * tq;
                 if let Some(d) = drum {
-                    let (wf, wt) = wall_forces(d, phase, prm, pos[i], *v, *w, radius[i], wall_gn[i], wall_gt[i], hist);
+                    let (wf, wt) = wall_forces(
+                        d, phase, prm, pos[i], *v, *w, radius[i], wall_gn[i], wall_gt[i], hist,
+                    );
                     f += wf;
                     t += wt;
                 }
@@ -486,7 +579,11 @@ impl Engine {
         let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
         let (force, torque, radius) = (&self.force, &self.torque, &self.p.radius);
         let drum = self.drum.as_ref();
-        let bad = (self.p.pos.par_iter_mut(), self.p.vel.par_iter_mut(), self.p.omega.par_iter_mut())
+        let bad = (
+            self.p.pos.par_iter_mut(),
+            self.p.vel.par_iter_mut(),
+            self.p.omega.par_iter_mut(),
+        )
             .into_par_iter()
             .enumerate()
             .with_min_len(ROWS_PER_TASK)
@@ -525,7 +622,12 @@ impl Engine {
                 ),
                 _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
             };
-            return Err(Instability { step: self.step, time: self.time, particle: self.p.id[i], reason });
+            return Err(Instability {
+                step: self.step,
+                time: self.time,
+                particle: self.p.id[i],
+                reason,
+            });
         }
         let half_skin = 0.5 * self.skin;
         if self.list.max_displacement2(&self.p.pos) > half_skin * half_skin {
@@ -555,6 +657,16 @@ impl Engine {
             .collect()
     }
 
+    /// Each bond (engine indices, i < j) with the liquid `V_b` of its last force pass.
+    pub fn bond_volumes(&self) -> Vec<((u32, u32), f64)> {
+        self.slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.flags & BOND != 0)
+            .map(|(k, s)| ((self.list.owner[k], self.list.nbr[k]), s.vb))
+            .collect()
+    }
+
     /// Liquid in bonds (their current `V_b`) plus films of unbonded wet particles (m^3).
     /// Equals `sum L_i` up to round-off (MODEL.md 4).
     pub fn liquid_in_bonds_and_films(&self) -> f64 {
@@ -565,10 +677,18 @@ impl Engine {
             .filter(|(_, s)| s.flags & BOND != 0)
             .map(|(k, _)| {
                 let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
-                physics::bond_volume(self.liquid[i], self.nbonds[i], self.liquid[j], self.nbonds[j])
+                physics::bond_volume(
+                    self.liquid[i],
+                    self.nbonds[i],
+                    self.liquid[j],
+                    self.nbonds[j],
+                )
             })
             .sum();
-        let films: f64 = (0..self.len()).filter(|&i| self.nbonds[i] == 0).map(|i| self.liquid[i]).sum();
+        let films: f64 = (0..self.len())
+            .filter(|&i| self.nbonds[i] == 0)
+            .map(|i| self.liquid[i])
+            .sum();
         bonds + films
     }
 
@@ -578,7 +698,12 @@ impl Engine {
     }
 
     pub fn momentum(&self) -> DVec3 {
-        self.p.vel.iter().zip(&self.mass).map(|(v, m)| *m * *v).sum()
+        self.p
+            .vel
+            .iter()
+            .zip(&self.mass)
+            .map(|(v, m)| *m * *v)
+            .sum()
     }
 
     /// Kinetic, rotational, elastic (springs) and gravitational energy.
@@ -592,14 +717,19 @@ impl Engine {
         }
         for (k, s) in self.slots.iter().enumerate() {
             let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
-            let delta = (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];
+            let delta =
+                (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];
             if delta < 0.0 {
                 e.elastic += 0.5 * prm.kn * delta * delta + 0.5 * prm.kt * s.xi.length_squared();
             }
         }
         if let Some(d) = &self.drum {
             let phase = d.phase(self.time);
-            let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+            let mut c = [WallContact {
+                wall: 0,
+                n: DVec3::ZERO,
+                delta: 0.0,
+            }; 4];
             for i in 0..self.len() {
                 let m = d.contacts(self.p.pos[i], self.p.radius[i], phase, &mut c);
                 for w in &c[..m] {
@@ -641,7 +771,11 @@ fn wall_forces(
     gt: f64,
     hist: &mut WallHistory,
 ) -> (DVec3, DVec3) {
-    let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+    let mut c = [WallContact {
+        wall: 0,
+        n: DVec3::ZERO,
+        delta: 0.0,
+    }; 4];
     let m = d.contacts(r, radius, phase, &mut c);
     let mut f = DVec3::ZERO;
     let mut t = DVec3::ZERO;
@@ -652,8 +786,12 @@ fn wall_forces(
         let vn = u.dot(wc.n);
         let ut = u - vn * wc.n;
         let fnc = physics::normal_contact_force(prm.kn, gn, wc.delta, vn, prm.clamp_normal);
-        let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wc.wall).map(|q| hist.xi[q]).unwrap_or(DVec3::ZERO);
-        let (ft, xi) = physics::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
+        let old = (0..hist.n as usize)
+            .find(|&q| hist.wall[q] == wc.wall)
+            .map(|q| hist.xi[q])
+            .unwrap_or(DVec3::ZERO);
+        let (ft, xi) =
+            physics::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
         let q = next.n as usize;
         next.wall[q] = wc.wall;
         next.xi[q] = xi;

@@ -100,9 +100,11 @@ impl Drum {
 
     /// The walls a sphere overlaps (gap < 0), written to `out`; returns how many.
     ///
-    /// A facet counts only while the centre projects inside its strip: inside a convex
-    /// prism every centre projects into at least one facet, so this never misses a
-    /// contact, and it never adds a spurious one through a facet's edge.
+    /// The gap to a facet is the distance from the centre to the nearest point of the
+    /// facet (its plane inside its strip, else its nearer edge), so the gap and the
+    /// elastic energy are continuous as a sphere rolls across an edge; inside the convex
+    /// prism a centre is never past both ends of two neighbouring facets, so an edge is
+    /// never counted twice.
     #[inline]
     pub fn contacts(&self, r: DVec3, radius: f64, phase: f64, out: &mut [WallContact; 4]) -> usize {
         let mut count = 0;
@@ -116,17 +118,18 @@ impl Drum {
             let nf = self.facets as i64;
             for dk in [-1i64, 0, 1] {
                 let k = (k0 + dk).rem_euclid(nf) as u32;
-                if nf < 3 && dk != 0 {
-                    continue;
-                }
                 let (o, t) = self.facet_frame(k, phase);
                 let s = r.x * t.x + r.z * t.z;
-                if s.abs() > self.half_chord {
-                    continue;
-                }
-                let delta = self.apothem - (r.x * o.x + r.z * o.z) - radius;
+                let depth = self.apothem - (r.x * o.x + r.z * o.z);
+                let off = s - s.clamp(-self.half_chord, self.half_chord);
+                let (delta, n) = if off == 0.0 {
+                    (depth - radius, o)
+                } else {
+                    let dist = (depth * depth + off * off).sqrt();
+                    (dist - radius, (depth * o - off * t) / dist)
+                };
                 if delta < 0.0 {
-                    out[count] = WallContact { wall: k, n: o, delta };
+                    out[count] = WallContact { wall: k, n, delta };
                     count += 1;
                 }
             }
@@ -134,12 +137,20 @@ impl Drum {
         let h = 0.5 * self.length;
         let dp = h - r.y - radius;
         if dp < 0.0 {
-            out[count] = WallContact { wall: self.facets, n: DVec3::Y, delta: dp };
+            out[count] = WallContact {
+                wall: self.facets,
+                n: DVec3::Y,
+                delta: dp,
+            };
             count += 1;
         }
         let dm = h + r.y - radius;
         if dm < 0.0 {
-            out[count] = WallContact { wall: self.facets + 1, n: -DVec3::Y, delta: dm };
+            out[count] = WallContact {
+                wall: self.facets + 1,
+                n: -DVec3::Y,
+                delta: dm,
+            };
             count += 1;
         }
         count
@@ -147,7 +158,12 @@ impl Drum {
 
     /// Drum volume (m^3) of the faceted prism.
     pub fn volume(&self) -> f64 {
-        0.5 * self.facets as f64 * self.diameter * self.diameter * 0.25 * self.facet_angle.sin() * self.length
+        0.5 * self.facets as f64
+            * self.diameter
+            * self.diameter
+            * 0.25
+            * self.facet_angle.sin()
+            * self.length
     }
 }
 
@@ -158,7 +174,11 @@ mod tests {
     #[test]
     fn a_resting_sphere_touches_exactly_the_facet_below_it() {
         let d = Drum::new(1.0, 1.0, 48, 0.0);
-        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+        let mut out = [WallContact {
+            wall: 0,
+            n: DVec3::ZERO,
+            delta: 0.0,
+        }; 4];
         // Facet 11's midpoint is at (11.5 * 7.5) degrees from +x towards -z.
         let a = 11.5 * d.facet_angle;
         let r = DVec3::new(a.cos(), 0.0, -a.sin()) * (d.apothem - 0.009);
@@ -175,7 +195,11 @@ mod tests {
     #[test]
     fn near_a_vertex_both_facets_are_found() {
         let d = Drum::new(1.0, 1.0, 12, 0.0);
-        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+        let mut out = [WallContact {
+            wall: 0,
+            n: DVec3::ZERO,
+            delta: 0.0,
+        }; 4];
         // Just inside vertex 3, a sphere of radius 0.05 overlaps facets 2 and 3.
         let a = 3.0 * d.facet_angle;
         let r = DVec3::new(a.cos(), 0.0, -a.sin()) * 0.46;

@@ -2,13 +2,13 @@
 //!
 //! The physics contract is `docs/model.md`; the scene and output interface `docs/scene.md`.
 
+pub mod bed;
 pub mod cpu;
 pub mod drum;
-pub mod neighbor;
-pub mod physics;
-pub mod scene;
-pub mod bed;
 pub mod granule;
+pub mod neighbor;
 pub mod output;
+pub mod physics;
 pub mod run;
+pub mod scene;
 pub mod stability;

@@ -8,7 +8,11 @@ use wetdem::run::{execute, RunError, RunOptions};
 use wetdem::scene;
 
 #[derive(Parser)]
-#[command(name = "wetdem", version, about = "DEM of wet granular media in a rotating drum")]
+#[command(
+    name = "wetdem",
+    version,
+    about = "DEM of wet granular media in a rotating drum"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -46,6 +50,13 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Check a scene without running it: validate, build the bed, print the start-up
+    /// report (exit 0), or the error (exit 2)
+    Check {
+        scene: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Show the compute devices found and the one a run would use
     Info,
 }
@@ -63,28 +74,59 @@ fn main() -> ExitCode {
     });
     match command {
         Command::Info => {
-            println!("CPU engine: {} threads available (f64, rayon)", rayon::current_num_threads());
+            println!(
+                "CPU engine: {} threads available (f64, rayon)",
+                rayon::current_num_threads()
+            );
             println!("GPU engine: not built yet; `--backend auto` uses the CPU engine");
             ExitCode::SUCCESS
         }
-        Command::Run { scene, backend, out, sets, force, threads, quiet } => {
+        Command::Check { scene, sets } => {
+            let (sc, src) = match load(&scene, &sets) {
+                Ok(v) => v,
+                Err(code) => return code,
+            };
+            match wetdem::run::setup(&sc, &src) {
+                Ok(st) => {
+                    println!("{}: ok", src.name);
+                    for l in wetdem::run::startup_report(&st, rayon::current_num_threads()) {
+                        println!("{l}");
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Run {
+            scene,
+            backend,
+            out,
+            sets,
+            force,
+            threads,
+            quiet,
+        } => {
             if backend == Backend::Gpu {
                 eprintln!("error: --backend gpu: the GPU engine is not available yet in this build; use --backend cpu (or auto)");
                 return ExitCode::from(2);
             }
-            let parsed = match &scene {
-                Some(p) => scene::load_scene(p, &sets),
-                None => scene::parse_scene("configs/quick.toml (built in)", scene::QUICK_SCENE, &sets),
-            };
-            let (sc, src) = match parsed {
+            let (sc, src) = match load(&scene, &sets) {
                 Ok(v) => v,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
+                Err(code) => return code,
             };
-            let src = if scene.is_none() { scene::Source { name: "quick".into(), ..src } } else { src };
-            match execute(&sc, &src, &RunOptions { out, force, quiet, threads }) {
+            match execute(
+                &sc,
+                &src,
+                &RunOptions {
+                    out,
+                    force,
+                    quiet,
+                    threads,
+                },
+            ) {
                 Ok(r) => {
                     println!("results in {}", r.dir.display());
                     ExitCode::SUCCESS
@@ -100,4 +142,19 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// Load a scene file, or the built-in quick scene; a bad one is reported (exit 2).
+fn load(
+    scene: &Option<PathBuf>,
+    sets: &[String],
+) -> Result<(scene::Scene, scene::Source), ExitCode> {
+    let parsed = match scene {
+        Some(p) => scene::load_scene(p, sets),
+        None => scene::parse_scene("quick", scene::QUICK_SCENE, sets),
+    };
+    parsed.map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
 }

@@ -100,7 +100,16 @@ impl NeighborList {
             rslot[fill[j as usize] as usize] = s as u32;
             fill[j as usize] += 1;
         }
-        NeighborList { start, nbr, rstart, rslot, owner, ref_pos: input.pos.to_vec(), skin, builds: 1 }
+        NeighborList {
+            start,
+            nbr,
+            rstart,
+            rslot,
+            owner,
+            ref_pos: input.pos.to_vec(),
+            skin,
+            builds: 1,
+        }
     }
 
     /// For each slot of `self`, the slot of `old` holding the same pair (u32::MAX if new).
@@ -113,7 +122,11 @@ impl NeighborList {
             let base = self.start[rows.start] as usize;
             for i in rows {
                 let new_row = self.row(i);
-                let old_row = if i + 1 < old.start.len() { old.row(i) } else { 0..0 };
+                let old_row = if i + 1 < old.start.len() {
+                    old.row(i)
+                } else {
+                    0..0
+                };
                 let mut o = old_row.start;
                 for s in new_row {
                     let j = self.nbr[s];
@@ -156,7 +169,11 @@ pub fn split_rows<'a, T>(
 /// The distance below which a pair is listed.
 fn pair_cutoff(input: &SearchInput, i: usize, j: usize, skin: f64) -> f64 {
     let (li, lj) = (input.liquid[i], input.liquid[j]);
-    let extra = if li > 0.0 && lj > 0.0 { input.reach_coef * (li + lj).cbrt() } else { 0.0 };
+    let extra = if li > 0.0 && lj > 0.0 {
+        input.reach_coef * (li + lj).cbrt()
+    } else {
+        0.0
+    };
     input.radius[i] + input.radius[j] + extra + skin
 }
 
@@ -274,6 +291,10 @@ pub fn brute_force_pairs(input: &SearchInput, skin: f64) -> Vec<(u32, u32)> {
 impl NeighborList {
     /// Every listed pair, (i, j) with i < j, in row order.
     pub fn pairs(&self) -> Vec<(u32, u32)> {
-        self.nbr.iter().zip(&self.owner).map(|(&j, &i)| (i, j)).collect()
+        self.nbr
+            .iter()
+            .zip(&self.owner)
+            .map(|(&j, &i)| (i, j))
+            .collect()
     }
 }

@@ -7,7 +7,6 @@ use crate::cpu::{Engine, Instability, Params, Particles};
 use crate::drum::Drum;
 use crate::granule::{label_components, GranuleTracker};
 use crate::output::{self, GranuleLog};
-use crate::physics;
 use crate::scene::{Dt, Scene, SceneError, Source};
 use crate::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
@@ -88,7 +87,10 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             (Some(b), d) => {
                 let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
                 if b.classes == 1 && b.size_ratio != 1.0 {
-                    return Err(src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)"));
+                    return Err(src.error(
+                        "bed.classes",
+                        "one size class needs bed.size_ratio = 1 (or give 2 or more classes)",
+                    ));
                 }
                 let counts = bed::class_counts(b.count, &dia);
                 let solid = bed::solid_volume(&dia, &counts);
@@ -127,7 +129,10 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             (None, fr) => {
                 let fr = fr.unwrap_or(0.5);
                 if g.length() == 0.0 && fr > 0.0 {
-                    return Err(src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead"));
+                    return Err(src.error(
+                        "drum.froude",
+                        "a Froude number needs gravity; give drum.omega (rad/s) instead",
+                    ));
                 }
                 Drum::omega_from_froude(fr, g.length(), diameter)
             }
@@ -151,7 +156,11 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         );
     }
     let rmax = particles.radius.iter().cloned().fold(0.0, f64::max);
-    let rmin = particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+    let rmin = particles
+        .radius
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
     if let Some(d) = &drum {
         if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
             return Err(src.error(
@@ -201,7 +210,10 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     let all_wet;
     let stab_input = if bed_plan.is_some() {
         all_wet = vec![true; particles.len()];
-        StabilityInput { wet: &all_wet, ..stab_input }
+        StabilityInput {
+            wet: &all_wet,
+            ..stab_input
+        }
     } else {
         stab_input
     };
@@ -219,7 +231,12 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         (Some(n), _) => n,
         (None, Some(r)) => match steps_per_rotation {
             Some(spr) => (r * spr).ceil() as u64,
-            None => return Err(src.error("time.rotations", "the drum does not turn (omega = 0); use time.steps")),
+            None => {
+                return Err(src.error(
+                    "time.rotations",
+                    "the drum does not turn (omega = 0); use time.steps",
+                ))
+            }
         },
         _ => unreachable!("validated"),
     };
@@ -237,31 +254,72 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     }
     let sample_every = match (s.output.granule_every, steps_per_rotation) {
         (Some(n), _) => Some(n),
-        (None, Some(spr)) => Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1)),
+        (None, Some(spr)) => {
+            Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1))
+        }
         (None, None) => None,
     };
     if bed_plan.is_some() && sample_every.is_none() {
-        return Err(src.error("output.granule_every", "missing: the drum does not turn, so give granule samples in steps"));
+        return Err(src.error(
+            "output.granule_every",
+            "missing: the drum does not turn, so give granule samples in steps",
+        ));
     }
-    let params = Params {
-        kn: m.kn,
-        kt: m.kt,
-        gamma_n: m.gamma_n,
-        gamma_t: m.gamma_t,
-        friction: m.friction,
-        clamp_normal: m.clamp_normal,
-        kappa: physics::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
-        theta: l.contact_angle_deg.to_radians(),
-        viscosity: l.viscosity,
-        delta0,
-        lambda_c: l.lambda_c,
-        dt,
-        viscous: s.time.viscous,
-        gravity: g,
-    };
+    let params = Params::new(m, l, d_min, dt, s.time.viscous, g);
     let skin = s.numerics.skin * d_min;
     let engine = Engine::new(particles, params, drum, m.density, l.liquid_content, skin);
-    Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
+    Ok(Setup {
+        engine,
+        margins,
+        dt,
+        steps,
+        steps_per_rotation,
+        sample_every,
+        bed: bed_plan,
+        d_min,
+    })
+}
+
+/// The start-up report: particles, drum, Omega, steps per rotation, stability margins
+/// and warnings (MODEL.md 6).
+pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
+    let e = &st.engine;
+    let mut v = vec![format!(
+        "  backend cpu, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
+        e.len(),
+        e.p.wet.iter().filter(|&&w| w).count(),
+        st.d_min,
+        st.steps,
+        st.bed
+            .as_ref()
+            .map(|b| format!(" after {} settling steps", b.settle_steps))
+            .unwrap_or_default()
+    )];
+    if let Some(b) = &st.bed {
+        v.push(format!(
+            "  bed: classes {:?} m x {:?} particles; {} seed + {} free wet particles at wetting",
+            b.class_diameters, b.class_counts, b.granule, b.free_wet
+        ));
+    }
+    if let Some(d) = &e.drum {
+        v.push(format!(
+            "  drum D {:.4e} m, L {:.4e} m, {} facets, omega {:.4} rad/s{}",
+            d.diameter,
+            d.length,
+            d.facets,
+            d.omega,
+            st.steps_per_rotation
+                .map(|s| format!(", {s:.0} steps per rotation"))
+                .unwrap_or_default()
+        ));
+    }
+    for line in st.margins.report() {
+        v.push(format!("  {line}"));
+    }
+    for w in &st.margins.warnings {
+        v.push(format!("  warning: {w}"));
+    }
+    v
 }
 
 /// Options of `wetdem run` beyond the scene.
@@ -295,21 +353,34 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}")
-                    .unwrap()
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{msg:>10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}",
+                )
+                .unwrap()
+                .progress_chars("=> "),
             );
             b.set_message(label.to_string());
             b
         });
-        Progress { bar, total, next_line: 0, label: label.into(), quiet }
+        Progress {
+            bar,
+            total,
+            next_line: 0,
+            label: label.into(),
+            quiet,
+        }
     }
 
     fn update(&mut self, done: u64, extra: &str) {
         if let Some(b) = &self.bar {
             b.set_position(done);
         } else if !self.quiet && done >= self.next_line {
-            eprintln!("{}: step {done}/{} ({:.0} %) {extra}", self.label, self.total, 100.0 * done as f64 / self.total.max(1) as f64);
+            eprintln!(
+                "{}: step {done}/{} ({:.0} %) {extra}",
+                self.label,
+                self.total,
+                100.0 * done as f64 / self.total.max(1) as f64
+            );
             self.next_line = done + (self.total / 10).max(1);
         }
     }
@@ -329,7 +400,11 @@ fn log(quiet: bool, s: impl AsRef<str>) {
 
 /// The default output directory: `runs/<scene name>`, numbered when it holds results.
 pub fn default_out_dir(scene_name: &str) -> PathBuf {
-    let stem = Path::new(scene_name).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
+    let stem = Path::new(scene_name)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run")
+        .to_string();
     output::fresh_dir(&Path::new("runs").join(stem))
 }
 
@@ -343,7 +418,12 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     pool.install(|| execute_in_pool(scene, src, opts, pool.current_num_threads()))
 }
 
-fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usize) -> Result<RunReport, RunError> {
+fn execute_in_pool(
+    scene: &Scene,
+    src: &Source,
+    opts: &RunOptions,
+    threads: usize,
+) -> Result<RunReport, RunError> {
     let quiet = opts.quiet;
     let mut st = setup(scene, src)?;
     let dir = match (&opts.out, &scene.output.dir) {
@@ -359,37 +439,33 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         src.overridden.join(", "),
         st.dt
     );
-    let merged = toml::to_string(scene).map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
-    output::write_atomic(&dir.join("scene.toml"), format!("{header}{merged}").as_bytes()).map_err(io_err)?;
+    let merged = toml::to_string(scene)
+        .map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
+    output::write_atomic(
+        &dir.join("scene.toml"),
+        format!("{header}{merged}").as_bytes(),
+    )
+    .map_err(io_err)?;
 
+    log(quiet, format!("wetdem: {} -> {}", src.name, dir.display()));
+    for line in startup_report(&st, threads) {
+        log(quiet, line);
+    }
     let e = &mut st.engine;
     let n = e.len();
-    log(quiet, format!("wetdem: {} -> {}", src.name, dir.display()));
-    log(quiet, format!("  backend cpu, {threads} threads, {n} particles, d_min {:.3e} m", st.d_min));
-    if let Some(d) = &e.drum {
-        log(
-            quiet,
-            format!(
-                "  drum D {:.4e} m, L {:.4e} m, {} facets, omega {:.4} rad/s{}",
-                d.diameter,
-                d.length,
-                d.facets,
-                d.omega,
-                st.steps_per_rotation.map(|s| format!(", {s:.0} steps per rotation")).unwrap_or_default()
-            ),
-        );
-    }
-    for line in st.margins.report() {
-        log(quiet, format!("  {line}"));
-    }
-    for w in &st.margins.warnings {
-        log(quiet, format!("  warning: {w}"));
-    }
 
-    let unstable = |e: &Engine, dir: &Path, inst: &Instability, glog: Option<&GranuleLog>, step0: u64| -> RunError {
+    let unstable = |e: &Engine,
+                    dir: &Path,
+                    inst: &Instability,
+                    glog: Option<&GranuleLog>,
+                    step0: u64|
+     -> RunError {
         let labels = label_components(e.len(), &e.bonds());
         let main_step = inst.step.saturating_sub(step0);
-        let _ = output::write_atomic(&dir.join(format!("state_{main_step}.csv")), output::state_csv(e, &labels).as_bytes());
+        let _ = output::write_atomic(
+            &dir.join(format!("state_{main_step}.csv")),
+            output::state_csv(e, &labels).as_bytes(),
+        );
         if let Some(g) = glog {
             let _ = g.write(dir);
         }
@@ -397,7 +473,10 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             "backend": "cpu", "adapter": null, "exit": "unstable",
             "unstable": { "step": inst.step, "time": inst.time, "particle": inst.particle, "reason": inst.reason },
         });
-        let _ = output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes());
+        let _ = output::write_atomic(
+            &dir.join("summary.json"),
+            serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
+        );
         RunError::Unstable(format!(
             "error: {inst}\n  (what was written so far is kept in {}; a smaller time.dt may help)",
             dir.display()
@@ -410,7 +489,10 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut seed_point = None;
     if let Some(plan) = &st.bed {
         if plan.settle_steps > 0 {
-            log(quiet, format!("  settling the dry bed: {} steps", plan.settle_steps));
+            log(
+                quiet,
+                format!("  settling the dry bed: {} steps", plan.settle_steps),
+            );
             let mut prog = Progress::new("settling", plan.settle_steps, quiet);
             let t = Instant::now();
             let chunk = (plan.settle_steps / 200).max(1);
@@ -427,14 +509,28 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             prog.finish();
             settle_seconds = t.elapsed().as_secs_f64();
         }
-        let (seed, free, point) = bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed);
+        let (seed, free, point) = bed::choose_wet(
+            &e.p.pos,
+            &e.p.radius,
+            plan.granule,
+            plan.free_wet,
+            plan.seed,
+        );
         for &i in seed.iter().chain(&free) {
             e.p.wet[i as usize] = true;
         }
         e.refresh_wet();
         tracker = Some(GranuleTracker::new(n, &seed));
         seed_point = Some(point);
-        log(quiet, format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()));
+        log(
+            quiet,
+            format!(
+                "  wetted {} seed + {} free particles; {} bonds",
+                seed.len(),
+                free.len(),
+                e.bonds().len()
+            ),
+        );
     }
     let step0 = e.step;
     let t0 = e.time;
@@ -442,15 +538,27 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut liquid_drift_max: f64 = 0.0;
     let mut glog = tracker.as_ref().map(|_| GranuleLog::new());
     let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
-    let mut sample = |e: &Engine, tracker: &mut Option<GranuleTracker>, glog: &mut Option<GranuleLog>| -> Result<(), RunError> {
-        let drift = if liquid_total > 0.0 { (e.liquid_in_bonds_and_films() - liquid_total).abs() / liquid_total } else { 0.0 };
+    let mut sample = |e: &Engine,
+                      tracker: &mut Option<GranuleTracker>,
+                      glog: &mut Option<GranuleLog>|
+     -> Result<(), RunError> {
+        let drift = if liquid_total > 0.0 {
+            (e.liquid_in_bonds_and_films() - liquid_total).abs() / liquid_total
+        } else {
+            0.0
+        };
         liquid_drift_max = liquid_drift_max.max(drift);
         if let (Some(t), Some(g)) = (tracker.as_mut(), glog.as_mut()) {
             let bonds = e.bonds();
             let labels = label_components(e.len(), &bonds);
             let s = t.sample(&labels, &e.p.wet, bonds.len());
             let time = e.time - t0;
-            g.push(e.step - step0, time, omega * time / std::f64::consts::TAU, s);
+            g.push(
+                e.step - step0,
+                time,
+                omega * time / std::f64::consts::TAU,
+                s,
+            );
             g.write(&dir).map_err(io_err)?;
         }
         Ok(())
@@ -461,14 +569,23 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut wall = 0.0;
     let mut done = 0u64;
     let sample_every = st.sample_every.unwrap_or(u64::MAX);
-    let state_every = if scene.output.state_every == 0 { u64::MAX } else { scene.output.state_every };
+    let state_every = if scene.output.state_every == 0 {
+        u64::MAX
+    } else {
+        scene.output.state_every
+    };
     let progress_every = (st.steps / 200).max(1);
     while done < st.steps {
         // Step up to the next event (sample, state file, progress tick).
-        let next = [st.steps, (done / sample_every + 1).saturating_mul(sample_every), (done / state_every + 1).saturating_mul(state_every), (done / progress_every + 1) * progress_every]
-            .into_iter()
-            .min()
-            .unwrap();
+        let next = [
+            st.steps,
+            (done / sample_every + 1).saturating_mul(sample_every),
+            (done / state_every + 1).saturating_mul(state_every),
+            (done / progress_every + 1) * progress_every,
+        ]
+        .into_iter()
+        .min()
+        .unwrap();
         let t = Instant::now();
         let r = e.run(next - done);
         wall += t.elapsed().as_secs_f64();
@@ -482,8 +599,11 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         }
         if done % state_every == 0 && done != st.steps {
             let labels = label_components(n, &e.bonds());
-            output::write_atomic(&dir.join(format!("state_{done}.csv")), output::state_csv(e, &labels).as_bytes())
-                .map_err(io_err)?;
+            output::write_atomic(
+                &dir.join(format!("state_{done}.csv")),
+                output::state_csv(e, &labels).as_bytes(),
+            )
+            .map_err(io_err)?;
         }
         let extra = glog
             .as_ref()
@@ -494,7 +614,11 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     }
     prog.finish();
     let labels = label_components(n, &e.bonds());
-    output::write_atomic(&dir.join("state_final.csv"), output::state_csv(e, &labels).as_bytes()).map_err(io_err)?;
+    output::write_atomic(
+        &dir.join("state_final.csv"),
+        output::state_csv(e, &labels).as_bytes(),
+    )
+    .map_err(io_err)?;
     let energy = e.energy();
     let last = glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
     let summary = serde_json::json!({
@@ -528,8 +652,11 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         })),
         "exit": "ok",
     });
-    output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())
-        .map_err(io_err)?;
+    output::write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
+    )
+    .map_err(io_err)?;
     log(
         quiet,
         format!(
@@ -537,7 +664,8 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             st.steps,
             wall,
             summary["particle_steps_per_second"].as_f64().unwrap_or(0.0),
-            last.map(|s| format!(", N_g {} (+{} -{})", s.n_g, s.accreted, s.eroded)).unwrap_or_default()
+            last.map(|s| format!(", N_g {} (+{} -{})", s.n_g, s.accreted, s.eroded))
+                .unwrap_or_default()
         ),
     );
     Ok(RunReport { dir, summary })

@@ -1,0 +1,169 @@
+//! Conservation laws and determinism of the CPU engine.
+mod common;
+
+use common::*;
+use glam::DVec3;
+use wetdem::drum::Drum;
+use wetdem::physics::{self, Viscous};
+
+/// Newton's third law: every pair force is applied as an exact opposite pair, and
+/// there is no external force without gravity and walls, so the total momentum of a
+/// colliding wet and dry cluster is conserved up to the rounding of the sums:
+/// relative 1e-13 of `sum m |v|` (f64 epsilon 2.2e-16 times ~100 terms).
+#[test]
+fn momentum_is_conserved_in_a_free_cluster() {
+    let p = cluster(60, 5e-4, 2.0, 2, 11);
+    let mut prm =
+        params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    prm.viscous = Viscous::Exponential;
+    let mut e = engine(p, prm, None);
+    let p0 = e.momentum();
+    let scale: f64 =
+        e.p.vel
+            .iter()
+            .zip(&e.mass)
+            .map(|(v, m)| m * v.length())
+            .sum();
+    let mut max_contacts = 0;
+    for _ in 0..20 {
+        e.run(500).unwrap();
+        max_contacts = max_contacts.max(e.contacts());
+        let err = (e.momentum() - p0).length() / scale;
+        assert!(err < 1e-13, "momentum drift {err:e}");
+    }
+    assert!(
+        max_contacts > 10,
+        "the cluster must collide ({max_contacts} contacts)"
+    );
+    assert!(!e.bonds().is_empty());
+}
+
+/// MODEL.md 4: bond liquid `L_i/n_i + L_j/n_j` summed over bonds, plus the films of
+/// unbonded wet particles, is `sum L_i` at every step while bonds form and break.
+/// Each V_b is two divisions and an add; the sum over ~100 terms: relative 1e-13.
+#[test]
+fn liquid_is_conserved_while_bonds_form_and_break() {
+    let mut p = cluster(80, 5e-4, 1.5, 1, 5);
+    for v in &mut p.vel {
+        *v *= 30.0; // fast enough to break bonds on impact
+    }
+    let prm =
+        params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    let mut e = engine(p, prm, None);
+    let total = e.liquid_total();
+    let (mut formed, mut broken) = (0, 0);
+    let mut prev: std::collections::BTreeSet<(u32, u32)> = e.bonds().into_iter().collect();
+    for _ in 0..4000 {
+        e.step().unwrap();
+        let now: std::collections::BTreeSet<(u32, u32)> = e.bonds().into_iter().collect();
+        formed += now.difference(&prev).count();
+        broken += prev.difference(&now).count();
+        prev = now;
+        let err = (e.liquid_in_bonds_and_films() - total).abs() / total;
+        assert!(err < 1e-13, "liquid drift {err:e} at step {}", e.step);
+    }
+    println!("bonds formed {formed}, broken {broken}");
+    assert!(
+        formed > 20 && broken > 0,
+        "formed {formed}, broken {broken}"
+    );
+}
+
+/// Without damping, friction or liquid, contacts are linear springs and velocity Verlet
+/// is symplectic: total energy (kinetic + rotational + springs + gravity) shows no
+/// drift over 1e5 steps, and its fluctuation is O(dt^2), so halving dt shrinks it about
+/// 4x. The fluctuation is compared over the same short horizon (20 collision times, while
+/// the two runs still follow the same trajectory; over long runs the gas is chaotic and
+/// each dt meets different collisions).
+#[test]
+fn energy_has_no_drift_and_second_order_fluctuation() {
+    let r = 5e-4;
+    let tcol = physics::collision_time(0.5 * physics::sphere_mass(DENSITY, r), 100.0);
+    let make = |dt: f64| {
+        let drum = Drum::new(0.012, 0.006, 24, 0.0);
+        let p = in_drum(&drum, 40, r, 1.3, 0, 3, 0.05);
+        let mut prm = params(dt);
+        prm.gamma_n = 0.0;
+        prm.gamma_t = 0.0;
+        prm.friction = 0.0;
+        prm.gravity = DVec3::new(0.0, 0.0, -9.81);
+        engine(p, prm, Some(drum))
+    };
+    // Energy scale: kinetic energy plus the weight over the drum's diameter.
+    let e = make(1.0);
+    let scale = e.energy().kinetic + e.mass.iter().sum::<f64>() * 9.81 * 0.012;
+    let short = |dt: f64| -> f64 {
+        let mut e = make(dt);
+        let e0 = e.energy().total();
+        let mut worst: f64 = 0.0;
+        for _ in 0..(20.0 * tcol / dt) as u64 {
+            e.step().unwrap();
+            worst = worst.max((e.energy().total() - e0).abs());
+        }
+        worst / scale
+    };
+    let (f1, f2) = (short(tcol / 20.0), short(tcol / 40.0));
+    let ratio = f1 / f2;
+    println!(
+        "fluctuation over 20 t_col: dt = t_col/20 {f1:.3e}, t_col/40 {f2:.3e}, ratio {ratio:.2}"
+    );
+    assert!(
+        (3.0..5.0).contains(&ratio),
+        "fluctuation ratio {ratio}, expected about 4"
+    );
+    // Long run: the energy's block means neither grow nor decay.
+    let mut e = make(tcol / 20.0);
+    let e0 = e.energy().total();
+    let mut blocks = Vec::new();
+    for _ in 0..20 {
+        let mut mean = 0.0;
+        for _ in 0..5000 {
+            e.step().unwrap();
+            mean += e.energy().total() / 5000.0;
+        }
+        blocks.push((mean - e0) / scale);
+    }
+    let contacts_seen = e.list.builds;
+    let drift = blocks.last().unwrap() - blocks.first().unwrap();
+    let max_dev = blocks.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    println!("1e5 steps: drift of block means {drift:.3e}, largest block deviation {max_dev:.3e} (list builds {contacts_seen})");
+    // What is left is the integration error of contact onsets (the spring's derivative
+    // jumps), a random walk that shrinks with dt: measured 1.2e-3 at t_col/20, 1.6e-4 at
+    // t_col/40, 5.6e-5 at t_col/80 (each over 1e5 steps).
+    assert!(
+        drift.abs() < 2e-3 && max_dev < 2e-3,
+        "energy drift {drift:e}, deviation {max_dev:e}"
+    );
+}
+
+/// Same scene, 1 and 2 threads: bit-identical states (each slot and each particle is
+/// written by exactly one task, and every sum has a fixed order).
+#[test]
+fn one_and_two_threads_give_the_same_bits() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let drum = Drum::new(0.016, 0.008, 48, 15.0);
+            let p = in_drum(&drum, 600, 4e-4, 2.0, 3, 9, 0.05);
+            let mut prm = params(1.5e-5);
+            prm.gravity = DVec3::new(0.0, 0.0, -9.81);
+            prm.viscous = Viscous::Exponential;
+            let mut e = engine(p, prm, Some(drum));
+            e.run(1500).unwrap();
+            (
+                e.p.pos.clone(),
+                e.p.vel.clone(),
+                e.p.omega.clone(),
+                e.bonds(),
+            )
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
+    assert_eq!(a.3, b.3);
+}
