@@ -13,9 +13,7 @@ pub fn class_diameters(d_min: f64, alpha: f64, classes: u32) -> Vec<f64> {
     if classes == 1 {
         return vec![d_min];
     }
-    (0..classes)
-        .map(|k| d_min * (1.0 + (alpha - 1.0) * k as f64 / (classes - 1) as f64))
-        .collect()
+    (0..classes).map(|k| d_min * (1.0 + (alpha - 1.0) * k as f64 / (classes - 1) as f64)).collect()
 }
 
 /// Particle counts per class with equal total volume per class, summing to `count`
@@ -27,11 +25,7 @@ pub fn class_counts(count: usize, diameters: &[f64]) -> Vec<usize> {
     let mut n: Vec<usize> = exact.iter().map(|x| x.floor() as usize).collect();
     let mut rest = count - n.iter().sum::<usize>();
     let mut order: Vec<usize> = (0..n.len()).collect();
-    order.sort_by(|&a, &b| {
-        (exact[b] - exact[b].floor())
-            .total_cmp(&(exact[a] - exact[a].floor()))
-            .then(a.cmp(&b))
-    });
+    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b)));
     for &k in order.iter().cycle() {
         if rest == 0 {
             break;
@@ -44,11 +38,7 @@ pub fn class_counts(count: usize, diameters: &[f64]) -> Vec<usize> {
 
 /// Solid volume (m^3) of the bed.
 pub fn solid_volume(diameters: &[f64], counts: &[usize]) -> f64 {
-    diameters
-        .iter()
-        .zip(counts)
-        .map(|(d, &n)| n as f64 * physics::sphere_volume(0.5 * d))
-        .sum()
+    diameters.iter().zip(counts).map(|(d, &n)| n as f64 * physics::sphere_volume(0.5 * d)).sum()
 }
 
 /// MODEL.md 9 choice: bed volume = solid volume / 0.6.
@@ -68,18 +58,9 @@ pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
 /// Pour `diameters x counts` into the drum at random, without overlaps (random
 /// sequential addition, largest first), deterministic from `seed`. Returns positions
 /// and radii in the order placed, or an error saying how many fitted.
-pub fn pour(
-    drum: &Drum,
-    diameters: &[f64],
-    counts: &[usize],
-    seed: u64,
-) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Result<(Vec<DVec3>, Vec<f64>), String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut order: Vec<(f64, usize)> = diameters
-        .iter()
-        .cloned()
-        .zip(counts.iter().cloned())
-        .collect();
+    let mut order: Vec<(f64, usize)> = diameters.iter().cloned().zip(counts.iter().cloned()).collect();
     order.sort_by(|a, b| b.0.total_cmp(&a.0));
     let d_max = order[0].0;
     let cell = d_max;
@@ -89,11 +70,7 @@ pub fn pour(
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny * nz];
     let cell_of = |p: DVec3| -> (usize, usize, usize) {
         let c = ((p + half) / cell).floor();
-        (
-            (c.x as usize).min(nx - 1),
-            (c.y as usize).min(ny - 1),
-            (c.z as usize).min(nz - 1),
-        )
+        ((c.x as usize).min(nx - 1), (c.y as usize).min(ny - 1), (c.z as usize).min(nz - 1))
     };
     let mut pos: Vec<DVec3> = Vec::new();
     let mut rad: Vec<f64> = Vec::new();
@@ -104,9 +81,7 @@ pub fn pour(
         let rho_max = drum.apothem - r * 1.05;
         let y_max = 0.5 * drum.length - r * 1.05;
         if rho_max <= 0.0 || y_max < 0.0 {
-            return Err(format!(
-                "a particle of diameter {d:.3e} m does not fit in the drum"
-            ));
+            return Err(format!("a particle of diameter {d:.3e} m does not fit in the drum"));
         }
         let mut placed = 0;
         let mut tries = 0usize;
@@ -147,8 +122,16 @@ pub fn pour(
             }
         }
     }
-    Ok((pos, rad))
+    // Spatial order (cells of one largest diameter, z-y-x) so that neighbours in space are
+    // neighbours in memory.
+    let mut idx: Vec<usize> = (0..pos.len()).collect();
+    idx.sort_by_key(|&i| {
+        let (x, y, z) = cell_of(pos[i]);
+        ((z * ny + y) * nx + x, i)
+    });
+    Ok((idx.iter().map(|&i| pos[i]).collect(), idx.iter().map(|&i| rad[i]).collect()))
 }
+
 
 /// MODEL.md 9: the `granule` particles nearest the centre top of the bed, and
 /// `free_wet` others chosen at random. The centre top is taken (choice) at the bed's
@@ -203,11 +186,7 @@ mod tests {
         assert_eq!(d, vec![1e-5, 2e-5, 3e-5]);
         let n = class_counts(5000, &d);
         assert_eq!(n.iter().sum::<usize>(), 5000);
-        let v: Vec<f64> = d
-            .iter()
-            .zip(&n)
-            .map(|(d, &n)| n as f64 * d * d * d)
-            .collect();
+        let v: Vec<f64> = d.iter().zip(&n).map(|(d, &n)| n as f64 * d * d * d).collect();
         // Rounding to whole particles: one particle of the largest class in ~150.
         for x in &v {
             assert!((x / v[0] - 1.0).abs() < 0.02, "{v:?}");

@@ -6,12 +6,14 @@
 //! some particle moved half the skin, bond update and liquid counts (MODEL.md 4 a-c),
 //! pair forces per slot, then per particle: wall forces, gather, gravity, half kick.
 
-use crate::drum::{Drum, WallContact};
+use crate::drum::{Drum, DrumPose, WallContact};
 use crate::neighbor::{split_rows, NeighborList, SearchInput};
 use crate::physics::{self, Viscous};
 use crate::scene::{Liquid, Material};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::time::Instant;
+
 
 /// Everything the laws need, in SI units (see `docs/model.md`).
 #[derive(Debug, Clone)]
@@ -38,14 +40,7 @@ pub struct Params {
 
 impl Params {
     /// The laws' parameters for a material and liquid, smallest diameter `d_min` (m).
-    pub fn new(
-        m: &Material,
-        l: &Liquid,
-        d_min: f64,
-        dt: f64,
-        viscous: Viscous,
-        gravity: DVec3,
-    ) -> Params {
+    pub fn new(m: &Material, l: &Liquid, d_min: f64, dt: f64, viscous: Viscous, gravity: DVec3) -> Params {
         Params {
             kn: m.kn,
             kt: m.kt,
@@ -192,6 +187,68 @@ pub struct Engine {
     pub lost_history: u64,
     /// `w` of MODEL.md 1: liquid volume / wet particle volume
     pub liquid_content: f64,
+    /// wall-clock seconds spent in each phase of `step`
+    pub timings: PhaseTimes,
+    pair_table: PairTable,
+
+}
+
+/// Seconds spent per phase of the step, summed over steps.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct PhaseTimes {
+    /// half kick + drift + stability checks
+    pub drift: f64,
+    /// displacement check and list rebuilds
+    pub neighbor: f64,
+    /// bond update and counts (wet scenes only)
+    pub bonds: f64,
+    /// pair forces
+    pub pairs: f64,
+    /// walls, gather, gravity, second half kick
+    pub gather: f64,
+}
+
+/// Pair constants by size class: beds have a few sizes, so a rebuild copies them from a
+/// table instead of evaluating two exponentials per listed pair. Scenes with many
+/// distinct radii compute them per pair.
+#[derive(Debug, Clone, Default)]
+struct PairTable {
+    class: Vec<u16>,
+    nclass: usize,
+    table: Vec<(f64, f64, f64)>,
+}
+
+impl PairTable {
+    const MAX_CLASSES: usize = 64;
+
+    fn new(e: &Engine) -> PairTable {
+        let mut radii: Vec<u64> = e.p.radius.iter().map(|r| r.to_bits()).collect();
+        radii.sort_unstable();
+        radii.dedup();
+        if radii.len() > Self::MAX_CLASSES {
+            return PairTable::default();
+        }
+        let class: Vec<u16> = e.p.radius.iter().map(|r| radii.binary_search(&r.to_bits()).unwrap() as u16).collect();
+        let first: Vec<usize> =
+            (0..radii.len()).map(|c| class.iter().position(|&k| k as usize == c).unwrap()).collect();
+        let nclass = radii.len();
+        let mut table = Vec::with_capacity(nclass * nclass);
+        for a in 0..nclass {
+            for b in 0..nclass {
+                table.push(e.pair_constants(first[a], first[b]));
+            }
+        }
+        PairTable { class, nclass, table }
+    }
+
+    #[inline]
+    fn get(&self, i: usize, j: usize, e: &Engine) -> (f64, f64, f64) {
+        if self.nclass == 0 {
+            e.pair_constants(i, j)
+        } else {
+            self.table[self.class[i] as usize * self.nclass + self.class[j] as usize]
+        }
+    }
 }
 
 /// Rows per parallel task: large enough to amortise scheduling, small enough to balance.
@@ -229,6 +286,8 @@ impl Engine {
             any_wet: false,
             lost_history: 0,
             liquid_content,
+            timings: PhaseTimes::default(),
+            pair_table: PairTable::default(),
             list: NeighborList::default(),
             params,
             drum,
@@ -242,30 +301,25 @@ impl Engine {
     fn set_density(&mut self, density: f64) {
         let dt = self.params.dt;
         let v = self.params.viscous;
-        self.mass = self
-            .p
-            .radius
-            .iter()
-            .map(|&r| physics::sphere_mass(density, r))
-            .collect();
+        self.mass = self.p.radius.iter().map(|&r| physics::sphere_mass(density, r)).collect();
         self.inv_mass = self.mass.iter().map(|m| 1.0 / m).collect();
-        self.inv_inertia = self
-            .mass
-            .iter()
-            .zip(&self.p.radius)
-            .map(|(m, r)| 1.0 / (0.4 * m * r * r))
-            .collect();
-        self.wall_gn = self
-            .mass
-            .iter()
-            .map(|&m| physics::effective_damping(self.params.gamma_n, m, dt, v))
-            .collect();
-        self.wall_gt = self
-            .mass
-            .iter()
-            .map(|&m| physics::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v))
-            .collect();
+        self.inv_inertia = self.mass.iter().zip(&self.p.radius).map(|(m, r)| 1.0 / (0.4 * m * r * r)).collect();
+        self.wall_gn = self.mass.iter().map(|&m| physics::effective_damping(self.params.gamma_n, m, dt, v)).collect();
+        self.wall_gt =
+            self.mass.iter().map(|&m| physics::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v)).collect();
+        self.pair_table = PairTable::new(self);
         self.refresh_wet();
+    }
+
+    /// Effective mass and dashpots of a pair, computed from the masses (MODEL.md 6).
+    fn pair_constants(&self, i: usize, j: usize) -> (f64, f64, f64) {
+        let prm = &self.params;
+        let meff = physics::effective_mass(self.mass[i], self.mass[j]);
+        (
+            meff,
+            physics::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
+            physics::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
+        )
     }
 
     /// Re-read the wet flags: liquid volumes, lists, initial bonds and forces.
@@ -276,13 +330,7 @@ impl Engine {
             .radius
             .iter()
             .zip(&self.p.wet)
-            .map(|(&r, &wet)| {
-                if wet {
-                    w * physics::sphere_volume(r)
-                } else {
-                    0.0
-                }
-            })
+            .map(|(&r, &wet)| if wet { w * physics::sphere_volume(r) } else { 0.0 })
             .collect();
         self.any_wet = self.p.wet.iter().filter(|&&w| w).count() >= 2;
         self.rebuild();
@@ -313,30 +361,17 @@ impl Engine {
         list.builds = self.list.builds + 1;
         let map = list.map_from(&self.list);
         let old = std::mem::take(&mut self.slots);
-        let carried_history = old
-            .iter()
-            .filter(|s| s.flags & (CONTACT | BOND) != 0)
-            .count();
-        let (mass, wet) = (&self.mass, &self.p.wet);
-        let prm = &self.params;
+        let carried_history = old.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
+        let wet = &self.p.wet;
+        let table = &self.pair_table;
+        let this = &*self;
         let slots: Vec<Slot> = (0..list.len())
             .into_par_iter()
             .with_min_len(1024)
             .map(|s| {
                 let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
-                let meff = physics::effective_mass(mass[i], mass[j]);
-                let mut slot = Slot {
-                    meff,
-                    gn: physics::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
-                    gt: physics::effective_damping(
-                        prm.gamma_t,
-                        2.0 / 7.0 * meff,
-                        prm.dt,
-                        prm.viscous,
-                    ),
-                    flags: if wet[i] && wet[j] { WETPAIR } else { 0 },
-                    ..Default::default()
-                };
+                let (meff, gn, gt) = table.get(i, j, this);
+                let mut slot = Slot { meff, gn, gt, flags: if wet[i] && wet[j] { WETPAIR } else { 0 }, ..Default::default() };
                 let m = map[s];
                 if m != u32::MAX {
                     let o = &old[m as usize];
@@ -350,10 +385,7 @@ impl Engine {
                 slot
             })
             .collect();
-        let kept = slots
-            .iter()
-            .filter(|s| s.flags & (CONTACT | BOND) != 0)
-            .count();
+        let kept = slots.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
         self.lost_history += carried_history.saturating_sub(kept) as u64;
         self.slots = slots;
         self.out = vec![SlotOut::default(); list.len()];
@@ -394,20 +426,16 @@ impl Engine {
             }
         });
         let slots = &self.slots;
-        self.nbonds
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(ROWS_PER_TASK)
-            .for_each(|(i, nb)| {
-                let mut c = 0;
-                for k in list.row(i) {
-                    c += (slots[k].flags & BOND != 0) as u32;
-                }
-                for &k in list.reverse(i) {
-                    c += (slots[k as usize].flags & BOND != 0) as u32;
-                }
-                *nb = c;
-            });
+        self.nbonds.par_iter_mut().enumerate().with_min_len(ROWS_PER_TASK).for_each(|(i, nb)| {
+            let mut c = 0;
+            for k in list.row(i) {
+                c += (slots[k].flags & BOND != 0) as u32;
+            }
+            for &k in list.reverse(i) {
+                c += (slots[k as usize].flags & BOND != 0) as u32;
+            }
+            *nb = c;
+        });
     }
 
     /// Pair forces into the per-slot outputs (MODEL.md 3-6), bond liquid (MODEL.md 4 c).
@@ -418,101 +446,79 @@ impl Engine {
         let list = &self.list;
         let cs = split_rows(&list.start, &mut self.slots, ROWS_PER_TASK);
         let co = split_rows(&list.start, &mut self.out, ROWS_PER_TASK);
-        cs.into_par_iter()
-            .zip(co)
-            .for_each(|((rows, slots), (_, outs))| {
-                let base = list.start[rows.start] as usize;
-                for i in rows {
-                    let (ri, rad_i) = (pos[i], radius[i]);
-                    for k in list.row(i) {
-                        let j = list.nbr[k] as usize;
-                        let s = &mut slots[k - base];
-                        let o = &mut outs[k - base];
-                        let rsum = rad_i + radius[j];
-                        let bonded = s.flags & BOND != 0;
-                        let d2 = (pos[j] - ri).length_squared();
-                        if d2 >= rsum * rsum && !bonded {
-                            // Apart and unbonded: the spring is deleted (MODEL.md 3).
-                            s.flags &= !CONTACT;
-                            s.xi = DVec3::ZERO;
-                            *o = SlotOut::default();
-                            continue;
-                        }
-                        let kin = physics::pair_kinematics(
-                            ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j],
-                        );
-                        let mut f_normal = 0.0;
-                        let mut ft = DVec3::ZERO;
-                        let mut c_lub_eff = 0.0;
-                        let c_lub = if bonded && prm.viscosity > 0.0 {
-                            physics::lubrication_coefficient(
-                                (rad_i * radius[j]).sqrt(),
-                                prm.viscosity,
-                                kin.delta,
-                                prm.delta0,
-                            )
-                        } else {
-                            0.0
-                        };
-                        if kin.delta < 0.0 {
-                            // Dashpot and lubrication act together on the same relative speed,
-                            // so the exponential treatment applies to their sum (MODEL.md 6).
-                            let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
-                                let c = prm.gamma_n + c_lub;
-                                let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
-                                c_lub_eff = ce * c_lub / c;
-                                ce * prm.gamma_n / c
-                            } else {
-                                c_lub_eff = c_lub;
-                                s.gn
-                            };
-                            let fnc = physics::normal_contact_force(
-                                prm.kn,
-                                gn,
-                                kin.delta,
-                                kin.vn,
-                                prm.clamp_normal,
-                            );
-                            let (f, xi) = physics::tangential_force(
-                                s.xi,
-                                kin.ut,
-                                kin.n,
-                                prm.dt,
-                                prm.kt,
-                                s.gt,
-                                prm.friction,
-                                fnc,
-                            );
-                            ft = f;
-                            s.xi = xi;
-                            s.flags |= CONTACT;
-                            f_normal += fnc;
-                        } else {
-                            s.flags &= !CONTACT;
-                            s.xi = DVec3::ZERO;
-                            if c_lub > 0.0 {
-                                c_lub_eff =
-                                    physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
-                            }
-                        }
-                        if bonded {
-                            let vb =
-                                physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                            s.vb = vb;
-                            let pr = physics::pair_radii(rad_i, radius[j]);
-                            let d_rupt = physics::rupture_distance(prm.theta, vb);
-                            let lambda =
-                                physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-                            f_normal += physics::capillary_force(
-                                prm.kappa, pr.rg, kin.delta, lambda, d_rupt,
-                            );
-                            f_normal += c_lub_eff * kin.vn;
-                        }
-                        o.f = -f_normal * kin.n + ft;
-                        o.tq = kin.n.cross(ft);
+        cs.into_par_iter().zip(co).for_each(|((rows, slots), (_, outs))| {
+            let base = list.start[rows.start] as usize;
+            for i in rows {
+                let (ri, rad_i) = (pos[i], radius[i]);
+                for k in list.row(i) {
+                    let j = list.nbr[k] as usize;
+                    let s = &mut slots[k - base];
+                    let o = &mut outs[k - base];
+                    let rsum = rad_i + radius[j];
+                    let bonded = s.flags & BOND != 0;
+                    let d2 = (pos[j] - ri).length_squared();
+                    if d2 >= rsum * rsum && !bonded {
+                        // Apart and unbonded: the spring is deleted (MODEL.md 3).
+                        s.flags &= !CONTACT;
+                        s.xi = DVec3::ZERO;
+                        *o = SlotOut::default();
+                        continue;
                     }
+                    let kin =
+                        physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
+                    let mut f_normal = 0.0;
+                    let mut ft = DVec3::ZERO;
+                    let mut c_lub_eff = 0.0;
+                    let c_lub = if bonded && prm.viscosity > 0.0 {
+                        physics::lubrication_coefficient(
+                            (rad_i * radius[j]).sqrt(),
+                            prm.viscosity,
+                            kin.delta,
+                            prm.delta0,
+                        )
+                    } else {
+                        0.0
+                    };
+                    if kin.delta < 0.0 {
+                        // Dashpot and lubrication act together on the same relative speed,
+                        // so the exponential treatment applies to their sum (MODEL.md 6).
+                        let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
+                            let c = prm.gamma_n + c_lub;
+                            let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
+                            c_lub_eff = ce * c_lub / c;
+                            ce * prm.gamma_n / c
+                        } else {
+                            c_lub_eff = c_lub;
+                            s.gn
+                        };
+                        let fnc = physics::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
+                        let (f, xi) =
+                            physics::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
+                        ft = f;
+                        s.xi = xi;
+                        s.flags |= CONTACT;
+                        f_normal += fnc;
+                    } else {
+                        s.flags &= !CONTACT;
+                        s.xi = DVec3::ZERO;
+                        if c_lub > 0.0 {
+                            c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
+                        }
+                    }
+                    if bonded {
+                        let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+                        s.vb = vb;
+                        let pr = physics::pair_radii(rad_i, radius[j]);
+                        let d_rupt = physics::rupture_distance(prm.theta, vb);
+                        let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                        f_normal += physics::capillary_force(prm.kappa, pr.rg, kin.delta, lambda, d_rupt);
+                        f_normal += c_lub_eff * kin.vn;
+                    }
+                    o.f = -f_normal * kin.n + ft;
+                    o.tq = kin.n.cross(ft);
                 }
-            });
+            }
+        });
     }
 
     /// Per particle: walls, gather of pair forces, gravity. With `kick`, also the second
@@ -521,7 +527,9 @@ impl Engine {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
         let drum = self.drum.as_ref();
-        let phase = drum.map(|d| d.phase(self.time)).unwrap_or(0.0);
+        let pose = drum.map(|d| d.pose(d.phase(self.time)));
+        let pose = pose.as_ref();
+
         let list = &self.list;
         let out = &self.out;
         let (pos, radius) = (&self.p.pos, &self.p.radius);
@@ -550,9 +558,7 @@ impl Engine {
                 }
                 let mut t = radius[i] * tq;
                 if let Some(d) = drum {
-                    let (wf, wt) = wall_forces(
-                        d, phase, prm, pos[i], *v, *w, radius[i], wall_gn[i], wall_gt[i], hist,
-                    );
+                    let (wf, wt) = wall_forces(d, pose.unwrap(), prm, pos[i], *v, *w, radius[i], wall_gn[i], wall_gt[i], hist);
                     f += wf;
                     t += wt;
                 }
@@ -575,15 +581,13 @@ impl Engine {
     pub fn step(&mut self) -> Result<(), Instability> {
         let dt = self.params.dt;
         let half = 0.5 * dt;
+        let t0 = Instant::now();
         // Half kick with the previous forces, then drift.
         let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
         let (force, torque, radius) = (&self.force, &self.torque, &self.p.radius);
         let drum = self.drum.as_ref();
-        let bad = (
-            self.p.pos.par_iter_mut(),
-            self.p.vel.par_iter_mut(),
-            self.p.omega.par_iter_mut(),
-        )
+        let ref_pos = &self.list.ref_pos;
+        let (bad, moved2) = (self.p.pos.par_iter_mut(), self.p.vel.par_iter_mut(), self.p.omega.par_iter_mut())
             .into_par_iter()
             .enumerate()
             .with_min_len(ROWS_PER_TASK)
@@ -601,14 +605,10 @@ impl Engine {
                 } else {
                     0
                 };
-                if code == 0 {
-                    u64::MAX
-                } else {
-                    ((i as u64) << 2) | code
-                }
+                let moved2 = (*r - ref_pos[i]).length_squared();
+                (if code == 0 { u64::MAX } else { ((i as u64) << 2) | code }, moved2)
             })
-            .min()
-            .unwrap_or(u64::MAX);
+            .reduce(|| (u64::MAX, 0.0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         self.step += 1;
         self.time = self.step as f64 * dt;
         if bad != u64::MAX {
@@ -622,20 +622,27 @@ impl Engine {
                 ),
                 _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
             };
-            return Err(Instability {
-                step: self.step,
-                time: self.time,
-                particle: self.p.id[i],
-                reason,
-            });
+            return Err(Instability { step: self.step, time: self.time, particle: self.p.id[i], reason });
         }
+        let t1 = Instant::now();
         let half_skin = 0.5 * self.skin;
-        if self.list.max_displacement2(&self.p.pos) > half_skin * half_skin {
+        if moved2 > half_skin * half_skin {
+
             self.rebuild();
         }
+        let t2 = Instant::now();
         self.update_bonds();
+        let t3 = Instant::now();
         self.pair_forces();
+        let t4 = Instant::now();
         self.gather(true);
+        let t5 = Instant::now();
+        let tm = &mut self.timings;
+        tm.drift += (t1 - t0).as_secs_f64();
+        tm.neighbor += (t2 - t1).as_secs_f64();
+        tm.bonds += (t3 - t2).as_secs_f64();
+        tm.pairs += (t4 - t3).as_secs_f64();
+        tm.gather += (t5 - t4).as_secs_f64();
         Ok(())
     }
 
@@ -677,18 +684,10 @@ impl Engine {
             .filter(|(_, s)| s.flags & BOND != 0)
             .map(|(k, _)| {
                 let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
-                physics::bond_volume(
-                    self.liquid[i],
-                    self.nbonds[i],
-                    self.liquid[j],
-                    self.nbonds[j],
-                )
+                physics::bond_volume(self.liquid[i], self.nbonds[i], self.liquid[j], self.nbonds[j])
             })
             .sum();
-        let films: f64 = (0..self.len())
-            .filter(|&i| self.nbonds[i] == 0)
-            .map(|i| self.liquid[i])
-            .sum();
+        let films: f64 = (0..self.len()).filter(|&i| self.nbonds[i] == 0).map(|i| self.liquid[i]).sum();
         bonds + films
     }
 
@@ -698,12 +697,7 @@ impl Engine {
     }
 
     pub fn momentum(&self) -> DVec3 {
-        self.p
-            .vel
-            .iter()
-            .zip(&self.mass)
-            .map(|(v, m)| *m * *v)
-            .sum()
+        self.p.vel.iter().zip(&self.mass).map(|(v, m)| *m * *v).sum()
     }
 
     /// Kinetic, rotational, elastic (springs) and gravitational energy.
@@ -717,21 +711,16 @@ impl Engine {
         }
         for (k, s) in self.slots.iter().enumerate() {
             let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
-            let delta =
-                (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];
+            let delta = (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];
             if delta < 0.0 {
                 e.elastic += 0.5 * prm.kn * delta * delta + 0.5 * prm.kt * s.xi.length_squared();
             }
         }
         if let Some(d) = &self.drum {
-            let phase = d.phase(self.time);
-            let mut c = [WallContact {
-                wall: 0,
-                n: DVec3::ZERO,
-                delta: 0.0,
-            }; 4];
+            let pose = d.pose(d.phase(self.time));
+            let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
             for i in 0..self.len() {
-                let m = d.contacts(self.p.pos[i], self.p.radius[i], phase, &mut c);
+                let m = d.contacts(self.p.pos[i], self.p.radius[i], &pose, &mut c);
                 for w in &c[..m] {
                     e.elastic += 0.5 * prm.kn * w.delta * w.delta;
                 }
@@ -761,7 +750,7 @@ impl Engine {
 #[inline]
 fn wall_forces(
     d: &Drum,
-    phase: f64,
+    pose: &DrumPose,
     prm: &Params,
     r: DVec3,
     v: DVec3,
@@ -771,13 +760,15 @@ fn wall_forces(
     gt: f64,
     hist: &mut WallHistory,
 ) -> (DVec3, DVec3) {
-    let mut c = [WallContact {
-        wall: 0,
-        n: DVec3::ZERO,
-        delta: 0.0,
-    }; 4];
-    let m = d.contacts(r, radius, phase, &mut c);
+    let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+    let m = d.contacts(r, radius, pose, &mut c);
+    if m == 0 {
+        // The common case: no wall, nothing to remember (and no 100-byte copy).
+        hist.n = 0;
+        return (DVec3::ZERO, DVec3::ZERO);
+    }
     let mut f = DVec3::ZERO;
+
     let mut t = DVec3::ZERO;
     let mut next = WallHistory::default();
     for wc in &c[..m.min(WALL_SLOTS)] {
@@ -786,12 +777,8 @@ fn wall_forces(
         let vn = u.dot(wc.n);
         let ut = u - vn * wc.n;
         let fnc = physics::normal_contact_force(prm.kn, gn, wc.delta, vn, prm.clamp_normal);
-        let old = (0..hist.n as usize)
-            .find(|&q| hist.wall[q] == wc.wall)
-            .map(|q| hist.xi[q])
-            .unwrap_or(DVec3::ZERO);
-        let (ft, xi) =
-            physics::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
+        let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wc.wall).map(|q| hist.xi[q]).unwrap_or(DVec3::ZERO);
+        let (ft, xi) = physics::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
         let q = next.n as usize;
         next.wall[q] = wc.wall;
         next.xi[q] = xi;

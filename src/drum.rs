@@ -78,6 +78,11 @@ impl Drum {
         r.x * r.x + r.z * r.z > rr * rr || r.y.abs() > 0.5 * self.length
     }
 
+    /// The facets' orientation at a phase, computed once per step for every contact test.
+    pub fn pose(&self, phase: f64) -> DrumPose {
+        DrumPose { phase, facets: (0..self.facets).map(|k| self.facet_frame(k, phase)).collect() }
+    }
+
     /// Whether a centre lies inside the facet prism at the given phase (for validating
     /// explicit particles).
     pub fn contains(&self, r: DVec3, phase: f64) -> bool {
@@ -106,7 +111,8 @@ impl Drum {
     /// prism a centre is never past both ends of two neighbouring facets, so an edge is
     /// never counted twice.
     #[inline]
-    pub fn contacts(&self, r: DVec3, radius: f64, phase: f64, out: &mut [WallContact; 4]) -> usize {
+    pub fn contacts(&self, r: DVec3, radius: f64, pose: &DrumPose, out: &mut [WallContact; 4]) -> usize {
+        let phase = pose.phase;
         let mut count = 0;
         let rp2 = r.x * r.x + r.z * r.z;
         let reach = self.apothem - radius;
@@ -118,7 +124,7 @@ impl Drum {
             let nf = self.facets as i64;
             for dk in [-1i64, 0, 1] {
                 let k = (k0 + dk).rem_euclid(nf) as u32;
-                let (o, t) = self.facet_frame(k, phase);
+                let (o, t) = pose.facets[k as usize];
                 let s = r.x * t.x + r.z * t.z;
                 let depth = self.apothem - (r.x * o.x + r.z * o.z);
                 let off = s - s.clamp(-self.half_chord, self.half_chord);
@@ -137,20 +143,12 @@ impl Drum {
         let h = 0.5 * self.length;
         let dp = h - r.y - radius;
         if dp < 0.0 {
-            out[count] = WallContact {
-                wall: self.facets,
-                n: DVec3::Y,
-                delta: dp,
-            };
+            out[count] = WallContact { wall: self.facets, n: DVec3::Y, delta: dp };
             count += 1;
         }
         let dm = h + r.y - radius;
         if dm < 0.0 {
-            out[count] = WallContact {
-                wall: self.facets + 1,
-                n: -DVec3::Y,
-                delta: dm,
-            };
+            out[count] = WallContact { wall: self.facets + 1, n: -DVec3::Y, delta: dm };
             count += 1;
         }
         count
@@ -158,52 +156,47 @@ impl Drum {
 
     /// Drum volume (m^3) of the faceted prism.
     pub fn volume(&self) -> f64 {
-        0.5 * self.facets as f64
-            * self.diameter
-            * self.diameter
-            * 0.25
-            * self.facet_angle.sin()
-            * self.length
+        0.5 * self.facets as f64 * self.diameter * self.diameter * 0.25 * self.facet_angle.sin() * self.length
     }
 }
 
+/// A drum's facet normals and tangents at one phase (see `Drum::pose`).
+#[derive(Debug, Clone)]
+pub struct DrumPose {
+    pub phase: f64,
+    facets: Vec<(DVec3, DVec3)>,
+}
+
 #[cfg(test)]
+
 mod tests {
     use super::*;
 
     #[test]
     fn a_resting_sphere_touches_exactly_the_facet_below_it() {
         let d = Drum::new(1.0, 1.0, 48, 0.0);
-        let mut out = [WallContact {
-            wall: 0,
-            n: DVec3::ZERO,
-            delta: 0.0,
-        }; 4];
+        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
         // Facet 11's midpoint is at (11.5 * 7.5) degrees from +x towards -z.
         let a = 11.5 * d.facet_angle;
         let r = DVec3::new(a.cos(), 0.0, -a.sin()) * (d.apothem - 0.009);
-        assert_eq!(d.contacts(r, 0.01, 0.0, &mut out), 1);
+        assert_eq!(d.contacts(r, 0.01, &d.pose(0.0), &mut out), 1);
         assert_eq!(out[0].wall, 11);
         assert!((out[0].delta + 0.001).abs() < 1e-12);
         // The same point turned with the drum touches the same facet.
         let ph = 0.3;
         let rt = DVec3::new((a + ph).cos(), 0.0, -(a + ph).sin()) * (d.apothem - 0.009);
-        assert_eq!(d.contacts(rt, 0.01, ph, &mut out), 1);
+        assert_eq!(d.contacts(rt, 0.01, &d.pose(ph), &mut out), 1);
         assert_eq!(out[0].wall, 11);
     }
 
     #[test]
     fn near_a_vertex_both_facets_are_found() {
         let d = Drum::new(1.0, 1.0, 12, 0.0);
-        let mut out = [WallContact {
-            wall: 0,
-            n: DVec3::ZERO,
-            delta: 0.0,
-        }; 4];
+        let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
         // Just inside vertex 3, a sphere of radius 0.05 overlaps facets 2 and 3.
         let a = 3.0 * d.facet_angle;
         let r = DVec3::new(a.cos(), 0.0, -a.sin()) * 0.46;
-        let n = d.contacts(r, 0.05, 0.0, &mut out);
+        let n = d.contacts(r, 0.05, &d.pose(0.0), &mut out);
         let walls: Vec<u32> = out[..n].iter().map(|c| c.wall).collect();
         assert_eq!(walls, vec![2, 3]);
     }

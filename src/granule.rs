@@ -9,10 +9,7 @@ pub struct UnionFind {
 
 impl UnionFind {
     pub fn new(n: usize) -> UnionFind {
-        UnionFind {
-            parent: (0..n as u32).collect(),
-            size: vec![1; n],
-        }
+        UnionFind { parent: (0..n as u32).collect(), size: vec![1; n] }
     }
 
     pub fn find(&mut self, mut a: u32) -> u32 {
@@ -54,15 +51,7 @@ pub fn label_components(n: usize, bonds: &[(u32, u32)]) -> Vec<i64> {
             min_of_root[r] = min_of_root[r].min(i);
         }
     }
-    (0..n as u32)
-        .map(|i| {
-            if bonded[i as usize] {
-                min_of_root[uf.find(i) as usize] as i64
-            } else {
-                -1
-            }
-        })
-        .collect()
+    (0..n as u32).map(|i| if bonded[i as usize] { min_of_root[uf.find(i) as usize] as i64 } else { -1 }).collect()
 }
 
 /// One row of `granule.csv`.
@@ -97,12 +86,7 @@ impl GranuleTracker {
         for &s in seed {
             member[s as usize] = true;
         }
-        GranuleTracker {
-            seed: seed.to_vec(),
-            member,
-            accreted: 0,
-            eroded: 0,
-        }
+        GranuleTracker { seed: seed.to_vec(), member, accreted: 0, eroded: 0 }
     }
 
     pub fn seed_len(&self) -> usize {
@@ -115,11 +99,7 @@ impl GranuleTracker {
         let mut counts: std::collections::BTreeMap<i64, usize> = Default::default();
         for &s in &self.seed {
             // A singleton is labelled by its own index (distinct from every component).
-            let l = if labels[s as usize] >= 0 {
-                labels[s as usize]
-            } else {
-                -(s as i64) - 2
-            };
+            let l = if labels[s as usize] >= 0 { labels[s as usize] } else { -(s as i64) - 2 };
             *counts.entry(l).or_insert(0) += 1;
         }
         let mut best = (0usize, i64::MAX);

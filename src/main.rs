@@ -8,11 +8,7 @@ use wetdem::run::{execute, RunError, RunOptions};
 use wetdem::scene;
 
 #[derive(Parser)]
-#[command(
-    name = "wetdem",
-    version,
-    about = "DEM of wet granular media in a rotating drum"
-)]
+#[command(name = "wetdem", version, about = "DEM of wet granular media in a rotating drum")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -74,10 +70,7 @@ fn main() -> ExitCode {
     });
     match command {
         Command::Info => {
-            println!(
-                "CPU engine: {} threads available (f64, rayon)",
-                rayon::current_num_threads()
-            );
+            println!("CPU engine: {} threads available (f64, rayon)", rayon::current_num_threads());
             println!("GPU engine: not built yet; `--backend auto` uses the CPU engine");
             ExitCode::SUCCESS
         }
@@ -100,15 +93,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Run {
-            scene,
-            backend,
-            out,
-            sets,
-            force,
-            threads,
-            quiet,
-        } => {
+        Command::Run { scene, backend, out, sets, force, threads, quiet } => {
             if backend == Backend::Gpu {
                 eprintln!("error: --backend gpu: the GPU engine is not available yet in this build; use --backend cpu (or auto)");
                 return ExitCode::from(2);
@@ -117,16 +102,7 @@ fn main() -> ExitCode {
                 Ok(v) => v,
                 Err(code) => return code,
             };
-            match execute(
-                &sc,
-                &src,
-                &RunOptions {
-                    out,
-                    force,
-                    quiet,
-                    threads,
-                },
-            ) {
+            match execute(&sc, &src, &RunOptions { out, force, quiet, threads }) {
                 Ok(r) => {
                     println!("results in {}", r.dir.display());
                     ExitCode::SUCCESS
@@ -145,10 +121,7 @@ fn main() -> ExitCode {
 }
 
 /// Load a scene file, or the built-in quick scene; a bad one is reported (exit 2).
-fn load(
-    scene: &Option<PathBuf>,
-    sets: &[String],
-) -> Result<(scene::Scene, scene::Source), ExitCode> {
+fn load(scene: &Option<PathBuf>, sets: &[String]) -> Result<(scene::Scene, scene::Source), ExitCode> {
     let parsed = match scene {
         Some(p) => scene::load_scene(p, sets),
         None => scene::parse_scene("quick", scene::QUICK_SCENE, sets),

@@ -63,10 +63,7 @@ impl NeighborList {
 
     /// Whether any particle has moved more than half the skin since the build.
     pub fn max_displacement2(&self, pos: &[DVec3]) -> f64 {
-        pos.par_iter()
-            .zip(self.ref_pos.par_iter())
-            .map(|(p, q)| (*p - *q).length_squared())
-            .reduce(|| 0.0, f64::max)
+        pos.par_iter().zip(self.ref_pos.par_iter()).map(|(p, q)| (*p - *q).length_squared()).reduce(|| 0.0, f64::max)
     }
 
     /// Build from scratch.
@@ -100,16 +97,7 @@ impl NeighborList {
             rslot[fill[j as usize] as usize] = s as u32;
             fill[j as usize] += 1;
         }
-        NeighborList {
-            start,
-            nbr,
-            rstart,
-            rslot,
-            owner,
-            ref_pos: input.pos.to_vec(),
-            skin,
-            builds: 1,
-        }
+        NeighborList { start, nbr, rstart, rslot, owner, ref_pos: input.pos.to_vec(), skin, builds: 1 }
     }
 
     /// For each slot of `self`, the slot of `old` holding the same pair (u32::MAX if new).
@@ -122,11 +110,7 @@ impl NeighborList {
             let base = self.start[rows.start] as usize;
             for i in rows {
                 let new_row = self.row(i);
-                let old_row = if i + 1 < old.start.len() {
-                    old.row(i)
-                } else {
-                    0..0
-                };
+                let old_row = if i + 1 < old.start.len() { old.row(i) } else { 0..0 };
                 let mut o = old_row.start;
                 for s in new_row {
                     let j = self.nbr[s];
@@ -169,11 +153,7 @@ pub fn split_rows<'a, T>(
 /// The distance below which a pair is listed.
 fn pair_cutoff(input: &SearchInput, i: usize, j: usize, skin: f64) -> f64 {
     let (li, lj) = (input.liquid[i], input.liquid[j]);
-    let extra = if li > 0.0 && lj > 0.0 {
-        input.reach_coef * (li + lj).cbrt()
-    } else {
-        0.0
-    };
+    let extra = if li > 0.0 && lj > 0.0 { input.reach_coef * (li + lj).cbrt() } else { 0.0 };
     input.radius[i] + input.radius[j] + extra + skin
 }
 
@@ -202,18 +182,10 @@ fn candidate_rows(input: &SearchInput, skin: f64) -> Vec<Vec<u32>> {
         }
         cell *= 1.5;
     }
-    let dims = [
-        (span.x / cell) as usize + 1,
-        (span.y / cell) as usize + 1,
-        (span.z / cell) as usize + 1,
-    ];
+    let dims = [(span.x / cell) as usize + 1, (span.y / cell) as usize + 1, (span.z / cell) as usize + 1];
     let cell_of = |p: DVec3| -> [usize; 3] {
         let c = (p - lo) / cell;
-        [
-            (c.x as usize).min(dims[0] - 1),
-            (c.y as usize).min(dims[1] - 1),
-            (c.z as usize).min(dims[2] - 1),
-        ]
+        [(c.x as usize).min(dims[0] - 1), (c.y as usize).min(dims[1] - 1), (c.z as usize).min(dims[2] - 1)]
     };
     let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
     let ncell = dims[0] * dims[1] * dims[2];
@@ -291,10 +263,6 @@ pub fn brute_force_pairs(input: &SearchInput, skin: f64) -> Vec<(u32, u32)> {
 impl NeighborList {
     /// Every listed pair, (i, j) with i < j, in row order.
     pub fn pairs(&self) -> Vec<(u32, u32)> {
-        self.nbr
-            .iter()
-            .zip(&self.owner)
-            .map(|(&j, &i)| (i, j))
-            .collect()
+        self.nbr.iter().zip(&self.owner).map(|(&j, &i)| (i, j)).collect()
     }
 }

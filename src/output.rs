@@ -90,27 +90,11 @@ pub fn state_csv(e: &Engine, labels: &[i64]) -> String {
     s.push_str("id,x,y,z,vx,vy,vz,wx,wy,wz,radius,wet,granule\n");
     for i in order {
         let (r, v, w) = (p.pos[i], p.vel[i], p.omega[i]);
-        let label = if labels[i] >= 0 {
-            p.id[labels[i] as usize] as i64
-        } else {
-            -1
-        };
+        let label = if labels[i] >= 0 { p.id[labels[i] as usize] as i64 } else { -1 };
         let _ = writeln!(
             s,
             "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{}",
-            p.id[i],
-            r.x,
-            r.y,
-            r.z,
-            v.x,
-            v.y,
-            v.z,
-            w.x,
-            w.y,
-            w.z,
-            p.radius[i],
-            p.wet[i] as u8,
-            label
+            p.id[i], r.x, r.y, r.z, v.x, v.y, v.z, w.x, w.y, w.z, p.radius[i], p.wet[i] as u8, label
         );
     }
     s
@@ -125,10 +109,7 @@ pub struct GranuleLog {
 
 impl GranuleLog {
     pub fn new() -> GranuleLog {
-        GranuleLog {
-            text: "step,time,rotations,n_g,accreted,eroded,bonds,free_wet\n".into(),
-            rows: Vec::new(),
-        }
+        GranuleLog { text: "step,time,rotations,n_g,accreted,eroded,bonds,free_wet\n".into(), rows: Vec::new() }
     }
 
     pub fn push(&mut self, step: u64, time: f64, rotations: f64, s: GranuleSample) {

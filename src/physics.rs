@@ -122,11 +122,7 @@ pub fn tangential_force(
     let t2 = trial.length_squared();
     if t2 > limit * limit {
         let ft = trial * (limit / t2.sqrt());
-        let s_slip = if kt > 0.0 {
-            -(ft + gamma_t * ut) / kt
-        } else {
-            DVec3::ZERO
-        };
+        let s_slip = if kt > 0.0 { -(ft + gamma_t * ut) / kt } else { DVec3::ZERO };
         (ft, s_slip)
     } else {
         (trial, s)
@@ -195,16 +191,8 @@ pub struct PairRadii {
 
 #[inline(always)]
 pub fn pair_radii(radius_i: f64, radius_j: f64) -> PairRadii {
-    let (a, b) = if radius_i <= radius_j {
-        (radius_i, radius_j)
-    } else {
-        (radius_j, radius_i)
-    };
-    PairRadii {
-        rg: (a * b).sqrt(),
-        rh: 2.0 * a * b / (a + b),
-        ratio: b / a,
-    }
+    let (a, b) = if radius_i <= radius_j { (radius_i, radius_j) } else { (radius_j, radius_i) };
+    PairRadii { rg: (a * b).sqrt(), rh: 2.0 * a * b / (a + b), ratio: b / a }
 }
 
 /// Coefficient of restitution of the linear spring-dashpot for damping ratio `zeta`

@@ -87,10 +87,9 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             (Some(b), d) => {
                 let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
                 if b.classes == 1 && b.size_ratio != 1.0 {
-                    return Err(src.error(
-                        "bed.classes",
-                        "one size class needs bed.size_ratio = 1 (or give 2 or more classes)",
-                    ));
+                    return Err(
+                        src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)")
+                    );
                 }
                 let counts = bed::class_counts(b.count, &dia);
                 let solid = bed::solid_volume(&dia, &counts);
@@ -129,10 +128,9 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             (None, fr) => {
                 let fr = fr.unwrap_or(0.5);
                 if g.length() == 0.0 && fr > 0.0 {
-                    return Err(src.error(
-                        "drum.froude",
-                        "a Froude number needs gravity; give drum.omega (rad/s) instead",
-                    ));
+                    return Err(
+                        src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead")
+                    );
                 }
                 Drum::omega_from_froude(fr, g.length(), diameter)
             }
@@ -140,27 +138,17 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         drum = Some(Drum::new(diameter, length, ds.facets, omega));
     }
     if let (Some(plan), Some(d)) = (&bed_plan, &drum) {
-        let (pos, rad) = bed::pour(d, &plan.class_diameters, &plan.class_counts, plan.seed)
-            .map_err(|m| src.error("bed.fill", m))?;
+        let (pos, rad) =
+            bed::pour(d, &plan.class_diameters, &plan.class_counts, plan.seed).map_err(|m| src.error("bed.fill", m))?;
         for (p, r) in pos.into_iter().zip(rad) {
             particles.push(p, DVec3::ZERO, DVec3::ZERO, r, false);
         }
     }
     for p in &s.particles {
-        particles.push(
-            DVec3::from_array(p.pos),
-            DVec3::from_array(p.vel),
-            DVec3::from_array(p.omega),
-            p.radius,
-            p.wet,
-        );
+        particles.push(DVec3::from_array(p.pos), DVec3::from_array(p.vel), DVec3::from_array(p.omega), p.radius, p.wet);
     }
     let rmax = particles.radius.iter().cloned().fold(0.0, f64::max);
-    let rmin = particles
-        .radius
-        .iter()
-        .cloned()
-        .fold(f64::INFINITY, f64::min);
+    let rmin = particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
     if let Some(d) = &drum {
         if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
             return Err(src.error(
@@ -208,12 +196,9 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     };
     // A bed is dry while it is checked here but will be wet: check as if all were wet.
     let all_wet;
-    let stab_input = if bed_plan.is_some() {
+    let stab_input = if bed_plan.as_ref().is_some_and(|b| b.granule + b.free_wet >= 2) {
         all_wet = vec![true; particles.len()];
-        StabilityInput {
-            wet: &all_wet,
-            ..stab_input
-        }
+        StabilityInput { wet: &all_wet, ..stab_input }
     } else {
         stab_input
     };
@@ -231,12 +216,7 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         (Some(n), _) => n,
         (None, Some(r)) => match steps_per_rotation {
             Some(spr) => (r * spr).ceil() as u64,
-            None => {
-                return Err(src.error(
-                    "time.rotations",
-                    "the drum does not turn (omega = 0); use time.steps",
-                ))
-            }
+            None => return Err(src.error("time.rotations", "the drum does not turn (omega = 0); use time.steps")),
         },
         _ => unreachable!("validated"),
     };
@@ -254,30 +234,18 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     }
     let sample_every = match (s.output.granule_every, steps_per_rotation) {
         (Some(n), _) => Some(n),
-        (None, Some(spr)) => {
-            Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1))
-        }
+        (None, Some(spr)) => Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1)),
         (None, None) => None,
     };
     if bed_plan.is_some() && sample_every.is_none() {
-        return Err(src.error(
-            "output.granule_every",
-            "missing: the drum does not turn, so give granule samples in steps",
-        ));
+        return Err(
+            src.error("output.granule_every", "missing: the drum does not turn, so give granule samples in steps")
+        );
     }
     let params = Params::new(m, l, d_min, dt, s.time.viscous, g);
     let skin = s.numerics.skin * d_min;
     let engine = Engine::new(particles, params, drum, m.density, l.liquid_content, skin);
-    Ok(Setup {
-        engine,
-        margins,
-        dt,
-        steps,
-        steps_per_rotation,
-        sample_every,
-        bed: bed_plan,
-        d_min,
-    })
+    Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
 }
 
 /// The start-up report: particles, drum, Omega, steps per rotation, stability margins
@@ -290,10 +258,7 @@ pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
         e.p.wet.iter().filter(|&&w| w).count(),
         st.d_min,
         st.steps,
-        st.bed
-            .as_ref()
-            .map(|b| format!(" after {} settling steps", b.settle_steps))
-            .unwrap_or_default()
+        st.bed.as_ref().map(|b| format!(" after {} settling steps", b.settle_steps)).unwrap_or_default()
     )];
     if let Some(b) = &st.bed {
         v.push(format!(
@@ -308,9 +273,7 @@ pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
             d.length,
             d.facets,
             d.omega,
-            st.steps_per_rotation
-                .map(|s| format!(", {s:.0} steps per rotation"))
-                .unwrap_or_default()
+            st.steps_per_rotation.map(|s| format!(", {s:.0} steps per rotation")).unwrap_or_default()
         ));
     }
     for line in st.margins.report() {
@@ -353,22 +316,14 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{msg:>10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}",
-                )
-                .unwrap()
-                .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}")
+                    .unwrap()
+                    .progress_chars("=> "),
             );
             b.set_message(label.to_string());
             b
         });
-        Progress {
-            bar,
-            total,
-            next_line: 0,
-            label: label.into(),
-            quiet,
-        }
+        Progress { bar, total, next_line: 0, label: label.into(), quiet }
     }
 
     fn update(&mut self, done: u64, extra: &str) {
@@ -400,11 +355,7 @@ fn log(quiet: bool, s: impl AsRef<str>) {
 
 /// The default output directory: `runs/<scene name>`, numbered when it holds results.
 pub fn default_out_dir(scene_name: &str) -> PathBuf {
-    let stem = Path::new(scene_name)
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("run")
-        .to_string();
+    let stem = Path::new(scene_name).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
     output::fresh_dir(&Path::new("runs").join(stem))
 }
 
@@ -418,12 +369,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     pool.install(|| execute_in_pool(scene, src, opts, pool.current_num_threads()))
 }
 
-fn execute_in_pool(
-    scene: &Scene,
-    src: &Source,
-    opts: &RunOptions,
-    threads: usize,
-) -> Result<RunReport, RunError> {
+fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usize) -> Result<RunReport, RunError> {
     let quiet = opts.quiet;
     let mut st = setup(scene, src)?;
     let dir = match (&opts.out, &scene.output.dir) {
@@ -439,13 +385,8 @@ fn execute_in_pool(
         src.overridden.join(", "),
         st.dt
     );
-    let merged = toml::to_string(scene)
-        .map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
-    output::write_atomic(
-        &dir.join("scene.toml"),
-        format!("{header}{merged}").as_bytes(),
-    )
-    .map_err(io_err)?;
+    let merged = toml::to_string(scene).map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
+    output::write_atomic(&dir.join("scene.toml"), format!("{header}{merged}").as_bytes()).map_err(io_err)?;
 
     log(quiet, format!("wetdem: {} -> {}", src.name, dir.display()));
     for line in startup_report(&st, threads) {
@@ -454,18 +395,11 @@ fn execute_in_pool(
     let e = &mut st.engine;
     let n = e.len();
 
-    let unstable = |e: &Engine,
-                    dir: &Path,
-                    inst: &Instability,
-                    glog: Option<&GranuleLog>,
-                    step0: u64|
-     -> RunError {
+    let unstable = |e: &Engine, dir: &Path, inst: &Instability, glog: Option<&GranuleLog>, step0: u64| -> RunError {
         let labels = label_components(e.len(), &e.bonds());
         let main_step = inst.step.saturating_sub(step0);
-        let _ = output::write_atomic(
-            &dir.join(format!("state_{main_step}.csv")),
-            output::state_csv(e, &labels).as_bytes(),
-        );
+        let _ =
+            output::write_atomic(&dir.join(format!("state_{main_step}.csv")), output::state_csv(e, &labels).as_bytes());
         if let Some(g) = glog {
             let _ = g.write(dir);
         }
@@ -473,10 +407,8 @@ fn execute_in_pool(
             "backend": "cpu", "adapter": null, "exit": "unstable",
             "unstable": { "step": inst.step, "time": inst.time, "particle": inst.particle, "reason": inst.reason },
         });
-        let _ = output::write_atomic(
-            &dir.join("summary.json"),
-            serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
-        );
+        let _ =
+            output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes());
         RunError::Unstable(format!(
             "error: {inst}\n  (what was written so far is kept in {}; a smaller time.dt may help)",
             dir.display()
@@ -489,10 +421,7 @@ fn execute_in_pool(
     let mut seed_point = None;
     if let Some(plan) = &st.bed {
         if plan.settle_steps > 0 {
-            log(
-                quiet,
-                format!("  settling the dry bed: {} steps", plan.settle_steps),
-            );
+            log(quiet, format!("  settling the dry bed: {} steps", plan.settle_steps));
             let mut prog = Progress::new("settling", plan.settle_steps, quiet);
             let t = Instant::now();
             let chunk = (plan.settle_steps / 200).max(1);
@@ -509,29 +438,18 @@ fn execute_in_pool(
             prog.finish();
             settle_seconds = t.elapsed().as_secs_f64();
         }
-        let (seed, free, point) = bed::choose_wet(
-            &e.p.pos,
-            &e.p.radius,
-            plan.granule,
-            plan.free_wet,
-            plan.seed,
-        );
-        for &i in seed.iter().chain(&free) {
-            e.p.wet[i as usize] = true;
+        if plan.granule > 0 {
+            let (seed, free, point) = bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed);
+            for &i in seed.iter().chain(&free) {
+                e.p.wet[i as usize] = true;
+            }
+            e.refresh_wet();
+            tracker = Some(GranuleTracker::new(n, &seed));
+            seed_point = Some(point);
+            log(quiet, format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()));
         }
-        e.refresh_wet();
-        tracker = Some(GranuleTracker::new(n, &seed));
-        seed_point = Some(point);
-        log(
-            quiet,
-            format!(
-                "  wetted {} seed + {} free particles; {} bonds",
-                seed.len(),
-                free.len(),
-                e.bonds().len()
-            ),
-        );
     }
+
     let step0 = e.step;
     let t0 = e.time;
     let liquid_total = e.liquid_total();
@@ -542,23 +460,15 @@ fn execute_in_pool(
                       tracker: &mut Option<GranuleTracker>,
                       glog: &mut Option<GranuleLog>|
      -> Result<(), RunError> {
-        let drift = if liquid_total > 0.0 {
-            (e.liquid_in_bonds_and_films() - liquid_total).abs() / liquid_total
-        } else {
-            0.0
-        };
+        let drift =
+            if liquid_total > 0.0 { (e.liquid_in_bonds_and_films() - liquid_total).abs() / liquid_total } else { 0.0 };
         liquid_drift_max = liquid_drift_max.max(drift);
         if let (Some(t), Some(g)) = (tracker.as_mut(), glog.as_mut()) {
             let bonds = e.bonds();
             let labels = label_components(e.len(), &bonds);
             let s = t.sample(&labels, &e.p.wet, bonds.len());
             let time = e.time - t0;
-            g.push(
-                e.step - step0,
-                time,
-                omega * time / std::f64::consts::TAU,
-                s,
-            );
+            g.push(e.step - step0, time, omega * time / std::f64::consts::TAU, s);
             g.write(&dir).map_err(io_err)?;
         }
         Ok(())
@@ -569,11 +479,7 @@ fn execute_in_pool(
     let mut wall = 0.0;
     let mut done = 0u64;
     let sample_every = st.sample_every.unwrap_or(u64::MAX);
-    let state_every = if scene.output.state_every == 0 {
-        u64::MAX
-    } else {
-        scene.output.state_every
-    };
+    let state_every = if scene.output.state_every == 0 { u64::MAX } else { scene.output.state_every };
     let progress_every = (st.steps / 200).max(1);
     while done < st.steps {
         // Step up to the next event (sample, state file, progress tick).
@@ -599,11 +505,8 @@ fn execute_in_pool(
         }
         if done % state_every == 0 && done != st.steps {
             let labels = label_components(n, &e.bonds());
-            output::write_atomic(
-                &dir.join(format!("state_{done}.csv")),
-                output::state_csv(e, &labels).as_bytes(),
-            )
-            .map_err(io_err)?;
+            output::write_atomic(&dir.join(format!("state_{done}.csv")), output::state_csv(e, &labels).as_bytes())
+                .map_err(io_err)?;
         }
         let extra = glog
             .as_ref()
@@ -614,11 +517,7 @@ fn execute_in_pool(
     }
     prog.finish();
     let labels = label_components(n, &e.bonds());
-    output::write_atomic(
-        &dir.join("state_final.csv"),
-        output::state_csv(e, &labels).as_bytes(),
-    )
-    .map_err(io_err)?;
+    output::write_atomic(&dir.join("state_final.csv"), output::state_csv(e, &labels).as_bytes()).map_err(io_err)?;
     let energy = e.energy();
     let last = glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
     let summary = serde_json::json!({
@@ -634,6 +533,8 @@ fn execute_in_pool(
         "settle_seconds": settle_seconds,
         "particle_steps_per_second": if wall > 0.0 { (n as f64 * st.steps as f64) / wall } else { 0.0 },
         "neighbor_builds": e.list.builds,
+        "phase_seconds": e.timings,
+
         "drum": e.drum.as_ref().map(|d| serde_json::json!({
             "diameter": d.diameter, "length": d.length, "facets": d.facets, "omega": d.omega,
             "steps_per_rotation": st.steps_per_rotation,
@@ -652,11 +553,8 @@ fn execute_in_pool(
         })),
         "exit": "ok",
     });
-    output::write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
-    )
-    .map_err(io_err)?;
+    output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())
+        .map_err(io_err)?;
     log(
         quiet,
         format!(
@@ -664,8 +562,7 @@ fn execute_in_pool(
             st.steps,
             wall,
             summary["particle_steps_per_second"].as_f64().unwrap_or(0.0),
-            last.map(|s| format!(", N_g {} (+{} -{})", s.n_g, s.accreted, s.eroded))
-                .unwrap_or_default()
+            last.map(|s| format!(", N_g {} (+{} -{})", s.n_g, s.accreted, s.eroded)).unwrap_or_default()
         ),
     );
     Ok(RunReport { dir, summary })

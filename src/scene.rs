@@ -67,9 +67,7 @@ impl<'de> Deserialize<'de> for Dt {
                 if v == "auto" {
                     Ok(Dt::Auto)
                 } else {
-                    Err(E::custom(format!(
-                        "expected a time step in seconds or \"auto\", found \"{v}\""
-                    )))
+                    Err(E::custom(format!("expected a time step in seconds or \"auto\", found \"{v}\"")))
                 }
             }
         }
@@ -257,7 +255,7 @@ pub struct BedSpec {
     /// dry rotations before wetting
     #[serde(default = "one")]
     pub settle_rotations: f64,
-    /// seed granule size (particles)
+    /// seed granule size (particles); 0 with free_wet = 0: a dry bed, no granule tracking
     #[serde(default = "hundred")]
     pub granule: usize,
     /// free wet particles
@@ -286,10 +284,7 @@ pub struct Numerics {
 
 impl Default for Numerics {
     fn default() -> Self {
-        Numerics {
-            skin: default_skin(),
-            threads: 0,
-        }
+        Numerics { skin: default_skin(), threads: 0 }
     }
 }
 
@@ -316,12 +311,7 @@ pub struct Output {
 
 impl Default for Output {
     fn default() -> Self {
-        Output {
-            dir: None,
-            state_every: 0,
-            samples_per_rotation: 10,
-            granule_every: None,
-        }
+        Output { dir: None, state_every: 0, samples_per_rotation: 10, granule_every: None }
     }
 }
 
@@ -355,12 +345,7 @@ impl Source {
     /// The error for `key`, with its line in the file (or naming --set).
     pub fn error(&self, key: &str, message: impl Into<String>) -> SceneError {
         if self.overridden.iter().any(|k| k == key) {
-            return SceneError {
-                key: Some(key.into()),
-                line: None,
-                message: message.into(),
-                source: "--set".into(),
-            };
+            return SceneError { key: Some(key.into()), line: None, message: message.into(), source: "--set".into() };
         }
         SceneError {
             key: Some(key.into()),
@@ -379,10 +364,7 @@ pub fn locate_key(text: &str, key: &str) -> Option<usize> {
         None => ("", key),
     };
     let (table_name, index) = match table.find('[') {
-        Some(p) => (
-            &table[..p],
-            table[p + 1..table.len() - 1].parse::<usize>().ok(),
-        ),
+        Some(p) => (&table[..p], table[p + 1..table.len() - 1].parse::<usize>().ok()),
         None => (table, None),
     };
     let mut current = String::new();
@@ -421,27 +403,15 @@ pub fn locate_key(text: &str, key: &str) -> Option<usize> {
 }
 
 fn line_of_offset(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 /// Parse a `key.path=value` override. The value is read as TOML (numbers, booleans,
 /// strings in quotes, arrays); anything that is not valid TOML is taken as a string.
 pub fn parse_override(s: &str) -> Result<(String, toml::Value), SceneError> {
-    let bad = |m: String| SceneError {
-        key: None,
-        line: None,
-        message: m,
-        source: "--set".into(),
-    };
-    let (k, v) = s.split_once('=').ok_or_else(|| {
-        bad(format!(
-            "`{s}` is not of the form key.path=value (e.g. time.dt=5e-8)"
-        ))
-    })?;
+    let bad = |m: String| SceneError { key: None, line: None, message: m, source: "--set".into() };
+    let (k, v) =
+        s.split_once('=').ok_or_else(|| bad(format!("`{s}` is not of the form key.path=value (e.g. time.dt=5e-8)")))?;
     let k = k.trim();
     if k.is_empty() {
         return Err(bad(format!("`{s}` has no key before '='")));
@@ -458,9 +428,7 @@ fn apply_override(root: &mut toml::Table, key: &str, value: toml::Value) -> Resu
     let parts: Vec<&str> = key.split('.').collect();
     let mut table = root;
     for p in &parts[..parts.len() - 1] {
-        let entry = table
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(Default::default()));
+        let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
         table = match entry {
             toml::Value::Table(t) => t,
             _ => {
@@ -478,11 +446,7 @@ fn apply_override(root: &mut toml::Table, key: &str, value: toml::Value) -> Resu
 }
 
 /// Parse a scene from text, apply overrides, and validate it.
-pub fn parse_scene(
-    name: &str,
-    text: &str,
-    overrides: &[String],
-) -> Result<(Scene, Source), SceneError> {
+pub fn parse_scene(name: &str, text: &str, overrides: &[String]) -> Result<(Scene, Source), SceneError> {
     let file_error = |e: toml::de::Error| SceneError {
         key: None,
         line: e.span().map(|s| line_of_offset(text, s.start)),
@@ -502,19 +466,11 @@ pub fn parse_scene(
         scene = Scene::deserialize(toml::Value::Table(table)).map_err(|e| SceneError {
             key: None,
             line: None,
-            message: format!(
-                "{} (after applying {})",
-                e.message().trim(),
-                overridden.join(", ")
-            ),
+            message: format!("{} (after applying {})", e.message().trim(), overridden.join(", ")),
             source: "--set".into(),
         })?;
     }
-    let source = Source {
-        name: name.to_string(),
-        text: text.to_string(),
-        overridden,
-    };
+    let source = Source { name: name.to_string(), text: text.to_string(), overridden };
     validate(&scene, &source)?;
     Ok((scene, source))
 }
@@ -533,12 +489,7 @@ pub fn load_scene(path: &Path, overrides: &[String]) -> Result<(Scene, Source), 
 /// The built-in default scene (`configs/quick.toml`).
 pub const QUICK_SCENE: &str = include_str!("../configs/quick.toml");
 
-fn check(
-    cond: bool,
-    src: &Source,
-    key: &str,
-    msg: impl FnOnce() -> String,
-) -> Result<(), SceneError> {
+fn check(cond: bool, src: &Source, key: &str, msg: impl FnOnce() -> String) -> Result<(), SceneError> {
     if cond {
         Ok(())
     } else {
@@ -547,25 +498,18 @@ fn check(
 }
 
 fn positive(v: f64, src: &Source, key: &str, unit: &str) -> Result<(), SceneError> {
-    check(v.is_finite() && v > 0.0, src, key, || {
-        format!("must be a positive number of {unit}, got {v}")
-    })
+    check(v.is_finite() && v > 0.0, src, key, || format!("must be a positive number of {unit}, got {v}"))
 }
 
 fn non_negative(v: f64, src: &Source, key: &str, unit: &str) -> Result<(), SceneError> {
-    check(v.is_finite() && v >= 0.0, src, key, || {
-        format!("must be >= 0 {unit}, got {v}")
-    })
+    check(v.is_finite() && v >= 0.0, src, key, || format!("must be >= 0 {unit}, got {v}"))
 }
 
 /// Range checks that do not need the generated geometry (those live in `setup`).
 pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
-    check(
-        s.gravity.iter().all(|g| g.is_finite()),
-        src,
-        "gravity",
-        || format!("must be three finite numbers (m/s^2), got {:?}", s.gravity),
-    )?;
+    check(s.gravity.iter().all(|g| g.is_finite()), src, "gravity", || {
+        format!("must be three finite numbers (m/s^2), got {:?}", s.gravity)
+    })?;
     let m = &s.material;
     positive(m.density, src, "material.density", "kg/m^3")?;
     positive(m.kn, src, "material.kn", "N/m")?;
@@ -582,54 +526,28 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
         l.contact_angle_deg.is_finite() && (0.0..90.0).contains(&l.contact_angle_deg),
         src,
         "liquid.contact_angle_deg",
-        || {
-            format!(
-                "must be in [0, 90) degrees (a wetting liquid), got {}",
-                l.contact_angle_deg
-            )
-        },
+        || format!("must be in [0, 90) degrees (a wetting liquid), got {}", l.contact_angle_deg),
     )?;
     non_negative(l.viscosity, src, "liquid.viscosity", "Pa s")?;
     check(
         l.liquid_content.is_finite() && l.liquid_content > 0.0 && l.liquid_content < 1.0,
         src,
         "liquid.liquid_content",
-        || {
-            format!(
-                "must be in (0, 1) (liquid volume / particle volume), got {}",
-                l.liquid_content
-            )
-        },
+        || format!("must be in (0, 1) (liquid volume / particle volume), got {}", l.liquid_content),
     )?;
-    positive(
-        l.asperity,
-        src,
-        "liquid.asperity",
-        "d_min (it keeps lubrication finite at contact)",
-    )?;
+    positive(l.asperity, src, "liquid.asperity", "d_min (it keeps lubrication finite at contact)")?;
     positive(l.lambda_c, src, "liquid.lambda_c", "(dimensionless)")?;
     let t = &s.time;
     if let Dt::Seconds(dt) = t.dt {
         positive(dt, src, "time.dt", "seconds (or \"auto\")")?;
     }
-    positive(
-        t.steps_per_collision,
-        src,
-        "time.steps_per_collision",
-        "steps",
-    )?;
+    positive(t.steps_per_collision, src, "time.steps_per_collision", "steps")?;
     match (t.steps, t.rotations) {
         (Some(_), Some(_)) => {
-            return Err(src.error(
-                "time.rotations",
-                "give either time.steps or time.rotations, not both",
-            ))
+            return Err(src.error("time.rotations", "give either time.steps or time.rotations, not both"))
         }
         (None, None) => {
-            return Err(src.error(
-                "time.steps",
-                "missing: give time.steps (a count) or time.rotations (needs [drum])",
-            ))
+            return Err(src.error("time.steps", "missing: give time.steps (a count) or time.rotations (needs [drum])"))
         }
         (Some(n), None) => check(n > 0, src, "time.steps", || "must be at least 1".into())?,
         (None, Some(r)) => {
@@ -646,115 +564,62 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
         if let Some(v) = d.length {
             positive(v, src, "drum.length", "m")?;
         }
-        check(d.facets >= 3, src, "drum.facets", || {
-            format!("must be at least 3, got {}", d.facets)
+        check(d.facets >= 3, src, "drum.facets", || format!("must be at least 3, got {}", d.facets))?;
+        check(!(d.froude.is_some() && d.omega.is_some()), src, "drum.omega", || {
+            "give either drum.froude or drum.omega, not both".into()
         })?;
-        check(
-            !(d.froude.is_some() && d.omega.is_some()),
-            src,
-            "drum.omega",
-            || "give either drum.froude or drum.omega, not both".into(),
-        )?;
         if let Some(f) = d.froude {
             non_negative(f, src, "drum.froude", "(dimensionless)")?;
         }
         if let Some(w) = d.omega {
-            check(w.is_finite(), src, "drum.omega", || {
-                format!("must be a finite number of rad/s, got {w}")
-            })?;
+            check(w.is_finite(), src, "drum.omega", || format!("must be a finite number of rad/s, got {w}"))?;
         }
-        check(
-            d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()),
-            src,
-            "drum.diameter",
-            || {
-                "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
-            },
-        )?;
+        check(d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()), src, "drum.diameter", || {
+            "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
+        })?;
     }
     if let Some(b) = &s.bed {
-        check(s.drum.is_some(), src, "bed", || {
-            "a [bed] needs a [drum] to be poured into".into()
-        })?;
+        check(s.drum.is_some(), src, "bed", || "a [bed] needs a [drum] to be poured into".into())?;
         check(s.particles.is_empty(), src, "bed", || {
             "a [bed] cannot be combined with [[particle]] entries; use one or the other".into()
         })?;
-        check(b.count > 0, src, "bed.count", || {
-            "must be at least 1".into()
-        })?;
+        check(b.count > 0, src, "bed.count", || "must be at least 1".into())?;
         positive(b.d_min, src, "bed.d_min", "m")?;
-        check(
-            b.size_ratio.is_finite() && b.size_ratio >= 1.0,
-            src,
-            "bed.size_ratio",
-            || format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio),
-        )?;
-        check(b.classes >= 1, src, "bed.classes", || {
-            "must be at least 1".into()
+        check(b.size_ratio.is_finite() && b.size_ratio >= 1.0, src, "bed.size_ratio", || {
+            format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio)
         })?;
+        check(b.classes >= 1, src, "bed.classes", || "must be at least 1".into())?;
         if let Some(f) = b.fill {
-            check(
-                f.is_finite() && f > 0.0 && f <= 0.5,
-                src,
-                "bed.fill",
-                || {
-                    format!("must be in (0, 0.5] (bed volume / drum volume; more cannot be poured), got {f}")
-                },
-            )?;
+            check(f.is_finite() && f > 0.0 && f <= 0.5, src, "bed.fill", || {
+                format!("must be in (0, 0.5] (bed volume / drum volume; more cannot be poured), got {f}")
+            })?;
         }
         non_negative(b.settle_rotations, src, "bed.settle_rotations", "rotations")?;
-        check(b.granule >= 1, src, "bed.granule", || {
-            "must be at least 1 (the seed granule)".into()
+        check(b.granule >= 1 || b.free_wet == 0, src, "bed.granule", || {
+            "must be at least 1 when bed.free_wet > 0 (bed.granule = 0 with bed.free_wet = 0 is a dry bed)".into()
         })?;
-        check(
-            b.granule + b.free_wet <= b.count,
-            src,
-            "bed.free_wet",
-            || {
-                format!(
-                    "bed.granule + bed.free_wet = {} exceeds bed.count = {}",
-                    b.granule + b.free_wet,
-                    b.count
-                )
-            },
-        )?;
+        check(b.granule + b.free_wet <= b.count, src, "bed.free_wet", || {
+            format!("bed.granule + bed.free_wet = {} exceeds bed.count = {}", b.granule + b.free_wet, b.count)
+        })?;
     }
     if s.bed.is_none() && s.particles.is_empty() {
-        return Err(src.error(
-            "particle",
-            "the scene has no particles: add a [bed] or [[particle]] entries",
-        ));
+        return Err(src.error("particle", "the scene has no particles: add a [bed] or [[particle]] entries"));
     }
     for (i, p) in s.particles.iter().enumerate() {
         let key = |k: &str| format!("particle[{i}].{k}");
         positive(p.radius, src, &key("radius"), "m")?;
         for (name, v) in [("pos", p.pos), ("vel", p.vel), ("omega", p.omega)] {
-            check(v.iter().all(|x| x.is_finite()), src, &key(name), || {
-                format!("must be finite, got {v:?}")
-            })?;
+            check(v.iter().all(|x| x.is_finite()), src, &key(name), || format!("must be finite, got {v:?}"))?;
         }
     }
-    check(
-        s.numerics.skin.is_finite() && s.numerics.skin > 0.0,
-        src,
-        "numerics.skin",
-        || {
-            format!(
-                "must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}",
-                s.numerics.skin
-            )
-        },
-    )?;
-    check(
-        s.output.samples_per_rotation >= 1,
-        src,
-        "output.samples_per_rotation",
-        || "must be at least 1 (MODEL.md 9 asks for 10 or more)".into(),
-    )?;
+    check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
+        format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
+    })?;
+    check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
+        "must be at least 1 (MODEL.md 9 asks for 10 or more)".into()
+    })?;
     if let Some(g) = s.output.granule_every {
-        check(g >= 1, src, "output.granule_every", || {
-            "must be at least 1 step".into()
-        })?;
+        check(g >= 1, src, "output.granule_every", || "must be at least 1 step".into())?;
     }
     Ok(())
 }
@@ -774,14 +639,8 @@ mod tests {
 
     #[test]
     fn override_values_are_typed() {
-        assert_eq!(
-            parse_override("time.dt=5e-8").unwrap().1,
-            toml::Value::Float(5e-8)
-        );
-        assert_eq!(
-            parse_override("time.dt=auto").unwrap().1,
-            toml::Value::String("auto".into())
-        );
+        assert_eq!(parse_override("time.dt=5e-8").unwrap().1, toml::Value::Float(5e-8));
+        assert_eq!(parse_override("time.dt=auto").unwrap().1, toml::Value::String("auto".into()));
         assert!(parse_override("nonsense").is_err());
     }
 }

@@ -66,30 +66,17 @@ pub fn smallest_collision_time(s: &StabilityInput) -> f64 {
 pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
     let m_min = physics::sphere_mass(s.density, rmin);
-    let meff_min = if s.radius.len() >= 2 {
-        0.5 * m_min
-    } else {
-        m_min
-    };
+    let meff_min = if s.radius.len() >= 2 { 0.5 * m_min } else { m_min };
     let spring_limit = 2.0 * (meff_min / s.kn).sqrt();
     let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
-    let wet_radii = min_max(
-        s.radius
-            .iter()
-            .zip(s.wet)
-            .filter(|(_, &w)| w)
-            .map(|(&r, _)| r),
-    );
+    let wet_radii = min_max(s.radius.iter().zip(s.wet).filter(|(_, &w)| w).map(|(&r, _)| r));
     let n_wet = s.wet.iter().filter(|&&w| w).count();
     let lubrication_limit = match wet_radii {
         Some((a, b)) if n_wet >= 2 && s.viscosity > 0.0 => {
             let lim = |ri: f64, rj: f64| {
-                let meff = physics::effective_mass(
-                    physics::sphere_mass(s.density, ri),
-                    physics::sphere_mass(s.density, rj),
-                );
-                2.0 * meff
-                    / physics::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0)
+                let meff =
+                    physics::effective_mass(physics::sphere_mass(s.density, ri), physics::sphere_mass(s.density, rj));
+                2.0 * meff / physics::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0)
             };
             Some(lim(a, a).min(lim(a, b)).min(lim(b, b)))
         }
@@ -165,24 +152,12 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
 impl Margins {
     /// Lines for the start-up report.
     pub fn report(&self) -> Vec<String> {
-        let opt = |v: Option<f64>| {
-            v.map(|x| format!("{x:.3e} s"))
-                .unwrap_or_else(|| "n/a".into())
-        };
+        let opt = |v: Option<f64>| v.map(|x| format!("{x:.3e} s")).unwrap_or_else(|| "n/a".into());
         let mut v = vec![
             format!("dt {:.3e} s", self.dt),
-            format!(
-                "spring limit 2 sqrt(m_eff,min/kn) {:.3e} s",
-                self.spring_limit
-            ),
-            format!(
-                "dashpot limit 2 m_eff,min/gamma_n {}",
-                opt(self.dashpot_limit)
-            ),
-            format!(
-                "lubrication limit 2 m_eff/c_lub,max {}",
-                opt(self.lubrication_limit)
-            ),
+            format!("spring limit 2 sqrt(m_eff,min/kn) {:.3e} s", self.spring_limit),
+            format!("dashpot limit 2 m_eff,min/gamma_n {}", opt(self.dashpot_limit)),
+            format!("lubrication limit 2 m_eff/c_lub,max {}", opt(self.lubrication_limit)),
             format!(
                 "collision time {:.3e} s = {:.1} steps (smallest pair)",
                 self.collision_time, self.steps_per_collision

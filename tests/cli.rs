@@ -47,10 +47,7 @@ fn check_scene(text: &str) -> (i32, String) {
     let f = d.join("s.toml");
     std::fs::write(&f, text).unwrap();
     let out = wetdem().arg("check").arg(&f).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 #[test]
@@ -63,79 +60,37 @@ fn base_scene_is_valid() {
 fn bad_inputs_exit_2_naming_the_culprit() {
     let cases: Vec<(String, &str)> = vec![
         // (scene text, what the message must name)
-        (
-            BASE.replace("steps = 10", "steps = 10\nstesp = 3"),
-            "unknown field `stesp`",
-        ),
+        (BASE.replace("steps = 10", "steps = 10\nstesp = 3"), "unknown field `stesp`"),
         (BASE.replace("dt = 1e-5", "dt = \"fast\""), "\"auto\""),
         (BASE.replace("dt = 1e-5", "dt = -1e-5"), "time.dt"),
         (BASE.replace("facets = 24", "facets = 2"), "drum.facets"),
+        (BASE.replace("diameter = 0.02", "diameter = -0.02"), "drum.diameter"),
+        (BASE.replace("diameter = 0.02", "diameter = 0.0009"), "too small for the largest particle"),
+        (BASE.replace("pos = [0.0, 0.0, -0.0039]", "pos = [0.0, 0.0, -0.02]"), "particle[1].pos"),
         (
-            BASE.replace("diameter = 0.02", "diameter = -0.02"),
-            "drum.diameter",
-        ),
-        (
-            BASE.replace("diameter = 0.02", "diameter = 0.0009"),
-            "too small for the largest particle",
-        ),
-        (
-            BASE.replace("pos = [0.0, 0.0, -0.0039]", "pos = [0.0, 0.0, -0.02]"),
-            "particle[1].pos",
-        ),
-        (
-            BASE.replace(
-                "radius = 5e-4\nwet = true\n\n[[particle]]",
-                "radius = 0.0\nwet = true\n\n[[particle]]",
-            ),
+            BASE.replace("radius = 5e-4\nwet = true\n\n[[particle]]", "radius = 0.0\nwet = true\n\n[[particle]]"),
             "particle[0].radius",
         ),
-        (
-            BASE.replace("steps = 10", "rotations = 1.0\nsteps = 10"),
-            "not both",
-        ),
+        (BASE.replace("steps = 10", "rotations = 1.0\nsteps = 10"), "not both"),
         (BASE.replace("steps = 10", ""), "time.steps"),
         (
             BASE.replace("[drum]\ndiameter = 0.02\nfacets = 24\nfroude = 0.5", "")
                 .replace("steps = 10", "rotations = 2.0"),
             "needs a [drum]",
         ),
-        (
-            BASE.replace("froude = 0.5", "froude = 0.5\nomega = 3.0"),
-            "not both",
-        ),
-        (
-            format!("[material]\ndensity = 0.0\n{BASE}"),
-            "material.density",
-        ),
-        (
-            format!("[liquid]\ncontact_angle_deg = 95.0\n{BASE}"),
-            "liquid.contact_angle_deg",
-        ),
-        (
-            format!("[liquid]\nliquid_content = 1.5\n{BASE}"),
-            "liquid.liquid_content",
-        ),
-        (
-            BASE.replace("dt = 1e-5", "dt = 1e-3"),
-            "spring stability limit",
-        ),
-        (
-            format!("{BASE}\n[bed]\ncount = 10\nd_min = 1e-3\nsize_ratio = 1.0\n"),
-            "cannot be combined",
-        ),
+        (BASE.replace("froude = 0.5", "froude = 0.5\nomega = 3.0"), "not both"),
+        (format!("[material]\ndensity = 0.0\n{BASE}"), "material.density"),
+        (format!("[liquid]\ncontact_angle_deg = 95.0\n{BASE}"), "liquid.contact_angle_deg"),
+        (format!("[liquid]\nliquid_content = 1.5\n{BASE}"), "liquid.liquid_content"),
+        (BASE.replace("dt = 1e-5", "dt = 1e-3"), "spring stability limit"),
+        (format!("{BASE}\n[bed]\ncount = 10\nd_min = 1e-3\nsize_ratio = 1.0\n"), "cannot be combined"),
         ("[time]\ndt = 1e-5\nsteps = 1\n".to_string(), "no particles"),
         ("[time\ndt = 1".to_string(), "s.toml:1"),
-        (
-            format!("{BASE}\n[output]\nsamples_per_rotation = 0\n"),
-            "output.samples_per_rotation",
-        ),
+        (format!("{BASE}\n[output]\nsamples_per_rotation = 0\n"), "output.samples_per_rotation"),
     ];
     for (text, want) in &cases {
         let (code, err) = check_scene(text);
-        assert_eq!(
-            code, 2,
-            "expected exit 2 for a scene that should mention {want:?}; got {code}: {err}"
-        );
+        assert_eq!(code, 2, "expected exit 2 for a scene that should mention {want:?}; got {code}: {err}");
         assert!(err.contains(want), "message should name {want:?}: {err}");
     }
     assert!(cases.len() >= 10);
@@ -146,24 +101,15 @@ fn line_numbers_point_at_the_key() {
     let text = BASE.replace("facets = 24", "facets = 2");
     let line = text.lines().position(|l| l.starts_with("facets")).unwrap() + 1;
     let (_, err) = check_scene(&text);
-    assert!(
-        err.contains(&format!("s.toml:{line}: `drum.facets`")),
-        "{err}"
-    );
+    assert!(err.contains(&format!("s.toml:{line}: `drum.facets`")), "{err}");
 }
 
 #[test]
 fn bad_set_overrides_exit_2() {
-    let out = wetdem()
-        .args(["check", "--set", "time.dt=-3"])
-        .output()
-        .unwrap();
+    let out = wetdem().args(["check", "--set", "time.dt=-3"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--set: `time.dt`"));
-    let out = wetdem()
-        .args(["check", "--set", "bed.cuont=3"])
-        .output()
-        .unwrap();
+    let out = wetdem().args(["check", "--set", "bed.cuont=3"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown field `cuont`"));
 }
@@ -173,57 +119,25 @@ fn bad_set_overrides_exit_2() {
 #[test]
 fn table1_explicit_is_refused_exponential_warns_and_runs() {
     let scene = repo("configs/paper-table1.toml");
-    let out = wetdem()
-        .arg("check")
-        .arg(&scene)
-        .args(["--set", "time.viscous=explicit"])
-        .output()
-        .unwrap();
+    let out = wetdem().arg("check").arg(&scene).args(["--set", "time.viscous=explicit"]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("dashpot limit") && err.contains("would pass"),
-        "{err}"
-    );
+    assert!(err.contains("dashpot limit") && err.contains("would pass"), "{err}");
     // A small, short version of the same scene actually runs and records the warning.
     let d = tmp("table1");
     let out = wetdem()
         .args(["run", "-q"])
         .arg(&scene)
-        .args([
-            "--set",
-            "bed.count=400",
-            "--set",
-            "bed.granule=20",
-            "--set",
-            "bed.free_wet=20",
-        ])
-        .args([
-            "--set",
-            "bed.settle_rotations=0.005",
-            "--set",
-            "time.rotations=0.005",
-            "--out",
-        ])
+        .args(["--set", "bed.count=400", "--set", "bed.granule=20", "--set", "bed.free_wet=20"])
+        .args(["--set", "bed.settle_rotations=0.005", "--set", "time.rotations=0.005", "--out"])
         .arg(d.join("run"))
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap()).unwrap();
     let warnings = summary["stability"]["warnings"].as_array().unwrap();
-    assert!(
-        warnings
-            .iter()
-            .any(|w| w.as_str().unwrap().contains("spans only 3.0")),
-        "{warnings:?}"
-    );
+    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("spans only 3.0")), "{warnings:?}");
     assert_eq!(summary["exit"], "ok");
 }
 
@@ -234,46 +148,23 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     let d = tmp("quick").join("run");
     let args = |force: bool| {
         let mut c = wetdem();
-        c.args([
-            "run",
-            "-q",
-            "--set",
-            "time.rotations=0.3",
-            "--set",
-            "bed.settle_rotations=0.2",
-        ])
-        .args(["--set", "output.state_every=2000", "--out"])
-        .arg(&d);
+        c.args(["run", "-q", "--set", "time.rotations=0.3", "--set", "bed.settle_rotations=0.2"])
+            .args(["--set", "output.state_every=2000", "--out"])
+            .arg(&d);
         if force {
             c.arg("--force");
         }
         c.output().unwrap()
     };
     let out = args(false);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    for f in [
-        "scene.toml",
-        "summary.json",
-        "granule.csv",
-        "state_final.csv",
-        "state_2000.csv",
-    ] {
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["scene.toml", "summary.json", "granule.csv", "state_final.csv", "state_2000.csv"] {
         assert!(d.join(f).is_file(), "{f} missing");
     }
     let g = std::fs::read_to_string(d.join("granule.csv")).unwrap();
     let mut lines = g.lines();
-    assert_eq!(
-        lines.next().unwrap(),
-        "step,time,rotations,n_g,accreted,eroded,bonds,free_wet"
-    );
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    assert_eq!(lines.next().unwrap(), "step,time,rotations,n_g,accreted,eroded,bonds,free_wet");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert!(rows.len() >= 3);
     for r in &rows {
         assert_eq!(r[3], 50.0 + r[4] - r[5], "N_g = 50 + N_g+ - N_g- at {r:?}");
@@ -298,25 +189,13 @@ fn an_unstable_run_exits_3_and_keeps_what_it_wrote() {
     let f = d.join("s.toml");
     // Two particles rammed into each other at 50 m/s with a dt near the spring limit.
     let text = BASE
-        .replace(
-            "wet = true\n\n[[particle]]",
-            "wet = true\nvel = [0.0, 0.0, 50.0]\n\n[[particle]]",
-        )
+        .replace("wet = true\n\n[[particle]]", "wet = true\nvel = [0.0, 0.0, 50.0]\n\n[[particle]]")
         .replace("dt = 1e-5", "dt = 1.5e-4\nallow_unstable = true");
     std::fs::write(&f, text).unwrap();
-    let out = wetdem()
-        .args(["run", "-q"])
-        .arg(&f)
-        .arg("--out")
-        .arg(d.join("run"))
-        .output()
-        .unwrap();
+    let out = wetdem().args(["run", "-q"]).arg(&f).arg("--out").arg(d.join("run")).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{err}");
-    assert!(
-        err.contains("unstable at step") && err.contains("particle"),
-        "{err}"
-    );
+    assert!(err.contains("unstable at step") && err.contains("particle"), "{err}");
     let summary = std::fs::read_to_string(d.join("run/summary.json")).unwrap();
     assert!(summary.contains("\"unstable\""));
     assert!(std::fs::read_dir(d.join("run")).unwrap().any(|e| e

@@ -13,17 +13,11 @@ use wetdem::physics::{self, Viscous};
 #[test]
 fn momentum_is_conserved_in_a_free_cluster() {
     let p = cluster(60, 5e-4, 2.0, 2, 11);
-    let mut prm =
-        params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    let mut prm = params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
     prm.viscous = Viscous::Exponential;
     let mut e = engine(p, prm, None);
     let p0 = e.momentum();
-    let scale: f64 =
-        e.p.vel
-            .iter()
-            .zip(&e.mass)
-            .map(|(v, m)| m * v.length())
-            .sum();
+    let scale: f64 = e.p.vel.iter().zip(&e.mass).map(|(v, m)| m * v.length()).sum();
     let mut max_contacts = 0;
     for _ in 0..20 {
         e.run(500).unwrap();
@@ -31,10 +25,7 @@ fn momentum_is_conserved_in_a_free_cluster() {
         let err = (e.momentum() - p0).length() / scale;
         assert!(err < 1e-13, "momentum drift {err:e}");
     }
-    assert!(
-        max_contacts > 10,
-        "the cluster must collide ({max_contacts} contacts)"
-    );
+    assert!(max_contacts > 10, "the cluster must collide ({max_contacts} contacts)");
     assert!(!e.bonds().is_empty());
 }
 
@@ -47,8 +38,7 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
     for v in &mut p.vel {
         *v *= 30.0; // fast enough to break bonds on impact
     }
-    let prm =
-        params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    let prm = params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
     let mut e = engine(p, prm, None);
     let total = e.liquid_total();
     let (mut formed, mut broken) = (0, 0);
@@ -63,10 +53,7 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
         assert!(err < 1e-13, "liquid drift {err:e} at step {}", e.step);
     }
     println!("bonds formed {formed}, broken {broken}");
-    assert!(
-        formed > 20 && broken > 0,
-        "formed {formed}, broken {broken}"
-    );
+    assert!(formed > 20 && broken > 0, "formed {formed}, broken {broken}");
 }
 
 /// Without damping, friction or liquid, contacts are linear springs and velocity Verlet
@@ -104,13 +91,8 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
     };
     let (f1, f2) = (short(tcol / 20.0), short(tcol / 40.0));
     let ratio = f1 / f2;
-    println!(
-        "fluctuation over 20 t_col: dt = t_col/20 {f1:.3e}, t_col/40 {f2:.3e}, ratio {ratio:.2}"
-    );
-    assert!(
-        (3.0..5.0).contains(&ratio),
-        "fluctuation ratio {ratio}, expected about 4"
-    );
+    println!("fluctuation over 20 t_col: dt = t_col/20 {f1:.3e}, t_col/40 {f2:.3e}, ratio {ratio:.2}");
+    assert!((3.0..5.0).contains(&ratio), "fluctuation ratio {ratio}, expected about 4");
     // Long run: the energy's block means neither grow nor decay.
     let mut e = make(tcol / 20.0);
     let e0 = e.energy().total();
@@ -130,10 +112,7 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
     // What is left is the integration error of contact onsets (the spring's derivative
     // jumps), a random walk that shrinks with dt: measured 1.2e-3 at t_col/20, 1.6e-4 at
     // t_col/40, 5.6e-5 at t_col/80 (each over 1e5 steps).
-    assert!(
-        drift.abs() < 2e-3 && max_dev < 2e-3,
-        "energy drift {drift:e}, deviation {max_dev:e}"
-    );
+    assert!(drift.abs() < 2e-3 && max_dev < 2e-3, "energy drift {drift:e}, deviation {max_dev:e}");
 }
 
 /// Same scene, 1 and 2 threads: bit-identical states (each slot and each particle is
@@ -141,10 +120,7 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
 #[test]
 fn one_and_two_threads_give_the_same_bits() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let drum = Drum::new(0.016, 0.008, 48, 15.0);
             let p = in_drum(&drum, 600, 4e-4, 2.0, 3, 9, 0.05);
@@ -153,12 +129,7 @@ fn one_and_two_threads_give_the_same_bits() {
             prm.viscous = Viscous::Exponential;
             let mut e = engine(p, prm, Some(drum));
             e.run(1500).unwrap();
-            (
-                e.p.pos.clone(),
-                e.p.vel.clone(),
-                e.p.omega.clone(),
-                e.bonds(),
-            )
+            (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), e.bonds())
         })
     };
     let (a, b) = (run(1), run(2));

@@ -69,13 +69,7 @@ fn sliding_sphere_ends_rolling_at_five_sevenths() {
     let overlap = m * g / prm.kn;
     let mut p = Particles::default();
     let v0 = 0.1;
-    p.push(
-        o * (drum.apothem - r + overlap),
-        DVec3::new(0.0, v0, 0.0),
-        DVec3::ZERO,
-        r,
-        false,
-    );
+    p.push(o * (drum.apothem - r + overlap), DVec3::new(0.0, v0, 0.0), DVec3::ZERO, r, false);
     let mut e = engine(p, prm.clone(), Some(drum));
     // Slip lasts (2/7) v0 / (mu g) = 9.7 ms; run 30 ms.
     let steps = (0.03 / prm.dt) as u64;
@@ -84,17 +78,9 @@ fn sliding_sphere_ends_rolling_at_five_sevenths() {
     let w = e.p.omega[0];
     let rolling = (w.cross(r * o)).y; // contact point velocity from the spin
     println!("v/v0 = {:.6}, spin part {:.6}", v / v0, rolling / v0);
-    assert!(
-        (v / v0 - 5.0 / 7.0).abs() < 2e-3 * 5.0 / 7.0,
-        "v/v0 = {}",
-        v / v0
-    );
+    assert!((v / v0 - 5.0 / 7.0).abs() < 2e-3 * 5.0 / 7.0, "v/v0 = {}", v / v0);
     // Rolling without slip: the contact point is at rest.
-    assert!(
-        (v + rolling).abs() < 2e-3 * v0,
-        "slip velocity {}",
-        v + rolling
-    );
+    assert!((v + rolling).abs() < 2e-3 * v0, "slip velocity {}", v + rolling);
 }
 
 /// A contact that outlives many list rebuilds keeps its tangential spring: the same
@@ -105,37 +91,16 @@ fn rebuilds_do_not_change_a_sliding_contact() {
     let r = 5e-4;
     let run = |skin: f64| {
         let mut p = Particles::default();
-        p.push(
-            DVec3::ZERO,
-            DVec3::new(0.0, 0.02, 0.0),
-            DVec3::ZERO,
-            r,
-            false,
-        );
-        p.push(
-            DVec3::new(2.0 * r - 2e-6, 0.0, 0.0),
-            DVec3::new(0.0, -0.02, 0.0),
-            DVec3::new(0.0, 0.0, 30.0),
-            r,
-            false,
-        );
+        p.push(DVec3::ZERO, DVec3::new(0.0, 0.02, 0.0), DVec3::ZERO, r, false);
+        p.push(DVec3::new(2.0 * r - 2e-6, 0.0, 0.0), DVec3::new(0.0, -0.02, 0.0), DVec3::new(0.0, 0.0, 30.0), r, false);
         let mut prm = params(1e-6);
         prm.gamma_n = 0.0;
         let mut e = wetdem::cpu::Engine::new(p, prm, None, DENSITY, 0.09, skin);
         e.run(2000).unwrap();
-        (
-            e.p.pos.clone(),
-            e.p.vel.clone(),
-            e.p.omega.clone(),
-            e.list.builds,
-        )
+        (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), e.list.builds)
     };
     let (a, b) = (run(2e-7), run(1e-2));
-    assert!(
-        a.3 > 50,
-        "the small skin must force many rebuilds, got {}",
-        a.3
-    );
+    assert!(a.3 > 50, "the small skin must force many rebuilds, got {}", a.3);
     assert_eq!(b.3, 1);
     assert_eq!((a.0, a.1, a.2), (b.0, b.1, b.2));
 }

@@ -24,11 +24,7 @@ fn bond_work_and_rupture_distance() {
     let v = 0.3;
     // Centres exactly 2R apart: delta = 0, so the pair is bonded at t = 0.
     let mut e = engine(pair(r, 0.0, -v, true), prm.clone(), None);
-    assert_eq!(
-        e.bonds().len(),
-        1,
-        "a wet pair in contact is bonded at t = 0"
-    );
+    assert_eq!(e.bonds().len(), 1, "a wet pair in contact is bonded at t = 0");
     let vb = 2.0 * volume(r);
     let d_rupt = physics::rupture_distance(prm.theta, vb);
     let pr = physics::pair_radii(r, r);
@@ -45,13 +41,8 @@ fn bond_work_and_rupture_distance() {
     }
     let gap = broke_at.expect("the bond must break");
     let step_travel = 2.0 * v * prm.dt;
-    println!(
-        "rupture at gap {gap:.6e} m, d_rupt {d_rupt:.6e} m, one step moves {step_travel:.2e} m"
-    );
-    assert!(
-        gap > d_rupt && gap <= d_rupt + step_travel,
-        "broke at {gap}, d_rupt {d_rupt}"
-    );
+    println!("rupture at gap {gap:.6e} m, d_rupt {d_rupt:.6e} m, one step moves {step_travel:.2e} m");
+    assert!(gap > d_rupt && gap <= d_rupt + step_travel, "broke at {gap}, d_rupt {d_rupt}");
     let lost = ke0 - e.energy().kinetic;
     let err = (lost - work).abs() / work;
     println!("work lost {lost:.6e} J, closed form {work:.6e} J, error {err:.2e}");
@@ -70,13 +61,7 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
     p.vel = vec![DVec3::ZERO; 2];
     // C at rest 10 um from B along x... approaching at 0.1 m/s.
     let xb = p.pos[1].x;
-    p.push(
-        DVec3::new(xb + 2.0 * r + 1e-5, 0.0, 0.0),
-        DVec3::new(-0.1, 0.0, 0.0),
-        DVec3::ZERO,
-        r,
-        true,
-    );
+    p.push(DVec3::new(xb + 2.0 * r + 1e-5, 0.0, 0.0), DVec3::new(-0.1, 0.0, 0.0), DVec3::ZERO, r, true);
     let mut e = engine(p, prm, None);
     e.step().unwrap();
     let l = volume(r);
@@ -93,11 +78,7 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
     let vb = e.bond_volumes();
     assert_eq!(vb.len(), 2, "C must bond with B");
     for ((i, j), v) in vb {
-        let want = if (i, j) == (0, 1) {
-            l + 0.5 * l
-        } else {
-            0.5 * l + l
-        };
+        let want = if (i, j) == (0, 1) { l + 0.5 * l } else { 0.5 * l + l };
         assert!((v - want).abs() < 1e-15 * l, "bond {i}-{j}: {v} vs {want}");
     }
     assert!((e.liquid_in_bonds_and_films() - e.liquid_total()).abs() < 1e-15 * e.liquid_total());
@@ -154,19 +135,10 @@ fn a_bond_survives_rebuilds_until_rupture() {
     while !e.bonds().is_empty() {
         e.step().unwrap();
         gap = (e.p.pos[1] - e.p.pos[0]).length() - 2.0 * r;
-        assert!(
-            gap <= d_rupt + 2.0 * v * prm.dt + 1e-12,
-            "bond outlived d_rupt"
-        );
+        assert!(gap <= d_rupt + 2.0 * v * prm.dt + 1e-12, "bond outlived d_rupt");
     }
-    println!(
-        "bond broke at gap {gap:.6e} (d_rupt {d_rupt:.6e}) after {} list builds",
-        e.list.builds
-    );
-    assert!(
-        gap > d_rupt,
-        "bond lost early at gap {gap} < d_rupt {d_rupt}"
-    );
+    println!("bond broke at gap {gap:.6e} (d_rupt {d_rupt:.6e}) after {} list builds", e.list.builds);
+    assert!(gap > d_rupt, "bond lost early at gap {gap} < d_rupt {d_rupt}");
     assert!(e.list.builds > 100);
     assert_eq!(e.lost_history, 0);
 }

@@ -14,45 +14,21 @@ fn config(n: usize, ratio: f64, clustered: bool, seed: u64) -> (Vec<DVec3>, Vec<
     let mut liq = Vec::new();
     for i in 0..n {
         // Crowded: half the particles in a small corner, the rest spread out (empty cells).
-        let b = if clustered && i % 2 == 0 {
-            0.15 * box_
-        } else {
-            box_
-        };
-        pos.push(DVec3::new(
-            rng.range(0.0, b),
-            rng.range(0.0, b),
-            rng.range(0.0, b),
-        ));
+        let b = if clustered && i % 2 == 0 { 0.15 * box_ } else { box_ };
+        pos.push(DVec3::new(rng.range(0.0, b), rng.range(0.0, b), rng.range(0.0, b)));
         rad.push(r * rng.range(1.0, ratio));
-        liq.push(if rng.next_f64() < 0.3 {
-            0.09 * 4.19 * rad[i].powi(3)
-        } else {
-            0.0
-        });
+        liq.push(if rng.next_f64() < 0.3 { 0.09 * 4.19 * rad[i].powi(3) } else { 0.0 });
     }
     (pos, rad, liq)
 }
 
 #[test]
 fn verlet_list_equals_brute_force() {
-    for (k, (ratio, clustered)) in [
-        (1.0, false),
-        (3.0, false),
-        (5.0, false),
-        (5.0, true),
-        (10.0, true),
-    ]
-    .into_iter()
-    .enumerate()
+    for (k, (ratio, clustered)) in
+        [(1.0, false), (3.0, false), (5.0, false), (5.0, true), (10.0, true)].into_iter().enumerate()
     {
         let (pos, rad, liq) = config(1500, ratio, clustered, 100 + k as u64);
-        let input = SearchInput {
-            pos: &pos,
-            radius: &rad,
-            liquid: &liq,
-            reach_coef: 1.26,
-        };
+        let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26 };
         let skin = 2e-6;
         let list = NeighborList::build(&input, skin);
         let want = brute_force_pairs(&input, skin);
@@ -74,27 +50,15 @@ fn verlet_list_equals_brute_force() {
 #[test]
 fn history_map_finds_every_pair_kept_across_builds() {
     let (pos, rad, liq) = config(800, 3.0, false, 7);
-    let input = SearchInput {
-        pos: &pos,
-        radius: &rad,
-        liquid: &liq,
-        reach_coef: 1.26,
-    };
+    let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26 };
     let a = NeighborList::build(&input, 2e-6);
     let mut rng = Rng(3);
     let moved: Vec<DVec3> = pos.iter().map(|p| *p + rng.vec(1e-6)).collect();
-    let input2 = SearchInput {
-        pos: &moved,
-        ..input
-    };
+    let input2 = SearchInput { pos: &moved, ..input };
     let b = NeighborList::build(&input2, 2e-6);
     let map = b.map_from(&a);
-    let old: std::collections::HashMap<(u32, u32), usize> = a
-        .pairs()
-        .into_iter()
-        .enumerate()
-        .map(|(k, p)| (p, k))
-        .collect();
+    let old: std::collections::HashMap<(u32, u32), usize> =
+        a.pairs().into_iter().enumerate().map(|(k, p)| (p, k)).collect();
     for (s, p) in b.pairs().into_iter().enumerate() {
         match old.get(&p) {
             Some(&k) => assert_eq!(map[s] as usize, k),

@@ -11,14 +11,7 @@ pub const DENSITY: f64 = 3500.0;
 
 /// Table 1 laws at the 1 mm scale, no gravity, explicit viscous terms.
 pub fn params(dt: f64) -> Params {
-    Params::new(
-        &Material::default(),
-        &Liquid::default(),
-        1e-3,
-        dt,
-        Viscous::Explicit,
-        DVec3::ZERO,
-    )
+    Params::new(&Material::default(), &Liquid::default(), 1e-3, dt, Viscous::Explicit, DVec3::ZERO)
 }
 
 /// An engine on the given particles (density 3500, w = 0.09, skin 0.1 mm).
@@ -31,20 +24,8 @@ pub fn engine(p: Particles, prm: Params, drum: Option<Drum>) -> Engine {
 pub fn pair(radius: f64, gap: f64, v: f64, wet: bool) -> Particles {
     let mut p = Particles::default();
     let h = radius + 0.5 * gap;
-    p.push(
-        DVec3::new(-h, 0.0, 0.0),
-        DVec3::new(v, 0.0, 0.0),
-        DVec3::ZERO,
-        radius,
-        wet,
-    );
-    p.push(
-        DVec3::new(h, 0.0, 0.0),
-        DVec3::new(-v, 0.0, 0.0),
-        DVec3::ZERO,
-        radius,
-        wet,
-    );
+    p.push(DVec3::new(-h, 0.0, 0.0), DVec3::new(v, 0.0, 0.0), DVec3::ZERO, radius, wet);
+    p.push(DVec3::new(h, 0.0, 0.0), DVec3::new(-v, 0.0, 0.0), DVec3::ZERO, radius, wet);
     p
 }
 
@@ -78,15 +59,7 @@ pub fn cluster(n: usize, r: f64, ratio: f64, wet_every: usize, seed: u64) -> Par
 
 /// `n` spheres without overlap inside a drum (clear of its walls), random velocities
 /// of about `speed`.
-pub fn in_drum(
-    drum: &Drum,
-    n: usize,
-    r: f64,
-    ratio: f64,
-    wet_every: usize,
-    seed: u64,
-    speed: f64,
-) -> Particles {
+pub fn in_drum(drum: &Drum, n: usize, r: f64, ratio: f64, wet_every: usize, seed: u64, speed: f64) -> Particles {
     let rmax = r * ratio;
     let (rc, h) = (drum.apothem - rmax, 0.5 * drum.length - rmax);
     fill(n, r, ratio, wet_every, seed, speed, |rng| {
@@ -112,11 +85,7 @@ fn fill(
         assert!(tries < 1_000_000, "cannot place {n} particles");
         let Some(c) = place(&mut rng) else { continue };
         let rad = r * rng.range(1.0, ratio);
-        if p.pos
-            .iter()
-            .zip(&p.radius)
-            .any(|(q, rq)| (*q - c).length() < rq + rad)
-        {
+        if p.pos.iter().zip(&p.radius).any(|(q, rq)| (*q - c).length() < rq + rad) {
             continue;
         }
         let v = -5.0 * speed * c / (c.length() + r) + rng.vec(speed);
