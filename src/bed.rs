@@ -132,7 +132,6 @@ pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Resu
     Ok((idx.iter().map(|&i| pos[i]).collect(), idx.iter().map(|&i| rad[i]).collect()))
 }
 
-
 /// MODEL.md 9: the `granule` particles nearest the centre top of the bed, and
 /// `free_wet` others chosen at random. The centre top is taken (choice) at the bed's
 /// mean x, y = 0, and the highest particle top within one largest diameter of that x.
@@ -183,7 +182,7 @@ mod tests {
     #[test]
     fn classes_have_equal_volume_and_the_right_sizes() {
         let d = class_diameters(1e-5, 3.0, 3);
-        assert_eq!(d, vec![1e-5, 2e-5, 3e-5]);
+        assert_eq!(d, vec![1e-5, 2.0 * 1e-5, 3.0 * 1e-5]);
         let n = class_counts(5000, &d);
         assert_eq!(n.iter().sum::<usize>(), 5000);
         let v: Vec<f64> = d.iter().zip(&n).map(|(d, &n)| n as f64 * d * d * d).collect();

@@ -5,15 +5,23 @@
 //! One step (MODEL.md 7): half kick with the previous forces, drift, rebuild the list if
 //! some particle moved half the skin, bond update and liquid counts (MODEL.md 4 a-c),
 //! pair forces per slot, then per particle: wall forces, gather, gravity, half kick.
+//!
+//! The phases are kernels over a range of particles (or of their list rows); `run`
+//! executes them on a fixed team of threads (`team.rs`), each owning one range, with a
+//! barrier wherever a phase reads what another thread's range wrote:
+//! `drift | rebuild? | bonds | counts | pairs | gather` (the bond phases only with wet
+//! particles; gather to the next drift needs none, as both touch only own particles).
 
 use crate::drum::{Drum, DrumPose, WallContact};
-use crate::neighbor::{split_rows, NeighborList, SearchInput};
+use crate::neighbor::{CellGrid, NeighborList, SearchInput};
 use crate::physics::{self, Viscous};
 use crate::scene::{Liquid, Material};
+use crate::team::{balanced_bounds, Raw, SpinBarrier};
 use glam::DVec3;
-use rayon::prelude::*;
+use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, RwLock};
 use std::time::Instant;
-
 
 /// Everything the laws need, in SI units (see `docs/model.md`).
 #[derive(Debug, Clone)]
@@ -160,39 +168,6 @@ impl Energy {
     }
 }
 
-pub struct Engine {
-    pub p: Particles,
-    pub params: Params,
-    pub drum: Option<Drum>,
-    pub list: NeighborList,
-    pub mass: Vec<f64>,
-    inv_mass: Vec<f64>,
-    inv_inertia: Vec<f64>,
-    /// liquid per particle (m^3), 0 for dry
-    pub liquid: Vec<f64>,
-    wall_gn: Vec<f64>,
-    wall_gt: Vec<f64>,
-    slots: Vec<Slot>,
-    out: Vec<SlotOut>,
-    force: Vec<DVec3>,
-    torque: Vec<DVec3>,
-    /// bonds per particle after the last update (MODEL.md 4 b)
-    pub nbonds: Vec<u32>,
-    wall_hist: Vec<WallHistory>,
-    pub time: f64,
-    pub step: u64,
-    skin: f64,
-    any_wet: bool,
-    /// bonds or springs that a rebuild could not carry over (must stay 0)
-    pub lost_history: u64,
-    /// `w` of MODEL.md 1: liquid volume / wet particle volume
-    pub liquid_content: f64,
-    /// wall-clock seconds spent in each phase of `step`
-    pub timings: PhaseTimes,
-    pair_table: PairTable,
-
-}
-
 /// Seconds spent per phase of the step, summed over steps.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct PhaseTimes {
@@ -251,8 +226,67 @@ impl PairTable {
     }
 }
 
-/// Rows per parallel task: large enough to amortise scheduling, small enough to balance.
-const ROWS_PER_TASK: usize = 256;
+pub struct Engine {
+    pub p: Particles,
+    pub params: Params,
+    pub drum: Option<Drum>,
+    pub list: NeighborList,
+    pub mass: Vec<f64>,
+    inv_mass: Vec<f64>,
+    inv_inertia: Vec<f64>,
+    /// liquid per particle (m^3), 0 for dry
+    pub liquid: Vec<f64>,
+    wall_gn: Vec<f64>,
+    wall_gt: Vec<f64>,
+    slots: Vec<Slot>,
+    out: Vec<SlotOut>,
+    force: Vec<DVec3>,
+    torque: Vec<DVec3>,
+    /// bonds per particle after the last update (MODEL.md 4 b)
+    pub nbonds: Vec<u32>,
+    wall_hist: Vec<WallHistory>,
+    pub time: f64,
+    pub step: u64,
+    skin: f64,
+    any_wet: bool,
+    /// bonds or springs that a rebuild could not carry over (must stay 0)
+    pub lost_history: u64,
+    /// `w` of MODEL.md 1: liquid volume / wet particle volume
+    pub liquid_content: f64,
+    /// wall-clock seconds spent in each phase of `step`
+    pub timings: PhaseTimes,
+    pair_table: PairTable,
+    /// worker threads of `run` (1 = the calling thread only)
+    pub threads: usize,
+    /// reorder particles in space every this many list builds (0 = never; ids keep
+    /// the user's numbering)
+    pub reorder_every: u64,
+    /// team partition: thread t owns particles `bounds[t]..bounds[t+1]`
+    bounds: Vec<usize>,
+}
+
+/// The flags that are history (carried over a rebuild).
+const CONTACT_FLAGS: u8 = CONTACT | BOND;
+
+/// Raw handles on everything the phases touch, published to the team after each
+/// (re)build. Protocol: between two barriers an array is either only read, or written
+/// in disjoint per-thread ranges and not read by others.
+#[derive(Clone, Copy)]
+struct View {
+    pos: Raw<DVec3>,
+    vel: Raw<DVec3>,
+    omega: Raw<DVec3>,
+    force: Raw<DVec3>,
+    torque: Raw<DVec3>,
+    slots: Raw<Slot>,
+    out: Raw<SlotOut>,
+    nbonds: Raw<u32>,
+    wall_hist: Raw<WallHistory>,
+}
+
+/// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
+/// the largest squared displacement since the list build.
+type DriftReport = (u64, f64);
 
 impl Engine {
     /// Build the engine; wet pairs in contact are bonded (MODEL.md 4, t = 0) and the
@@ -288,6 +322,9 @@ impl Engine {
             liquid_content,
             timings: PhaseTimes::default(),
             pair_table: PairTable::default(),
+            threads: 1,
+            reorder_every: 0,
+            bounds: vec![0, n],
             list: NeighborList::default(),
             params,
             drum,
@@ -333,11 +370,21 @@ impl Engine {
             .map(|(&r, &wet)| if wet { w * physics::sphere_volume(r) } else { 0.0 })
             .collect();
         self.any_wet = self.p.wet.iter().filter(|&&w| w).count() >= 2;
-        self.rebuild();
+        self.rebuild_serial();
         // MODEL.md 4: at t = 0 (and when wet particles are assigned) every wet pair in
         // contact is bonded.
-        self.update_bonds();
-        self.compute_forces();
+        let n = self.len();
+        let v = self.view();
+        if self.any_wet {
+            unsafe {
+                self.bond_rows(v, 0..n);
+                self.count_bonds(v, 0..n);
+            }
+        }
+        unsafe {
+            self.pair_rows(v, 0..n);
+            self.gather(v, 0..n, self.time, false);
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -348,36 +395,63 @@ impl Engine {
         self.p.is_empty()
     }
 
-    /// Rebuild the Verlet list, carrying springs and bonds over.
-    fn rebuild(&mut self) {
-        let zero = vec![0.0; self.len()];
-        let input = SearchInput {
+    fn view(&mut self) -> View {
+        View {
+            pos: Raw::of(&mut self.p.pos),
+            vel: Raw::of(&mut self.p.vel),
+            omega: Raw::of(&mut self.p.omega),
+            force: Raw::of(&mut self.force),
+            torque: Raw::of(&mut self.torque),
+            slots: Raw::of(&mut self.slots),
+            out: Raw::of(&mut self.out),
+            nbonds: Raw::of(&mut self.nbonds),
+            wall_hist: Raw::of(&mut self.wall_hist),
+        }
+    }
+
+    fn search_input<'a>(&'a self, zero: &'a [f64]) -> SearchInput<'a> {
+        SearchInput {
             pos: &self.p.pos,
             radius: &self.p.radius,
-            liquid: if self.any_wet { &self.liquid } else { &zero },
+            liquid: if self.any_wet { &self.liquid } else { zero },
             reach_coef: 1.0 + 0.5 * self.params.theta,
-        };
-        let mut list = NeighborList::build(&input, self.skin);
+            skin: self.skin,
+        }
+    }
+
+    /// Rebuild the list on the calling thread.
+    fn rebuild_serial(&mut self) {
+        if self.reorder_due() {
+            self.reorder();
+        }
+        let zero = vec![0.0; self.len()];
+        let list = NeighborList::build(&self.search_input(&zero));
+        self.install_list(list);
+    }
+
+    fn reorder_due(&self) -> bool {
+        self.reorder_every > 0 && self.list.builds % self.reorder_every == 0
+    }
+
+    /// Carry springs and bonds from the current list to `list`, and make it current.
+    fn install_list(&mut self, mut list: NeighborList) {
         list.builds = self.list.builds + 1;
         let map = list.map_from(&self.list);
         let old = std::mem::take(&mut self.slots);
-        let carried_history = old.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
+        let carried = old.iter().filter(|s| s.flags & CONTACT_FLAGS != 0).count();
         let wet = &self.p.wet;
-        let table = &self.pair_table;
-        let this = &*self;
         let slots: Vec<Slot> = (0..list.len())
-            .into_par_iter()
-            .with_min_len(1024)
             .map(|s| {
                 let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
-                let (meff, gn, gt) = table.get(i, j, this);
-                let mut slot = Slot { meff, gn, gt, flags: if wet[i] && wet[j] { WETPAIR } else { 0 }, ..Default::default() };
+                let (meff, gn, gt) = self.pair_table.get(i, j, self);
+                let mut slot =
+                    Slot { meff, gn, gt, flags: if wet[i] && wet[j] { WETPAIR } else { 0 }, ..Default::default() };
                 let m = map[s];
                 if m != u32::MAX {
                     let o = &old[m as usize];
                     slot.xi = o.xi;
                     slot.vb = o.vb;
-                    slot.flags |= o.flags & (CONTACT | BOND);
+                    slot.flags |= o.flags & CONTACT_FLAGS;
                     if slot.flags & WETPAIR == 0 {
                         slot.flags &= !BOND;
                     }
@@ -385,293 +459,406 @@ impl Engine {
                 slot
             })
             .collect();
-        let kept = slots.iter().filter(|s| s.flags & (CONTACT | BOND) != 0).count();
-        self.lost_history += carried_history.saturating_sub(kept) as u64;
+        let kept = slots.iter().filter(|s| s.flags & CONTACT_FLAGS != 0).count();
+        self.lost_history += carried.saturating_sub(kept) as u64;
         self.slots = slots;
         self.out = vec![SlotOut::default(); list.len()];
+        let n = self.len();
+        let t = self.threads.max(1);
+        // Balance the team by the work of a particle: its slots (both ends) plus itself.
+        self.bounds = balanced_bounds(
+            (0..n).map(|i| (list.start[i + 1] - list.start[i] + list.rstart[i + 1] - list.rstart[i]) as u64 + 4),
+            n,
+            t,
+        );
         self.list = list;
     }
 
-    /// MODEL.md 4 (a)-(b): form bonds at contact, break them beyond the rupture distance
-    /// of their previous liquid, then count bonds per particle.
-    fn update_bonds(&mut self) {
-        if !self.any_wet {
-            return;
+    /// Permute the particles into cell order (memory locality), carrying every
+    /// per-particle array and the current list's history along.
+    fn reorder(&mut self) {
+        let n = self.len();
+        let zero = vec![0.0; n];
+        let grid = CellGrid::new(&self.search_input(&zero));
+        let mut perm: Vec<u32> = (0..n as u32).collect();
+        perm.sort_by_key(|&i| (grid.key(self.p.pos[i as usize]), i));
+        let mut inv = vec![0u32; n];
+        for (a, &i) in perm.iter().enumerate() {
+            inv[i as usize] = a as u32;
         }
+        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[u32]) {
+            *v = perm.iter().map(|&i| v[i as usize].clone()).collect();
+        }
+        let p = &mut self.p;
+        apply(&mut p.id, &perm);
+        apply(&mut p.pos, &perm);
+        apply(&mut p.vel, &perm);
+        apply(&mut p.omega, &perm);
+        apply(&mut p.radius, &perm);
+        apply(&mut p.wet, &perm);
+        apply(&mut self.mass, &perm);
+        apply(&mut self.inv_mass, &perm);
+        apply(&mut self.inv_inertia, &perm);
+        apply(&mut self.liquid, &perm);
+        apply(&mut self.wall_gn, &perm);
+        apply(&mut self.wall_gt, &perm);
+        apply(&mut self.force, &perm);
+        apply(&mut self.torque, &perm);
+        apply(&mut self.nbonds, &perm);
+        apply(&mut self.wall_hist, &perm);
+        if !self.pair_table.class.is_empty() {
+            apply(&mut self.pair_table.class, &perm);
+        }
+        // The old list in the new numbering, rows sorted again; a pair whose ends swap
+        // roles sees its spring from the other side (xi -> -xi).
+        let old = std::mem::take(&mut self.list);
+        let mut pairs: Vec<(u32, u32, u32, bool)> = old
+            .pairs()
+            .into_iter()
+            .enumerate()
+            .map(|(s, (i, j))| {
+                let (a, b) = (inv[i as usize], inv[j as usize]);
+                if a < b {
+                    (a, b, s as u32, false)
+                } else {
+                    (b, a, s as u32, true)
+                }
+            })
+            .collect();
+        pairs.sort_unstable();
+        let mut lens = vec![0u32; n];
+        for p in &pairs {
+            lens[p.0 as usize] += 1;
+        }
+        let nbr: Vec<u32> = pairs.iter().map(|p| p.1).collect();
+        let mut renumbered = NeighborList::assemble(&lens, &[&nbr], &self.p.pos);
+        renumbered.builds = old.builds;
+        self.slots = pairs
+            .iter()
+            .map(|&(_, _, s, flip)| {
+                let mut slot = self.slots[s as usize];
+                if flip {
+                    slot.xi = -slot.xi;
+                }
+                slot
+            })
+            .collect();
+        self.list = renumbered;
+    }
+
+    // ---- Phase kernels. Each works on its own range and reads shared arrays through
+    // the view; callers uphold the barrier protocol of `View`. ----
+
+    /// Half kick with the stored forces, then drift; stability checks (MODEL.md 7).
+    unsafe fn drift(&self, v: View, r: Range<usize>) -> DriftReport {
+        let dt = self.params.dt;
+        let half = 0.5 * dt;
+        let (pos, vel, omega) = (v.pos.part(r.clone()), v.vel.part(r.clone()), v.omega.part(r.clone()));
+        let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+        let mut report: DriftReport = (u64::MAX, 0.0);
+        for (k, i) in r.enumerate() {
+            let (x, u, w) = (&mut pos[k], &mut vel[k], &mut omega[k]);
+            *u += half * self.inv_mass[i] * force[k];
+            *w += half * self.inv_inertia[i] * torque[k];
+            let dx = dt * *u;
+            *x += dx;
+            let code = if !(x.is_finite() && w.is_finite()) {
+                1
+            } else if dx.length_squared() > self.p.radius[i] * self.p.radius[i] {
+                2
+            } else if self.drum.as_ref().is_some_and(|d| d.escaped(*x)) {
+                3
+            } else {
+                0
+            };
+            if code != 0 && report.0 == u64::MAX {
+                report.0 = ((i as u64) << 2) | code;
+            }
+            report.1 = report.1.max((*x - self.list.ref_pos[i]).length_squared());
+        }
+        report
+    }
+
+    /// MODEL.md 4 (a): form bonds at contact, break them beyond the rupture distance of
+    /// their previous liquid; rows `r`.
+    unsafe fn bond_rows(&self, v: View, r: Range<usize>) {
         let theta = self.params.theta;
-        let (pos, radius) = (&self.p.pos, &self.p.radius);
+        let pos = v.pos.all();
+        let radius = &self.p.radius;
         let list = &self.list;
-        let chunks = split_rows(&list.start, &mut self.slots, ROWS_PER_TASK);
-        chunks.into_par_iter().for_each(|(rows, slots)| {
-            let base = list.start[rows.start] as usize;
-            for i in rows {
-                for k in list.row(i) {
-                    let s = &mut slots[k - base];
-                    if s.flags & WETPAIR == 0 {
-                        continue;
-                    }
-                    let j = list.nbr[k] as usize;
-                    let delta = (pos[j] - pos[i]).length() - radius[i] - radius[j];
-                    if s.flags & BOND != 0 {
-                        // Newly formed bonds (vb = 0) are in contact: nothing to break.
-                        if s.vb > 0.0 && delta > physics::rupture_distance(theta, s.vb) {
-                            s.flags &= !BOND;
-                            s.vb = 0.0;
-                        }
-                    } else if delta <= 0.0 {
-                        s.flags |= BOND;
+        let base = list.start[r.start] as usize;
+        let slots = v.slots.part(base..list.start[r.end] as usize);
+        for i in r {
+            for k in list.row(i) {
+                let s = &mut slots[k - base];
+                if s.flags & WETPAIR == 0 {
+                    continue;
+                }
+                let j = list.nbr[k] as usize;
+                let delta = (pos[j] - pos[i]).length() - radius[i] - radius[j];
+                if s.flags & BOND != 0 {
+                    // Newly formed bonds (vb = 0) are in contact: nothing to break.
+                    if s.vb > 0.0 && delta > physics::rupture_distance(theta, s.vb) {
+                        s.flags &= !BOND;
                         s.vb = 0.0;
                     }
+                } else if delta <= 0.0 {
+                    s.flags |= BOND;
+                    s.vb = 0.0;
                 }
             }
-        });
-        let slots = &self.slots;
-        self.nbonds.par_iter_mut().enumerate().with_min_len(ROWS_PER_TASK).for_each(|(i, nb)| {
-            let mut c = 0;
-            for k in list.row(i) {
-                c += (slots[k].flags & BOND != 0) as u32;
-            }
-            for &k in list.reverse(i) {
-                c += (slots[k as usize].flags & BOND != 0) as u32;
-            }
-            *nb = c;
-        });
+        }
     }
 
-    /// Pair forces into the per-slot outputs (MODEL.md 3-6), bond liquid (MODEL.md 4 c).
-    fn pair_forces(&mut self) {
-        let prm = &self.params;
-        let (pos, vel, omega, radius) = (&self.p.pos, &self.p.vel, &self.p.omega, &self.p.radius);
-        let (liquid, nbonds) = (&self.liquid, &self.nbonds);
+    /// MODEL.md 4 (b): bonds per particle, particles `r`.
+    unsafe fn count_bonds(&self, v: View, r: Range<usize>) {
+        let slots = v.slots.all();
+        let nb = v.nbonds.part(r.clone());
         let list = &self.list;
-        let cs = split_rows(&list.start, &mut self.slots, ROWS_PER_TASK);
-        let co = split_rows(&list.start, &mut self.out, ROWS_PER_TASK);
-        cs.into_par_iter().zip(co).for_each(|((rows, slots), (_, outs))| {
-            let base = list.start[rows.start] as usize;
-            for i in rows {
-                let (ri, rad_i) = (pos[i], radius[i]);
-                for k in list.row(i) {
-                    let j = list.nbr[k] as usize;
-                    let s = &mut slots[k - base];
-                    let o = &mut outs[k - base];
-                    let rsum = rad_i + radius[j];
-                    let bonded = s.flags & BOND != 0;
-                    let d2 = (pos[j] - ri).length_squared();
-                    if d2 >= rsum * rsum && !bonded {
-                        // Apart and unbonded: the spring is deleted (MODEL.md 3).
-                        s.flags &= !CONTACT;
-                        s.xi = DVec3::ZERO;
-                        *o = SlotOut::default();
-                        continue;
-                    }
-                    let kin =
-                        physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
-                    let mut f_normal = 0.0;
-                    let mut ft = DVec3::ZERO;
-                    let mut c_lub_eff = 0.0;
-                    let c_lub = if bonded && prm.viscosity > 0.0 {
-                        physics::lubrication_coefficient(
-                            (rad_i * radius[j]).sqrt(),
-                            prm.viscosity,
-                            kin.delta,
-                            prm.delta0,
-                        )
-                    } else {
-                        0.0
-                    };
-                    if kin.delta < 0.0 {
-                        // Dashpot and lubrication act together on the same relative speed,
-                        // so the exponential treatment applies to their sum (MODEL.md 6).
-                        let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
-                            let c = prm.gamma_n + c_lub;
-                            let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
-                            c_lub_eff = ce * c_lub / c;
-                            ce * prm.gamma_n / c
-                        } else {
-                            c_lub_eff = c_lub;
-                            s.gn
-                        };
-                        let fnc = physics::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
-                        let (f, xi) =
-                            physics::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
-                        ft = f;
-                        s.xi = xi;
-                        s.flags |= CONTACT;
-                        f_normal += fnc;
-                    } else {
-                        s.flags &= !CONTACT;
-                        s.xi = DVec3::ZERO;
-                        if c_lub > 0.0 {
-                            c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
-                        }
-                    }
-                    if bonded {
-                        let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                        s.vb = vb;
-                        let pr = physics::pair_radii(rad_i, radius[j]);
-                        let d_rupt = physics::rupture_distance(prm.theta, vb);
-                        let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-                        f_normal += physics::capillary_force(prm.kappa, pr.rg, kin.delta, lambda, d_rupt);
-                        f_normal += c_lub_eff * kin.vn;
-                    }
-                    o.f = -f_normal * kin.n + ft;
-                    o.tq = kin.n.cross(ft);
-                }
+        for (k, i) in r.enumerate() {
+            let mut c = 0;
+            for s in list.row(i) {
+                c += (slots[s].flags & BOND != 0) as u32;
             }
-        });
+            for &s in list.reverse(i) {
+                c += (slots[s as usize].flags & BOND != 0) as u32;
+            }
+            nb[k] = c;
+        }
     }
 
-    /// Per particle: walls, gather of pair forces, gravity. With `kick`, also the second
-    /// half kick of velocity Verlet.
-    fn gather(&mut self, kick: bool) {
+    /// Pair forces of rows `r` into their slots (MODEL.md 3-6), bond liquid (MODEL.md 4 c).
+    unsafe fn pair_rows(&self, v: View, r: Range<usize>) {
+        let prm = &self.params;
+        let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
+        let nbonds = v.nbonds.all();
+        let (radius, liquid) = (&self.p.radius, &self.liquid);
+        let list = &self.list;
+        let base = list.start[r.start] as usize;
+        let end = list.start[r.end] as usize;
+        let (slots, outs) = (v.slots.part(base..end), v.out.part(base..end));
+        for i in r {
+            let (ri, rad_i) = (pos[i], radius[i]);
+            for k in list.row(i) {
+                let j = list.nbr[k] as usize;
+                let s = &mut slots[k - base];
+                let o = &mut outs[k - base];
+                let rsum = rad_i + radius[j];
+                let bonded = s.flags & BOND != 0;
+                let d2 = (pos[j] - ri).length_squared();
+                if d2 >= rsum * rsum && !bonded {
+                    // Apart and unbonded: the spring is deleted (MODEL.md 3).
+                    s.flags &= !CONTACT;
+                    s.xi = DVec3::ZERO;
+                    *o = SlotOut::default();
+                    continue;
+                }
+                let kin = physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
+                let mut f_normal = 0.0;
+                let mut ft = DVec3::ZERO;
+                let mut c_lub_eff = 0.0;
+                let c_lub = if bonded && prm.viscosity > 0.0 {
+                    physics::lubrication_coefficient((rad_i * radius[j]).sqrt(), prm.viscosity, kin.delta, prm.delta0)
+                } else {
+                    0.0
+                };
+                if kin.delta < 0.0 {
+                    // Dashpot and lubrication act together on the same relative speed, so
+                    // the exponential treatment applies to their sum (MODEL.md 6).
+                    let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
+                        let c = prm.gamma_n + c_lub;
+                        let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
+                        c_lub_eff = ce * c_lub / c;
+                        ce * prm.gamma_n / c
+                    } else {
+                        c_lub_eff = c_lub;
+                        s.gn
+                    };
+                    let fnc = physics::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
+                    let (f, xi) =
+                        physics::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
+                    ft = f;
+                    s.xi = xi;
+                    s.flags |= CONTACT;
+                    f_normal += fnc;
+                } else {
+                    s.flags &= !CONTACT;
+                    s.xi = DVec3::ZERO;
+                    if c_lub > 0.0 {
+                        c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
+                    }
+                }
+                if bonded {
+                    let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+                    s.vb = vb;
+                    let pr = physics::pair_radii(rad_i, radius[j]);
+                    let d_rupt = physics::rupture_distance(prm.theta, vb);
+                    let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                    f_normal += physics::capillary_force(prm.kappa, pr.rg, kin.delta, lambda, d_rupt);
+                    f_normal += c_lub_eff * kin.vn;
+                }
+                o.f = -f_normal * kin.n + ft;
+                o.tq = kin.n.cross(ft);
+            }
+        }
+    }
+
+    /// Per particle of `r`: walls, gather of pair forces, gravity; with `kick`, the
+    /// second half kick of velocity Verlet.
+    unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
         let drum = self.drum.as_ref();
-        let pose = drum.map(|d| d.pose(d.phase(self.time)));
-        let pose = pose.as_ref();
-
+        let pose = drum.map(|d| d.pose(d.phase(time)));
         let list = &self.list;
-        let out = &self.out;
-        let (pos, radius) = (&self.p.pos, &self.p.radius);
-        let (mass, inv_mass, inv_inertia) = (&self.mass, &self.inv_mass, &self.inv_inertia);
-        let (wall_gn, wall_gt) = (&self.wall_gn, &self.wall_gt);
-        (
-            self.p.vel.par_iter_mut(),
-            self.p.omega.par_iter_mut(),
-            self.force.par_iter_mut(),
-            self.torque.par_iter_mut(),
-            self.wall_hist.par_iter_mut(),
-        )
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(ROWS_PER_TASK)
-            .for_each(|(i, (v, w, f_out, t_out, hist))| {
-                let mut f = mass[i] * prm.gravity;
-                let mut tq = DVec3::ZERO;
-                for k in list.row(i) {
-                    f += out[k].f;
-                    tq += out[k].tq;
-                }
-                for &k in list.reverse(i) {
-                    f -= out[k as usize].f;
-                    tq += out[k as usize].tq;
-                }
-                let mut t = radius[i] * tq;
-                if let Some(d) = drum {
-                    let (wf, wt) = wall_forces(d, pose.unwrap(), prm, pos[i], *v, *w, radius[i], wall_gn[i], wall_gt[i], hist);
-                    f += wf;
-                    t += wt;
-                }
-                *f_out = f;
-                *t_out = t;
-                if kick {
-                    *v += half * inv_mass[i] * f;
-                    *w += half * inv_inertia[i] * t;
-                }
-            });
+        let out = v.out.all();
+        let pos = v.pos.part(r.clone());
+        let (vel, omega) = (v.vel.part(r.clone()), v.omega.part(r.clone()));
+        let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+        let hist = v.wall_hist.part(r.clone());
+        for (k, i) in r.enumerate() {
+            let mut f = self.mass[i] * prm.gravity;
+            let mut tq = DVec3::ZERO;
+            for s in list.row(i) {
+                f += out[s].f;
+                tq += out[s].tq;
+            }
+            for &s in list.reverse(i) {
+                f -= out[s as usize].f;
+                tq += out[s as usize].tq;
+            }
+            let mut t = self.p.radius[i] * tq;
+            if let (Some(d), Some(pose)) = (drum, &pose) {
+                let (wf, wt) = wall_forces(
+                    d,
+                    pose,
+                    prm,
+                    pos[k],
+                    vel[k],
+                    omega[k],
+                    self.p.radius[i],
+                    self.wall_gn[i],
+                    self.wall_gt[i],
+                    &mut hist[k],
+                );
+                f += wf;
+                t += wt;
+            }
+            force[k] = f;
+            torque[k] = t;
+            if kick {
+                vel[k] += half * self.inv_mass[i] * f;
+                omega[k] += half * self.inv_inertia[i] * t;
+            }
+        }
     }
 
-    fn compute_forces(&mut self) {
-        self.pair_forces();
-        self.gather(false);
-    }
-
-    /// One velocity-Verlet step. On an instability the state is left as it was found
-    /// after the drift, for the caller to write out.
+    /// One velocity-Verlet step (see `run`).
     pub fn step(&mut self) -> Result<(), Instability> {
-        let dt = self.params.dt;
-        let half = 0.5 * dt;
-        let t0 = Instant::now();
-        // Half kick with the previous forces, then drift.
-        let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
-        let (force, torque, radius) = (&self.force, &self.torque, &self.p.radius);
-        let drum = self.drum.as_ref();
-        let ref_pos = &self.list.ref_pos;
-        let (bad, moved2) = (self.p.pos.par_iter_mut(), self.p.vel.par_iter_mut(), self.p.omega.par_iter_mut())
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(ROWS_PER_TASK)
-            .map(|(i, (r, v, w))| {
-                *v += half * inv_mass[i] * force[i];
-                *w += half * inv_inertia[i] * torque[i];
-                let dr = dt * *v;
-                *r += dr;
-                let code = if !(r.is_finite() && w.is_finite()) {
-                    1
-                } else if dr.length_squared() > radius[i] * radius[i] {
-                    2
-                } else if drum.is_some_and(|d| d.escaped(*r)) {
-                    3
-                } else {
-                    0
-                };
-                let moved2 = (*r - ref_pos[i]).length_squared();
-                (if code == 0 { u64::MAX } else { ((i as u64) << 2) | code }, moved2)
-            })
-            .reduce(|| (u64::MAX, 0.0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
-        self.step += 1;
-        self.time = self.step as f64 * dt;
-        if bad != u64::MAX {
-            let i = (bad >> 2) as usize;
-            let reason = match bad & 3 {
-                1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
-                2 => format!(
-                    "moved more than its radius ({:.3e} m) in one step (speed {:.3e} m/s)",
-                    radius[i],
-                    self.p.vel[i].length()
-                ),
-                _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
-            };
-            return Err(Instability { step: self.step, time: self.time, particle: self.p.id[i], reason });
-        }
-        let t1 = Instant::now();
-        let half_skin = 0.5 * self.skin;
-        if moved2 > half_skin * half_skin {
-
-            self.rebuild();
-        }
-        let t2 = Instant::now();
-        self.update_bonds();
-        let t3 = Instant::now();
-        self.pair_forces();
-        let t4 = Instant::now();
-        self.gather(true);
-        let t5 = Instant::now();
-        let tm = &mut self.timings;
-        tm.drift += (t1 - t0).as_secs_f64();
-        tm.neighbor += (t2 - t1).as_secs_f64();
-        tm.bonds += (t3 - t2).as_secs_f64();
-        tm.pairs += (t4 - t3).as_secs_f64();
-        tm.gather += (t5 - t4).as_secs_f64();
-        Ok(())
+        self.run(1)
     }
 
-    /// Run `n` steps, stopping at the first instability.
+    /// Run `n` steps on the team of `self.threads` threads, stopping at the first
+    /// instability; the state is then left as it was after that step's drift.
     pub fn run(&mut self, n: u64) -> Result<(), Instability> {
-        for _ in 0..n {
-            self.step()?;
+        let threads = self.threads.clamp(1, (self.len() / 256).max(1));
+        if threads != self.bounds.len() - 1 {
+            self.threads = threads;
+            let list = std::mem::take(&mut self.list);
+            self.install_list_keeping(list);
         }
-        Ok(())
+        let team = Team {
+            barrier: SpinBarrier::new(threads),
+            reports: (0..threads).map(|_| (AtomicU64::new(u64::MAX), AtomicU64::new(0))).collect(),
+            view: Mutex::new(None),
+            grid: RwLock::new(None),
+            rows: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
+            row_len: Mutex::new(Vec::new()),
+        };
+        let me = EnginePtr(self as *mut Engine);
+        let result = std::thread::scope(|s| {
+            for t in 1..threads {
+                let team = &team;
+                s.spawn(move || {
+                    let me = me;
+                    // Safety: see `worker`.
+                    unsafe { worker(me, team, t, n) }
+                });
+            }
+            unsafe { worker(me, &team, 0, n) }
+        });
+        result.map_err(|(bad, step)| self.instability(bad, step))
     }
 
-    /// Bonds as pairs of engine indices (i < j), in list order.
+    /// The list object is kept but the partition is recomputed for a new team size.
+    fn install_list_keeping(&mut self, list: NeighborList) {
+        let n = self.len();
+        self.bounds = balanced_bounds(
+            (0..n).map(|i| {
+                (list.start.get(i + 1).unwrap_or(&0) - list.start.get(i).unwrap_or(&0)) as u64
+                    + (list.rstart.get(i + 1).unwrap_or(&0) - list.rstart.get(i).unwrap_or(&0)) as u64
+                    + 4
+            }),
+            n,
+            self.threads,
+        );
+        self.list = list;
+    }
+
+    fn instability(&self, bad: u64, step: u64) -> Instability {
+        let i = (bad >> 2) as usize;
+        let reason = match bad & 3 {
+            1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
+            2 => format!(
+                "moved more than its radius ({:.3e} m) in one step (speed {:.3e} m/s)",
+                self.p.radius[i],
+                self.p.vel[i].length()
+            ),
+            _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
+        };
+        Instability { step, time: step as f64 * self.params.dt, particle: self.p.id[i], reason }
+    }
+
+    /// Bonds as pairs of particle ids (smaller first), sorted.
     pub fn bonds(&self) -> Vec<(u32, u32)> {
-        self.slots
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.flags & BOND != 0)
-            .map(|(k, _)| (self.list.owner[k], self.list.nbr[k]))
-            .collect()
+        let mut v: Vec<(u32, u32)> = self.bond_volumes().into_iter().map(|(p, _)| p).collect();
+        v.sort_unstable();
+        v
     }
 
-    /// Each bond (engine indices, i < j) with the liquid `V_b` of its last force pass.
+    /// Each bond (particle ids, smaller first) with the liquid `V_b` of its last force
+    /// pass, sorted by ids.
     pub fn bond_volumes(&self) -> Vec<((u32, u32), f64)> {
-        self.slots
+        let mut v: Vec<((u32, u32), f64)> = self
+            .slots
             .iter()
             .enumerate()
             .filter(|(_, s)| s.flags & BOND != 0)
-            .map(|(k, s)| ((self.list.owner[k], self.list.nbr[k]), s.vb))
-            .collect()
+            .map(|(k, s)| {
+                let (a, b) = (self.p.id[self.list.owner[k] as usize], self.p.id[self.list.nbr[k] as usize]);
+                ((a.min(b), a.max(b)), s.vb)
+            })
+            .collect();
+        v.sort_unstable_by_key(|x| x.0);
+        v
+    }
+
+    /// Wet flags indexed by particle id.
+    pub fn wet_by_id(&self) -> Vec<bool> {
+        let mut w = vec![false; self.len()];
+        for (i, &id) in self.p.id.iter().enumerate() {
+            w[id as usize] = self.p.wet[i];
+        }
+        w
+    }
+
+    /// Engine index of each particle id.
+    pub fn index_of_id(&self) -> Vec<usize> {
+        let mut x = vec![0; self.len()];
+        for (i, &id) in self.p.id.iter().enumerate() {
+            x[id as usize] = i;
+        }
+        x
     }
 
     /// Liquid in bonds (their current `V_b`) plus films of unbonded wet particles (m^3).
@@ -742,6 +929,151 @@ impl Engine {
     pub fn contacts(&self) -> usize {
         self.slots.iter().filter(|s| s.flags & CONTACT != 0).count()
     }
+}
+
+/// The engine as the team sees it.
+#[derive(Clone, Copy)]
+struct EnginePtr(*mut Engine);
+// Safety: the team protocol in `worker` decides who touches what.
+unsafe impl Send for EnginePtr {}
+unsafe impl Sync for EnginePtr {}
+
+/// What the team threads share besides the engine.
+struct Team {
+    barrier: SpinBarrier,
+    /// per thread: the drift report of the current step
+    reports: Vec<(AtomicU64, AtomicU64)>,
+    /// the arrays' current handles (republished after each rebuild)
+    view: Mutex<Option<View>>,
+    /// the cells of the rebuild in progress
+    grid: RwLock<Option<CellGrid>>,
+    /// per thread: rows found in a rebuild
+    rows: Vec<Mutex<Vec<u32>>>,
+    row_len: Mutex<Vec<u32>>,
+}
+
+/// One team thread's loop over `n` steps. Thread 0 is the caller; it alone mutates the
+/// engine's structure (rebuilds, counters) while the others wait at a barrier. Returns
+/// the unstable particle code and step, if any.
+///
+/// # Safety
+/// `me` must point to an engine that outlives the call and is accessed by nobody else;
+/// all team threads run this with the same `n`.
+unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u64, u64)> {
+    let threads = team.reports.len();
+    if t == 0 {
+        let e = &mut *me.0;
+        *team.view.lock().unwrap() = Some(e.view());
+    }
+    team.barrier.wait(); // the view is published before anything moves
+    let mut v = team.view.lock().unwrap().expect("published");
+    let start_step = (*me.0).step;
+    for k in 0..n {
+        let e = &*me.0;
+        let r = e.bounds[t]..e.bounds[t + 1];
+        let clock = Instant::now();
+        let rep = e.drift(v, r.clone());
+        team.reports[t].0.store(rep.0, Ordering::Relaxed);
+        team.reports[t].1.store(rep.1.to_bits(), Ordering::Relaxed);
+        team.barrier.wait();
+        let mut bad = u64::MAX;
+        let mut moved2: f64 = 0.0;
+        for (b, m) in &team.reports {
+            bad = bad.min(b.load(Ordering::Relaxed));
+            moved2 = moved2.max(f64::from_bits(m.load(Ordering::Relaxed)));
+        }
+        let step = start_step + k + 1;
+        if bad != u64::MAX {
+            if t == 0 {
+                let e = &mut *me.0;
+                e.step = step;
+                e.time = step as f64 * e.params.dt;
+            }
+            return Err((bad, step));
+        }
+        let t_drift = clock.elapsed().as_secs_f64();
+        let half_skin = 0.5 * e.skin;
+        if moved2 > half_skin * half_skin {
+            team_rebuild(me, team, t, threads);
+            v = team.view.lock().unwrap().expect("published");
+        }
+        let t_rebuild = clock.elapsed().as_secs_f64();
+        let e = &*me.0;
+        let r = e.bounds[t]..e.bounds[t + 1];
+        if e.any_wet {
+            e.bond_rows(v, r.clone());
+            team.barrier.wait();
+            e.count_bonds(v, r.clone());
+            team.barrier.wait();
+        }
+        let t_bonds = clock.elapsed().as_secs_f64();
+        e.pair_rows(v, r.clone());
+        team.barrier.wait();
+        let t_pairs = clock.elapsed().as_secs_f64();
+        let time = step as f64 * e.params.dt;
+        e.gather(v, r, time, true);
+        if t == 0 {
+            // Only thread 0 writes these scalars; the others never read them mid-run.
+            let e = &mut *me.0;
+            e.step = step;
+            e.time = time;
+            let tm = &mut e.timings;
+            let t_end = clock.elapsed().as_secs_f64();
+            tm.drift += t_drift;
+            tm.neighbor += t_rebuild - t_drift;
+            tm.bonds += t_bonds - t_rebuild;
+            tm.pairs += t_pairs - t_bonds;
+            tm.gather += t_end - t_pairs;
+        }
+    }
+    team.barrier.wait(); // nobody returns while another still gathers
+    Ok(())
+}
+
+/// The list rebuild on the team: thread 0 sorts into cells (and reorders), all threads
+/// search their own rows, thread 0 assembles and carries the history over.
+unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
+    team.barrier.wait(); // all drifts done: nobody reads the engine until the next barrier
+    if t == 0 {
+        let e = &mut *me.0;
+        if e.reorder_due() {
+            e.reorder();
+        }
+        let zero = vec![0.0; e.len()];
+        *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input(&zero)));
+        *team.row_len.lock().unwrap() = vec![0; e.len()];
+    }
+    team.barrier.wait();
+    {
+        let e = &*me.0;
+        let zero = vec![0.0; e.len()];
+        let input = e.search_input(&zero);
+        let grid = team.grid.read().unwrap();
+        let grid = grid.as_ref().expect("grid built");
+        let r = e.bounds[t]..e.bounds[t + 1];
+        let mut rows = Vec::new();
+        let mut lens = Vec::with_capacity(r.len());
+        for i in r.clone() {
+            let before = rows.len();
+            grid.row(&input, i, &mut rows);
+            lens.push((rows.len() - before) as u32);
+        }
+        team.row_len.lock().unwrap()[r].copy_from_slice(&lens);
+        *team.rows[t].lock().unwrap() = rows;
+    }
+    team.barrier.wait();
+    if t == 0 {
+        let e = &mut *me.0;
+        let lens = std::mem::take(&mut *team.row_len.lock().unwrap());
+        let rows: Vec<Vec<u32>> = team.rows.iter().map(|m| std::mem::take(&mut *m.lock().unwrap())).collect();
+        let chunks: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+        let list = NeighborList::assemble(&lens, &chunks, &e.p.pos);
+        e.threads = threads;
+        e.install_list(list);
+        *team.grid.write().unwrap() = None;
+        *team.view.lock().unwrap() = Some(e.view());
+    }
+    team.barrier.wait();
 }
 
 /// MODEL.md 8: the contact laws of section 3 against every wall the sphere overlaps,

@@ -12,3 +12,4 @@ pub mod physics;
 pub mod run;
 pub mod scene;
 pub mod stability;
+pub mod team;

@@ -81,7 +81,7 @@ pub fn fresh_dir(base: &Path) -> PathBuf {
 }
 
 /// `id,x,y,z,vx,vy,vz,wx,wy,wz,radius,wet,granule`, one row per particle in id order,
-/// shortest round-trip float formatting.
+/// shortest round-trip float formatting; `labels` are indexed by id.
 pub fn state_csv(e: &Engine, labels: &[i64]) -> String {
     let p = &e.p;
     let mut order: Vec<usize> = (0..p.len()).collect();
@@ -90,7 +90,8 @@ pub fn state_csv(e: &Engine, labels: &[i64]) -> String {
     s.push_str("id,x,y,z,vx,vy,vz,wx,wy,wz,radius,wet,granule\n");
     for i in order {
         let (r, v, w) = (p.pos[i], p.vel[i], p.omega[i]);
-        let label = if labels[i] >= 0 { p.id[labels[i] as usize] as i64 } else { -1 };
+        let label = labels[p.id[i] as usize];
+
         let _ = writeln!(
             s,
             "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{},{}",

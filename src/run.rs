@@ -361,17 +361,19 @@ pub fn default_out_dir(scene_name: &str) -> PathBuf {
 
 /// Run a scene: settle, wet, step, sample, write. Errors carry their exit code.
 pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunReport, RunError> {
-    let threads = opts.threads.unwrap_or(scene.numerics.threads);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| RunError::Other(format!("cannot start worker threads: {e}")))?;
-    pool.install(|| execute_in_pool(scene, src, opts, pool.current_num_threads()))
+    let threads = match opts.threads.unwrap_or(scene.numerics.threads) {
+        0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        t => t,
+    };
+    execute_threads(scene, src, opts, threads)
 }
 
-fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usize) -> Result<RunReport, RunError> {
+fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usize) -> Result<RunReport, RunError> {
     let quiet = opts.quiet;
     let mut st = setup(scene, src)?;
+    st.engine.threads = threads;
+    st.engine.reorder_every = scene.numerics.reorder_every;
+
     let dir = match (&opts.out, &scene.output.dir) {
         (Some(d), _) => d.clone(),
         (None, Some(d)) => PathBuf::from(d),
@@ -443,10 +445,15 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             for &i in seed.iter().chain(&free) {
                 e.p.wet[i as usize] = true;
             }
+            // The tracker works on ids (the engine may reorder particles).
+            let seed: Vec<u32> = seed.iter().map(|&i| e.p.id[i as usize]).collect();
             e.refresh_wet();
             tracker = Some(GranuleTracker::new(n, &seed));
             seed_point = Some(point);
-            log(quiet, format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()));
+            log(
+                quiet,
+                format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()),
+            );
         }
     }
 
@@ -466,7 +473,7 @@ fn execute_in_pool(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         if let (Some(t), Some(g)) = (tracker.as_mut(), glog.as_mut()) {
             let bonds = e.bonds();
             let labels = label_components(e.len(), &bonds);
-            let s = t.sample(&labels, &e.p.wet, bonds.len());
+            let s = t.sample(&labels, &e.wet_by_id(), bonds.len());
             let time = e.time - t0;
             g.push(e.step - step0, time, omega * time / std::f64::consts::TAU, s);
             g.write(&dir).map_err(io_err)?;

@@ -280,11 +280,18 @@ pub struct Numerics {
     /// worker threads of the CPU engine (0 = all cores)
     #[serde(default)]
     pub threads: usize,
+    /// list builds between spatial re-sorts of the particles (0 = never)
+    #[serde(default = "default_reorder")]
+    pub reorder_every: u64,
+}
+
+fn default_reorder() -> u64 {
+    10
 }
 
 impl Default for Numerics {
     fn default() -> Self {
-        Numerics { skin: default_skin(), threads: 0 }
+        Numerics { skin: default_skin(), threads: 0, reorder_every: default_reorder() }
     }
 }
 

@@ -115,26 +115,34 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
     assert!(drift.abs() < 2e-3 && max_dev < 2e-3, "energy drift {drift:e}, deviation {max_dev:e}");
 }
 
-/// Same scene, 1 and 2 threads: bit-identical states (each slot and each particle is
-/// written by exactly one task, and every sum has a fixed order).
+/// Same scene, 1, 2 and 3 threads, with particles re-sorted in space as they move:
+/// bit-identical states (each slot and each particle is written by exactly one thread,
+/// and every sum has a fixed order whatever the partition).
 #[test]
-fn one_and_two_threads_give_the_same_bits() {
+fn thread_count_does_not_change_a_bit() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let drum = Drum::new(0.016, 0.008, 48, 15.0);
-            let p = in_drum(&drum, 600, 4e-4, 2.0, 3, 9, 0.05);
-            let mut prm = params(1.5e-5);
-            prm.gravity = DVec3::new(0.0, 0.0, -9.81);
-            prm.viscous = Viscous::Exponential;
-            let mut e = engine(p, prm, Some(drum));
-            e.run(1500).unwrap();
-            (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), e.bonds())
-        })
+        let drum = Drum::new(0.016, 0.008, 48, 15.0);
+        let p = in_drum(&drum, 800, 4e-4, 2.0, 3, 9, 0.05);
+        let mut prm = params(1.5e-5);
+        prm.gravity = DVec3::new(0.0, 0.0, -9.81);
+        prm.viscous = Viscous::Exponential;
+        let mut e = engine(p, prm, Some(drum));
+        e.threads = threads;
+        e.reorder_every = 2;
+        e.run(1500).unwrap();
+        let idx = e.index_of_id();
+        let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        assert!(e.list.builds > 4, "the run must rebuild and re-sort");
+        assert_eq!(e.lost_history, 0);
+        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds(), e.threads)
     };
-    let (a, b) = (run(1), run(2));
-    assert_eq!(a.0, b.0);
-    assert_eq!(a.1, b.1);
-    assert_eq!(a.2, b.2);
-    assert_eq!(a.3, b.3);
+    let a = run(1);
+    for t in [2, 3] {
+        let b = run(t);
+        assert_eq!(b.4, t, "the team must really have {t} threads");
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert_eq!(a.3, b.3);
+    }
 }

@@ -28,10 +28,9 @@ fn verlet_list_equals_brute_force() {
         [(1.0, false), (3.0, false), (5.0, false), (5.0, true), (10.0, true)].into_iter().enumerate()
     {
         let (pos, rad, liq) = config(1500, ratio, clustered, 100 + k as u64);
-        let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26 };
-        let skin = 2e-6;
-        let list = NeighborList::build(&input, skin);
-        let want = brute_force_pairs(&input, skin);
+        let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26, skin: 2e-6 };
+        let list = NeighborList::build(&input);
+        let want = brute_force_pairs(&input);
         let got = list.pairs();
         assert!(!want.is_empty());
         assert_eq!(got, want, "size ratio {ratio}, clustered {clustered}");
@@ -50,12 +49,12 @@ fn verlet_list_equals_brute_force() {
 #[test]
 fn history_map_finds_every_pair_kept_across_builds() {
     let (pos, rad, liq) = config(800, 3.0, false, 7);
-    let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26 };
-    let a = NeighborList::build(&input, 2e-6);
+    let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26, skin: 2e-6 };
+    let a = NeighborList::build(&input);
     let mut rng = Rng(3);
     let moved: Vec<DVec3> = pos.iter().map(|p| *p + rng.vec(1e-6)).collect();
     let input2 = SearchInput { pos: &moved, ..input };
-    let b = NeighborList::build(&input2, 2e-6);
+    let b = NeighborList::build(&input2);
     let map = b.map_from(&a);
     let old: std::collections::HashMap<(u32, u32), usize> =
         a.pairs().into_iter().enumerate().map(|(k, p)| (p, k)).collect();
