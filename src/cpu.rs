@@ -99,6 +99,7 @@ impl Particles {
 const CONTACT: u8 = 1;
 const BOND: u8 = 2;
 const WETPAIR: u8 = 4;
+const OUT_ZERO: u8 = 8;
 
 /// Per-pair state that must survive a list rebuild (spring, bond, bond liquid) and
 /// per-pair constants cached at the build.
@@ -110,6 +111,12 @@ struct Slot {
     /// effective normal / tangential dashpots without lubrication (MODEL.md 6)
     gn: f64,
     gt: f64,
+    /// for wet pairs: `sqrt(R_i R_j)`, and the rupture distance and decay length of
+    /// the bond's `vb` (recomputed only when `vb` changes: a cube root and a root saved
+    /// per bond and step)
+    rg: f64,
+    d_rupt: f64,
+    lambda: f64,
     flags: u8,
 }
 
@@ -444,13 +451,21 @@ impl Engine {
             .map(|s| {
                 let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
                 let (meff, gn, gt) = self.pair_table.get(i, j, self);
+                let wetpair = wet[i] && wet[j];
                 let mut slot =
-                    Slot { meff, gn, gt, flags: if wet[i] && wet[j] { WETPAIR } else { 0 }, ..Default::default() };
+                    Slot { meff, gn, gt, flags: OUT_ZERO | if wetpair { WETPAIR } else { 0 }, ..Default::default() };
+
+                if wetpair {
+                    slot.rg = physics::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+                }
                 let m = map[s];
                 if m != u32::MAX {
                     let o = &old[m as usize];
                     slot.xi = o.xi;
                     slot.vb = o.vb;
+                    slot.d_rupt = o.d_rupt;
+                    slot.lambda = o.lambda;
+
                     slot.flags |= o.flags & CONTACT_FLAGS;
                     if slot.flags & WETPAIR == 0 {
                         slot.flags &= !BOND;
@@ -463,6 +478,7 @@ impl Engine {
         self.lost_history += carried.saturating_sub(kept) as u64;
         self.slots = slots;
         self.out = vec![SlotOut::default(); list.len()];
+
         let n = self.len();
         let t = self.threads.max(1);
         // Balance the team by the work of a particle: its slots (both ends) plus itself.
@@ -582,13 +598,15 @@ impl Engine {
     /// MODEL.md 4 (a): form bonds at contact, break them beyond the rupture distance of
     /// their previous liquid; rows `r`.
     unsafe fn bond_rows(&self, v: View, r: Range<usize>) {
-        let theta = self.params.theta;
         let pos = v.pos.all();
         let radius = &self.p.radius;
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let slots = v.slots.part(base..list.start[r.end] as usize);
         for i in r {
+            if !self.p.wet[i] {
+                continue; // a dry particle's row has no wet pair
+            }
             for k in list.row(i) {
                 let s = &mut slots[k - base];
                 if s.flags & WETPAIR == 0 {
@@ -598,7 +616,7 @@ impl Engine {
                 let delta = (pos[j] - pos[i]).length() - radius[i] - radius[j];
                 if s.flags & BOND != 0 {
                     // Newly formed bonds (vb = 0) are in contact: nothing to break.
-                    if s.vb > 0.0 && delta > physics::rupture_distance(theta, s.vb) {
+                    if s.vb > 0.0 && delta > s.d_rupt {
                         s.flags &= !BOND;
                         s.vb = 0.0;
                     }
@@ -616,7 +634,12 @@ impl Engine {
         let nb = v.nbonds.part(r.clone());
         let list = &self.list;
         for (k, i) in r.enumerate() {
+            if !self.p.wet[i] {
+                nb[k] = 0;
+                continue;
+            }
             let mut c = 0;
+
             for s in list.row(i) {
                 c += (slots[s].flags & BOND != 0) as u32;
             }
@@ -647,18 +670,22 @@ impl Engine {
                 let bonded = s.flags & BOND != 0;
                 let d2 = (pos[j] - ri).length_squared();
                 if d2 >= rsum * rsum && !bonded {
-                    // Apart and unbonded: the spring is deleted (MODEL.md 3).
-                    s.flags &= !CONTACT;
+                    // Apart and unbonded: the spring is deleted (MODEL.md 3). Outputs
+                    // already zero stay untouched (most listed pairs are apart).
                     s.xi = DVec3::ZERO;
-                    *o = SlotOut::default();
+                    if s.flags & OUT_ZERO == 0 {
+                        *o = SlotOut::default();
+                    }
+                    s.flags = (s.flags & !CONTACT) | OUT_ZERO;
                     continue;
                 }
+                s.flags &= !OUT_ZERO;
                 let kin = physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
                 let mut f_normal = 0.0;
                 let mut ft = DVec3::ZERO;
                 let mut c_lub_eff = 0.0;
                 let c_lub = if bonded && prm.viscosity > 0.0 {
-                    physics::lubrication_coefficient((rad_i * radius[j]).sqrt(), prm.viscosity, kin.delta, prm.delta0)
+                    physics::lubrication_coefficient(s.rg, prm.viscosity, kin.delta, prm.delta0)
                 } else {
                     0.0
                 };
@@ -690,11 +717,13 @@ impl Engine {
                 }
                 if bonded {
                     let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                    s.vb = vb;
-                    let pr = physics::pair_radii(rad_i, radius[j]);
-                    let d_rupt = physics::rupture_distance(prm.theta, vb);
-                    let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-                    f_normal += physics::capillary_force(prm.kappa, pr.rg, kin.delta, lambda, d_rupt);
+                    if vb != s.vb || s.d_rupt == 0.0 {
+                        let pr = physics::pair_radii(rad_i, radius[j]);
+                        s.vb = vb;
+                        s.d_rupt = physics::rupture_distance(prm.theta, vb);
+                        s.lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                    }
+                    f_normal += physics::capillary_force(prm.kappa, s.rg, kin.delta, s.lambda, s.d_rupt);
                     f_normal += c_lub_eff * kin.vn;
                 }
                 o.f = -f_normal * kin.n + ft;

@@ -540,6 +540,9 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         "settle_seconds": settle_seconds,
         "particle_steps_per_second": if wall > 0.0 { (n as f64 * st.steps as f64) / wall } else { 0.0 },
         "neighbor_builds": e.list.builds,
+        "list_pairs": e.list_len(),
+        "contacts": e.contacts(),
+
         "phase_seconds": e.timings,
 
         "drum": e.drum.as_ref().map(|d| serde_json::json!({

@@ -149,6 +149,7 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     let args = |force: bool| {
         let mut c = wetdem();
         c.args(["run", "-q", "--set", "time.rotations=0.3", "--set", "bed.settle_rotations=0.2"])
+            .args(["--set", "bed.count=1000", "--set", "bed.granule=50", "--set", "bed.free_wet=100"])
             .args(["--set", "output.state_every=2000", "--out"])
             .arg(&d);
         if force {
