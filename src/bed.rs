@@ -134,7 +134,9 @@ pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Resu
 
 /// MODEL.md 9: the `granule` particles nearest the centre top of the bed, and
 /// `free_wet` others chosen at random. The centre top is taken (choice) at the bed's
-/// mean x, y = 0, and the highest particle top within one largest diameter of that x.
+/// mean x, y = 0, and the height of the bed's surface there: the 90th percentile of the
+/// particle tops within one largest diameter of that x (robust to particles in flight
+/// above the surface).
 /// Returns (seed, free) as particle indices, both sorted.
 pub fn choose_wet(
     pos: &[DVec3],
@@ -146,12 +148,15 @@ pub fn choose_wet(
     let n = pos.len();
     let xc = pos.iter().map(|p| p.x).sum::<f64>() / n as f64;
     let dmax = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
-    let ztop = pos
-        .iter()
-        .zip(radius)
-        .filter(|(p, _)| (p.x - xc).abs() < dmax)
-        .map(|(p, r)| p.z + r)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let mut tops: Vec<f64> =
+        pos.iter().zip(radius).filter(|(p, _)| (p.x - xc).abs() < dmax).map(|(p, r)| p.z + r).collect();
+    tops.sort_by(f64::total_cmp);
+    let ztop = if tops.is_empty() {
+        pos.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max)
+    } else {
+        tops[(tops.len() * 9) / 10]
+    };
+
     let point = DVec3::new(xc, 0.0, ztop);
     let mut idx: Vec<u32> = (0..n as u32).collect();
     idx.sort_by(|&a, &b| {
