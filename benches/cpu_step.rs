@@ -1,1 +1,54 @@
-fn main() {}
+//! CPU engine throughput: particle-steps per second on the benchmark scenes, with 1 and
+//! 2 threads on the same settled bed (`cargo bench --bench cpu_step`). Figures go to
+//! BENCHMARKS.md with the machine and date.
+//!
+//! Each scene is set up as `wetdem run` would (bed poured, settled dry, wetted when the
+//! scene has wet particles), then timed for `steps` steps per thread count.
+
+use std::time::Instant;
+use wetdem::bed;
+use wetdem::scene;
+
+fn main() {
+    let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let cases: [(&str, &str, &[&str], u64); 3] = [
+        ("dry drum 5000 (LIGGGHTS's)", "configs/bench/dry-5k.toml", &["bed.settle_rotations=0.3"], 5000),
+        ("quick (wet, 3000)", "configs/quick.toml", &[], 4000),
+        ("paper-mm (wet, 5000, alpha 3)", "configs/paper-mm.toml", &["bed.settle_rotations=0.3"], 3000),
+    ];
+    println!("| scene | particles | threads | particle-steps/s | list builds per 100 steps |");
+    println!("| --- | --- | --- | --- | --- |");
+    for (name, path, sets, steps) in cases {
+        if !only.is_empty() && !only.iter().any(|o| path.contains(o.as_str())) {
+            continue;
+        }
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let (sc, src) = scene::load_scene(std::path::Path::new(path), &sets).expect("benchmark scene");
+        let mut st = wetdem::run::setup(&sc, &src).expect("setup");
+        let e = &mut st.engine;
+        e.threads = 2;
+        e.reorder_every = sc.numerics.reorder_every;
+        let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
+        e.run(settle).expect("settle");
+        if let Some(b) = &st.bed {
+            if b.granule > 0 {
+                let (seed, free, _) = bed::choose_wet(&e.p.pos, &e.p.radius, b.granule, b.free_wet, b.seed);
+                for &i in seed.iter().chain(&free) {
+                    e.p.wet[i as usize] = true;
+                }
+                e.refresh_wet();
+            }
+        }
+        e.run(500).expect("warm-up");
+        for threads in [1, 2] {
+            e.threads = threads;
+            let b0 = e.list.builds;
+            let t = Instant::now();
+            e.run(steps).expect("run");
+            let s = t.elapsed().as_secs_f64();
+            let rate = e.len() as f64 * steps as f64 / s;
+            let builds = (e.list.builds - b0) as f64 * 100.0 / steps as f64;
+            println!("| {name} | {} | {} | {rate:.3e} | {builds:.1} |", e.len(), e.threads);
+        }
+    }
+}
