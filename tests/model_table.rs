@@ -1,0 +1,31 @@
+//! MODEL.md section 6's table: the rebound/approach ratio of a head-on 0.01 m/s collision
+//! of two 10 um Table 1 spheres (overdamped, zeta = 2.6: the exact answer is 0) for the
+//! explicit and exponential dashpots at several steps per collision.
+mod common;
+
+use common::*;
+use wetdem::physics::{self, Viscous};
+
+fn rebound(steps_per_collision: f64, viscous: Viscous) -> f64 {
+    let r = 5e-6;
+    let m = physics::sphere_mass(DENSITY, r);
+    let tcol = physics::collision_time(0.5 * m, 100.0);
+    let mut prm = params(tcol / steps_per_collision);
+    prm.viscous = viscous;
+    prm.viscosity = 0.0;
+    let mut e = wetdem::cpu::Engine::new(pair(r, 0.0, 0.005, false), prm, None, DENSITY, 0.09, 1e-6);
+    e.run(2000).unwrap();
+    (e.p.vel[1].x - e.p.vel[0].x) / 0.01 // > 0: separating
+}
+
+#[test]
+fn explicit_and_exponential_dashpots_match_model_md() {
+    let table = [(3.0, 5.57, 1.09), (5.0, 2.68, 0.0), (8.0, 1.21, 0.0), (10.0, 0.0, 0.0), (20.0, 0.0, 0.0)];
+    for (spc, explicit, exponential) in table {
+        let (a, b) = (rebound(spc, Viscous::Explicit), rebound(spc, Viscous::Exponential));
+        println!("{spc} steps per collision: explicit {a:.3}, exponential {b:.3}");
+        // MODEL.md quotes two decimals.
+        assert!((a.max(0.0) - explicit).abs() < 0.01, "explicit at {spc}: {a} vs {explicit}");
+        assert!((b.max(0.0) - exponential).abs() < 0.01, "exponential at {spc}: {b} vs {exponential}");
+    }
+}
