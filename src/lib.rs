@@ -5,6 +5,7 @@
 pub mod bed;
 pub mod cpu;
 pub mod drum;
+pub mod gpu;
 pub mod granule;
 pub mod neighbor;
 pub mod output;

@@ -70,10 +70,28 @@ fn main() -> ExitCode {
     });
     match command {
         Command::Info => {
-            println!("CPU engine: {} threads available (f64, rayon)", rayon::current_num_threads());
-            println!("GPU engine: not built yet; `--backend auto` uses the CPU engine");
+            let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+            println!("CPU engine: {threads} threads (f64)");
+            let adapters = wetdem::gpu::context::list_adapters();
+            if adapters.is_empty() {
+                println!("GPU adapters: none. {}", wetdem::gpu::context::INSTALL_HINT);
+            } else {
+                println!("GPU adapters:");
+                for a in &adapters {
+                    for l in a.lines() {
+                        println!("  {l}");
+                    }
+                }
+            }
+            let gpu = wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() };
+            match wetdem::gpu::context::choose_adapter(&gpu) {
+                Ok(a) => println!("--backend gpu would use: {}", a.get_info().name),
+                Err(e) => println!("--backend gpu: {e}"),
+            }
+            println!("--backend auto uses the CPU engine (the GPU engine's step is not built yet)");
             ExitCode::SUCCESS
         }
+
         Command::Check { scene, sets } => {
             let (sc, src) = match load(&scene, &sets) {
                 Ok(v) => v,

@@ -1,0 +1,143 @@
+//! The WGSL force laws (shaders/laws.wgsl, f32) against `physics` (f64) on random inputs:
+//! contacts, bonds at all gap ranges, both viscous treatments. Runs on any adapter
+//! (lavapipe in CI); without one it fails saying how to install one.
+mod common;
+
+use common::Rng;
+use glam::DVec3;
+use wetdem::gpu::laws::{probe, ProbeCase};
+use wetdem::gpu::{AdapterChoice, GpuContext};
+use wetdem::physics::{self, Viscous};
+
+fn context() -> GpuContext {
+    GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false)
+        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+}
+
+fn v4(v: DVec3) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, 0.0]
+}
+
+fn back(v: [f32; 4]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+/// f32 carries 24 bits (eps 6e-8). Each output is a handful of operations deep, and the
+/// cancellations are bounded by the scale each is compared at (the gap against the
+/// centre distance, forces against the largest force of the case): 1e-5 of that scale
+/// leaves a factor of ~100 over the rounding of ~10 chained operations.
+const TOL: f64 = 1e-5;
+
+#[test]
+fn wgsl_laws_equal_the_rust_laws() {
+    let ctx = context();
+    let mut rng = Rng(42);
+    let mut cases = Vec::new();
+    for k in 0..4096 {
+        // Sizes from 10 um to 1 mm, size ratio up to 5; gaps from overlap to past rupture.
+        let scale = if k % 2 == 0 { 1e-5 } else { 1e-3 };
+        let ri_ = scale * rng.range(0.5, 2.5);
+        let rj_ = scale * rng.range(0.5, 2.5);
+        let vb = 0.09 * physics::sphere_volume(ri_) + 0.09 * physics::sphere_volume(rj_);
+        let dr = physics::rupture_distance(0.5236, vb);
+        let gap = if k % 3 == 0 { rng.range(-0.05 * scale, 0.0) } else { rng.range(-0.05 * scale, 1.3 * dr) };
+
+        let dir = rng.vec(1.0).normalize();
+        let ri = rng.vec(10.0 * scale);
+        let rj = ri + dir * (ri_ + rj_ + gap);
+        let m = |r: f64| physics::sphere_mass(3500.0, r);
+        cases.push(ProbeCase {
+            ri: v4(ri),
+            rj: v4(rj),
+            vi: v4(rng.vec(0.1)),
+            vj: v4(rng.vec(0.1)),
+            wi: v4(rng.vec(0.1 / scale)),
+            wj: v4(rng.vec(0.1 / scale)),
+            xi: v4(rng.vec(1e-3 * scale)),
+            a: [ri_ as f32, rj_ as f32, m(ri_) as f32, m(rj_) as f32],
+            b: [100.0, 80.0, 5e-5 * rng.range(0.0, 100.0) as f32, 5e-5],
+            c: [0.5, (1e-7 * scale / 1e-5) as f32, 0.392, 0.5236],
+            d: [vb as f32, 0.9, 1e-3, 5e-4 * 2.0 * scale as f32],
+        });
+    }
+    let out = probe(&ctx, &cases);
+    assert_eq!(out.len(), cases.len());
+    let mut worst: f64 = 0.0;
+    let mut compared = 0;
+    for (c, g) in cases.iter().zip(&out) {
+        // The CPU laws on exactly the f32 inputs the GPU saw.
+        let f = |x: f32| x as f64;
+        let (ri, rj) = (back(c.ri), back(c.rj));
+        let (radius_i, radius_j, mi, mj) = (f(c.a[0]), f(c.a[1]), f(c.a[2]), f(c.a[3]));
+        let (kn, kt, gamma_n, gamma_t) = (f(c.b[0]), f(c.b[1]), f(c.b[2]), f(c.b[3]));
+        let (mu, dt, kappa, theta) = (f(c.c[0]), f(c.c[1]), f(c.c[2]), f(c.c[3]));
+        let (vb, lambda_c, eta, delta0) = (f(c.d[0]), f(c.d[1]), f(c.d[2]), f(c.d[3]));
+        let kin = physics::pair_kinematics(ri, rj, back(c.vi), back(c.vj), back(c.wi), back(c.wj), radius_i, radius_j);
+        let meff = physics::effective_mass(mi, mj);
+        let gn = physics::effective_damping(gamma_n, meff, dt, Viscous::Exponential);
+        let fnc = physics::normal_contact_force(kn, gn, kin.delta, kin.vn, false);
+        let gt = physics::effective_damping(gamma_t, 2.0 / 7.0 * meff, dt, Viscous::Exponential);
+        let (ft, xi) = physics::tangential_force(back(c.xi), kin.ut, kin.n, dt, kt, gt, mu, fnc);
+        let pr = physics::pair_radii(radius_i, radius_j);
+        let d_rupt = physics::rupture_distance(theta, vb);
+        let lambda = physics::capillary_lambda(lambda_c, pr.ratio, vb, pr.rh);
+        let fc = physics::capillary_force(kappa, pr.rg, kin.delta, lambda, d_rupt);
+        let lub = physics::lubrication_coefficient(pr.rg, eta, kin.delta, delta0);
+        let dist = (rj - ri).length();
+        let mut check = |name: &str, gpu: f64, cpu: f64, scale: f64| {
+            let e = (gpu - cpu).abs() / scale;
+            worst = worst.max(e);
+            assert!(e <= TOL, "{name}: gpu {gpu:e} cpu {cpu:e} (relative to {scale:e}: {e:e})");
+        };
+        check("delta", f(g.n[3]), kin.delta, dist);
+        check("n", (back(g.n) - kin.n).length(), 0.0, 1.0);
+        let uscale = back(c.vi).length()
+            + back(c.vj).length()
+            + (back(c.wi).length() + back(c.wj).length()) * (radius_i + radius_j);
+        check("vn", f(g.ut[3]), kin.vn, uscale);
+        check("ut", (back(g.ut) - kin.ut).length(), 0.0, uscale);
+        check("m_eff", f(g.f[3]), meff, meff);
+        check("damping (explicit)", f(g.e[0]), gamma_n, gamma_n.max(1e-30));
+        check("damping (exponential)", f(g.e[1]), gn, gamma_n.max(1e-30));
+        check("d_rupt", f(g.e[2]), d_rupt, d_rupt);
+        check("lambda", f(g.e[3]), lambda, lambda);
+        check("bond volume (1, 1)", f(g.f[1]), physics::bond_volume(vb / 2.0, 1, vb / 2.0, 1), vb);
+        check("bond volume (2, 2)", f(g.f[2]), physics::bond_volume(vb, 2, vb, 2), vb);
+        // c_lub ~ 1/(delta + delta0): the gap's rounding (a few eps of the centre
+        // distance) is amplified by dist/(delta + delta0) near contact.
+        let amplification = 4.0 * f32::EPSILON as f64 * dist / (kin.delta.max(0.0) + delta0);
+        check("lubrication", f(g.f[0]), lub, lub * (1.0 + amplification / TOL));
+
+        // Forces relative to the largest force of the case, and never finer than what the
+        // gap can resolve in f32: a spring force is known to kn * (a few eps of the
+        // centre distance), so the bound is TOL of the largest force or that.
+        let gap_force = kn * 4.0 * f32::EPSILON as f64 * dist / TOL;
+        let fscale = fnc.abs().max(kappa * pr.rg).max(ft.length()).max(gap_force);
+
+        // Skip the capillary force within one f32 rounding of rupture (branch may differ).
+        if (kin.delta - d_rupt).abs() > 1e-5 * dist {
+            check("capillary", f(g.xi[3]), fc, fscale);
+        }
+        check("normal contact", f(g.ft[3]), fnc, fscale);
+        // The tangential law switches branch at the Coulomb limit: skip cases within
+        // f32 rounding of the switch, where either answer is right.
+        let trial = (-kt * xi - gt * kin.ut).length();
+        let limit = mu * fnc.max(0.0);
+        if kin.delta < 0.0 && (trial - limit).abs() > 1e-4 * limit.max(1e-30) {
+            check("tangential force", (back(g.ft) - ft).length(), 0.0, fscale);
+            check(
+                "tangential spring",
+                (back(g.xi) - xi).length(),
+                0.0,
+                back(c.xi).length() + kin.ut.length() * dt + fscale / kt,
+            );
+            compared += 1;
+        }
+    }
+    println!(
+        "{} cases on {}: worst relative difference {worst:.2e} (bound {TOL:e}); tangential compared in {compared}",
+        cases.len(),
+        ctx.adapter.name
+    );
+    assert!(compared > 500);
+}
