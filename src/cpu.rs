@@ -954,6 +954,41 @@ impl Engine {
         self.list.len()
     }
 
+    /// Forces and torques of the last force pass (what the next half kick uses).
+    pub fn forces(&self) -> (&[DVec3], &[DVec3]) {
+        (&self.force, &self.torque)
+    }
+
+    /// Mass, inverse mass and inverse moment of inertia, and the wall dashpots of each
+    /// particle (engine order).
+    pub fn particle_constants(&self) -> (&[f64], &[f64], &[f64], &[f64], &[f64]) {
+        (&self.mass, &self.inv_mass, &self.inv_inertia, &self.wall_gn, &self.wall_gt)
+    }
+
+    /// Pair history in engine indices: (i, j, spring seen from i, bond liquid, in
+    /// contact, bonded) for every slot that has any.
+    pub fn pair_history(&self) -> Vec<(u32, u32, DVec3, f64, bool, bool)> {
+        self.slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.flags & CONTACT_FLAGS != 0)
+            .map(|(k, s)| {
+                (self.list.owner[k], self.list.nbr[k], s.xi, s.vb, s.flags & CONTACT != 0, s.flags & BOND != 0)
+            })
+            .collect()
+    }
+
+    /// Wall springs of particle i: (wall id, spring).
+    pub fn wall_springs(&self, i: usize) -> Vec<(u32, DVec3)> {
+        let h = &self.wall_hist[i];
+        (0..h.n as usize).map(|q| (h.wall[q], h.xi[q])).collect()
+    }
+
+    /// The Verlet skin (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
     /// Number of contacts (pairs with overlap at the last force pass).
     pub fn contacts(&self) -> usize {
         self.slots.iter().filter(|s| s.flags & CONTACT != 0).count()

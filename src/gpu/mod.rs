@@ -3,6 +3,7 @@
 //! probe kernel that evaluates them for the equality test against `physics`.
 
 pub mod context;
+pub mod engine;
 pub mod laws;
 
 pub use context::{AdapterChoice, AdapterSummary, GpuContext, GpuError};

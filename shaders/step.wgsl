@@ -1,0 +1,551 @@
+// The GPU engine's step, one entry point per phase (appended to laws.wgsl when the module
+// is built). f32, positions relative to the drum centre. Specialised at pipeline
+// creation by override constants (WET, DRUM, K) rather than by run-time branches.
+//
+// Per step: kick_drift -> decide -> [clear_cells -> count_cells -> scan_cells ->
+// scatter -> build -> commit] (indirect: zero workgroups unless some particle moved half
+// the skin) -> [bond_update -> bond_count] (WET) -> forces (gather per particle, walls,
+// gravity) -> kick (second half kick). No float atomics: forces are gathered per particle from
+// full neighbour lists sorted by index, so the sums have a fixed order.
+
+override WET: bool = true;
+override DRUM: bool = true;
+override K: u32 = 32u;           // neighbour slots per particle (at most KMAX)
+const KMAX: u32 = 64u;
+override CLAMP_NORMAL: bool = false;
+override EXPONENTIAL: bool = true;
+
+struct Params {
+    gravity: vec4<f32>,     // xyz
+    // kn, kt, gamma_n, gamma_t
+    contact: vec4<f32>,
+    // friction, kappa, theta, viscosity
+    liquid: vec4<f32>,
+    // delta0, lambda_c, dt, half skin^2
+    misc: vec4<f32>,
+    // drum: apothem, half chord, half length, facet angle
+    drum: vec4<f32>,
+    // drum: omega, phase at the submission's first step, omega*dt, circle radius^2
+    drum2: vec4<f32>,
+    // grid origin xyz, cell size
+    grid: vec4<f32>,
+    // grid dims xyz, number of particles
+    dims: vec4<u32>,
+    // reach coefficient (1 + theta/2), skin, unused, unused
+    reach: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;    // xyz, radius
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;    // xyz, 1/m
+@group(0) @binding(3) var<storage, read_write> omg: array<vec4<f32>>;    // xyz, 1/I
+@group(0) @binding(4) var<storage, read_write> frc: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> trq: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> refp: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> props: array<vec4<f32>>;      // mass, liquid, wall gn, wall gt
+// ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
+// 2 overflowed lists, 3 step within submission, 4..6 particle args, 7..9 cell args,
+// 10..12 one-group args, 13 builds
+@group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
+@group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
+@group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
+@group(0) @binding(11) var<storage, read_write> cell_items: array<u32>;
+@group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
+@group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
+@group(0) @binding(14) var<storage, read_write> hist: array<vec4<f32>>;  // spring xyz, bond liquid
+@group(0) @binding(15) var<storage, read_write> flags: array<u32>;      // 1 contact, 2 bond
+@group(0) @binding(16) var<storage, read_write> new_count: array<u32>;
+@group(0) @binding(17) var<storage, read_write> new_nbr: array<u32>;
+@group(0) @binding(18) var<storage, read_write> new_hist: array<vec4<f32>>;
+@group(0) @binding(19) var<storage, read_write> new_flags: array<u32>;
+@group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
+@group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<f32>>; // 4 per particle: xi, wall id (bits)
+
+const CONTACT: u32 = 1u;
+const BOND: u32 = 2u;
+const NO_WALL: u32 = 0xffffffffu;
+
+fn n_particles() -> u32 {
+    return P.dims.w;
+}
+
+// ---- integration ----
+
+@compute @workgroup_size(64)
+fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let dt = P.misc.z;
+    let half = 0.5 * dt;
+    var v = vel[i];
+    var w = omg[i];
+    v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    let p = pos[i];
+    let dx = dt * v.xyz;
+    let x = p.xyz + dx;
+    vel[i] = v;
+    omg[i] = w;
+    pos[i] = vec4<f32>(x, p.w);
+    var code = 0u;
+    // NaN compares false with everything.
+    if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
+        code = 1u;
+    } else if (dot(dx, dx) > p.w * p.w) {
+        code = 2u;
+    } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
+        code = 3u;
+    }
+    if (code != 0u) {
+        atomicMin(&ctrl[1], (i << 2u) | code);
+    }
+    let m = x - refp[i].xyz;
+    // Non-negative floats order like their bits.
+    atomicMax(&ctrl[0], bitcast<u32>(dot(m, m)));
+}
+
+// One thread: whether to rebuild, as indirect dispatch arguments.
+@compute @workgroup_size(1)
+fn decide() {
+    let moved2 = bitcast<f32>(atomicLoad(&ctrl[0]));
+    atomicStore(&ctrl[0], 0u);
+    atomicAdd(&ctrl[3], 1u);
+    var groups = 0u;
+    var cells = 0u;
+    var one = 0u;
+    if (moved2 > P.misc.w) {
+        groups = (n_particles() + 63u) / 64u;
+        cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
+        one = 1u;
+        atomicAdd(&ctrl[13], 1u);
+    }
+    atomicStore(&ctrl[4], groups);
+    atomicStore(&ctrl[5], 1u);
+    atomicStore(&ctrl[6], 1u);
+    atomicStore(&ctrl[7], cells);
+    atomicStore(&ctrl[8], 1u);
+    atomicStore(&ctrl[9], 1u);
+    atomicStore(&ctrl[10], one);
+    atomicStore(&ctrl[11], 1u);
+    atomicStore(&ctrl[12], 1u);
+}
+
+// ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
+
+fn cell_coord(x: vec3<f32>) -> vec3<u32> {
+    let c = (x - P.grid.xyz) / P.grid.w;
+    let d = P.dims.xyz;
+    return vec3<u32>(clamp(vec3<i32>(floor(c)), vec3<i32>(0), vec3<i32>(d) - vec3<i32>(1)));
+}
+
+fn cell_index(c: vec3<u32>) -> u32 {
+    return (c.z * P.dims.y + c.y) * P.dims.x + c.x;
+}
+
+@compute @workgroup_size(64)
+fn clear_cells(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x <= P.dims.x * P.dims.y * P.dims.z) {
+        atomicStore(&cell_count[id.x], 0u);
+    }
+}
+
+@compute @workgroup_size(64)
+fn count_cells(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    atomicAdd(&cell_count[cell_index(cell_coord(pos[i].xyz))], 1u);
+}
+
+var<workgroup> partial: array<u32, 256>;
+
+// One workgroup: exclusive prefix sum of the counts into cell_start; the counts become
+// the scatter cursors.
+@compute @workgroup_size(256)
+fn scan_cells(@builtin(local_invocation_id) lid: vec3<u32>) {
+    let ncell = P.dims.x * P.dims.y * P.dims.z;
+    let per = (ncell + 255u) / 256u;
+    let a = min(lid.x * per, ncell);
+    let b = min(a + per, ncell);
+    var s = 0u;
+    for (var c = a; c < b; c++) {
+        s += atomicLoad(&cell_count[c]);
+    }
+    partial[lid.x] = s;
+    workgroupBarrier();
+    // Hillis-Steele scan of the 256 partial sums.
+    for (var off = 1u; off < 256u; off <<= 1u) {
+        var t = 0u;
+        if (lid.x >= off) {
+            t = partial[lid.x - off];
+        }
+        workgroupBarrier();
+        partial[lid.x] += t;
+        workgroupBarrier();
+    }
+    var run = partial[lid.x] - s;
+    for (var c = a; c < b; c++) {
+        let n = atomicLoad(&cell_count[c]);
+        cell_start[c] = run;
+        atomicStore(&cell_count[c], run);
+        run += n;
+    }
+    if (lid.x == 255u) {
+        cell_start[ncell] = partial[255];
+    }
+}
+
+@compute @workgroup_size(64)
+fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let slot = atomicAdd(&cell_count[cell_index(cell_coord(pos[i].xyz))], 1u);
+    cell_items[slot] = i;
+}
+
+// ---- neighbour lists with a Verlet skin, history carried over ----
+
+fn cutoff(i: u32, j: u32) -> f32 {
+    let li = props[i].y;
+    let lj = props[j].y;
+    var extra = 0.0;
+    if (WET && li > 0.0 && lj > 0.0) {
+        extra = P.reach.x * pow(li + lj, 1.0 / 3.0);
+    }
+    return pos[i].w + pos[j].w + extra + P.reach.y;
+}
+
+@compute @workgroup_size(64)
+fn build(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let xi = pos[i].xyz;
+    let c = vec3<i32>(cell_coord(xi));
+    let d = vec3<i32>(P.dims.xyz);
+    var list: array<u32, KMAX>;
+    var n = 0u;
+    var overflow = false;
+    for (var z = max(c.z - 1, 0); z <= min(c.z + 1, d.z - 1); z++) {
+        for (var y = max(c.y - 1, 0); y <= min(c.y + 1, d.y - 1); y++) {
+            for (var x = max(c.x - 1, 0); x <= min(c.x + 1, d.x - 1); x++) {
+                let cell = cell_index(vec3<u32>(u32(x), u32(y), u32(z)));
+                for (var s = cell_start[cell]; s < cell_start[cell + 1u]; s++) {
+                    let j = cell_items[s];
+                    if (j == i) {
+                        continue;
+                    }
+                    let cut = cutoff(i, j);
+                    let dd = pos[j].xyz - xi;
+                    if (dot(dd, dd) < cut * cut) {
+                        if (n < K) {
+                            // Insertion keeps the row sorted by j (a fixed summation order).
+                            var k = n;
+                            while (k > 0u && list[k - 1u] > j) {
+                                list[k] = list[k - 1u];
+                                k -= 1u;
+                            }
+                            list[k] = j;
+                            n += 1u;
+                        } else {
+                            overflow = true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if (overflow) {
+        atomicAdd(&ctrl[2], 1u);
+    }
+    // Carry springs and bonds over by a merge with the old sorted row.
+    let base = i * K;
+    let old_n = nbr_count[i];
+    var o = 0u;
+    for (var k = 0u; k < n; k++) {
+        let j = list[k];
+        while (o < old_n && nbr[base + o] < j) {
+            o += 1u;
+        }
+        new_nbr[base + k] = j;
+        if (o < old_n && nbr[base + o] == j) {
+            new_hist[base + k] = hist[base + o];
+            new_flags[base + k] = flags[base + o];
+        } else {
+            new_hist[base + k] = vec4<f32>(0.0);
+            new_flags[base + k] = 0u;
+        }
+    }
+    new_count[i] = n;
+}
+
+@compute @workgroup_size(64)
+fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let base = i * K;
+    let n = new_count[i];
+    for (var k = 0u; k < n; k++) {
+        nbr[base + k] = new_nbr[base + k];
+        hist[base + k] = new_hist[base + k];
+        flags[base + k] = new_flags[base + k];
+    }
+    nbr_count[i] = n;
+    refp[i] = pos[i];
+}
+
+// ---- capillary bonds (MODEL.md 4 a-b) ----
+
+@compute @workgroup_size(64)
+fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (!WET || i >= n_particles() || props[i].y == 0.0) {
+        return;
+    }
+    let base = i * K;
+    let p = pos[i];
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        let j = nbr[base + k];
+        let q = pos[j];
+        if (props[j].y == 0.0) {
+            continue;
+        }
+        let delta = length(q.xyz - p.xyz) - p.w - q.w;
+        var f = flags[base + k];
+        let vb = hist[base + k].w;
+        if ((f & BOND) != 0u) {
+            if (vb > 0.0 && delta > rupture_distance(P.liquid.z, vb)) {
+                f &= ~BOND;
+                hist[base + k].w = 0.0;
+            }
+        } else if (delta <= 0.0) {
+            f |= BOND;
+            hist[base + k].w = 0.0;
+        }
+        flags[base + k] = f;
+    }
+}
+
+@compute @workgroup_size(64)
+fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (!WET || i >= n_particles()) {
+        return;
+    }
+    var c = 0u;
+    let base = i * K;
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        c += select(0u, 1u, (flags[base + k] & BOND) != 0u);
+    }
+    nbonds[i] = c;
+}
+
+// ---- forces: pairs (gathered), walls, gravity, second half kick ----
+
+struct WallForce {
+    f: vec3<f32>,
+    t: vec3<f32>,
+}
+
+fn wall_contact(i: u32, wall: u32, n: vec3<f32>, delta: f32, x: vec3<f32>, v: vec3<f32>, w: vec3<f32>,
+                radius: f32, out_slot: u32) -> WallForce {
+    let lever = radius * n;
+    let cp = x + lever;
+    let omega = P.drum2.x;
+    let vw = vec3<f32>(omega * cp.z, 0.0, -omega * cp.x);
+    let u = (v + cross(w, lever)) - vw;
+    let vn = dot(u, n);
+    let ut = u - vn * n;
+    let pr = props[i];
+    let fnc = normal_contact_force(P.contact.x, pr.z, delta, vn, CLAMP_NORMAL);
+    // The spring of this wall from the previous step, if any.
+    var old = vec3<f32>(0.0);
+    for (var q = 0u; q < 4u; q++) {
+        let h = wall_hist[i * 4u + q];
+        if (bitcast<u32>(h.w) == wall) {
+            old = h.xyz;
+        }
+    }
+    let t = tangential_force(old, ut, n, P.misc.z, P.contact.y, pr.w, P.liquid.x, fnc);
+    wall_hist_next[out_slot] = vec4<f32>(t.xi, bitcast<f32>(wall));
+    return WallForce(-fnc * n + t.ft, cross(lever, t.ft));
+}
+
+var<private> wall_hist_next: array<vec4<f32>, 4>;
+
+@compute @workgroup_size(64)
+fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let dt = P.misc.z;
+    let pi = pos[i];
+    let vi = vel[i];
+    let wi = omg[i];
+    let mass = props[i].x;
+    var f = mass * P.gravity.xyz;
+    var tq = vec3<f32>(0.0);
+    let base = i * K;
+    let kn = P.contact.x;
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        let j = nbr[base + k];
+        let pj = pos[j];
+        var fl = flags[base + k];
+        let bonded = (fl & BOND) != 0u;
+        let dd = pj.xyz - pi.xyz;
+        let rsum = pi.w + pj.w;
+        if (dot(dd, dd) >= rsum * rsum && !bonded) {
+            if ((fl & CONTACT) != 0u) {
+                flags[base + k] = fl & ~CONTACT;
+                hist[base + k] = vec4<f32>(0.0, 0.0, 0.0, hist[base + k].w);
+            }
+            continue;
+        }
+        let kin = pair_kinematics(pi.xyz, pj.xyz, vi.xyz, vel[j].xyz, wi.xyz, omg[j].xyz, pi.w, pj.w);
+        let meff = effective_mass(mass, props[j].x);
+        var h = hist[base + k];
+        var f_normal = 0.0;
+        var ft = vec3<f32>(0.0);
+        var c_lub = 0.0;
+        var c_lub_eff = 0.0;
+        let rg = sqrt(pi.w * pj.w);
+        if (WET && bonded && P.liquid.w > 0.0) {
+            c_lub = lubrication_coefficient(rg, P.liquid.w, kin.delta, P.misc.x);
+        }
+        if (kin.delta < 0.0) {
+            var gn: f32;
+            if (c_lub > 0.0 && EXPONENTIAL) {
+                let c = P.contact.z + c_lub;
+                let ce = effective_damping(c, meff, dt, true);
+                c_lub_eff = ce * c_lub / c;
+                gn = ce * P.contact.z / c;
+            } else {
+                c_lub_eff = c_lub;
+                gn = effective_damping(P.contact.z, meff, dt, EXPONENTIAL);
+            }
+            let fnc = normal_contact_force(kn, gn, kin.delta, kin.vn, CLAMP_NORMAL);
+            let gt = effective_damping(P.contact.w, 2.0 / 7.0 * meff, dt, EXPONENTIAL);
+            let t = tangential_force(h.xyz, kin.ut, kin.n, dt, P.contact.y, gt, P.liquid.x, fnc);
+            ft = t.ft;
+            h = vec4<f32>(t.xi, h.w);
+            fl |= CONTACT;
+            f_normal += fnc;
+        } else {
+            fl &= ~CONTACT;
+            h = vec4<f32>(0.0, 0.0, 0.0, h.w);
+            if (c_lub > 0.0) {
+                c_lub_eff = effective_damping(c_lub, meff, dt, EXPONENTIAL);
+            }
+        }
+        if (WET && bonded) {
+            let vb = bond_volume(props[i].y, nbonds[i], props[j].y, nbonds[j]);
+            h.w = vb;
+            let rmin = min(pi.w, pj.w);
+            let rmax = max(pi.w, pj.w);
+            let rh = 2.0 * rmin * rmax / (rmin + rmax);
+            let d_rupt = rupture_distance(P.liquid.z, vb);
+            let lambda = capillary_lambda(P.misc.y, rmax / rmin, vb, rh);
+            f_normal += capillary_force(P.liquid.y, rg, kin.delta, lambda, d_rupt);
+            f_normal += c_lub_eff * kin.vn;
+        }
+        hist[base + k] = h;
+        flags[base + k] = fl;
+        f += -f_normal * kin.n + ft;
+        tq += cross(kin.n, ft);
+    }
+    var t = pi.w * tq;
+    if (DRUM) {
+        let x = pi.xyz;
+        let radius = pi.w;
+        let apothem = P.drum.x;
+        let half_chord = P.drum.y;
+        let half_len = P.drum.z;
+        let dphi = P.drum.w;
+        let phase = P.drum2.y + f32(atomicLoad(&ctrl[3])) * P.drum2.z;
+        var nw = 0u;
+        let reach = apothem - radius;
+        if (reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach) {
+            let psi = atan2(-x.z, x.x);
+            var rel = psi - phase;
+            rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
+            let nf = i32(round(6.283185307179586 / dphi));
+            let k0 = min(i32(rel / dphi), nf - 1);
+            for (var dk = -1; dk <= 1; dk++) {
+                let k = u32(((k0 + dk) % nf + nf) % nf);
+                let a = (f32(k) + 0.5) * dphi + phase;
+                let o = vec3<f32>(cos(a), 0.0, -sin(a));
+                let tg = vec3<f32>(-sin(a), 0.0, -cos(a));
+                let s = x.x * tg.x + x.z * tg.z;
+                let depth = apothem - (x.x * o.x + x.z * o.z);
+                let off = s - clamp(s, -half_chord, half_chord);
+                var delta: f32;
+                var n: vec3<f32>;
+                if (off == 0.0) {
+                    delta = depth - radius;
+                    n = o;
+                } else {
+                    let dist = sqrt(depth * depth + off * off);
+                    delta = dist - radius;
+                    n = (depth * o - off * tg) / dist;
+                }
+                if (delta < 0.0 && nw < 4u) {
+                    let wf = wall_contact(i, k, n, delta, x, vi.xyz, wi.xyz, radius, nw);
+                    f += wf.f;
+                    t += wf.t;
+                    nw += 1u;
+                }
+            }
+        }
+        let dp = half_len - x.y - radius;
+        if (dp < 0.0 && nw < 4u) {
+            let wf = wall_contact(i, u32(nf_of(dphi)), vec3<f32>(0.0, 1.0, 0.0), dp, x, vi.xyz, wi.xyz, radius, nw);
+            f += wf.f;
+            t += wf.t;
+            nw += 1u;
+        }
+        let dm = half_len + x.y - radius;
+        if (dm < 0.0 && nw < 4u) {
+            let wf = wall_contact(i, u32(nf_of(dphi)) + 1u, vec3<f32>(0.0, -1.0, 0.0), dm, x, vi.xyz, wi.xyz, radius, nw);
+            f += wf.f;
+            t += wf.t;
+            nw += 1u;
+        }
+        for (var q = 0u; q < 4u; q++) {
+            if (q < nw) {
+                wall_hist[i * 4u + q] = wall_hist_next[q];
+            } else {
+                wall_hist[i * 4u + q] = vec4<f32>(0.0, 0.0, 0.0, bitcast<f32>(NO_WALL));
+            }
+        }
+    }
+    frc[i] = vec4<f32>(f, 0.0);
+    trq[i] = vec4<f32>(t, 0.0);
+}
+
+// The second half kick, after every particle's forces (which read the neighbours'
+// half-step velocities) are done.
+@compute @workgroup_size(64)
+fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let half = 0.5 * P.misc.z;
+    let v = vel[i];
+    let w = omg[i];
+    vel[i] = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    omg[i] = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+}
+
+fn nf_of(dphi: f32) -> i32 {
+    return i32(round(6.283185307179586 / dphi));
+}

@@ -1,0 +1,547 @@
+//! The GPU engine: the step of `shaders/step.wgsl` on a wgpu device, started from a CPU
+//! engine's state (the bed is poured, settled and wetted by the same code as on the CPU).
+//!
+//! Data stays on the device; many steps go in one submission (the rebuild is decided on
+//! the device and dispatched indirectly), and the host reads back a 56-byte control
+//! block per submission, particle states only when asked.
+
+use super::{GpuContext, GpuError};
+use crate::cpu::{Engine, Instability};
+use bytemuck::{Pod, Zeroable};
+use glam::DVec3;
+use std::collections::BTreeMap;
+use wgpu::util::DeviceExt;
+
+/// The step kernels: the laws' library followed by the phases (static text).
+pub const STEP_SOURCE: &str = concat!(include_str!("../../shaders/laws.wgsl"), include_str!("../../shaders/step.wgsl"));
+
+/// Most steps recorded in one submission.
+const STEPS_PER_SUBMIT: u64 = 200;
+const NO_WALL: u32 = u32::MAX;
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+struct Params {
+    gravity: [f32; 4],
+    contact: [f32; 4],
+    liquid: [f32; 4],
+    misc: [f32; 4],
+    drum: [f32; 4],
+    drum2: [f32; 4],
+    grid: [f32; 4],
+    dims: [u32; 4],
+    reach: [f32; 4],
+}
+
+struct Pipelines {
+    kick_drift: wgpu::ComputePipeline,
+    decide: wgpu::ComputePipeline,
+    clear_cells: wgpu::ComputePipeline,
+    count_cells: wgpu::ComputePipeline,
+    scan_cells: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+    build: wgpu::ComputePipeline,
+    commit: wgpu::ComputePipeline,
+    bond_update: wgpu::ComputePipeline,
+    bond_count: wgpu::ComputePipeline,
+    forces: wgpu::ComputePipeline,
+    kick: wgpu::ComputePipeline,
+}
+
+/// Buffers the host reads or writes after creation.
+struct Buffers {
+    params: wgpu::Buffer,
+    pos: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    omg: wgpu::Buffer,
+    ctrl: wgpu::Buffer,
+    /// indirect dispatch sizes of the rebuild (copied from ctrl each step)
+    args: wgpu::Buffer,
+    nbr_count: wgpu::Buffer,
+    nbr: wgpu::Buffer,
+    flags: wgpu::Buffer,
+    _keep: Vec<wgpu::Buffer>,
+}
+
+pub struct GpuEngine {
+    pub ctx: GpuContext,
+    pipes: Pipelines,
+    bufs: Buffers,
+    bind: wgpu::BindGroup,
+    params: Params,
+    n: usize,
+    k: u32,
+    wet: bool,
+    ncell: u32,
+    /// steps done (the CPU engine's count at creation plus ours)
+    pub step: u64,
+    dt: f64,
+    omega: f64,
+    ids: Vec<u32>,
+    /// list builds on the device
+    pub builds: u64,
+}
+
+fn v4(v: DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+impl GpuEngine {
+    /// A device copy of `e`'s state, history included. `k` neighbour slots per particle.
+    pub fn new(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
+        if !(8..=64).contains(&k) {
+            return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
+        }
+        let dev = &ctx.device;
+        let n = e.len();
+        let prm = &e.params;
+        let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
+        let (force, torque) = e.forces();
+        let wet = e.p.wet.iter().filter(|&&w| w).count() >= 2;
+        let drum = e.drum.as_ref();
+        // The grid: the drum's bounding box (or the particles' with a margin).
+        let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);
+        let lmax = e.liquid.iter().cloned().fold(0.0, f64::max);
+        let reach_coef = 1.0 + 0.5 * prm.theta;
+        let skin = e.skin();
+        let cell = 2.0 * rmax + if wet { reach_coef * (2.0 * lmax).cbrt() } else { 0.0 } + skin;
+        let (lo, hi) = match drum {
+            Some(d) => (
+                DVec3::new(-0.5 * d.diameter, -0.5 * d.length, -0.5 * d.diameter),
+                DVec3::new(0.5 * d.diameter, 0.5 * d.length, 0.5 * d.diameter),
+            ),
+            None => {
+                let mut lo = DVec3::splat(f64::INFINITY);
+                let mut hi = DVec3::splat(f64::NEG_INFINITY);
+                for p in &e.p.pos {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+                (lo - DVec3::splat(4.0 * cell), hi + DVec3::splat(4.0 * cell))
+            }
+        };
+        let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE).as_uvec3();
+        let ncell = dims.x * dims.y * dims.z;
+        let omega = drum.map(|d| d.omega).unwrap_or(0.0);
+        let params = Params {
+            gravity: v4(prm.gravity, 0.0),
+            contact: [prm.kn as f32, prm.kt as f32, prm.gamma_n as f32, prm.gamma_t as f32],
+            liquid: [prm.friction as f32, prm.kappa as f32, prm.theta as f32, prm.viscosity as f32],
+            misc: [prm.delta0 as f32, prm.lambda_c as f32, prm.dt as f32, (0.25 * skin * skin) as f32],
+            drum: drum
+                .map(|d| [d.apothem as f32, d.half_chord as f32, (0.5 * d.length) as f32, d.facet_angle as f32])
+                .unwrap_or_default(),
+            drum2: drum
+                .map(|d| {
+                    [
+                        d.omega as f32,
+                        d.phase(e.time) as f32,
+                        (d.omega * prm.dt) as f32,
+                        (0.25 * d.diameter * d.diameter) as f32,
+                    ]
+                })
+                .unwrap_or_default(),
+            grid: v4(lo, cell),
+            dims: [dims.x, dims.y, dims.z, n as u32],
+            reach: [reach_coef as f32, skin as f32, 0.0, 0.0],
+        };
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let init = |label: &str, bytes: &[u8]| {
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage: storage,
+            })
+        };
+        let zeros = |label: &str, size: u64| {
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage: storage,
+                mapped_at_creation: false,
+            })
+        };
+        let pos: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
+        let vel: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
+        let omg: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
+        let frc: Vec<[f32; 4]> = force.iter().map(|f| v4(*f, 0.0)).collect();
+        let trq: Vec<[f32; 4]> = torque.iter().map(|f| v4(*f, 0.0)).collect();
+        let props: Vec<[f32; 4]> =
+            (0..n).map(|i| [mass[i] as f32, e.liquid[i] as f32, wall_gn[i] as f32, wall_gt[i] as f32]).collect();
+        // The CPU's history as the current rows (sorted by j); the first step rebuilds
+        // and carries it over.
+        let mut rows: Vec<BTreeMap<u32, ([f32; 4], u32)>> = vec![BTreeMap::new(); n];
+        for (i, j, xi, vb, contact, bond) in e.pair_history() {
+            let fl = contact as u32 | ((bond as u32) << 1);
+            rows[i as usize].insert(j, (v4(xi, vb), fl));
+            rows[j as usize].insert(i, (v4(-xi, vb), fl));
+        }
+        let ku = k as usize;
+        let mut nbr = vec![0u32; n * ku];
+        let mut hist = vec![[0f32; 4]; n * ku];
+        let mut flags = vec![0u32; n * ku];
+        let mut count = vec![0u32; n];
+        for (i, row) in rows.iter().enumerate() {
+            if row.len() > ku {
+                return Err(GpuError(format!(
+                    "particle {} has {} interacting neighbours, more than {k} slots",
+                    e.p.id[i],
+                    row.len()
+                )));
+            }
+            for (q, (&j, &(h, f))) in row.iter().enumerate() {
+                nbr[i * ku + q] = j;
+                hist[i * ku + q] = h;
+                flags[i * ku + q] = f;
+            }
+            count[i] = row.len() as u32;
+        }
+        let mut wall = vec![[0f32, 0.0, 0.0, f32::from_bits(NO_WALL)]; 4 * n];
+        for i in 0..n {
+            for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
+                wall[4 * i + q] = [xi.x as f32, xi.y as f32, xi.z as f32, f32::from_bits(id)];
+            }
+        }
+        let nbonds: Vec<u32> = e.nbonds.clone();
+        let mut ctrl = vec![0u32; 16];
+        ctrl[0] = f32::MAX.to_bits(); // rebuild at the first step
+        ctrl[1] = u32::MAX;
+        let b = |x: &[[f32; 4]]| bytemuck::cast_slice::<[f32; 4], u8>(x).to_vec();
+        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let pos_b = init("pos", &b(&pos));
+        let vel_b = init("vel", &b(&vel));
+        let omg_b = init("omg", &b(&omg));
+        let frc_b = init("frc", &b(&frc));
+        let trq_b = init("trq", &b(&trq));
+        let refp_b = init("refp", &b(&pos));
+        let props_b = init("props", &b(&props));
+        let ctrl_b = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("ctrl"),
+            contents: bytemuck::cast_slice(&ctrl),
+            usage: storage,
+        });
+        let cell_count = zeros("cell_count", 4 * (ncell as u64 + 1));
+        let cell_start = zeros("cell_start", 4 * (ncell as u64 + 1));
+        let cell_items = zeros("cell_items", 4 * n as u64);
+        let nbr_count_b = init("nbr_count", bytemuck::cast_slice(&count));
+        let nbr_b = init("nbr", bytemuck::cast_slice(&nbr));
+        let hist_b = init("hist", &b(&hist));
+        let flags_b = init("flags", bytemuck::cast_slice(&flags));
+        let new_count = zeros("new_count", 4 * n as u64);
+        let new_nbr = zeros("new_nbr", 4 * (n * ku) as u64);
+        let new_hist = zeros("new_hist", 16 * (n * ku) as u64);
+        let new_flags = zeros("new_flags", 4 * (n * ku) as u64);
+        let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
+        let wall_b = init("wall_hist", &b(&wall));
+        let max_binding = ctx.adapter.max_storage_binding_bytes;
+        if 16 * (n * ku) as u64 > max_binding {
+            return Err(GpuError(format!(
+                "{n} particles x {k} slots need {} MiB in one binding; the adapter allows {} MiB (fewer slots or particles)",
+                (16 * n * ku) >> 20,
+                max_binding >> 20
+            )));
+        }
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..22)
+            .map(|binding| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: if binding == 0 {
+                        wgpu::BufferBindingType::Uniform
+                    } else {
+                        wgpu::BufferBindingType::Storage { read_only: binding == 7 }
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout =
+            dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("step"), entries: &entries });
+        let all = [
+            &params_buf,
+            &pos_b,
+            &vel_b,
+            &omg_b,
+            &frc_b,
+            &trq_b,
+            &refp_b,
+            &props_b,
+            &ctrl_b,
+            &cell_count,
+            &cell_start,
+            &cell_items,
+            &nbr_count_b,
+            &nbr_b,
+            &hist_b,
+            &flags_b,
+            &new_count,
+            &new_nbr,
+            &new_hist,
+            &new_flags,
+            &nbonds_b,
+            &wall_b,
+        ];
+        let bind_entries: Vec<wgpu::BindGroupEntry> = all
+            .iter()
+            .enumerate()
+            .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
+            .collect();
+        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("step"),
+            layout: &layout,
+            entries: &bind_entries,
+        });
+        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("step"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("step"),
+            source: wgpu::ShaderSource::Wgsl(STEP_SOURCE.into()),
+        });
+        let constants = [
+            ("WET", wet as u32 as f64),
+            ("DRUM", drum.is_some() as u32 as f64),
+            ("K", k as f64),
+            ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
+            ("EXPONENTIAL", (prm.viscous == crate::physics::Viscous::Exponential) as u32 as f64),
+        ];
+        let make = |entry: &str| {
+            dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pl),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+                cache: None,
+            })
+        };
+        let pipes = Pipelines {
+            kick_drift: make("kick_drift"),
+            decide: make("decide"),
+            clear_cells: make("clear_cells"),
+            count_cells: make("count_cells"),
+            scan_cells: make("scan_cells"),
+            scatter: make("scatter"),
+            build: make("build"),
+            commit: make("commit"),
+            bond_update: make("bond_update"),
+            bond_count: make("bond_count"),
+            forces: make("forces"),
+            kick: make("kick"),
+        };
+        let bufs = Buffers {
+            params: params_buf,
+            pos: pos_b,
+            vel: vel_b,
+            omg: omg_b,
+            ctrl: ctrl_b,
+            args: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("args"),
+                size: 48,
+                usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            nbr_count: nbr_count_b,
+            nbr: nbr_b,
+            flags: flags_b,
+            _keep: vec![
+                frc_b, trq_b, refp_b, props_b, cell_count, cell_start, cell_items, hist_b, new_count, new_nbr,
+                new_hist, new_flags, nbonds_b, wall_b,
+            ],
+        };
+        Ok(GpuEngine {
+            ctx,
+            pipes,
+            bufs,
+            bind,
+            params,
+            n,
+            k,
+            wet,
+            ncell,
+            step: e.step,
+            dt: prm.dt,
+            omega,
+            ids: e.p.id.clone(),
+            builds: 0,
+        })
+    }
+
+    /// Run `n` steps, in submissions of up to 200; stops at the end of the submission in
+    /// which a particle went unstable.
+    pub fn run(&mut self, steps: u64) -> Result<(), Instability> {
+        let mut done = 0;
+        while done < steps {
+            let m = (steps - done).min(STEPS_PER_SUBMIT);
+            // Phase at the submission's first step, exact from the step count (f64).
+            self.params.drum2[1] = (self.omega * self.step as f64 * self.dt).rem_euclid(std::f64::consts::TAU) as f32;
+            self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+            self.ctx.queue.write_buffer(&self.bufs.ctrl, 12, bytemuck::bytes_of(&0u32));
+            let mut enc =
+                self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            let groups = (self.n as u32).div_ceil(64);
+            for _ in 0..m {
+                {
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("drift"),
+                        timestamp_writes: None,
+                    });
+                    pass.set_bind_group(0, &self.bind, &[]);
+                    pass.set_pipeline(&self.pipes.kick_drift);
+                    pass.dispatch_workgroups(groups, 1, 1);
+                    pass.set_pipeline(&self.pipes.decide);
+                    pass.dispatch_workgroups(1, 1, 1);
+                }
+                // The rebuild's dispatch sizes, decided on the device (a buffer cannot be
+                // storage and indirect in the same dispatch, hence the copy).
+                enc.copy_buffer_to_buffer(&self.bufs.ctrl, 16, &self.bufs.args, 0, 36);
+                {
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("forces"),
+                        timestamp_writes: None,
+                    });
+                    pass.set_bind_group(0, &self.bind, &[]);
+                    // Rebuild: zero workgroups unless decide said so.
+                    pass.set_pipeline(&self.pipes.clear_cells);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 12);
+                    pass.set_pipeline(&self.pipes.count_cells);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
+                    pass.set_pipeline(&self.pipes.scan_cells);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 24);
+                    pass.set_pipeline(&self.pipes.scatter);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
+                    pass.set_pipeline(&self.pipes.build);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
+                    pass.set_pipeline(&self.pipes.commit);
+                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
+                    if self.wet {
+                        pass.set_pipeline(&self.pipes.bond_update);
+                        pass.dispatch_workgroups(groups, 1, 1);
+                        pass.set_pipeline(&self.pipes.bond_count);
+                        pass.dispatch_workgroups(groups, 1, 1);
+                    }
+                    pass.set_pipeline(&self.pipes.forces);
+                    pass.dispatch_workgroups(groups, 1, 1);
+                    pass.set_pipeline(&self.pipes.kick);
+                    pass.dispatch_workgroups(groups, 1, 1);
+                }
+            }
+            self.ctx.queue.submit([enc.finish()]);
+            let ctrl: Vec<u32> = self.read(&self.bufs.ctrl, 0, 64);
+            debug_assert!(ctrl.len() == 16);
+            if ctrl[2] != 0 {
+                return Err(Instability {
+                    step: self.step + m,
+                    time: (self.step + m) as f64 * self.dt,
+                    particle: 0,
+                    reason: format!(
+                        "has more neighbours than the {} slots of the GPU lists ({} lists overflowed); this is a capacity limit, not physics",
+                        self.k, ctrl[2]
+                    ),
+                });
+            }
+            self.builds = ctrl[13] as u64;
+            if ctrl[1] != u32::MAX {
+                let i = (ctrl[1] >> 2) as usize;
+                let reason = match ctrl[1] & 3 {
+                    1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
+                    2 => "moved more than its radius in one step".to_string(),
+                    _ => "left the drum".to_string(),
+                };
+                // The submission ran to its end; the step is that of its last.
+                self.step += m;
+                return Err(Instability {
+                    step: self.step,
+                    time: self.step as f64 * self.dt,
+                    particle: self.ids[i],
+                    reason,
+                });
+            }
+            self.step += m;
+            done += m;
+        }
+        let _ = self.ncell;
+        Ok(())
+    }
+
+    fn read<T: Pod>(&self, buf: &wgpu::Buffer, offset: u64, size: u64) -> Vec<T> {
+        let dev = &self.ctx.device;
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        enc.copy_buffer_to_buffer(buf, offset, &staging, 0, size);
+        self.ctx.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map readback"));
+        dev.poll(wgpu::PollType::wait_indefinitely()).expect("poll");
+        let data = slice.get_mapped_range().expect("mapped");
+        bytemuck::cast_slice(&data).to_vec()
+    }
+
+    /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
+    /// step and time.
+    pub fn download(&self, e: &mut Engine) {
+        let sz = 16 * self.n as u64;
+        let p: Vec<[f32; 4]> = self.read(&self.bufs.pos, 0, sz);
+        let v: Vec<[f32; 4]> = self.read(&self.bufs.vel, 0, sz);
+        let w: Vec<[f32; 4]> = self.read(&self.bufs.omg, 0, sz);
+        let d = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        for i in 0..self.n {
+            e.p.pos[i] = d(p[i]);
+            e.p.vel[i] = d(v[i]);
+            e.p.omega[i] = d(w[i]);
+        }
+        e.step = self.step;
+        e.time = self.step as f64 * self.dt;
+    }
+
+    /// Bonds as pairs of particle ids (smaller first), sorted: read from the rows (each
+    /// bond is held by both its ends; the smaller index reports it).
+    pub fn bonds(&self) -> Vec<(u32, u32)> {
+        let ku = self.k as usize;
+        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 0, 4 * self.n as u64);
+        let nbr: Vec<u32> = self.read(&self.bufs.nbr, 0, 4 * (self.n * ku) as u64);
+        let flags: Vec<u32> = self.read(&self.bufs.flags, 0, 4 * (self.n * ku) as u64);
+        let mut out = Vec::new();
+        for i in 0..self.n {
+            for q in 0..count[i] as usize {
+                let j = nbr[i * ku + q] as usize;
+                if j > i && flags[i * ku + q] & 2 != 0 {
+                    let (a, b) = (self.ids[i], self.ids[j]);
+                    out.push((a.min(b), a.max(b)));
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
+    /// Forces and torques of the last force pass (engine order), for tests.
+    pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
+        let sz = 16 * self.n as u64;
+        let d = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let f: Vec<[f32; 4]> = self.read(&self.bufs._keep[0], 0, sz);
+        let t: Vec<[f32; 4]> = self.read(&self.bufs._keep[1], 0, sz);
+        (f.iter().map(d).collect(), t.iter().map(d).collect())
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+}

@@ -1,0 +1,100 @@
+//! The GPU engine held to the CPU reference: the same state stepped on both.
+mod common;
+
+use common::*;
+use glam::DVec3;
+use wetdem::drum::Drum;
+use wetdem::gpu::engine::GpuEngine;
+use wetdem::gpu::{AdapterChoice, GpuContext};
+use wetdem::physics::Viscous;
+
+fn context() -> GpuContext {
+    GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false)
+        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+}
+
+/// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
+/// bed with bonds; returns the engine at that state.
+fn wet_drum(n: usize) -> wetdem::cpu::Engine {
+    let drum = Drum::new(0.016, 0.008, 48, 15.0);
+    let p = in_drum(&drum, n, 5e-4, 1.5, 3, 9, 0.05);
+    let mut prm = params(1.5e-5);
+    prm.gravity = DVec3::new(0.0, 0.0, -9.81);
+    prm.viscous = Viscous::Exponential;
+    prm.gamma_n = 4e-3;
+    prm.gamma_t = 4e-3;
+    let mut e = engine(p, prm, Some(drum));
+    e.run(3000).unwrap();
+    e
+}
+
+/// Largest position difference between two engines' states (m).
+fn worst(a: &wetdem::cpu::Engine, b: &wetdem::cpu::Engine) -> f64 {
+    (0..a.len()).map(|i| (a.p.pos[i] - b.p.pos[i]).length()).fold(0.0, f64::max)
+}
+
+/// The GPU (f32) against the CPU (f64) from the same state of a dense, wet, turning bed.
+///
+/// f32 positions relative to the drum centre round to 6e-8 x 8 mm = 5e-10 m a step.
+/// Over 20 steps that is at most 1e-8 m = 1e-5 d_min (asserted). Over 200 steps the bed's
+/// chaos amplifies any difference: measured here, a single 3e-10 m perturbation of the
+/// CPU run alone grows to 1e-4 d_min, so the GPU, rounding at every step, is held to 30x
+/// that reference (a real fault, like a race on neighbour velocities, gave 3.6e-2 d_min,
+/// 350x). Bonds are decided by the sign of the gap and by d_rupt, far from rounding: the
+/// bond sets must be identical.
+#[test]
+fn the_gpu_follows_the_cpu_from_the_same_state() {
+    let d_min = 1e-3;
+    let start = wet_drum(400);
+    assert!(start.bonds().len() > 10, "the bed must have bonds ({})", start.bonds().len());
+    let mut gpu = GpuEngine::new(context(), &start, 32).unwrap();
+    let mut cpu = wet_drum(400);
+    let mut g = wet_drum(400);
+    cpu.run(20).unwrap();
+    gpu.run(20).unwrap();
+    gpu.download(&mut g);
+    let w20 = worst(&cpu, &g);
+    cpu.run(180).unwrap();
+    gpu.run(180).unwrap();
+    gpu.download(&mut g);
+    let w200 = worst(&cpu, &g);
+    // The chaos reference: the CPU against itself with one f32-sized nudge.
+    let mut nudged = wet_drum(400);
+    let mut rng = Rng(5);
+    for p in &mut nudged.p.pos {
+        *p += rng.vec(3e-10);
+    }
+    nudged.run(200).unwrap();
+    let chaos = worst(&cpu, &nudged);
+    println!(
+        "GPU vs CPU: {:.2e} d_min after 20 steps, {:.2e} after 200; CPU vs nudged CPU after 200: {:.2e}; {} bonds; {} GPU list builds",
+        w20 / d_min,
+        w200 / d_min,
+        chaos / d_min,
+        cpu.bonds().len(),
+        gpu.builds
+    );
+    assert!(w20 < 1e-5 * d_min, "after 20 steps positions differ by {:e} d_min", w20 / d_min);
+    assert!(w200 < 30.0 * chaos, "after 200 steps {:e} d_min, chaos reference {:e}", w200 / d_min, chaos / d_min);
+    assert_eq!(gpu.bonds(), cpu.bonds());
+    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+}
+
+/// Same state, same adapter: bit-identical results (no float atomics; lists sorted by
+/// index whatever order the cells were filled in).
+#[test]
+fn the_gpu_is_deterministic() {
+    let start = wet_drum(300);
+    let run = || {
+        let mut gpu = GpuEngine::new(context(), &start, 32).unwrap();
+        gpu.run(300).unwrap();
+        let mut e = wet_drum(300);
+        gpu.download(&mut e);
+        (e.p.pos, e.p.vel, e.p.omega, gpu.bonds())
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
+    assert_eq!(a.3, b.3);
+}
