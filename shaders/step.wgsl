@@ -210,14 +210,34 @@ fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // ---- neighbour lists with a Verlet skin, history carried over ----
 
+// Pairs are listed within contact range plus the skin; a bond forms only at contact,
+// so the only pairs that interact farther apart are existing bonds, which `build`
+// keeps from the old rows until they break. (Listing every wet pair within its largest
+// rupture distance instead needs about 100 slots a particle in a dense wet bed.)
 fn cutoff(i: u32, j: u32) -> f32 {
-    let li = props[i].y;
-    let lj = props[j].y;
-    var extra = 0.0;
-    if (WET && li > 0.0 && lj > 0.0) {
-        extra = P.reach.x * pow(li + lj, 1.0 / 3.0);
+    return pos[i].w + pos[j].w + P.reach.y;
+}
+
+// Insert j into the sorted row unless it is there; false when the row is full.
+fn insert_sorted(list: ptr<function, array<u32, KMAX>>, n: ptr<function, u32>, j: u32) -> bool {
+    var k = *n;
+    while (k > 0u && (*list)[k - 1u] > j) {
+        k -= 1u;
     }
-    return pos[i].w + pos[j].w + extra + P.reach.y;
+    if (k > 0u && (*list)[k - 1u] == j) {
+        return true;
+    }
+    if (*n >= K) {
+        return false;
+    }
+    var m = *n;
+    while (m > k) {
+        (*list)[m] = (*list)[m - 1u];
+        m -= 1u;
+    }
+    (*list)[k] = j;
+    *n += 1u;
+    return true;
 }
 
 @compute @workgroup_size(64)
@@ -243,30 +263,26 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
                     }
                     let cut = cutoff(i, j);
                     let dd = pos[j].xyz - xi;
-                    if (dot(dd, dd) < cut * cut) {
-                        if (n < K) {
-                            // Insertion keeps the row sorted by j (a fixed summation order).
-                            var k = n;
-                            while (k > 0u && list[k - 1u] > j) {
-                                list[k] = list[k - 1u];
-                                k -= 1u;
-                            }
-                            list[k] = j;
-                            n += 1u;
-                        } else {
-                            overflow = true;
-                        }
+                    // Insertion keeps the row sorted by j (a fixed summation order).
+                    if (dot(dd, dd) < cut * cut && !insert_sorted(&list, &n, j)) {
+                        overflow = true;
                     }
                 }
             }
+        }
+    }
+    // Existing bonds stay listed until they break.
+    let base = i * K;
+    let old_n = nbr_count[i];
+    for (var q = 0u; q < old_n; q++) {
+        if ((flags[base + q] & BOND) != 0u && !insert_sorted(&list, &n, nbr[base + q])) {
+            overflow = true;
         }
     }
     if (overflow) {
         atomicAdd(&ctrl[2], 1u);
     }
     // Carry springs and bonds over by a merge with the old sorted row.
-    let base = i * K;
-    let old_n = nbr_count[i];
     var o = 0u;
     for (var k = 0u; k < n; k++) {
         let j = list[k];

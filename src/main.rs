@@ -42,6 +42,9 @@ enum Command {
         /// worker threads of the CPU engine (overrides numerics.threads; 0 = all cores)
         #[arg(long)]
         threads: Option<usize>,
+        /// GPU adapter whose name contains this (implies --backend gpu; or WGPU_ADAPTER_NAME)
+        #[arg(long)]
+        adapter: Option<String>,
         /// no progress output
         #[arg(long, short)]
         quiet: bool,
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         sets: Vec::new(),
         force: false,
         threads: None,
+        adapter: None,
         quiet: false,
     });
     match command {
@@ -88,7 +92,12 @@ fn main() -> ExitCode {
                 Ok(a) => println!("--backend gpu would use: {}", a.get_info().name),
                 Err(e) => println!("--backend gpu: {e}"),
             }
-            println!("--backend auto uses the CPU engine (the GPU engine's step is not built yet)");
+            match wetdem::gpu::context::choose_adapter(&Default::default()) {
+                Ok(a) => println!("--backend auto would use the GPU engine on {}", a.get_info().name),
+                Err(_) => {
+                    println!("--backend auto would use the CPU engine (no hardware GPU; it beats a software adapter)")
+                }
+            }
             ExitCode::SUCCESS
         }
 
@@ -111,16 +120,17 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Run { scene, backend, out, sets, force, threads, quiet } => {
-            if backend == Backend::Gpu {
-                eprintln!("error: --backend gpu: the GPU engine is not available yet in this build; use --backend cpu (or auto)");
-                return ExitCode::from(2);
-            }
+        Command::Run { scene, backend, out, sets, force, threads, adapter, quiet } => {
+            let backend = match backend {
+                Backend::Auto if adapter.is_none() => wetdem::run::BackendChoice::Auto,
+                Backend::Cpu => wetdem::run::BackendChoice::Cpu,
+                Backend::Auto | Backend::Gpu => wetdem::run::BackendChoice::Gpu { adapter },
+            };
             let (sc, src) = match load(&scene, &sets) {
                 Ok(v) => v,
                 Err(code) => return code,
             };
-            match execute(&sc, &src, &RunOptions { out, force, quiet, threads }) {
+            match execute(&sc, &src, &RunOptions { out, force, quiet, threads, backend }) {
                 Ok(r) => {
                     println!("results in {}", r.dir.display());
                     ExitCode::SUCCESS

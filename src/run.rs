@@ -3,10 +3,13 @@
 //! samples granules and writes the files.
 
 use crate::bed;
-use crate::cpu::{Engine, Instability, Params, Particles};
+use crate::cpu::{Engine, Params, Particles};
 use crate::drum::Drum;
+use crate::gpu::engine::{GpuEngine, GpuStop};
+use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output::{self, GranuleLog};
+use crate::physics;
 use crate::scene::{Dt, Scene, SceneError, Source};
 use crate::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
@@ -294,6 +297,78 @@ pub struct RunOptions {
     pub quiet: bool,
     /// overrides numerics.threads when set
     pub threads: Option<usize>,
+    pub backend: BackendChoice,
+}
+
+/// Which engine steps the run (docs/scene.md).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum BackendChoice {
+    /// a hardware GPU when wgpu finds one, else the CPU engine
+    #[default]
+    Auto,
+    Cpu,
+    /// the GPU engine; a software adapter when there is no hardware one
+    Gpu {
+        adapter: Option<String>,
+    },
+}
+
+/// The engine that steps: the CPU engine itself, or the GPU engine started from it
+/// (the CPU engine then holds the particles' constants and, after `sync`, the state).
+struct Sim<'a> {
+    e: &'a mut Engine,
+    gpu: Option<GpuEngine>,
+    ctx_slots: u32,
+}
+
+impl Sim<'_> {
+    fn run(&mut self, n: u64) -> Result<(), GpuStop> {
+        match &mut self.gpu {
+            Some(g) => g.run(n),
+            None => self.e.run(n).map_err(GpuStop::Unstable),
+        }
+    }
+
+    /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
+    fn sync(&mut self) {
+        if let Some(g) = &self.gpu {
+            g.download(self.e);
+        }
+    }
+
+    fn bonds(&self) -> Vec<(u32, u32)> {
+        match &self.gpu {
+            Some(g) => g.bonds(),
+            None => self.e.bonds(),
+        }
+    }
+
+    /// Restart the GPU engine from the CPU engine's state (after wetting on the CPU).
+    fn restart_gpu(&mut self) -> Result<(), RunError> {
+        if let Some(g) = self.gpu.take() {
+            let ctx = g.ctx;
+            self.gpu = Some(
+                GpuEngine::new(ctx, self.e, self.ctx_slots).map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
+/// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
+fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
+    let idx = e.index_of_id();
+    let mut nb = vec![0u32; e.len()];
+    for &(a, b) in bonds {
+        nb[a as usize] += 1;
+        nb[b as usize] += 1;
+    }
+    let l = |id: u32| e.liquid[idx[id as usize]];
+    let in_bonds: f64 =
+        bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
+    let films: f64 = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
+    in_bonds + films
 }
 
 /// What a finished run reports.
@@ -373,6 +448,14 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut st = setup(scene, src)?;
     st.engine.threads = threads;
     st.engine.reorder_every = scene.numerics.reorder_every;
+    let ctx = match &opts.backend {
+        BackendChoice::Cpu => None,
+        BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, false).ok(),
+        BackendChoice::Gpu { adapter } => Some(
+            GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, false)
+                .map_err(|e| RunError::BadInput(format!("error: --backend gpu: {e}")))?,
+        ),
+    };
 
     let dir = match (&opts.out, &scene.output.dir) {
         (Some(d), _) => d.clone(),
@@ -394,11 +477,27 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     for line in startup_report(&st, threads) {
         log(quiet, line);
     }
-    let e = &mut st.engine;
-    let n = e.len();
+    let adapter = ctx.as_ref().map(|c| c.adapter.name.clone());
+    if let Some(a) = &adapter {
+        log(quiet, format!("  GPU engine on {a} (f32; {} neighbour slots a particle)", scene.numerics.gpu_slots));
+    }
+    let backend = if ctx.is_some() { "gpu" } else { "cpu" };
+    let slots = scene.numerics.gpu_slots;
+    let gpu = match ctx {
+        Some(c) => Some(GpuEngine::new(c, &st.engine, slots).map_err(|e| RunError::BadInput(format!("error: {e}")))?),
+        None => None,
+    };
+    let mut sim = Sim { e: &mut st.engine, gpu, ctx_slots: slots };
+    let n = sim.e.len();
 
-    let unstable = |e: &Engine, dir: &Path, inst: &Instability, glog: Option<&GranuleLog>, step0: u64| -> RunError {
-        let labels = label_components(e.len(), &e.bonds());
+    let unstable = |sim: &mut Sim, dir: &Path, stop: &GpuStop, glog: Option<&GranuleLog>, step0: u64| -> RunError {
+        let inst = match stop {
+            GpuStop::Unstable(i) => i,
+            GpuStop::Capacity(m) => return RunError::Other(format!("error: {m}")),
+        };
+        sim.sync();
+        let labels = label_components(sim.e.len(), &sim.bonds());
+        let e = &*sim.e;
         let main_step = inst.step.saturating_sub(step0);
         let _ =
             output::write_atomic(&dir.join(format!("state_{main_step}.csv")), output::state_csv(e, &labels).as_bytes());
@@ -406,7 +505,7 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             let _ = g.write(dir);
         }
         let summary = serde_json::json!({
-            "backend": "cpu", "adapter": null, "exit": "unstable",
+            "backend": backend, "adapter": adapter, "exit": "unstable",
             "unstable": { "step": inst.step, "time": inst.time, "particle": inst.particle, "reason": inst.reason },
         });
         let _ =
@@ -430,16 +529,18 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             let mut done = 0;
             while done < plan.settle_steps {
                 let k = chunk.min(plan.settle_steps - done);
-                if let Err(inst) = e.run(k) {
+                if let Err(inst) = sim.run(k) {
                     prog.finish();
-                    return Err(unstable(e, &dir, &inst, None, 0));
+                    return Err(unstable(&mut sim, &dir, &inst, None, 0));
                 }
                 done += k;
                 prog.update(done, "");
             }
             prog.finish();
             settle_seconds = t.elapsed().as_secs_f64();
+            sim.sync();
         }
+        let e = &mut *sim.e;
         if plan.granule > 0 {
             let (seed, free, point) = bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed);
             for &i in seed.iter().chain(&free) {
@@ -454,33 +555,43 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
                 quiet,
                 format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()),
             );
+        } else {
+            // The GPU restarts from the CPU's lists and forces (springs of the settled
+            // bed start again at zero).
+            e.refresh_wet();
         }
+        sim.restart_gpu()?;
     }
 
-    let step0 = e.step;
-    let t0 = e.time;
-    let liquid_total = e.liquid_total();
+    let step0 = sim.e.step;
+    let t0 = sim.e.time;
+    let liquid_total = sim.e.liquid_total();
     let mut liquid_drift_max: f64 = 0.0;
     let mut glog = tracker.as_ref().map(|_| GranuleLog::new());
-    let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
-    let mut sample = |e: &Engine,
+    let omega = sim.e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
+    let wet_by_id = sim.e.wet_by_id();
+    let mut sample = |sim: &Sim,
+                      step: u64,
                       tracker: &mut Option<GranuleTracker>,
                       glog: &mut Option<GranuleLog>|
      -> Result<(), RunError> {
-        let drift =
-            if liquid_total > 0.0 { (e.liquid_in_bonds_and_films() - liquid_total).abs() / liquid_total } else { 0.0 };
+        let bonds = sim.bonds();
+        let drift = if liquid_total > 0.0 {
+            (liquid_in_bonds_and_films(sim.e, &bonds) - liquid_total).abs() / liquid_total
+        } else {
+            0.0
+        };
         liquid_drift_max = liquid_drift_max.max(drift);
         if let (Some(t), Some(g)) = (tracker.as_mut(), glog.as_mut()) {
-            let bonds = e.bonds();
-            let labels = label_components(e.len(), &bonds);
-            let s = t.sample(&labels, &e.wet_by_id(), bonds.len());
-            let time = e.time - t0;
-            g.push(e.step - step0, time, omega * time / std::f64::consts::TAU, s);
+            let labels = label_components(sim.e.len(), &bonds);
+            let s = t.sample(&labels, &wet_by_id, bonds.len());
+            let time = step as f64 * sim.e.params.dt - t0;
+            g.push(step - step0, time, omega * time / std::f64::consts::TAU, s);
             g.write(&dir).map_err(io_err)?;
         }
         Ok(())
     };
-    sample(e, &mut tracker, &mut glog)?;
+    sample(&sim, step0, &mut tracker, &mut glog)?;
 
     let mut prog = Progress::new("running", st.steps, quiet);
     let mut wall = 0.0;
@@ -500,19 +611,20 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         .min()
         .unwrap();
         let t = Instant::now();
-        let r = e.run(next - done);
+        let r = sim.run(next - done);
         wall += t.elapsed().as_secs_f64();
         if let Err(inst) = r {
             prog.finish();
-            return Err(unstable(e, &dir, &inst, glog.as_ref(), step0));
+            return Err(unstable(&mut sim, &dir, &inst, glog.as_ref(), step0));
         }
         done = next;
         if done % sample_every == 0 || done == st.steps {
-            sample(e, &mut tracker, &mut glog)?;
+            sample(&sim, step0 + done, &mut tracker, &mut glog)?;
         }
         if done % state_every == 0 && done != st.steps {
-            let labels = label_components(n, &e.bonds());
-            output::write_atomic(&dir.join(format!("state_{done}.csv")), output::state_csv(e, &labels).as_bytes())
+            sim.sync();
+            let labels = label_components(n, &sim.bonds());
+            output::write_atomic(&dir.join(format!("state_{done}.csv")), output::state_csv(sim.e, &labels).as_bytes())
                 .map_err(io_err)?;
         }
         let extra = glog
@@ -523,13 +635,23 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         prog.update(done, &extra);
     }
     prog.finish();
-    let labels = label_components(n, &e.bonds());
+    sim.sync();
+    let bonds = sim.bonds();
+    let labels = label_components(n, &bonds);
+    let liquid_final = liquid_in_bonds_and_films(sim.e, &bonds);
+    let gpu_builds = sim.gpu.as_ref().map(|g| g.builds);
+    let e = &mut *sim.e;
     output::write_atomic(&dir.join("state_final.csv"), output::state_csv(e, &labels).as_bytes()).map_err(io_err)?;
+    if gpu_builds.is_some() {
+        // The CPU side's lists are stale after a GPU run: rebuild them for the energy
+        // (the tangential springs, on the GPU, are not counted then).
+        e.refresh_wet();
+    }
     let energy = e.energy();
     let last = glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
     let summary = serde_json::json!({
-        "backend": "cpu",
-        "adapter": null,
+        "backend": backend,
+        "adapter": adapter,
         "threads": threads,
         "particles": n,
         "wet": e.p.wet.iter().filter(|&&w| w).count(),
@@ -539,7 +661,7 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         "wall_seconds": wall,
         "settle_seconds": settle_seconds,
         "particle_steps_per_second": if wall > 0.0 { (n as f64 * st.steps as f64) / wall } else { 0.0 },
-        "neighbor_builds": e.list.builds,
+        "neighbor_builds": gpu_builds.unwrap_or(e.list.builds),
         "list_pairs": e.list_len(),
         "contacts": e.contacts(),
 
@@ -554,7 +676,7 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         "energy": energy,
         "liquid": {
             "total": liquid_total,
-            "in_bonds_and_films": e.liquid_in_bonds_and_films(),
+            "in_bonds_and_films": liquid_final,
             "max_relative_drift": liquid_drift_max,
         },
         "granule": last.map(|s| serde_json::json!({

@@ -283,6 +283,13 @@ pub struct Numerics {
     /// list builds between spatial re-sorts of the particles (0 = never)
     #[serde(default = "default_reorder")]
     pub reorder_every: u64,
+    /// neighbour slots per particle of the GPU engine's lists (8 to 64)
+    #[serde(default = "default_gpu_slots")]
+    pub gpu_slots: u32,
+}
+
+fn default_gpu_slots() -> u32 {
+    32
 }
 
 fn default_reorder() -> u64 {
@@ -291,7 +298,7 @@ fn default_reorder() -> u64 {
 
 impl Default for Numerics {
     fn default() -> Self {
-        Numerics { skin: default_skin(), threads: 0, reorder_every: default_reorder() }
+        Numerics { skin: default_skin(), threads: 0, reorder_every: default_reorder(), gpu_slots: default_gpu_slots() }
     }
 }
 
@@ -621,6 +628,9 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
     }
     check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
         format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
+    })?;
+    check((8..=64).contains(&s.numerics.gpu_slots), src, "numerics.gpu_slots", || {
+        format!("must be in 8..=64 (neighbour slots a particle on the GPU), got {}", s.numerics.gpu_slots)
     })?;
     check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
         "must be at least 1 (MODEL.md 9 asks for 10 or more)".into()

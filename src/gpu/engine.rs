@@ -63,6 +63,24 @@ struct Buffers {
     _keep: Vec<wgpu::Buffer>,
 }
 
+/// Why a GPU run stopped.
+#[derive(Debug, Clone)]
+pub enum GpuStop {
+    /// the physics went unstable (exit code 3)
+    Unstable(Instability),
+    /// a list ran out of slots (a capacity limit, not physics)
+    Capacity(String),
+}
+
+impl std::fmt::Display for GpuStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GpuStop::Unstable(i) => write!(f, "{i}"),
+            GpuStop::Capacity(m) => f.write_str(m),
+        }
+    }
+}
+
 pub struct GpuEngine {
     pub ctx: GpuContext,
     pipes: Pipelines,
@@ -104,7 +122,9 @@ impl GpuEngine {
         let lmax = e.liquid.iter().cloned().fold(0.0, f64::max);
         let reach_coef = 1.0 + 0.5 * prm.theta;
         let skin = e.skin();
-        let cell = 2.0 * rmax + if wet { reach_coef * (2.0 * lmax).cbrt() } else { 0.0 } + skin;
+        // Contact range plus skin (bonds beyond it are kept from the old rows).
+        let cell = 2.0 * rmax + skin;
+        let _ = lmax;
         let (lo, hi) = match drum {
             Some(d) => (
                 DVec3::new(-0.5 * d.diameter, -0.5 * d.length, -0.5 * d.diameter),
@@ -377,7 +397,7 @@ impl GpuEngine {
 
     /// Run `n` steps, in submissions of up to 200; stops at the end of the submission in
     /// which a particle went unstable.
-    pub fn run(&mut self, steps: u64) -> Result<(), Instability> {
+    pub fn run(&mut self, steps: u64) -> Result<(), GpuStop> {
         let mut done = 0;
         while done < steps {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
@@ -438,15 +458,12 @@ impl GpuEngine {
             let ctrl: Vec<u32> = self.read(&self.bufs.ctrl, 0, 64);
             debug_assert!(ctrl.len() == 16);
             if ctrl[2] != 0 {
-                return Err(Instability {
-                    step: self.step + m,
-                    time: (self.step + m) as f64 * self.dt,
-                    particle: 0,
-                    reason: format!(
-                        "has more neighbours than the {} slots of the GPU lists ({} lists overflowed); this is a capacity limit, not physics",
-                        self.k, ctrl[2]
-                    ),
-                });
+                return Err(GpuStop::Capacity(format!(
+                    "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
+                    ctrl[2],
+                    self.k,
+                    self.step + m
+                )));
             }
             self.builds = ctrl[13] as u64;
             if ctrl[1] != u32::MAX {
@@ -458,12 +475,12 @@ impl GpuEngine {
                 };
                 // The submission ran to its end; the step is that of its last.
                 self.step += m;
-                return Err(Instability {
+                return Err(GpuStop::Unstable(Instability {
                     step: self.step,
                     time: self.step as f64 * self.dt,
                     particle: self.ids[i],
                     reason,
-                });
+                }));
             }
             self.step += m;
             done += m;
