@@ -44,8 +44,7 @@ struct Params {
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> props: array<vec4<f32>>;      // mass, liquid, wall gn, wall gt
 // ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
-// 2 overflowed lists, 3 step within submission, 4..6 particle args, 7..9 cell args,
-// 10..12 one-group args, 13 builds
+// 2 overflowed lists, 3 step within submission, 13 builds
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
@@ -60,6 +59,10 @@ struct Params {
 @group(0) @binding(19) var<storage, read_write> new_flags: array<u32>;
 @group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
 @group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<f32>>; // 4 per particle: xi, wall id (bits)
+// The rebuild's indirect dispatch sizes (particles, cells, one group), written by
+// `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
+// the buffer is never storage and indirect in the same dispatch.
+@group(1) @binding(0) var<storage, read_write> args: array<u32>;
 
 const CONTACT: u32 = 1u;
 const BOND: u32 = 2u;
@@ -121,15 +124,15 @@ fn decide() {
         one = 1u;
         atomicAdd(&ctrl[13], 1u);
     }
-    atomicStore(&ctrl[4], groups);
-    atomicStore(&ctrl[5], 1u);
-    atomicStore(&ctrl[6], 1u);
-    atomicStore(&ctrl[7], cells);
-    atomicStore(&ctrl[8], 1u);
-    atomicStore(&ctrl[9], 1u);
-    atomicStore(&ctrl[10], one);
-    atomicStore(&ctrl[11], 1u);
-    atomicStore(&ctrl[12], 1u);
+    args[0] = groups;
+    args[1] = 1u;
+    args[2] = 1u;
+    args[3] = cells;
+    args[4] = 1u;
+    args[5] = 1u;
+    args[6] = one;
+    args[7] = 1u;
+    args[8] = 1u;
 }
 
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----

@@ -86,6 +86,7 @@ pub struct GpuEngine {
     pipes: Pipelines,
     bufs: Buffers,
     bind: wgpu::BindGroup,
+    args_bind: wgpu::BindGroup,
     params: Params,
     n: usize,
     k: u32,
@@ -322,6 +323,36 @@ impl GpuEngine {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
+        // The indirect arguments, as storage for `decide` alone (group 1).
+        let args_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("args"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: false },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let args = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("args"),
+            size: 48,
+            usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        let args_bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("args"),
+            layout: &args_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
+        });
+        let decide_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("decide"),
+            bind_group_layouts: &[Some(&layout), Some(&args_layout)],
+            immediate_size: 0,
+        });
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("step"),
             source: wgpu::ShaderSource::Wgsl(STEP_SOURCE.into()),
@@ -333,19 +364,20 @@ impl GpuEngine {
             ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
             ("EXPONENTIAL", (prm.viscous == crate::physics::Viscous::Exponential) as u32 as f64),
         ];
-        let make = |entry: &str| {
+        let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
             dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
-                layout: Some(&pl),
+                layout: Some(layout),
                 module: &module,
                 entry_point: Some(entry),
                 compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
                 cache: None,
             })
         };
+        let make = |entry: &str| make_with(entry, &pl);
         let pipes = Pipelines {
             kick_drift: make("kick_drift"),
-            decide: make("decide"),
+            decide: make_with("decide", &decide_pl),
             clear_cells: make("clear_cells"),
             count_cells: make("count_cells"),
             scan_cells: make("scan_cells"),
@@ -363,12 +395,7 @@ impl GpuEngine {
             vel: vel_b,
             omg: omg_b,
             ctrl: ctrl_b,
-            args: dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("args"),
-                size: 48,
-                usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
+            args,
             nbr_count: nbr_count_b,
             nbr: nbr_b,
             flags: flags_b,
@@ -382,6 +409,7 @@ impl GpuEngine {
             pipes,
             bufs,
             bind,
+            args_bind,
             params,
             n,
             k,
@@ -408,27 +436,17 @@ impl GpuEngine {
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let groups = (self.n as u32).div_ceil(64);
-            for _ in 0..m {
-                {
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("drift"),
-                        timestamp_writes: None,
-                    });
-                    pass.set_bind_group(0, &self.bind, &[]);
+            {
+                let mut pass =
+                    enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_bind_group(1, &self.args_bind, &[]);
+                for _ in 0..m {
                     pass.set_pipeline(&self.pipes.kick_drift);
                     pass.dispatch_workgroups(groups, 1, 1);
+                    // The rebuild's dispatch sizes, decided on the device.
                     pass.set_pipeline(&self.pipes.decide);
                     pass.dispatch_workgroups(1, 1, 1);
-                }
-                // The rebuild's dispatch sizes, decided on the device (a buffer cannot be
-                // storage and indirect in the same dispatch, hence the copy).
-                enc.copy_buffer_to_buffer(&self.bufs.ctrl, 16, &self.bufs.args, 0, 36);
-                {
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("forces"),
-                        timestamp_writes: None,
-                    });
-                    pass.set_bind_group(0, &self.bind, &[]);
                     // Rebuild: zero workgroups unless decide said so.
                     pass.set_pipeline(&self.pipes.clear_cells);
                     pass.dispatch_workgroups_indirect(&self.bufs.args, 12);

@@ -1,0 +1,57 @@
+//! GPU engine against the CPU engine on the same state and machine, in the same run
+//! (`cargo bench --bench gpu_step [-- 5000 50000 200000]`): particle-steps per second of
+//! the whole step on both.
+//!
+//! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
+//! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
+//! from that same state.
+
+use std::time::Instant;
+use wetdem::gpu::engine::GpuEngine;
+use wetdem::gpu::{AdapterChoice, GpuContext};
+use wetdem::scene;
+
+fn main() {
+    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
+    println!("| particles | settle steps | timed steps | CPU 2 threads | GPU ({}) | GPU / CPU | GPU list builds |", adapter_name());
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for n in sizes {
+        let (settle, steps) = match n {
+            0..=10_000 => (60_000, 2000),
+            10_001..=60_000 => (8000, 500),
+            _ => (2000, 200),
+        };
+        let sets = vec![
+            format!("bed.count={n}"),
+            "bed.settle_rotations=0".to_string(),
+            "drum.diameter=".to_string(), // placeholder removed below
+        ];
+        let sets: Vec<String> = sets.into_iter().filter(|s| !s.ends_with('=')).collect();
+        let text = std::fs::read_to_string("configs/bench/dry-5k.toml").unwrap();
+        // The drum follows the fill at every size (drop the 5000-particle diameter).
+        let text = text.replace("diameter = 4.368e-4\nlength = 1.456e-4", "").replace("classes = 1", "classes = 1\nfill = 0.2");
+        let (sc, src) = scene::parse_scene("bench", &text, &sets).expect("scene");
+        let mut st = wetdem::run::setup(&sc, &src).expect("setup");
+        let e = &mut st.engine;
+        e.threads = 2;
+        e.reorder_every = 10;
+        e.run(settle).expect("settle");
+        let ctx = GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
+        let mut gpu = GpuEngine::new(ctx, e, 32).expect("gpu engine");
+        gpu.run(20).expect("gpu warm-up");
+        let t = Instant::now();
+        gpu.run(steps).expect("gpu run");
+        let g = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        e.run(steps).expect("cpu run");
+        let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
+        println!("| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} |", g / c, gpu.builds);
+    }
+}
+
+fn adapter_name() -> String {
+    wetdem::gpu::context::choose_adapter(&AdapterChoice { allow_software: true, ..Default::default() })
+        .map(|a| a.get_info().name)
+        .unwrap_or_else(|e| e.to_string())
+}
