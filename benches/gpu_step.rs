@@ -14,7 +14,10 @@ use wetdem::scene;
 fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
-    println!("| particles | settle steps | timed steps | CPU 2 threads | GPU ({}) | GPU / CPU | GPU list builds |", adapter_name());
+    println!(
+        "| particles | settle steps | timed steps | CPU 2 threads | GPU ({}) | GPU / CPU | GPU list builds |",
+        adapter_name()
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- |");
     for n in sizes {
         let (settle, steps) = match n {
@@ -30,14 +33,17 @@ fn main() {
         let sets: Vec<String> = sets.into_iter().filter(|s| !s.ends_with('=')).collect();
         let text = std::fs::read_to_string("configs/bench/dry-5k.toml").unwrap();
         // The drum follows the fill at every size (drop the 5000-particle diameter).
-        let text = text.replace("diameter = 4.368e-4\nlength = 1.456e-4", "").replace("classes = 1", "classes = 1\nfill = 0.2");
+        let text = text
+            .replace("diameter = 4.368e-4\nlength = 1.456e-4", "")
+            .replace("classes = 1", "classes = 1\nfill = 0.2");
         let (sc, src) = scene::parse_scene("bench", &text, &sets).expect("scene");
         let mut st = wetdem::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
         e.threads = 2;
         e.reorder_every = 10;
         e.run(settle).expect("settle");
-        let ctx = GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
+        let ctx =
+            GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
         let mut gpu = GpuEngine::new(ctx, e, 32).expect("gpu engine");
         gpu.run(20).expect("gpu warm-up");
         let t = Instant::now();

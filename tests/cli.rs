@@ -205,3 +205,28 @@ fn an_unstable_run_exits_3_and_keeps_what_it_wrote() {
         .to_string_lossy()
         .starts_with("state_")));
 }
+
+/// `--backend gpu` runs the same scene on the GPU engine (lavapipe in CI) and writes the
+/// same outputs, recording the adapter.
+#[test]
+fn the_gpu_backend_runs_a_bed() {
+    let d = tmp("gpu").join("run");
+    let out = wetdem()
+        .args(["run", "-q", "--backend", "gpu", "--set", "time.rotations=0.1", "--set", "bed.settle_rotations=0.05"])
+        .args(["--set", "bed.count=800", "--set", "bed.granule=40", "--set", "bed.free_wet=60", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["backend"], "gpu");
+    assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()));
+    assert!(summary["liquid"]["max_relative_drift"].as_f64().unwrap() < 1e-12);
+    let g = std::fs::read_to_string(d.join("granule.csv")).unwrap();
+    for row in g.lines().skip(1) {
+        let r: Vec<f64> = row.split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(r[3], 40.0 + r[4] - r[5]);
+    }
+    assert_eq!(std::fs::read_to_string(d.join("state_final.csv")).unwrap().lines().count(), 801);
+}

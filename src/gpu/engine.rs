@@ -437,8 +437,8 @@ impl GpuEngine {
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let groups = (self.n as u32).div_ceil(64);
             {
-                let mut pass =
-                    enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
+                let mut pass = enc
+                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
                 pass.set_bind_group(0, &self.bind, &[]);
                 pass.set_bind_group(1, &self.args_bind, &[]);
                 for _ in 0..m {
