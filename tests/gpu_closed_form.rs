@@ -4,17 +4,11 @@ mod common;
 use common::*;
 use glam::DVec3;
 use wetdem::gpu::engine::GpuEngine;
-use wetdem::gpu::{AdapterChoice, GpuContext};
 use wetdem::physics::{self, Viscous};
-
-fn context() -> GpuContext {
-    GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false)
-        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
-}
 
 /// Run `steps` on the GPU from the CPU engine `e`'s state and bring the state back.
 fn on_gpu(e: &mut wetdem::cpu::Engine, steps: u64) -> GpuEngine {
-    let mut g = GpuEngine::new(context(), e, 16).unwrap();
+    let mut g = GpuEngine::new(gpu_context(), e, 16).unwrap();
     g.run(steps).unwrap();
     g.download(e);
     g

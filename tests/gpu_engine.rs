@@ -5,13 +5,7 @@ use common::*;
 use glam::DVec3;
 use wetdem::drum::Drum;
 use wetdem::gpu::engine::GpuEngine;
-use wetdem::gpu::{AdapterChoice, GpuContext};
 use wetdem::physics::Viscous;
-
-fn context() -> GpuContext {
-    GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false)
-        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
-}
 
 /// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
 /// bed with bonds; returns the engine at that state.
@@ -47,7 +41,7 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
     let d_min = 1e-3;
     let start = wet_drum(400);
     assert!(start.bonds().len() > 10, "the bed must have bonds ({})", start.bonds().len());
-    let mut gpu = GpuEngine::new(context(), &start, 32).unwrap();
+    let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
     let mut cpu = wet_drum(400);
     let mut g = wet_drum(400);
     cpu.run(20).unwrap();
@@ -86,7 +80,7 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
 fn the_gpu_is_deterministic() {
     let start = wet_drum(300);
     let run = || {
-        let mut gpu = GpuEngine::new(context(), &start, 32).unwrap();
+        let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
         gpu.run(300).unwrap();
         let mut e = wet_drum(300);
         gpu.download(&mut e);

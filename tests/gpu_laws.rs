@@ -3,16 +3,10 @@
 //! (lavapipe in CI); without one it fails saying how to install one.
 mod common;
 
-use common::Rng;
+use common::{gpu_context, Rng};
 use glam::DVec3;
 use wetdem::gpu::laws::{probe, ProbeCase};
-use wetdem::gpu::{AdapterChoice, GpuContext};
 use wetdem::physics::{self, Viscous};
-
-fn context() -> GpuContext {
-    GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false)
-        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
-}
 
 fn v4(v: DVec3) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, 0.0]
@@ -30,7 +24,7 @@ const TOL: f64 = 1e-5;
 
 #[test]
 fn wgsl_laws_equal_the_rust_laws() {
-    let ctx = context();
+    let ctx = gpu_context();
     let mut rng = Rng(42);
     let mut cases = Vec::new();
     for k in 0..4096 {

@@ -94,3 +94,10 @@ fn fill(
     }
     p
 }
+
+/// A GPU device on any adapter (lavapipe in CI); without one the test fails saying how
+/// to install one.
+pub fn gpu_context() -> wetdem::gpu::GpuContext {
+    wetdem::gpu::GpuContext::new(&wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() }, false)
+        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+}
