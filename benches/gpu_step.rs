@@ -44,7 +44,9 @@ fn main() {
         e.run(settle).expect("settle");
         let ctx =
             GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
-        let mut gpu = GpuEngine::new(ctx, e, 32).expect("gpu engine");
+        // 16 slots hold a dry monodisperse bed (at most 12 neighbours within contact
+        // range plus skin) and keep 200 000 particles inside lavapipe's 128 MiB binding.
+        let mut gpu = GpuEngine::new(ctx, e, 16).expect("gpu engine");
         gpu.run(20).expect("gpu warm-up");
         let t = Instant::now();
         gpu.run(steps).expect("gpu run");

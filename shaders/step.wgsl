@@ -2,10 +2,11 @@
 // is built). f32, positions relative to the drum centre. Specialised at pipeline
 // creation by override constants (WET, DRUM, K) rather than by run-time branches.
 //
-// Per step: kick_drift -> decide -> [clear_cells -> count_cells -> scan_cells ->
-// scatter -> build -> commit] (indirect: zero workgroups unless some particle moved half
+// Per step: kick_drift -> decide -> [count_cells -> scan_cells ->
+// scatter -> build] (indirect: zero workgroups unless some particle moved half
 // the skin) -> [bond_update -> bond_count] (WET) -> forces (gather per particle, walls,
-// gravity) -> kick (second half kick). No float atomics: forces are gathered per particle from
+// gravity); the second half kick is fused into the next step's kick_drift (and a
+// submission ends with `kick`). No float atomics: forces are gathered per particle from
 // full neighbour lists sorted by index, so the sums have a fixed order.
 
 override WET: bool = true;
@@ -44,19 +45,17 @@ struct Params {
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> props: array<vec4<f32>>;      // mass, liquid, wall gn, wall gt
 // ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
-// 2 overflowed lists, 3 step within submission, 13 builds
+// 2 overflowed lists, 3 step within submission, 13 builds, 14 current list half
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
 @group(0) @binding(11) var<storage, read_write> cell_items: array<u32>;
+// The lists are double: halves 0 and 1, `ctrl[14]` the current one; a rebuild writes the
+// other half from the current and flips (no copy).
 @group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
 @group(0) @binding(14) var<storage, read_write> hist: array<vec4<f32>>;  // spring xyz, bond liquid
 @group(0) @binding(15) var<storage, read_write> flags: array<u32>;      // 1 contact, 2 bond
-@group(0) @binding(16) var<storage, read_write> new_count: array<u32>;
-@group(0) @binding(17) var<storage, read_write> new_nbr: array<u32>;
-@group(0) @binding(18) var<storage, read_write> new_hist: array<vec4<f32>>;
-@group(0) @binding(19) var<storage, read_write> new_flags: array<u32>;
 @group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
 @group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<f32>>; // 4 per particle: xi, wall id (bits)
 // The rebuild's indirect dispatch sizes (particles, cells, one group), written by
@@ -72,6 +71,19 @@ fn n_particles() -> u32 {
     return P.dims.w;
 }
 
+fn current_half() -> u32 {
+    return atomicLoad(&ctrl[14]);
+}
+
+// First slot of particle i's row in a half of the lists, and its count's index.
+fn row_base(i: u32, half: u32) -> u32 {
+    return (half * n_particles() + i) * K;
+}
+
+fn count_index(i: u32, half: u32) -> u32 {
+    return half * n_particles() + i;
+}
+
 // ---- integration ----
 
 @compute @workgroup_size(64)
@@ -84,6 +96,12 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     let half = 0.5 * dt;
     var v = vel[i];
     var w = omg[i];
+    // The previous step's second half kick, except at a submission's first step (the
+    // previous submission ended with `kick`); two separate adds, as unfused.
+    if (atomicLoad(&ctrl[3]) > 0u) {
+        v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
+        w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    }
     v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
     w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
     let p = pos[i];
@@ -123,6 +141,7 @@ fn decide() {
         cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
         one = 1u;
         atomicAdd(&ctrl[13], 1u);
+        atomicXor(&ctrl[14], 1u);
     }
     args[0] = groups;
     args[1] = 1u;
@@ -145,13 +164,6 @@ fn cell_coord(x: vec3<f32>) -> vec3<u32> {
 
 fn cell_index(c: vec3<u32>) -> u32 {
     return (c.z * P.dims.y + c.y) * P.dims.x + c.x;
-}
-
-@compute @workgroup_size(64)
-fn clear_cells(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x <= P.dims.x * P.dims.y * P.dims.z) {
-        atomicStore(&cell_count[id.x], 0u);
-    }
 }
 
 @compute @workgroup_size(64)
@@ -275,8 +287,10 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         }
     }
     // Existing bonds stay listed until they break.
-    let base = i * K;
-    let old_n = nbr_count[i];
+    let new_half = current_half();
+    let base = row_base(i, new_half ^ 1u);
+    let new_base = row_base(i, new_half);
+    let old_n = nbr_count[count_index(i, new_half ^ 1u)];
     for (var q = 0u; q < old_n; q++) {
         if ((flags[base + q] & BOND) != 0u && !insert_sorted(&list, &n, nbr[base + q])) {
             overflow = true;
@@ -292,33 +306,22 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         while (o < old_n && nbr[base + o] < j) {
             o += 1u;
         }
-        new_nbr[base + k] = j;
+        nbr[new_base + k] = j;
         if (o < old_n && nbr[base + o] == j) {
-            new_hist[base + k] = hist[base + o];
-            new_flags[base + k] = flags[base + o];
+            hist[new_base + k] = hist[base + o];
+            flags[new_base + k] = flags[base + o];
         } else {
-            new_hist[base + k] = vec4<f32>(0.0);
-            new_flags[base + k] = 0u;
+            hist[new_base + k] = vec4<f32>(0.0);
+            flags[new_base + k] = 0u;
         }
     }
-    new_count[i] = n;
-}
-
-@compute @workgroup_size(64)
-fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    let base = i * K;
-    let n = new_count[i];
-    for (var k = 0u; k < n; k++) {
-        nbr[base + k] = new_nbr[base + k];
-        hist[base + k] = new_hist[base + k];
-        flags[base + k] = new_flags[base + k];
-    }
-    nbr_count[i] = n;
+    nbr_count[count_index(i, new_half)] = n;
     refp[i] = pos[i];
+    // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
+    let ncell = P.dims.x * P.dims.y * P.dims.z;
+    for (var c = i; c <= ncell; c += n_particles()) {
+        atomicStore(&cell_count[c], 0u);
+    }
 }
 
 // ---- capillary bonds (MODEL.md 4 a-b) ----
@@ -329,9 +332,9 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!WET || i >= n_particles() || props[i].y == 0.0) {
         return;
     }
-    let base = i * K;
+    let base = row_base(i, current_half());
     let p = pos[i];
-    for (var k = 0u; k < nbr_count[i]; k++) {
+    for (var k = 0u; k < nbr_count[count_index(i, current_half())]; k++) {
         let j = nbr[base + k];
         let q = pos[j];
         if (props[j].y == 0.0) {
@@ -360,8 +363,8 @@ fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     var c = 0u;
-    let base = i * K;
-    for (var k = 0u; k < nbr_count[i]; k++) {
+    let base = row_base(i, current_half());
+    for (var k = 0u; k < nbr_count[count_index(i, current_half())]; k++) {
         c += select(0u, 1u, (flags[base + k] & BOND) != 0u);
     }
     nbonds[i] = c;
@@ -413,9 +416,10 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     let mass = props[i].x;
     var f = mass * P.gravity.xyz;
     var tq = vec3<f32>(0.0);
-    let base = i * K;
+    let half_now = current_half();
+    let base = row_base(i, half_now);
     let kn = P.contact.x;
-    for (var k = 0u; k < nbr_count[i]; k++) {
+    for (var k = 0u; k < nbr_count[count_index(i, half_now)]; k++) {
         let j = nbr[base + k];
         let pj = pos[j];
         var fl = flags[base + k];

@@ -120,6 +120,13 @@ fn instance() -> wgpu::Instance {
     // Honours WGPU_BACKEND and the WGPU_* instance flags.
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
     desc.backends = backends();
+    // wgpu checks every indirect dispatch's arguments with an extra compute pass of its
+    // own; ours come from `decide`, bounded by the particle and cell counts checked at
+    // start-up, and the check tripled the cost of a step on lavapipe. WGPU_VALIDATION_*
+    // variables still override.
+    if std::env::var_os("WGPU_VALIDATION_INDIRECT_CALL").is_none() {
+        desc.flags.remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+    }
     wgpu::Instance::new(desc)
 }
 

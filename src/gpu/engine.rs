@@ -36,12 +36,10 @@ struct Params {
 struct Pipelines {
     kick_drift: wgpu::ComputePipeline,
     decide: wgpu::ComputePipeline,
-    clear_cells: wgpu::ComputePipeline,
     count_cells: wgpu::ComputePipeline,
     scan_cells: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
     build: wgpu::ComputePipeline,
-    commit: wgpu::ComputePipeline,
     bond_update: wgpu::ComputePipeline,
     bond_count: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
@@ -198,10 +196,11 @@ impl GpuEngine {
             rows[j as usize].insert(i, (v4(-xi, vb), fl));
         }
         let ku = k as usize;
-        let mut nbr = vec![0u32; n * ku];
-        let mut hist = vec![[0f32; 4]; n * ku];
-        let mut flags = vec![0u32; n * ku];
-        let mut count = vec![0u32; n];
+        // Two halves (the current list and the next), the CPU's rows in half 0.
+        let mut nbr = vec![0u32; 2 * n * ku];
+        let mut hist = vec![[0f32; 4]; 2 * n * ku];
+        let mut flags = vec![0u32; 2 * n * ku];
+        let mut count = vec![0u32; 2 * n];
         for (i, row) in rows.iter().enumerate() {
             if row.len() > ku {
                 return Err(GpuError(format!(
@@ -252,22 +251,21 @@ impl GpuEngine {
         let nbr_b = init("nbr", bytemuck::cast_slice(&nbr));
         let hist_b = init("hist", &b(&hist));
         let flags_b = init("flags", bytemuck::cast_slice(&flags));
-        let new_count = zeros("new_count", 4 * n as u64);
-        let new_nbr = zeros("new_nbr", 4 * (n * ku) as u64);
-        let new_hist = zeros("new_hist", 16 * (n * ku) as u64);
-        let new_flags = zeros("new_flags", 4 * (n * ku) as u64);
         let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
         let wall_b = init("wall_hist", &b(&wall));
         let max_binding = ctx.adapter.max_storage_binding_bytes;
-        if 16 * (n * ku) as u64 > max_binding {
+        if 32 * (n * ku) as u64 > max_binding {
             return Err(GpuError(format!(
                 "{n} particles x {k} slots need {} MiB in one binding; the adapter allows {} MiB (fewer slots or particles)",
-                (16 * n * ku) >> 20,
+                (32 * n * ku) >> 20,
                 max_binding >> 20
             )));
         }
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..22)
-            .map(|binding| wgpu::BindGroupLayoutEntry {
+        // Bindings 0..=15, 20, 21 (16-19 are free).
+        let numbers: Vec<u32> = (0..16).chain([20, 21]).collect();
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
+            .iter()
+            .map(|&binding| wgpu::BindGroupLayoutEntry {
                 binding,
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
@@ -301,17 +299,13 @@ impl GpuEngine {
             &nbr_b,
             &hist_b,
             &flags_b,
-            &new_count,
-            &new_nbr,
-            &new_hist,
-            &new_flags,
             &nbonds_b,
             &wall_b,
         ];
         let bind_entries: Vec<wgpu::BindGroupEntry> = all
             .iter()
             .enumerate()
-            .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
+            .map(|(i, buf)| wgpu::BindGroupEntry { binding: numbers[i], resource: buf.as_entire_binding() })
             .collect();
         let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("step"),
@@ -378,12 +372,10 @@ impl GpuEngine {
         let pipes = Pipelines {
             kick_drift: make("kick_drift"),
             decide: make_with("decide", &decide_pl),
-            clear_cells: make("clear_cells"),
             count_cells: make("count_cells"),
             scan_cells: make("scan_cells"),
             scatter: make("scatter"),
             build: make("build"),
-            commit: make("commit"),
             bond_update: make("bond_update"),
             bond_count: make("bond_count"),
             forces: make("forces"),
@@ -399,10 +391,7 @@ impl GpuEngine {
             nbr_count: nbr_count_b,
             nbr: nbr_b,
             flags: flags_b,
-            _keep: vec![
-                frc_b, trq_b, refp_b, props_b, cell_count, cell_start, cell_items, hist_b, new_count, new_nbr,
-                new_hist, new_flags, nbonds_b, wall_b,
-            ],
+            _keep: vec![frc_b, trq_b, refp_b, props_b, cell_count, cell_start, cell_items, hist_b, nbonds_b, wall_b],
         };
         Ok(GpuEngine {
             ctx,
@@ -448,8 +437,6 @@ impl GpuEngine {
                     pass.set_pipeline(&self.pipes.decide);
                     pass.dispatch_workgroups(1, 1, 1);
                     // Rebuild: zero workgroups unless decide said so.
-                    pass.set_pipeline(&self.pipes.clear_cells);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 12);
                     pass.set_pipeline(&self.pipes.count_cells);
                     pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
                     pass.set_pipeline(&self.pipes.scan_cells);
@@ -457,8 +444,6 @@ impl GpuEngine {
                     pass.set_pipeline(&self.pipes.scatter);
                     pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
                     pass.set_pipeline(&self.pipes.build);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
-                    pass.set_pipeline(&self.pipes.commit);
                     pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
                     if self.wet {
                         pass.set_pipeline(&self.pipes.bond_update);
@@ -468,9 +453,11 @@ impl GpuEngine {
                     }
                     pass.set_pipeline(&self.pipes.forces);
                     pass.dispatch_workgroups(groups, 1, 1);
-                    pass.set_pipeline(&self.pipes.kick);
-                    pass.dispatch_workgroups(groups, 1, 1);
                 }
+                // The last step's second half kick (the others are fused into the next
+                // step's kick_drift), so that states read back are at whole steps.
+                pass.set_pipeline(&self.pipes.kick);
+                pass.dispatch_workgroups(groups, 1, 1);
             }
             self.ctx.queue.submit([enc.finish()]);
             let ctrl: Vec<u32> = self.read(&self.bufs.ctrl, 0, 64);
@@ -546,9 +533,11 @@ impl GpuEngine {
     /// bond is held by both its ends; the smaller index reports it).
     pub fn bonds(&self) -> Vec<(u32, u32)> {
         let ku = self.k as usize;
-        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 0, 4 * self.n as u64);
-        let nbr: Vec<u32> = self.read(&self.bufs.nbr, 0, 4 * (self.n * ku) as u64);
-        let flags: Vec<u32> = self.read(&self.bufs.flags, 0, 4 * (self.n * ku) as u64);
+        let half = self.read::<u32>(&self.bufs.ctrl, 56, 4)[0] as u64;
+        let (n, nk) = (self.n as u64, (self.n * ku) as u64);
+        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 4 * half * n, 4 * n);
+        let nbr: Vec<u32> = self.read(&self.bufs.nbr, 4 * half * nk, 4 * nk);
+        let flags: Vec<u32> = self.read(&self.bufs.flags, 4 * half * nk, 4 * nk);
         let mut out = Vec::new();
         for i in 0..self.n {
             for q in 0..count[i] as usize {
