@@ -4,7 +4,8 @@
 //!
 //! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
-//! from that same state.
+//! from that same state. `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
+//! neighbour slots, default 16) set the two list knobs.
 
 use std::time::Instant;
 use wetdem::gpu::engine::GpuEngine;
@@ -28,6 +29,7 @@ fn main() {
         let sets = vec![
             format!("bed.count={n}"),
             "bed.settle_rotations=0".to_string(),
+            format!("numerics.skin={}", std::env::var("SKIN").unwrap_or("0.2".into())),
             "drum.diameter=".to_string(), // placeholder removed below
         ];
         let sets: Vec<String> = sets.into_iter().filter(|s| !s.ends_with('=')).collect();
@@ -46,7 +48,8 @@ fn main() {
             GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
         // 16 slots hold a dry monodisperse bed (at most 12 neighbours within contact
         // range plus skin) and keep 200 000 particles inside lavapipe's 128 MiB binding.
-        let mut gpu = GpuEngine::new(ctx, e, 16).expect("gpu engine");
+        let slots = std::env::var("SLOTS").ok().and_then(|s| s.parse().ok()).unwrap_or(16);
+        let mut gpu = GpuEngine::new(ctx, e, slots).expect("gpu engine");
         gpu.run(20).expect("gpu warm-up");
         let t = Instant::now();
         gpu.run(steps).expect("gpu run");
