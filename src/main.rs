@@ -109,7 +109,10 @@ fn main() -> ExitCode {
             match wetdem::run::setup(&sc, &src) {
                 Ok(st) => {
                     println!("{}: ok", src.name);
-                    for l in wetdem::run::startup_report(&st, rayon::current_num_threads()) {
+                    for l in wetdem::run::startup_report(
+                        &st,
+                        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+                    ) {
                         println!("{l}");
                     }
                     ExitCode::SUCCESS

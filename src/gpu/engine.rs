@@ -58,7 +58,10 @@ struct Buffers {
     nbr_count: wgpu::Buffer,
     nbr: wgpu::Buffer,
     flags: wgpu::Buffer,
-    _keep: Vec<wgpu::Buffer>,
+    frc: wgpu::Buffer,
+    trq: wgpu::Buffer,
+    /// buffers only the kernels touch, kept alive with the bind group
+    _device_only: Vec<wgpu::Buffer>,
 }
 
 /// Why a GPU run stopped.
@@ -89,7 +92,6 @@ pub struct GpuEngine {
     n: usize,
     k: u32,
     wet: bool,
-    ncell: u32,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
     dt: f64,
@@ -118,12 +120,10 @@ impl GpuEngine {
         let drum = e.drum.as_ref();
         // The grid: the drum's bounding box (or the particles' with a margin).
         let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);
-        let lmax = e.liquid.iter().cloned().fold(0.0, f64::max);
         let reach_coef = 1.0 + 0.5 * prm.theta;
         let skin = e.skin();
         // Contact range plus skin (bonds beyond it are kept from the old rows).
         let cell = 2.0 * rmax + skin;
-        let _ = lmax;
         let (lo, hi) = match drum {
             Some(d) => (
                 DVec3::new(-0.5 * d.diameter, -0.5 * d.length, -0.5 * d.diameter),
@@ -391,7 +391,9 @@ impl GpuEngine {
             nbr_count: nbr_count_b,
             nbr: nbr_b,
             flags: flags_b,
-            _keep: vec![frc_b, trq_b, refp_b, props_b, cell_count, cell_start, cell_items, hist_b, nbonds_b, wall_b],
+            frc: frc_b,
+            trq: trq_b,
+            _device_only: vec![refp_b, props_b, cell_count, cell_start, cell_items, hist_b, nbonds_b, wall_b],
         };
         Ok(GpuEngine {
             ctx,
@@ -403,7 +405,6 @@ impl GpuEngine {
             n,
             k,
             wet,
-            ncell,
             step: e.step,
             dt: prm.dt,
             omega,
@@ -490,7 +491,6 @@ impl GpuEngine {
             self.step += m;
             done += m;
         }
-        let _ = self.ncell;
         Ok(())
     }
 
@@ -556,8 +556,8 @@ impl GpuEngine {
     pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
         let sz = 16 * self.n as u64;
         let d = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-        let f: Vec<[f32; 4]> = self.read(&self.bufs._keep[0], 0, sz);
-        let t: Vec<[f32; 4]> = self.read(&self.bufs._keep[1], 0, sz);
+        let f: Vec<[f32; 4]> = self.read(&self.bufs.frc, 0, sz);
+        let t: Vec<[f32; 4]> = self.read(&self.bufs.trq, 0, sz);
         (f.iter().map(d).collect(), t.iter().map(d).collect())
     }
 
