@@ -355,6 +355,27 @@ impl Sim<'_> {
     }
 }
 
+/// Why f32 positions (the GPU engine) would not resolve this scene's contacts, if they
+/// would not: the position rounding (half an ulp at the largest distance from the drum
+/// centre) must be below a tenth of the overlap a particle's own weight makes
+/// (docs/gpu.md, "Precision").
+pub fn f32_resolution_note(e: &Engine) -> Option<String> {
+    let extent = match &e.drum {
+        Some(d) => 0.5 * d.diameter.max(d.length),
+        None => e.p.pos.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max),
+    };
+    let resolution = extent * f32::EPSILON as f64 * 0.5;
+    let g = e.params.gravity.length();
+    let m_min = e.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    let overlap = m_min * g / e.params.kn;
+    (g > 0.0 && resolution > 0.1 * overlap).then(|| {
+        format!(
+            "f32 positions resolve {resolution:.1e} m here, more than a tenth of the overlap under a particle's weight ({overlap:.1e} m): \
+             resting contacts are not resolved (use the CPU engine)"
+        )
+    })
+}
+
 /// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
 /// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
 fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
@@ -448,8 +469,11 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut st = setup(scene, src)?;
     st.engine.threads = threads;
     st.engine.reorder_every = scene.numerics.reorder_every;
+    let f32_note = f32_resolution_note(&st.engine);
     let ctx = match &opts.backend {
         BackendChoice::Cpu => None,
+        // The GPU engine is f32: auto takes it only where f32 resolves the contacts.
+        BackendChoice::Auto if f32_note.is_some() => None,
         BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, false).ok(),
         BackendChoice::Gpu { adapter } => Some(
             GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, false)
@@ -482,6 +506,14 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         log(quiet, format!("  GPU engine on {a} (f32; {} neighbour slots a particle)", scene.numerics.gpu_slots));
     }
     let backend = if ctx.is_some() { "gpu" } else { "cpu" };
+    if let Some(note) = &f32_note {
+        if ctx.is_some() {
+            st.margins.warnings.push(format!("GPU engine (f32): {note}"));
+            log(quiet, format!("  warning: GPU engine (f32): {note}"));
+        } else if opts.backend == BackendChoice::Auto {
+            log(quiet, format!("  backend auto: CPU engine, since {note}"));
+        }
+    }
     let slots = scene.numerics.gpu_slots;
     let gpu = match ctx {
         Some(c) => Some(GpuEngine::new(c, &st.engine, slots).map_err(|e| RunError::BadInput(format!("error: {e}")))?),
