@@ -83,3 +83,52 @@ fn gpu_momentum_is_conserved_in_a_free_cluster() {
     assert!(err < 1e-5, "momentum drift {err:e}");
     assert!(e.p.vel.iter().all(|v| v.is_finite()) && DVec3::ZERO.is_finite());
 }
+
+/// Lubrication alone slows a separating bonded pair by `(C/m_eff) ln((d_rupt+delta0)/delta0)`
+/// (tests/liquid_bridges.rs). In f32 the step matters: far from contact a step changes the
+/// velocity (0.05 m/s, ulp 3.7e-9) by only ~4e-8 m/s at dt = 3e-7 s, so each increment is
+/// rounded to a few per cent; at the CPU test's dt = 3e-8 s the increments are at the ulp
+/// and the slowdown came out 0.8 % high. At dt = 3e-7 s (explicit error O(c dt/m) = 1e-3
+/// near contact) the slowdown holds to 0.5 %.
+#[test]
+fn gpu_lubrication_slowdown() {
+    let r = 5e-4;
+    let mut prm = params(3e-7);
+    prm.kappa = 0.0;
+    prm.gamma_n = 0.0;
+    let v = 0.05;
+    let mut e = engine(pair(r, 0.0, -v, true), prm.clone(), None);
+    let d_rupt = physics::rupture_distance(prm.theta, 2.0 * 0.09 * physics::sphere_volume(r));
+    // The pair separates at about 0.09 m/s: 6.4e-3 s to pass d_rupt = 0.57 mm.
+    let g = on_gpu(&mut e, 22_000);
+    assert!(g.bonds().is_empty());
+    let meff = 0.5 * physics::sphere_mass(DENSITY, r);
+    let c = 1.5 * std::f64::consts::PI * r * r * prm.viscosity;
+    let expected = c / meff * ((d_rupt + prm.delta0) / prm.delta0).ln();
+    let drop = 2.0 * v - (e.p.vel[1].x - e.p.vel[0].x);
+    println!("GPU lubrication slowdown {drop:.6e}, closed form {expected:.6e}");
+    assert!((drop - expected).abs() < 5e-3 * expected);
+}
+
+/// A sphere sliding on a facet ends rolling at 5/7 of its speed (tests/contact_laws.rs).
+#[test]
+fn gpu_sliding_sphere_ends_rolling_at_five_sevenths() {
+    let r = 5e-4;
+    let drum = wetdem::drum::Drum::new(0.1, 0.2, 4, 0.0);
+    let a = 0.5 * drum.facet_angle;
+    let o = DVec3::new(a.cos(), 0.0, -a.sin());
+    let m = physics::sphere_mass(DENSITY, r);
+    let mut prm = params(physics::collision_time(m, 100.0) / 50.0);
+    prm.gravity = 9.81 * o;
+    prm.friction = 0.3;
+    prm.gamma_t = 0.5 * 2.0 * (2.0 / 7.0 * m * prm.kt).sqrt();
+    prm.gamma_n = 0.3 * 2.0 * (m * prm.kn).sqrt();
+    let mut p = wetdem::cpu::Particles::default();
+    let v0 = 0.1;
+    p.push(o * (drum.apothem - r + m * 9.81 / prm.kn), DVec3::new(0.0, v0, 0.0), DVec3::ZERO, r, false);
+    let mut e = engine(p, prm.clone(), Some(drum));
+    on_gpu(&mut e, (0.03 / prm.dt) as u64);
+    let v = e.p.vel[0].y;
+    println!("GPU v/v0 = {:.6}", v / v0);
+    assert!((v / v0 - 5.0 / 7.0).abs() < 2e-3 * 5.0 / 7.0);
+}
