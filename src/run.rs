@@ -189,9 +189,12 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         density: m.density,
         kn: m.kn,
         gamma_n: m.gamma_n,
+        kt: m.kt,
+        gamma_t: m.gamma_t,
         viscosity: l.viscosity,
         delta0,
         has_drum: drum.is_some(),
+        viscous: s.time.viscous,
     };
     let dt = match s.time.dt {
         Dt::Seconds(v) => v,

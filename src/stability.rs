@@ -29,7 +29,25 @@ pub struct Margins {
     pub steps_per_collision: f64,
     /// `wall_collision_time / dt`
     pub steps_per_wall_collision: Option<f64>,
+    /// `(w dt)^2 + 2 (c/m) dt` of the smallest pair's normal spring-dashpot, with the
+    /// dashpot as applied (explicit or exponential); velocity Verlet with a half-step
+    /// dashpot is stable only below 4 (see `oscillator_index`)
+    pub normal_index: f64,
+    /// the same for the tangential spring-dashpot, effective mass `2/7 m_eff`
+    pub tangential_index: f64,
     pub warnings: Vec<String>,
+}
+
+/// Stability index of velocity Verlet on `m x'' = -k x - c x'` with the dashpot taking
+/// the half-step velocity. One step maps (x, v_half) by [[1, h], [-h w^2, 1 - h c/m -
+/// h^2 w^2]]: determinant 1 - h c/m, trace 2 - h c/m - h^2 w^2, so (Jury) it is stable iff
+/// 0 < h c/m < 2 and `(w h)^2 + 2 h c/m < 4`. The spring limit (w h < 2) and the dashpot
+/// limit (h c/m < 2) of MODEL.md 6 are each necessary, not sufficient: measured, the dry
+/// drum at dt = 1e-7 s with the explicit tangential dashpot (index 4.2) pumps energy into
+/// the particles' spins, while the exponential one (index 2.7) settles.
+pub fn oscillator_index(k: f64, c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
+    let c = physics::effective_damping(c, m, dt, viscous);
+    (k / m) * dt * dt + 2.0 * c * dt / m
 }
 
 /// What the margins depend on.
@@ -39,10 +57,15 @@ pub struct StabilityInput<'a> {
     pub density: f64,
     pub kn: f64,
     pub gamma_n: f64,
+    /// N/m
+    pub kt: f64,
+    /// N s/m
+    pub gamma_t: f64,
     pub viscosity: f64,
     /// m
     pub delta0: f64,
     pub has_drum: bool,
+    pub viscous: Viscous,
 }
 
 fn min_max(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
@@ -86,7 +109,19 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let wall_collision_time = s.has_drum.then(|| physics::collision_time(m_min, s.kn));
     let steps_per_collision = collision_time / dt;
     let steps_per_wall_collision = wall_collision_time.map(|t| t / dt);
+    let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);
+    let tangential_index = oscillator_index(s.kt, s.gamma_t, 2.0 / 7.0 * meff_min, dt, s.viscous);
     let mut warnings = Vec::new();
+    for (name, index) in [("normal", normal_index), ("tangential", tangential_index)] {
+        if index >= 4.0 {
+            warnings.push(format!(
+                "the {name} spring and dashpot of the smallest pair are unstable together at this dt: \
+                 (w dt)^2 + 2 c dt/m = {index:.2} >= 4 (MODEL.md 6's separate limits do not catch this); expect energy to grow \
+                 in sticking contacts (spins first); dt <= {:.3e} s brings it below 4",
+                dt * (3.6 / index).sqrt()
+            ));
+        }
+    }
     if steps_per_collision < 10.0 {
         warnings.push(format!(
             "a collision of the smallest pair spans only {steps_per_collision:.2} steps (t_col = {collision_time:.3e} s, dt = {dt:.3e} s); \
@@ -108,6 +143,8 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
         wall_collision_time,
         steps_per_collision,
         steps_per_wall_collision,
+        normal_index,
+        tangential_index,
         warnings,
     }
 }
@@ -162,10 +199,40 @@ impl Margins {
                 "collision time {:.3e} s = {:.1} steps (smallest pair)",
                 self.collision_time, self.steps_per_collision
             ),
+            format!(
+                "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (stable below 4)",
+                self.normal_index, self.tangential_index
+            ),
         ];
         if let (Some(t), Some(s)) = (self.wall_collision_time, self.steps_per_wall_collision) {
             v.push(format!("wall collision time {t:.3e} s = {s:.1} steps"));
         }
         v
+    }
+}
+
+#[cfg(test)]
+mod oscillator_tests {
+    use super::*;
+
+    /// The index's threshold of 4 against the scheme itself: velocity Verlet with the
+    /// dashpot on the half-step velocity, run for 2000 steps on `x'' = -w^2 x - c x'`.
+    #[test]
+    fn index_four_separates_growth_from_decay() {
+        let grows = |w: f64, c: f64| {
+            let (h, mut x, mut v) = (1.0, 1.0, 1.0);
+            let mut a = -w * w * x;
+            for _ in 0..2000 {
+                let vh = v + 0.5 * h * a;
+                x += h * vh;
+                a = -w * w * x - c * vh;
+                v = vh + 0.5 * h * a;
+            }
+            x.abs() + v.abs() > 10.0
+        };
+        for (w, c) in [(1.04, 0.79), (1.04, 1.58), (1.0, 1.4), (1.0, 1.6), (1.9, 0.1), (0.5, 1.9)] {
+            let index = oscillator_index(w * w, c, 1.0, 1.0, Viscous::Explicit);
+            assert_eq!(grows(w, c), index >= 4.0, "w {w}, c {c}: index {index}");
+        }
     }
 }

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Side by side, same machine, same run: LIGGGHTS 3.8 (Debian package, installed here when
+# missing) and wetdem's CPU engine on the dry drum of configs/bench/dry-5k.toml, for 5000
+# and 50 000 particles on 1 and 2 cores. Prints particle-steps per second of each (the
+# timed loop only: LIGGGHTS's "Loop time" of the second run, wetdem's wall_seconds) and
+# the ratio. Usage: run.sh [N...]   (default: 5000 50000)
+#
+# Same particles (monodisperse 10 um, density 3500), stiffness-equivalent contact
+# (LIGGGHTS hooke/stiffness with absolute damping: kn 100, kt 28.57 N/m, gamma_n = gamma_t
+# = 4.12e-6 N s/m), friction 0.5, dt 1e-7 s, a 64-facet drum (same STL geometry as
+# wetdem's facets, end caps turning with it), L = D/3, 20 % fill, Fr 0.5. Differences: the
+# beds are poured differently (LIGGGHTS insert/pack in a cylinder, wetdem random
+# sequential addition in the whole drum), so the states differ after the same settling;
+# LIGGGHTS's mesh walls handle edges its own way.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../../.." && pwd)
+sizes=("$@")
+[ ${#sizes[@]} -gt 0 ] || sizes=(5000 50000)
+
+if ! command -v liggghts >/dev/null; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq && apt-get install -y -qq liggghts >/dev/null
+fi
+command -v mpirun >/dev/null || { echo "mpirun missing (package mpi-default-bin)"; exit 1; }
+cargo build --release --quiet --manifest-path "$root/Cargo.toml"
+wetdem="$root/target/release/wetdem"
+work=$(mktemp -d)
+echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS |"
+echo "| --- | --- | --- | --- | --- | --- | --- |"
+for n in "${sizes[@]}"; do
+    read -r D L PERIOD SETTLE STEPS ROT < <(python3 - "$n" <<'PY'
+import math, sys
+n = int(sys.argv[1]); d = 1e-5
+vol = n * math.pi / 6 * d**3 / 0.6 / 0.2          # drum volume for a 20 % fill
+D = (12 * vol / math.pi) ** (1 / 3)                 # pi D^2/4 * D/3 = vol
+omega = math.sqrt(2 * 9.81 * 0.5 / D)
+period = 2 * math.pi / omega
+settle, steps = (125000, 20000) if n <= 10000 else (20000, 2000)
+print(D, D / 3, period, settle, steps, settle * 1e-7 / period)
+PY
+)
+    dir="$work/$n"; mkdir -p "$dir"; cp "$here/in.drum" "$dir/"
+    python3 "$here/drum_stl.py" "$D" "$L" 64 > "$dir/drum.stl"
+    vars=(-var N "$n" -var R "$(python3 -c "print(0.53*$D)")" -var H "$(python3 -c "print($L/2+1e-5)")"
+          -var RI "$(python3 -c "print(0.45*$D)")" -var HI "$(python3 -c "print($L/2-7.5e-6)")"
+          -var PERIOD "$PERIOD" -var SETTLE "$SETTLE" -var STEPS "$STEPS")
+    for cores in 1 2; do
+        (cd "$dir" && mpirun --allow-run-as-root --oversubscribe -np "$cores" liggghts -in in.drum "${vars[@]}" > "log.$cores" 2>&1)
+        lig=$(grep "^Loop time" "$dir/log.$cores" | tail -1 | awk -v n="$n" -v s="$STEPS" '{print n * s / $4}')
+        "$wetdem" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/wetdem.$cores" \
+            --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
+            --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" > /dev/null
+        wd=$(python3 -c "import json; print(json.load(open('$dir/wetdem.$cores/summary.json'))['particle_steps_per_second'])")
+        python3 -c "print(f'| $n | $SETTLE | $STEPS | $cores | {$lig:.3e} | {$wd:.3e} | {$wd/$lig:.2f} |')"
+    done
+done
+echo "(logs in $work)"
