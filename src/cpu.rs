@@ -416,13 +416,33 @@ impl Engine {
         }
     }
 
+    /// Pairs are listed within contact range plus the skin (`liquid` zero: no wet
+    /// reach); a bond forms only at contact, so the only pairs interacting farther apart
+    /// are existing bonds, which `row` adds from the current list until they break.
     fn search_input<'a>(&'a self, zero: &'a [f64]) -> SearchInput<'a> {
         SearchInput {
             pos: &self.p.pos,
             radius: &self.p.radius,
-            liquid: if self.any_wet { &self.liquid } else { zero },
+            liquid: zero,
             reach_coef: 1.0 + 0.5 * self.params.theta,
             skin: self.skin,
+        }
+    }
+
+    /// Row i of the next list: the cell search, plus the bonds of the current row i.
+    fn row(&self, grid: &CellGrid, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
+        let first = out.len();
+        grid.row(input, i, out);
+        if !self.any_wet || !self.p.wet[i] || i + 1 >= self.list.start.len() {
+            return;
+        }
+        for k in self.list.row(i) {
+            if self.slots[k].flags & BOND != 0 {
+                let j = self.list.nbr[k];
+                if let Err(at) = out[first..].binary_search(&j) {
+                    out.insert(first + at, j);
+                }
+            }
         }
     }
 
@@ -432,7 +452,16 @@ impl Engine {
             self.reorder();
         }
         let zero = vec![0.0; self.len()];
-        let list = NeighborList::build(&self.search_input(&zero));
+        let input = self.search_input(&zero);
+        let grid = CellGrid::new(&input);
+        let mut nbr = Vec::new();
+        let mut lens = Vec::with_capacity(self.len());
+        for i in 0..self.len() {
+            let before = nbr.len();
+            self.row(&grid, &input, i, &mut nbr);
+            lens.push((nbr.len() - before) as u32);
+        }
+        let list = NeighborList::assemble(&lens, &[&nbr], &self.p.pos);
         self.install_list(list);
     }
 
@@ -1119,7 +1148,7 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
         let mut lens = Vec::with_capacity(r.len());
         for i in r.clone() {
             let before = rows.len();
-            grid.row(&input, i, &mut rows);
+            e.row(grid, &input, i, &mut rows);
             lens.push((rows.len() - before) as u32);
         }
         team.row_len.lock().unwrap()[r].copy_from_slice(&lens);
