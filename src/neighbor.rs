@@ -1,9 +1,11 @@
 //! Neighbour search: linked cells, then a Verlet half list (j > i) with a skin.
 //!
 //! A pair (i, j) is listed while `|r_j - r_i| < R_i + R_j + reach_ij + skin`, where
-//! `reach_ij` is the longest distance at which the pair can interact without touching
-//! (a capillary bond's largest rupture distance for two wet particles, else 0). The list
-//! stays valid until some particle has moved `skin / 2` from where it was at the build.
+//! `reach_ij` is an extra reach for two wet particles (`liquid` > 0: the largest rupture
+//! distance of a bond between them), else 0. The CPU engine passes no liquid, so its
+//! search covers contact range, and adds the existing bonds to the rows itself
+//! (`Engine::row`). The list stays valid until some particle has moved `skin / 2` from
+//! where it was at the build.
 //! Rows are sorted by j, so history is carried to a new list by a merge walk, and the
 //! reverse adjacency (the slots where a particle is the second member) lets each
 //! particle gather its forces without atomics.
