@@ -61,6 +61,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    quiet_mesa_loader();
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::Run {
         scene: None,
@@ -161,4 +162,23 @@ fn load(scene: &Option<PathBuf>, sets: &[String]) -> Result<(scene::Scene, scene
         eprintln!("error: {e}");
         ExitCode::from(2)
     })
+}
+
+/// Mesa's Vulkan loader prints "XDG_RUNTIME_DIR is invalid or not set" on every adapter
+/// probe of a headless machine (here, `--backend auto` probes for a GPU); give it a
+/// private runtime directory when there is none. Done first, before any thread exists.
+fn quiet_mesa_loader() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+    let dir = std::env::temp_dir().join(format!("wetdem-runtime-{user}"));
+    if std::fs::create_dir_all(&dir).is_ok() {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+        }
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
 }
