@@ -32,7 +32,7 @@ struct Params {
     grid: vec4<f32>,
     // grid dims xyz, number of particles
     dims: vec4<u32>,
-    // reach coefficient (1 + theta/2), skin, unused, unused
+    // unused, skin, unused, unused
     reach: vec4<f32>,
 }
 

@@ -416,17 +416,11 @@ impl Engine {
         }
     }
 
-    /// Pairs are listed within contact range plus the skin (`liquid` zero: no wet
-    /// reach); a bond forms only at contact, so the only pairs interacting farther apart
-    /// are existing bonds, which `row` adds from the current list until they break.
-    fn search_input<'a>(&'a self, zero: &'a [f64]) -> SearchInput<'a> {
-        SearchInput {
-            pos: &self.p.pos,
-            radius: &self.p.radius,
-            liquid: zero,
-            reach_coef: 1.0 + 0.5 * self.params.theta,
-            skin: self.skin,
-        }
+    /// Pairs are searched within contact range plus the skin; a bond forms only at
+    /// contact, so the only pairs interacting farther apart are existing bonds, which
+    /// `row` adds from the current list until they break.
+    fn search_input(&self) -> SearchInput<'_> {
+        SearchInput { pos: &self.p.pos, radius: &self.p.radius, skin: self.skin }
     }
 
     /// Row i of the next list: the cell search, plus the bonds of the current row i.
@@ -451,8 +445,7 @@ impl Engine {
         if self.reorder_due() {
             self.reorder();
         }
-        let zero = vec![0.0; self.len()];
-        let input = self.search_input(&zero);
+        let input = self.search_input();
         let grid = CellGrid::new(&input);
         let mut nbr = Vec::new();
         let mut lens = Vec::with_capacity(self.len());
@@ -523,8 +516,7 @@ impl Engine {
     /// per-particle array and the current list's history along.
     fn reorder(&mut self) {
         let n = self.len();
-        let zero = vec![0.0; n];
-        let grid = CellGrid::new(&self.search_input(&zero));
+        let grid = CellGrid::new(&self.search_input());
         let mut perm: Vec<u32> = (0..n as u32).collect();
         perm.sort_by_key(|&i| (grid.key(self.p.pos[i as usize]), i));
         let mut inv = vec![0u32; n];
@@ -1132,15 +1124,13 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
         if e.reorder_due() {
             e.reorder();
         }
-        let zero = vec![0.0; e.len()];
-        *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input(&zero)));
+        *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input()));
         *team.row_len.lock().unwrap() = vec![0; e.len()];
     }
     team.barrier.wait();
     {
         let e = &*me.0;
-        let zero = vec![0.0; e.len()];
-        let input = e.search_input(&zero);
+        let input = e.search_input();
         let grid = team.grid.read().unwrap();
         let grid = grid.as_ref().expect("grid built");
         let r = e.bounds[t]..e.bounds[t + 1];

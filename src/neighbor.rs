@@ -1,11 +1,9 @@
 //! Neighbour search: linked cells, then a Verlet half list (j > i) with a skin.
 //!
-//! A pair (i, j) is listed while `|r_j - r_i| < R_i + R_j + reach_ij + skin`, where
-//! `reach_ij` is an extra reach for two wet particles (`liquid` > 0: the largest rupture
-//! distance of a bond between them), else 0. The CPU engine passes no liquid, so its
-//! search covers contact range, and adds the existing bonds to the rows itself
-//! (`Engine::row`). The list stays valid until some particle has moved `skin / 2` from
-//! where it was at the build.
+//! A pair (i, j) is found while `|r_j - r_i| < R_i + R_j + skin` (contact range plus the
+//! skin); the engine adds the existing capillary bonds to the rows itself (`Engine::row`),
+//! since a bond forms only at contact. The list stays valid until some particle has moved
+//! `skin / 2` from where it was at the build.
 //! Rows are sorted by j, so history is carried to a new list by a merge walk, and the
 //! reverse adjacency (the slots where a particle is the second member) lets each
 //! particle gather its forces without atomics.
@@ -37,11 +35,6 @@ pub struct NeighborList {
 pub struct SearchInput<'a> {
     pub pos: &'a [DVec3],
     pub radius: &'a [f64],
-    /// liquid volume per particle (0 = dry), m^3
-    pub liquid: &'a [f64],
-    /// `1 + theta/2`: a bond's rupture distance is at most `reach_coef (L_i + L_j)^(1/3)`
-    /// (its liquid when both ends have one bond, MODEL.md 4)
-    pub reach_coef: f64,
     /// Verlet skin (m)
     pub skin: f64,
 }
@@ -50,31 +43,26 @@ impl SearchInput<'_> {
     /// The distance below which a pair is listed.
     #[inline]
     pub fn cutoff(&self, i: usize, j: usize) -> f64 {
-        let (li, lj) = (self.liquid[i], self.liquid[j]);
-        let extra = if li > 0.0 && lj > 0.0 { self.reach_coef * (li + lj).cbrt() } else { 0.0 };
-        self.radius[i] + self.radius[j] + extra + self.skin
+        self.radius[i] + self.radius[j] + self.skin
     }
 
     /// The largest cutoff of any pair.
     pub fn max_cutoff(&self) -> f64 {
         let rmax = self.radius.iter().cloned().fold(0.0, f64::max);
-        let lmax = self.liquid.iter().cloned().fold(0.0, f64::max);
-        2.0 * rmax + self.reach_coef * (2.0 * lmax).cbrt() + self.skin
+        2.0 * rmax + self.skin
     }
 
     /// The largest cutoff particle i can have with any partner.
     #[inline]
-    fn reach_of(&self, i: usize, rmax: f64, lmax: f64) -> f64 {
-        let extra = if self.liquid[i] > 0.0 { self.reach_coef * (self.liquid[i] + lmax).cbrt() } else { 0.0 };
-        self.radius[i] + rmax + extra + self.skin
+    fn reach_of(&self, i: usize, rmax: f64) -> f64 {
+        self.radius[i] + rmax + self.skin
     }
 }
 
 /// Particles sorted into cubic cells. Cells are sized for the smallest pair (at least a
 /// quarter of the largest cutoff), and each particle searches as many cells around it
-/// as its own largest cutoff needs: with several sizes or wet reaches a small dry
-/// particle then looks at a few small cells instead of 27 cells sized for the largest
-/// pair (measured 15x fewer candidates at size ratio 3).
+/// as its own largest cutoff needs: with several sizes a small particle then looks at a
+/// few small cells instead of 27 cells sized for the largest pair.
 pub struct CellGrid {
     lo: DVec3,
     cell: f64,
@@ -82,7 +70,6 @@ pub struct CellGrid {
     cstart: Vec<u32>,
     sorted: Vec<u32>,
     rmax: f64,
-    lmax: f64,
 }
 
 impl CellGrid {
@@ -114,8 +101,7 @@ impl CellGrid {
         }
         let dims = [(span.x / cell) as usize + 1, (span.y / cell) as usize + 1, (span.z / cell) as usize + 1];
         let rmax = input.radius.iter().cloned().fold(0.0, f64::max);
-        let lmax = input.liquid.iter().cloned().fold(0.0, f64::max);
-        let mut g = CellGrid { lo, cell, dims, cstart: Vec::new(), sorted: vec![0; n], rmax, lmax };
+        let mut g = CellGrid { lo, cell, dims, cstart: Vec::new(), sorted: vec![0; n], rmax };
         let ncell = dims[0] * dims[1] * dims[2];
         let cells: Vec<usize> = input.pos.iter().map(|p| g.flat(g.cell_of(*p))).collect();
         let mut cstart = vec![0u32; ncell + 1];
@@ -158,7 +144,7 @@ impl CellGrid {
         let first = out.len();
         // Cells within the particle's reach (a partner's centre can be at most
         // `reach` away, and a cell spans `cell`).
-        let reach = input.reach_of(i, self.rmax, self.lmax);
+        let reach = input.reach_of(i, self.rmax);
         let reach2 = reach * reach;
         let w = (reach / self.cell).ceil() as usize;
         for z in c[2].saturating_sub(w)..(c[2] + w + 1).min(self.dims[2]) {

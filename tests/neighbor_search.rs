@@ -5,21 +5,19 @@ use common::Rng;
 use glam::DVec3;
 use wetdem::neighbor::{brute_force_pairs, NeighborList, SearchInput};
 
-fn config(n: usize, ratio: f64, clustered: bool, seed: u64) -> (Vec<DVec3>, Vec<f64>, Vec<f64>) {
+fn config(n: usize, ratio: f64, clustered: bool, seed: u64) -> (Vec<DVec3>, Vec<f64>) {
     let mut rng = Rng(seed);
     let r = 1e-5;
     let box_ = r * (n as f64).cbrt() * 4.0;
     let mut pos = Vec::new();
     let mut rad = Vec::new();
-    let mut liq = Vec::new();
     for i in 0..n {
         // Crowded: half the particles in a small corner, the rest spread out (empty cells).
         let b = if clustered && i % 2 == 0 { 0.15 * box_ } else { box_ };
         pos.push(DVec3::new(rng.range(0.0, b), rng.range(0.0, b), rng.range(0.0, b)));
         rad.push(r * rng.range(1.0, ratio));
-        liq.push(if rng.next_f64() < 0.3 { 0.09 * 4.19 * rad[i].powi(3) } else { 0.0 });
     }
-    (pos, rad, liq)
+    (pos, rad)
 }
 
 #[test]
@@ -27,8 +25,8 @@ fn verlet_list_equals_brute_force() {
     for (k, (ratio, clustered)) in
         [(1.0, false), (3.0, false), (5.0, false), (5.0, true), (10.0, true)].into_iter().enumerate()
     {
-        let (pos, rad, liq) = config(1500, ratio, clustered, 100 + k as u64);
-        let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26, skin: 2e-6 };
+        let (pos, rad) = config(1500, ratio, clustered, 100 + k as u64);
+        let input = SearchInput { pos: &pos, radius: &rad, skin: 2e-6 };
         let list = NeighborList::build(&input);
         let want = brute_force_pairs(&input);
         let got = list.pairs();
@@ -48,8 +46,8 @@ fn verlet_list_equals_brute_force() {
 
 #[test]
 fn history_map_finds_every_pair_kept_across_builds() {
-    let (pos, rad, liq) = config(800, 3.0, false, 7);
-    let input = SearchInput { pos: &pos, radius: &rad, liquid: &liq, reach_coef: 1.26, skin: 2e-6 };
+    let (pos, rad) = config(800, 3.0, false, 7);
+    let input = SearchInput { pos: &pos, radius: &rad, skin: 2e-6 };
     let a = NeighborList::build(&input);
     let mut rng = Rng(3);
     let moved: Vec<DVec3> = pos.iter().map(|p| *p + rng.vec(1e-6)).collect();

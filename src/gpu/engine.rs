@@ -120,7 +120,6 @@ impl GpuEngine {
         let drum = e.drum.as_ref();
         // The grid: the drum's bounding box (or the particles' with a margin).
         let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);
-        let reach_coef = 1.0 + 0.5 * prm.theta;
         let skin = e.skin();
         // Contact range plus skin (bonds beyond it are kept from the old rows).
         let cell = 2.0 * rmax + skin;
@@ -162,7 +161,7 @@ impl GpuEngine {
                 .unwrap_or_default(),
             grid: v4(lo, cell),
             dims: [dims.x, dims.y, dims.z, n as u32],
-            reach: [reach_coef as f32, skin as f32, 0.0, 0.0],
+            reach: [0.0, skin as f32, 0.0, 0.0],
         };
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let init = |label: &str, bytes: &[u8]| {
