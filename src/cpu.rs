@@ -911,19 +911,12 @@ impl Engine {
         x
     }
 
-    /// Liquid in bonds (their current `V_b`) plus films of unbonded wet particles (m^3).
-    /// Equals `sum L_i` up to round-off (MODEL.md 4).
-    pub fn liquid_in_bonds_and_films(&self) -> f64 {
-        let bonds: f64 = self
-            .slots
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.flags & BOND != 0)
-            .map(|(k, _)| {
-                let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
-                physics::bond_volume(self.liquid[i], self.nbonds[i], self.liquid[j], self.nbonds[j])
-            })
-            .sum();
+    /// Liquid the engine itself holds: the `V_b` each bond had in the last force pass plus
+    /// the films of particles the engine counts as unbonded (m^3). Equals `sum L_i` up to
+    /// round-off (MODEL.md 4); the conservation tests check this engine state, where
+    /// `liquid_in_bonds_and_films` recomputes it from a bond list for either engine.
+    pub fn liquid_held(&self) -> f64 {
+        let bonds: f64 = self.bond_volumes().iter().map(|b| b.1).sum();
         let films: f64 = (0..self.len()).filter(|&i| self.nbonds[i] == 0).map(|i| self.liquid[i]).sum();
         bonds + films
     }
@@ -1014,6 +1007,22 @@ impl Engine {
     pub fn contacts(&self) -> usize {
         self.slots.iter().filter(|s| s.flags & CONTACT != 0).count()
     }
+}
+
+/// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
+/// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
+pub fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
+    let idx = e.index_of_id();
+    let mut nb = vec![0u32; e.len()];
+    for &(a, b) in bonds {
+        nb[a as usize] += 1;
+        nb[b as usize] += 1;
+    }
+    let l = |id: u32| e.liquid[idx[id as usize]];
+    let in_bonds: f64 =
+        bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
+    let films: f64 = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
+    in_bonds + films
 }
 
 /// The engine as the team sees it.

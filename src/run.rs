@@ -3,13 +3,12 @@
 //! samples granules and writes the files.
 
 use crate::bed;
-use crate::cpu::{Engine, Params, Particles};
+use crate::cpu::{liquid_in_bonds_and_films, Engine, Params, Particles};
 use crate::drum::Drum;
 use crate::gpu::engine::{GpuEngine, GpuStop};
 use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output::{self, GranuleLog};
-use crate::physics;
 use crate::scene::{Dt, Scene, SceneError, Source};
 use crate::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
@@ -377,22 +376,6 @@ pub fn f32_resolution_note(e: &Engine) -> Option<String> {
              resting contacts are not resolved (use the CPU engine)"
         )
     })
-}
-
-/// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
-/// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
-fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
-    let idx = e.index_of_id();
-    let mut nb = vec![0u32; e.len()];
-    for &(a, b) in bonds {
-        nb[a as usize] += 1;
-        nb[b as usize] += 1;
-    }
-    let l = |id: u32| e.liquid[idx[id as usize]];
-    let in_bonds: f64 =
-        bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
-    let films: f64 = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
-    in_bonds + films
 }
 
 /// What a finished run reports.

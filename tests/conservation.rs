@@ -49,7 +49,7 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
         formed += now.difference(&prev).count();
         broken += prev.difference(&now).count();
         prev = now;
-        let err = (e.liquid_in_bonds_and_films() - total).abs() / total;
+        let err = (e.liquid_held() - total).abs() / total;
         assert!(err < 1e-13, "liquid drift {err:e} at step {}", e.step);
     }
     println!("bonds formed {formed}, broken {broken}");

@@ -81,7 +81,7 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
         let want = if (i, j) == (0, 1) { l + 0.5 * l } else { 0.5 * l + l };
         assert!((v - want).abs() < 1e-15 * l, "bond {i}-{j}: {v} vs {want}");
     }
-    assert!((e.liquid_in_bonds_and_films() - e.liquid_total()).abs() < 1e-15 * e.liquid_total());
+    assert!((e.liquid_held() - e.liquid_total()).abs() < 1e-15 * e.liquid_total());
 }
 
 /// Lubrication alone (surface tension 0): `m_eff ds/dt = -C s/(delta + delta_0)` with
