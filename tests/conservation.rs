@@ -12,12 +12,8 @@ use wetdem::physics::{self, Viscous};
 /// relative 1e-13 of `sum m |v|` (f64 epsilon 2.2e-16 times ~100 terms).
 #[test]
 fn momentum_is_conserved_in_a_free_cluster() {
-    let p = cluster(60, 5e-4, 2.0, 2, 11);
-    let mut prm = params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
-    prm.viscous = Viscous::Exponential;
-    let mut e = engine(p, prm, None);
-    let p0 = e.momentum();
-    let scale: f64 = e.p.vel.iter().zip(&e.mass).map(|(v, m)| m * v.length()).sum();
+    let mut e = colliding_cluster();
+    let (p0, scale) = (e.momentum(), momentum_scale(&e));
     let mut max_contacts = 0;
     for _ in 0..20 {
         e.run(500).unwrap();

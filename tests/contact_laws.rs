@@ -4,8 +4,8 @@ mod common;
 use common::*;
 use glam::DVec3;
 use wetdem::cpu::Particles;
-use wetdem::drum::Drum;
-use wetdem::physics::{self, Viscous};
+
+use wetdem::physics::Viscous;
 
 /// Head-on collision of two equal spheres with a linear spring-dashpot: the pair is a
 /// damped oscillator `m_eff x'' + gamma_n x' + kn x = 0` while in contact, so the
@@ -18,25 +18,11 @@ use wetdem::physics::{self, Viscous};
 /// where e = 0.015, it would be 1.3 %).
 #[test]
 fn restitution_matches_the_damped_oscillator() {
-    let r = 5e-4;
-    let m = physics::sphere_mass(DENSITY, r);
-    let meff = 0.5 * m;
-    let kn = 100.0;
-    let tcol = physics::collision_time(meff, kn);
-    let dt = tcol / 1000.0;
     for viscous in [Viscous::Explicit, Viscous::Exponential] {
         for zeta in [0.05, 0.1, 0.2, 0.35, 0.5] {
-            let mut prm = params(dt);
-            prm.gamma_n = 2.0 * zeta * (meff * kn).sqrt();
-            prm.viscous = viscous;
-            prm.friction = 0.0;
-            let v0 = 0.01;
-            let mut e = engine(pair(r, 1e-7, v0, false), prm, None);
-            // Until well after separation: approach + a few collision times.
-            e.run((1e-7 / (2.0 * v0) / dt) as u64 + 3000).unwrap();
-            let rel = e.p.vel[1].x - e.p.vel[0].x;
-            let measured = rel / (2.0 * v0);
-            let expected = physics::restitution(zeta);
+            let (mut e, steps, expected) = head_on(zeta, viscous);
+            e.run(steps).unwrap();
+            let measured = rebound(&e);
             let err = (measured - expected).abs() / expected;
             println!("{viscous:?} zeta {zeta}: e = {measured:.6}, closed form {expected:.6}, error {:.2e}", err);
             assert!(err < 5e-3, "zeta {zeta}: e {measured} vs {expected}");
@@ -52,31 +38,10 @@ fn restitution_matches_the_damped_oscillator() {
 /// overlap/R ~ 1e-4 here; 0.2 % bounds it with the spring's residual oscillation.
 #[test]
 fn sliding_sphere_ends_rolling_at_five_sevenths() {
-    let r = 5e-4;
-    let drum = Drum::new(0.1, 0.2, 4, 0.0);
-    // Facet 0's outward normal is at 45 degrees from +x towards -z; gravity along it.
-    let a = 0.5 * drum.facet_angle;
-    let o = DVec3::new(a.cos(), 0.0, -a.sin());
-    let g = 9.81;
-    let m = physics::sphere_mass(DENSITY, r);
-    let mut prm = params(physics::collision_time(m, 100.0) / 50.0);
-    prm.gravity = g * o;
-    prm.friction = 0.3;
-    // Damp the tangential spring so that it settles after the slip ends (does not move
-    // the 5/7 result, see above).
-    prm.gamma_t = 0.5 * 2.0 * (2.0 / 7.0 * m * prm.kt).sqrt();
-    prm.gamma_n = 0.3 * 2.0 * (m * prm.kn).sqrt();
-    let overlap = m * g / prm.kn;
-    let mut p = Particles::default();
-    let v0 = 0.1;
-    p.push(o * (drum.apothem - r + overlap), DVec3::new(0.0, v0, 0.0), DVec3::ZERO, r, false);
-    let mut e = engine(p, prm.clone(), Some(drum));
-    // Slip lasts (2/7) v0 / (mu g) = 9.7 ms; run 30 ms.
-    let steps = (0.03 / prm.dt) as u64;
+    let (mut e, steps, v0, o) = sliding_sphere();
     e.run(steps).unwrap();
     let v = e.p.vel[0].y;
-    let w = e.p.omega[0];
-    let rolling = (w.cross(r * o)).y; // contact point velocity from the spin
+    let rolling = (e.p.omega[0].cross(R * o)).y; // contact point velocity from the spin
     println!("v/v0 = {:.6}, spin part {:.6}", v / v0, rolling / v0);
     assert!((v / v0 - 5.0 / 7.0).abs() < 2e-3 * 5.0 / 7.0, "v/v0 = {}", v / v0);
     // Rolling without slip: the contact point is at rest.

@@ -3,7 +3,7 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::physics::{self, Viscous};
+use wetdem::physics;
 
 fn volume(r: f64) -> f64 {
     0.09 * physics::sphere_volume(r)
@@ -17,30 +17,20 @@ fn volume(r: f64) -> f64 {
 /// `F(d_rupt) v dt / W ~ 1e-4` (dt = 1.5e-7 s, v_rel = 0.6 m/s): tolerance 5e-4.
 #[test]
 fn bond_work_and_rupture_distance() {
-    let r = 5e-4;
-    let mut prm = params(1.5e-7);
-    prm.gamma_n = 0.0;
-    prm.viscosity = 0.0;
-    let v = 0.3;
     // Centres exactly 2R apart: delta = 0, so the pair is bonded at t = 0.
-    let mut e = engine(pair(r, 0.0, -v, true), prm.clone(), None);
+    let (mut e, work, d_rupt) = bond_pull();
     assert_eq!(e.bonds().len(), 1, "a wet pair in contact is bonded at t = 0");
-    let vb = 2.0 * volume(r);
-    let d_rupt = physics::rupture_distance(prm.theta, vb);
-    let pr = physics::pair_radii(r, r);
-    let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-    let work = physics::capillary_work(prm.kappa, pr.rg, lambda, d_rupt);
     let ke0 = e.energy().kinetic;
     let mut broke_at = None;
     for _ in 0..20_000 {
         e.step().unwrap();
         if e.bonds().is_empty() {
-            broke_at = Some((e.p.pos[1] - e.p.pos[0]).length() - 2.0 * r);
+            broke_at = Some((e.p.pos[1] - e.p.pos[0]).length() - 2.0 * R);
             break;
         }
     }
     let gap = broke_at.expect("the bond must break");
-    let step_travel = 2.0 * v * prm.dt;
+    let step_travel = (e.p.vel[1].x - e.p.vel[0].x) * e.params.dt; // the separation speed
     println!("rupture at gap {gap:.6e} m, d_rupt {d_rupt:.6e} m, one step moves {step_travel:.2e} m");
     assert!(gap > d_rupt && gap <= d_rupt + step_travel, "broke at {gap}, d_rupt {d_rupt}");
     let lost = ke0 - e.energy().kinetic;
@@ -92,26 +82,13 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
 /// quadrature error in the logarithm is O(1e-4): tolerance 0.5 % of the slowdown.
 #[test]
 fn lubrication_slows_a_separating_pair_by_the_closed_form() {
-    let r = 5e-4;
-    let mut prm = params(3e-8);
-    prm.kappa = 0.0;
-    prm.gamma_n = 0.0;
-    prm.viscous = Viscous::Explicit;
-    let v = 0.05;
-    let mut e = engine(pair(r, 0.0, -v, true), prm.clone(), None);
+    let (mut e, s0, expected_drop) = lubricated_pair(3e-8);
     assert_eq!(e.bonds().len(), 1);
-    let s0 = 2.0 * v;
     while !e.bonds().is_empty() {
         e.step().unwrap();
         assert!(e.step < 1_000_000);
     }
-    let s_end = e.p.vel[1].x - e.p.vel[0].x;
-    let m = physics::sphere_mass(DENSITY, r);
-    let meff = 0.5 * m;
-    let c = 1.5 * std::f64::consts::PI * r * r * prm.viscosity;
-    let d_rupt = physics::rupture_distance(prm.theta, 2.0 * volume(r));
-    let expected_drop = c / meff * ((d_rupt + prm.delta0) / prm.delta0).ln();
-    let drop = s0 - s_end;
+    let drop = s0 - (e.p.vel[1].x - e.p.vel[0].x);
     let err = (drop - expected_drop).abs() / expected_drop;
     println!("slowdown {drop:.6e} m/s, closed form {expected_drop:.6e} m/s, error {err:.2e}");
     assert!(err < 5e-3);

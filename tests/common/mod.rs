@@ -101,3 +101,96 @@ pub fn gpu_context() -> wetdem::gpu::GpuContext {
     wetdem::gpu::GpuContext::new(&wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() }, false)
         .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
+
+// ---- Closed-form scenarios, shared by the CPU tests and their GPU twins ----
+
+/// Radius of the spheres of the closed-form scenarios (m).
+pub const R: f64 = 5e-4;
+
+/// Head-on approach at 0.01 m/s each of two dry spheres with damping ratio `zeta`, at
+/// 1000 steps per collision. Returns the engine, the steps to run until well after the
+/// separation, and the closed-form restitution.
+pub fn head_on(zeta: f64, viscous: Viscous) -> (Engine, u64, f64) {
+    let meff = 0.5 * wetdem::physics::sphere_mass(DENSITY, R);
+    let kn = 100.0;
+    let dt = wetdem::physics::collision_time(meff, kn) / 1000.0;
+    let mut prm = params(dt);
+    prm.gamma_n = 2.0 * zeta * (meff * kn).sqrt();
+    prm.friction = 0.0;
+    prm.viscous = viscous;
+    let steps = (1e-7 / (2.0 * HEAD_ON_SPEED) / dt) as u64 + 3000;
+    (engine(pair(R, 1e-7, HEAD_ON_SPEED, false), prm, None), steps, wetdem::physics::restitution(zeta))
+}
+
+pub const HEAD_ON_SPEED: f64 = 0.01;
+
+/// Rebound over approach speed of a `head_on` pair.
+pub fn rebound(e: &Engine) -> f64 {
+    (e.p.vel[1].x - e.p.vel[0].x) / (2.0 * HEAD_ON_SPEED)
+}
+
+/// A wet pair at contact (so bonded at t = 0) pulled apart at 0.3 m/s each, without
+/// damping or lubrication, dt = 1.5e-7 s. Returns the engine, the bond's work from contact
+/// to rupture (the integral of paper eq. 5) and d_rupt(V_b), V_b = L_i + L_j.
+pub fn bond_pull() -> (Engine, f64, f64) {
+    let mut prm = params(1.5e-7);
+    prm.gamma_n = 0.0;
+    prm.viscosity = 0.0;
+    let vb = 2.0 * 0.09 * wetdem::physics::sphere_volume(R);
+    let d_rupt = wetdem::physics::rupture_distance(prm.theta, vb);
+    let pr = wetdem::physics::pair_radii(R, R);
+    let lambda = wetdem::physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+    let work = wetdem::physics::capillary_work(prm.kappa, pr.rg, lambda, d_rupt);
+    (engine(pair(R, 0.0, -0.3, true), prm, None), work, d_rupt)
+}
+
+/// A wet pair at contact separating at 0.05 m/s each with lubrication only (surface
+/// tension 0, explicit dashpots). Returns the engine, the initial separation speed and the
+/// closed-form slowdown `(C/m_eff) ln((d_rupt + delta0)/delta0)`, `C = 3/2 pi Rg^2 eta`.
+pub fn lubricated_pair(dt: f64) -> (Engine, f64, f64) {
+    let mut prm = params(dt);
+    prm.kappa = 0.0;
+    prm.gamma_n = 0.0;
+    prm.viscous = Viscous::Explicit;
+    let v = 0.05;
+    let meff = 0.5 * wetdem::physics::sphere_mass(DENSITY, R);
+    let c = 1.5 * std::f64::consts::PI * R * R * prm.viscosity;
+    let d_rupt = wetdem::physics::rupture_distance(prm.theta, 2.0 * 0.09 * wetdem::physics::sphere_volume(R));
+    let slowdown = c / meff * ((d_rupt + prm.delta0) / prm.delta0).ln();
+    (engine(pair(R, 0.0, -v, true), prm.clone(), None), 2.0 * v, slowdown)
+}
+
+/// A sphere sliding without spin at 0.1 m/s along y on facet 0 of a drum at rest, gravity
+/// along the facet's outward normal `o`, damped tangential spring (so it settles after the
+/// slip: the 5/7 result does not depend on it). Returns the engine, the steps for 30 ms
+/// (the slip lasts 9.7 ms), v0 and `o`.
+pub fn sliding_sphere() -> (Engine, u64, f64, DVec3) {
+    let drum = Drum::new(0.1, 0.2, 4, 0.0);
+    let a = 0.5 * drum.facet_angle;
+    let o = DVec3::new(a.cos(), 0.0, -a.sin());
+    let m = wetdem::physics::sphere_mass(DENSITY, R);
+    let mut prm = params(wetdem::physics::collision_time(m, 100.0) / 50.0);
+    prm.gravity = 9.81 * o;
+    prm.friction = 0.3;
+    prm.gamma_t = 0.5 * 2.0 * (2.0 / 7.0 * m * prm.kt).sqrt();
+    prm.gamma_n = 0.3 * 2.0 * (m * prm.kn).sqrt();
+    let v0 = 0.1;
+    let mut p = Particles::default();
+    p.push(o * (drum.apothem - R + m * 9.81 / prm.kn), DVec3::new(0.0, v0, 0.0), DVec3::ZERO, R, false);
+    let steps = (0.03 / prm.dt) as u64;
+    (engine(p, prm, Some(drum)), steps, v0, o)
+}
+
+/// 60 wet and dry spheres converging on each other, no walls, no gravity, exponential
+/// dashpots at 30 steps per collision.
+pub fn colliding_cluster() -> Engine {
+    let p = cluster(60, R, 2.0, 2, 11);
+    let mut prm = params(wetdem::physics::collision_time(0.5 * wetdem::physics::sphere_mass(DENSITY, R), 100.0) / 30.0);
+    prm.viscous = Viscous::Exponential;
+    engine(p, prm, None)
+}
+
+/// Total momentum error relative to `sum m |v|` at the start.
+pub fn momentum_scale(e: &Engine) -> f64 {
+    e.p.vel.iter().zip(&e.mass).map(|(v, m)| m * v.length()).sum()
+}
