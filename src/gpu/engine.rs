@@ -53,8 +53,10 @@ struct Buffers {
     vel: wgpu::Buffer,
     omg: wgpu::Buffer,
     ctrl: wgpu::Buffer,
-    /// indirect dispatch sizes of the rebuild (copied from ctrl each step)
+    /// indirect dispatch sizes of the rebuild, written by `decide`
     args: wgpu::Buffer,
+    /// where the control block is read back after each submission
+    ctrl_staging: wgpu::Buffer,
     nbr_count: wgpu::Buffer,
     nbr: wgpu::Buffer,
     flags: wgpu::Buffer,
@@ -387,6 +389,12 @@ impl GpuEngine {
             omg: omg_b,
             ctrl: ctrl_b,
             args,
+            ctrl_staging: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ctrl_staging"),
+                size: 64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
             nbr_count: nbr_count_b,
             nbr: nbr_b,
             flags: flags_b,
@@ -459,9 +467,18 @@ impl GpuEngine {
                 pass.set_pipeline(&self.pipes.kick);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
+            // The control block comes back in the same submission, into a staging buffer
+            // kept for the purpose (no allocation or extra submit per 200 steps).
+            enc.copy_buffer_to_buffer(&self.bufs.ctrl, 0, &self.bufs.ctrl_staging, 0, 64);
             self.ctx.queue.submit([enc.finish()]);
-            let ctrl: Vec<u32> = self.read(&self.bufs.ctrl, 0, 64);
-            debug_assert!(ctrl.len() == 16);
+            let ctrl: Vec<u32> = {
+                let slice = self.bufs.ctrl_staging.slice(..);
+                slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the control block"));
+                self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("poll");
+                let v = bytemuck::cast_slice(&slice.get_mapped_range().expect("mapped")).to_vec();
+                self.bufs.ctrl_staging.unmap();
+                v
+            };
             if ctrl[2] != 0 {
                 return Err(GpuStop::Capacity(format!(
                     "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
