@@ -59,12 +59,68 @@ pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
 /// sequential addition, largest first), deterministic from `seed`. Returns positions
 /// and radii in the order placed, or an error saying how many fitted.
 pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+    let half = DVec3::new(0.5 * drum.diameter, 0.5 * drum.length, 0.5 * drum.diameter);
+    random_sequential(half, diameters, counts, seed, "the drum", "lower bed.fill or bed.count", |rng, d| {
+        let r = 0.5 * d;
+        // Keep a small gap to the walls so that nothing starts in contact.
+        let rho_max = drum.apothem - r * 1.05;
+        let y_max = 0.5 * drum.length - r * 1.05;
+        if rho_max <= 0.0 || y_max < 0.0 {
+            return Err(format!("a particle of diameter {d:.3e} m does not fit in the drum"));
+        }
+        // Uniform in the disc of radius rho_max and in y.
+        let (u, a, yy): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
+        let rho = rho_max * u.sqrt();
+        let ang = a * std::f64::consts::TAU;
+        Ok(DVec3::new(rho * ang.cos(), (2.0 * yy - 1.0) * y_max, rho * ang.sin()))
+    })
+}
+
+/// Radius (m) of the ball that holds `diameters x counts` at solid fraction `packing`.
+pub fn ball_radius(diameters: &[f64], counts: &[usize], packing: f64) -> f64 {
+    (solid_volume(diameters, counts) / packing * 3.0 / (4.0 * std::f64::consts::PI)).cbrt()
+}
+
+/// Place `diameters x counts` at random without overlaps in a ball about the origin
+/// holding them at solid fraction `packing` (random sequential addition, largest first).
+pub fn pour_ball(
+    diameters: &[f64],
+    counts: &[usize],
+    packing: f64,
+    seed: u64,
+) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+    let big = ball_radius(diameters, counts, packing);
+    let d_max = diameters.iter().cloned().fold(0.0, f64::max);
+    let half = DVec3::splat(big + d_max);
+    random_sequential(half, diameters, counts, seed, "the ball", "lower cluster.packing", |rng, d| {
+        let rmax = (big - 0.5 * d).max(0.0);
+        // Uniform in the ball: rejection from the cube.
+        loop {
+            let p = DVec3::new(rng.gen::<f64>(), rng.gen::<f64>(), rng.gen::<f64>()) * 2.0 - DVec3::ONE;
+            if p.length_squared() <= 1.0 {
+                return Ok(p * rmax);
+            }
+        }
+    })
+}
+
+/// Random sequential addition inside the box `[-half, half]`: `sample` draws a
+/// candidate centre for a diameter; candidates that overlap one already placed are
+/// dropped. Returns positions and radii in spatial (cell) order.
+fn random_sequential(
+    half: DVec3,
+    diameters: &[f64],
+    counts: &[usize],
+    seed: u64,
+    what: &str,
+    remedy: &str,
+    mut sample: impl FnMut(&mut ChaCha8Rng, f64) -> Result<DVec3, String>,
+) -> Result<(Vec<DVec3>, Vec<f64>), String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut order: Vec<(f64, usize)> = diameters.iter().cloned().zip(counts.iter().cloned()).collect();
     order.sort_by(|a, b| b.0.total_cmp(&a.0));
     let d_max = order[0].0;
     let cell = d_max;
-    let half = DVec3::new(0.5 * drum.diameter, 0.5 * drum.length, 0.5 * drum.diameter);
     let dims = ((2.0 * half / cell).ceil() + DVec3::ONE).as_uvec3();
     let (nx, ny, nz) = (dims.x as usize, dims.y as usize, dims.z as usize);
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny * nz];
@@ -77,28 +133,19 @@ pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Resu
     let total: usize = counts.iter().sum();
     for (d, n) in order {
         let r = 0.5 * d;
-        // Keep a small gap to the walls so that nothing starts in contact.
-        let rho_max = drum.apothem - r * 1.05;
-        let y_max = 0.5 * drum.length - r * 1.05;
-        if rho_max <= 0.0 || y_max < 0.0 {
-            return Err(format!("a particle of diameter {d:.3e} m does not fit in the drum"));
-        }
         let mut placed = 0;
         let mut tries = 0usize;
         while placed < n {
             tries += 1;
             if tries > 2000 * n + 100_000 {
                 return Err(format!(
-                    "could pour only {} of {total} particles into the drum without overlap; lower bed.fill or bed.count",
+                    "could place only {} of {total} particles in {what} without overlap; {remedy}",
                     pos.len()
                 ));
             }
-            // Uniform in the disc of radius rho_max and in y.
-            let (u, a, yy): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
-            let rho = rho_max * u.sqrt();
-            let ang = a * std::f64::consts::TAU;
-            let p = DVec3::new(rho * ang.cos(), (2.0 * yy - 1.0) * y_max, rho * ang.sin());
+            let p = sample(&mut rng, d)?;
             let (cx, cy, cz) = cell_of(p);
+
             let mut ok = true;
             'outer: for z in cz.saturating_sub(1)..(cz + 2).min(nz) {
                 for y in cy.saturating_sub(1)..(cy + 2).min(ny) {

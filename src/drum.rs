@@ -23,6 +23,8 @@ pub struct Drum {
     pub apothem: f64,
     /// half the chord of a facet (m)
     pub half_chord: f64,
+    /// angle at t = 0 (rad): a run restarted from a state continues the drum's turn
+    pub phase0: f64,
 }
 
 /// A particle-wall contact, as the contact laws need it.
@@ -47,6 +49,7 @@ impl Drum {
             facet_angle,
             apothem: 0.5 * diameter * (0.5 * facet_angle).cos(),
             half_chord: 0.5 * diameter * (0.5 * facet_angle).sin(),
+            phase0: 0.0,
         }
     }
 
@@ -62,7 +65,7 @@ impl Drum {
 
     /// Angle the drum has turned through at time t, reduced to [0, 2 pi).
     pub fn phase(&self, t: f64) -> f64 {
-        (self.omega * t).rem_euclid(2.0 * PI)
+        (self.phase0 + self.omega * t).rem_euclid(2.0 * PI)
     }
 
     /// Velocity of the drum's material point at `p` (m/s): `Omega x p`.

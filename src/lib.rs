@@ -3,6 +3,8 @@
 //! The physics contract is `docs/model.md`; the scene and output interface `docs/scene.md`.
 
 pub mod bed;
+pub mod bench;
+
 pub mod cpu;
 pub mod drum;
 pub mod gpu;
@@ -13,4 +15,6 @@ pub mod physics;
 pub mod run;
 pub mod scene;
 pub mod stability;
+pub mod stress;
+
 pub mod team;

@@ -1,7 +1,7 @@
 //! The `wetdem` command line (docs/scene.md): `run`, `info`; no subcommand runs the
 //! built-in quick scene.
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use wetdem::run::{execute, RunError, RunOptions};
@@ -20,6 +20,31 @@ enum Backend {
     Auto,
     Cpu,
     Gpu,
+}
+
+/// Options `bench` and `stress` share.
+#[derive(Args)]
+struct SweepArgs {
+    /// output directory (default: runs/bench or runs/stress, numbered when it holds results)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// replace the results already in the output directory
+    #[arg(long)]
+    force: bool,
+    /// worker threads of the CPU engine (0 = all cores)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+impl SweepArgs {
+    /// (output directory, threads) with the defaults resolved.
+    fn resolve(&self, default_dir: &str) -> (PathBuf, usize) {
+        let threads = match self.threads {
+            0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            t => t,
+        };
+        (self.out.clone().unwrap_or_else(|| wetdem::output::fresh_dir(std::path::Path::new(default_dir))), threads)
+    }
 }
 
 #[derive(Subcommand)]
@@ -58,6 +83,32 @@ enum Command {
     },
     /// Show the compute devices found and the one a run would use
     Info,
+    /// Numerical stability, measured: a dt sweep against the start-up limits, extreme
+    /// scenes, and a soak; writes sweep.csv/png, extremes.csv, soak.csv and stress.md
+    Stress {
+        /// the short version (fewer dts, shorter runs, a 1e5-step soak)
+        #[arg(long)]
+        quick: bool,
+        #[command(flatten)]
+        sweep: SweepArgs,
+    },
+    /// Run time against error: sweep backends, dt, viscous treatment, skin and re-sort
+    /// interval over the benchmark scenes; writes bench.csv, bench.md and bench.png
+    Bench {
+        /// scene files (default: configs/bench/*.toml)
+        scenes: Vec<PathBuf>,
+        /// the short sweep (a shorter horizon, fewer variants; under 10 minutes on 2 cores)
+        #[arg(long)]
+        quick: bool,
+        #[command(flatten)]
+        sweep: SweepArgs,
+        /// leave out the GPU rows
+        #[arg(long)]
+        no_gpu: bool,
+        /// GPU adapter whose name contains this
+        #[arg(long)]
+        adapter: Option<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -74,6 +125,59 @@ fn main() -> ExitCode {
         quiet: false,
     });
     match command {
+        Command::Stress { quick, sweep } => {
+            let (out, threads) = sweep.resolve("runs/stress");
+            let opts = wetdem::stress::StressOptions { quick, out: out.clone(), force: sweep.force, threads };
+            match wetdem::stress::stress(&opts) {
+                Ok(md) => {
+                    println!("{md}\nresults in {}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(e.exit_code() as u8)
+                }
+            }
+        }
+
+        Command::Bench { scenes, quick, sweep, no_gpu, adapter } => {
+            let scenes = if scenes.is_empty() {
+                let mut v: Vec<PathBuf> = std::fs::read_dir("configs/bench")
+                    .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
+                    .unwrap_or_default();
+                v.retain(|p| p.extension().is_some_and(|x| x == "toml"));
+                v.sort();
+                if v.is_empty() {
+                    eprintln!(
+                        "error: no scene files given and no configs/bench/*.toml here (run from the repository root)"
+                    );
+                    return ExitCode::from(2);
+                }
+                v
+            } else {
+                scenes
+            };
+            let (out, threads) = sweep.resolve("runs/bench");
+            let opts = wetdem::bench::BenchOptions {
+                quick,
+                scenes,
+                out: out.clone(),
+                force: sweep.force,
+                threads,
+                gpu: (!no_gpu).then_some(adapter),
+            };
+            match wetdem::bench::bench(&opts) {
+                Ok(_) => {
+                    println!("results in {}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(e.exit_code() as u8)
+                }
+            }
+        }
+
         Command::Info => {
             let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
             println!("CPU engine: {threads} threads (f64)");

@@ -146,6 +146,9 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             particles.push(p, DVec3::ZERO, DVec3::ZERO, r, false);
         }
     }
+    if let Some(c) = &s.cluster {
+        cluster_particles(c, &mut particles).map_err(|m| src.error("cluster.packing", m))?;
+    }
     for p in &s.particles {
         particles.push(DVec3::from_array(p.pos), DVec3::from_array(p.vel), DVec3::from_array(p.omega), p.radius, p.wet);
     }
@@ -435,7 +438,24 @@ fn log(quiet: bool, s: impl AsRef<str>) {
     }
 }
 
+/// Wet a settled bed (MODEL.md 9): the seed granule and the free wet particles; returns
+/// the seed's particle ids and the centre-top point, or None for a dry bed. The lists,
+/// bonds and forces are rebuilt either way.
+pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
+    let wetted = (plan.granule > 0).then(|| {
+        let (seed, free, point) = bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed);
+        for &i in seed.iter().chain(&free) {
+            e.p.wet[i as usize] = true;
+        }
+        // The tracker works on ids (the engine may reorder particles).
+        (seed.iter().map(|&i| e.p.id[i as usize]).collect(), point)
+    });
+    e.refresh_wet();
+    wetted
+}
+
 /// The default output directory: `runs/<scene name>`, numbered when it holds results.
+
 pub fn default_out_dir(scene_name: &str) -> PathBuf {
     let stem = Path::new(scene_name).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
     output::fresh_dir(&Path::new("runs").join(stem))
@@ -559,24 +579,15 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             sim.sync();
         }
         let e = &mut *sim.e;
-        if plan.granule > 0 {
-            let (seed, free, point) = bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed);
-            for &i in seed.iter().chain(&free) {
-                e.p.wet[i as usize] = true;
-            }
-            // The tracker works on ids (the engine may reorder particles).
-            let seed: Vec<u32> = seed.iter().map(|&i| e.p.id[i as usize]).collect();
-            e.refresh_wet();
+        // The GPU restarts from the CPU's lists and forces (springs of the settled bed
+        // start again at zero).
+        if let Some((seed, point)) = wet_bed(e, plan) {
             tracker = Some(GranuleTracker::new(n, &seed));
             seed_point = Some(point);
             log(
                 quiet,
-                format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), free.len(), e.bonds().len()),
+                format!("  wetted {} seed + {} free particles; {} bonds", seed.len(), plan.free_wet, e.bonds().len()),
             );
-        } else {
-            // The GPU restarts from the CPU's lists and forces (springs of the settled
-            // bed start again at zero).
-            e.refresh_wet();
         }
         sim.restart_gpu()?;
     }
@@ -716,4 +727,33 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
         ),
     );
     Ok(RunReport { dir, summary })
+}
+
+/// The particles of a `[cluster]`: placed at random in a ball, the wet ones a random
+/// subset, velocities uniform per component with the given root-mean-square speed and
+/// no net momentum.
+fn cluster_particles(c: &crate::scene::ClusterSpec, particles: &mut Particles) -> Result<(), String> {
+    use rand::{seq::SliceRandom, Rng, SeedableRng};
+    let dia = bed::class_diameters(c.d_min, c.size_ratio, c.classes);
+    let counts = bed::class_counts(c.count, &dia);
+    let (pos, rad) = bed::pour_ball(&dia, &counts, c.packing, c.seed)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(c.seed.wrapping_add(0x5eed));
+    let mut order: Vec<usize> = (0..pos.len()).collect();
+    order.shuffle(&mut rng);
+    let mut wet = vec![false; pos.len()];
+    for &i in &order[..(c.wet_fraction * pos.len() as f64).round() as usize] {
+        wet[i] = true;
+    }
+    let mut vel: Vec<DVec3> =
+        (0..pos.len()).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - DVec3::ONE).collect();
+    let mass: Vec<f64> = rad.iter().map(|r| r * r * r).collect();
+    let mean = vel.iter().zip(&mass).map(|(v, m)| *v * *m).sum::<DVec3>() / mass.iter().sum::<f64>();
+    let rms = (vel.iter().map(|v| (*v - mean).length_squared()).sum::<f64>() / pos.len() as f64).sqrt();
+    for v in &mut vel {
+        *v = if rms > 0.0 { (*v - mean) * (c.speed / rms) } else { DVec3::ZERO };
+    }
+    for i in 0..pos.len() {
+        particles.push(pos[i], vel[i], DVec3::ZERO, rad[i], wet[i]);
+    }
+    Ok(())
 }

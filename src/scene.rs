@@ -95,6 +95,8 @@ pub struct Scene {
     pub drum: Option<DrumSpec>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bed: Option<BedSpec>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cluster: Option<ClusterSpec>,
     #[serde(default)]
     pub numerics: Numerics,
     #[serde(default)]
@@ -264,6 +266,43 @@ pub struct BedSpec {
     /// random seed
     #[serde(default = "seed_one")]
     pub seed: u64,
+}
+
+/// A free cluster (no drum): a ball of randomly placed spheres, optionally wet and with
+/// random velocities, e.g. to watch capillary attraction pull it together.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClusterSpec {
+    /// number of particles
+    pub count: usize,
+    /// m, smallest diameter
+    pub d_min: f64,
+    /// d_max / d_min
+    #[serde(default = "one")]
+    pub size_ratio: f64,
+    /// number of size classes (equal volume each)
+    #[serde(default = "one_class")]
+    pub classes: u32,
+    /// solid volume / ball volume
+    #[serde(default = "default_packing")]
+    pub packing: f64,
+    /// fraction of the particles that are wet (the first ones in a random order)
+    #[serde(default = "one")]
+    pub wet_fraction: f64,
+    /// m/s, root-mean-square speed of the random initial velocities
+    #[serde(default)]
+    pub speed: f64,
+    /// random seed
+    #[serde(default = "seed_one")]
+    pub seed: u64,
+}
+
+fn one_class() -> u32 {
+    1
+}
+
+fn default_packing() -> f64 {
+    0.35
 }
 
 fn default_skin() -> f64 {
@@ -616,9 +655,36 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
             format!("bed.granule + bed.free_wet = {} exceeds bed.count = {}", b.granule + b.free_wet, b.count)
         })?;
     }
-    if s.bed.is_none() && s.particles.is_empty() {
-        return Err(src.error("particle", "the scene has no particles: add a [bed] or [[particle]] entries"));
+    if let Some(c) = &s.cluster {
+        check(s.drum.is_none() && s.bed.is_none(), src, "cluster", || {
+            "a [cluster] is a free ball of particles: it cannot be combined with [drum] or [bed]".into()
+        })?;
+        check(s.particles.is_empty(), src, "cluster", || {
+            "a [cluster] cannot be combined with [[particle]] entries; use one or the other".into()
+        })?;
+        check(c.count > 0, src, "cluster.count", || "must be at least 1".into())?;
+        positive(c.d_min, src, "cluster.d_min", "m")?;
+        check(c.size_ratio.is_finite() && c.size_ratio >= 1.0, src, "cluster.size_ratio", || {
+            format!("must be >= 1 (d_max / d_min), got {}", c.size_ratio)
+        })?;
+        check(c.classes >= 1 && (c.classes > 1 || c.size_ratio == 1.0), src, "cluster.classes", || {
+            "must be at least 1, and one class needs cluster.size_ratio = 1".into()
+        })?;
+        check(c.packing.is_finite() && c.packing > 0.0 && c.packing <= 0.4, src, "cluster.packing", || {
+            format!("must be in (0, 0.4] (solid / ball volume; more cannot be placed at random), got {}", c.packing)
+        })?;
+        check((0.0..=1.0).contains(&c.wet_fraction), src, "cluster.wet_fraction", || {
+            format!("must be in [0, 1], got {}", c.wet_fraction)
+        })?;
+        non_negative(c.speed, src, "cluster.speed", "m/s")?;
     }
+    if s.bed.is_none() && s.cluster.is_none() && s.particles.is_empty() {
+        return Err(src.error(
+            "particle",
+            "the scene has no particles: add a [bed] (in a [drum]), a [cluster] or [[particle]] entries",
+        ));
+    }
+
     for (i, p) in s.particles.iter().enumerate() {
         let key = |k: &str| format!("particle[{i}].{k}");
         positive(p.radius, src, &key("radius"), "m")?;

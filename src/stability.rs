@@ -21,6 +21,11 @@ pub struct Margins {
     pub dashpot_limit: Option<f64>,
     /// s, `2 m_eff / c_lub,max` over wet pairs (None without wet pairs or viscosity)
     pub lubrication_limit: Option<f64>,
+    /// s, `2 m_eff / (gamma_n + c_lub,max)` over wet pairs: in contact the explicit
+    /// update applies the dashpot and lubrication together (None without wet pairs or
+    /// viscosity). Measured by `wetdem stress`: the separate limits let through dts that
+    /// blow up (docs/stability.md).
+    pub wet_contact_limit: Option<f64>,
     /// s, collision time of the smallest pair
     pub collision_time: f64,
     /// s, collision time of the smallest particle with a wall (None without a drum)
@@ -94,17 +99,19 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
     let wet_radii = min_max(s.radius.iter().zip(s.wet).filter(|(_, &w)| w).map(|(&r, _)| r));
     let n_wet = s.wet.iter().filter(|&&w| w).count();
-    let lubrication_limit = match wet_radii {
+    let wet_limit = |extra: f64| match wet_radii {
         Some((a, b)) if n_wet >= 2 && s.viscosity > 0.0 => {
             let lim = |ri: f64, rj: f64| {
                 let meff =
                     physics::effective_mass(physics::sphere_mass(s.density, ri), physics::sphere_mass(s.density, rj));
-                2.0 * meff / physics::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0)
+                2.0 * meff / (extra + physics::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0))
             };
             Some(lim(a, a).min(lim(a, b)).min(lim(b, b)))
         }
         _ => None,
     };
+    let lubrication_limit = wet_limit(0.0);
+    let wet_contact_limit = wet_limit(s.gamma_n).filter(|_| s.gamma_n > 0.0);
     let collision_time = physics::collision_time(meff_min, s.kn);
     let wall_collision_time = s.has_drum.then(|| physics::collision_time(m_min, s.kn));
     let steps_per_collision = collision_time / dt;
@@ -139,6 +146,7 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
         spring_limit,
         dashpot_limit,
         lubrication_limit,
+        wet_contact_limit,
         collision_time,
         wall_collision_time,
         steps_per_collision,
@@ -149,7 +157,8 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     }
 }
 
-/// Refuse a dt beyond the spring limit, or (explicit dashpots) a viscous limit.
+/// Refuse a dt beyond the spring limit, (explicit dashpots) a viscous limit, or with a
+/// spring-dashpot index of 4 or more.
 /// Returns the message naming the limit and a dt that passes.
 pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
     let suggest = |limit: f64| {
@@ -169,6 +178,7 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
         for (name, lim) in [
             ("dashpot limit 2 m_eff,min/gamma_n", m.dashpot_limit),
             ("lubrication limit 2 m_eff/c_lub,max", m.lubrication_limit),
+            ("wet-contact limit 2 m_eff/(gamma_n + c_lub,max)", m.wet_contact_limit),
         ] {
             if let Some(lim) = lim {
                 if m.dt > lim {
@@ -183,6 +193,19 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
             }
         }
     }
+    // Measured by `wetdem stress` (docs/stability.md): every dt that blew up had an
+    // index >= 4, while the spring limit alone let t_col/2 through (which blew up in all
+    // three swept beds). So the index is refused too, on the safe side of the boundary.
+    for (name, index) in [("normal", m.normal_index), ("tangential", m.tangential_index)] {
+        if index >= 4.0 {
+            return Some(format!(
+                "time.dt = {:.3e} s makes the {name} spring-dashpot of the smallest pair unstable: (w dt)^2 + 2 c dt/m = {index:.2} >= 4 \
+                 (velocity Verlet's bound; docs/stability.md measured blow-ups there); {}; time.allow_unstable = true runs it anyway",
+                m.dt,
+                suggest(m.dt * (3.6 / index).sqrt())
+            ));
+        }
+    }
     None
 }
 
@@ -195,6 +218,7 @@ impl Margins {
             format!("spring limit 2 sqrt(m_eff,min/kn) {:.3e} s", self.spring_limit),
             format!("dashpot limit 2 m_eff,min/gamma_n {}", opt(self.dashpot_limit)),
             format!("lubrication limit 2 m_eff/c_lub,max {}", opt(self.lubrication_limit)),
+            format!("wet-contact limit 2 m_eff/(gamma_n + c_lub,max) {}", opt(self.wet_contact_limit)),
             format!(
                 "collision time {:.3e} s = {:.1} steps (smallest pair)",
                 self.collision_time, self.steps_per_collision

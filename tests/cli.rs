@@ -114,31 +114,59 @@ fn bad_set_overrides_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown field `cuont`"));
 }
 
-/// MODEL.md 6: Table 1 verbatim is refused with the explicit dashpot at dt = 1e-7 s and
-/// runs with the exponential one, warning that a collision spans 3 steps.
+/// MODEL.md 6 and docs/stability.md: Table 1's dt = 1e-7 s is refused (explicit: the
+/// dashpot limit; exponential: the tangential index 5.06 >= 4), each naming a dt that
+/// passes; the preset's t_col/10 is refused with explicit dashpots by the combined
+/// dashpot + lubrication limit of wet contacts, and runs with exponential ones.
+/// `allow_unstable` runs Table 1's dt anyway and records why it was unsafe.
 #[test]
-fn table1_explicit_is_refused_exponential_warns_and_runs() {
+fn table1_dt_is_refused_and_the_preset_runs() {
     let scene = repo("configs/paper-table1.toml");
-    let out = wetdem().arg("check").arg(&scene).args(["--set", "time.viscous=explicit"]).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let check = |sets: &[&str]| {
+        let mut c = wetdem();
+        c.arg("check").arg(&scene);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        let out = c.output().unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (code, err) = check(&["time.dt=1e-7", "time.viscous=explicit"]);
+    assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("dashpot limit") && err.contains("would pass"), "{err}");
-    // A small, short version of the same scene actually runs and records the warning.
+    let (code, err) = check(&["time.dt=1e-7"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("tangential spring-dashpot") && err.contains("5.06") && err.contains("would pass"), "{err}");
+    let (code, err) = check(&["time.viscous=explicit"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("wet-contact limit"), "{err}");
+    // A small, short version of the preset runs; Table 1's dt with allow_unstable too,
+    // recording the refusal it overrode.
     let d = tmp("table1");
-    let out = wetdem()
-        .args(["run", "-q"])
-        .arg(&scene)
-        .args(["--set", "bed.count=400", "--set", "bed.granule=20", "--set", "bed.free_wet=20"])
-        .args(["--set", "bed.settle_rotations=0.005", "--set", "time.rotations=0.005", "--out"])
-        .arg(d.join("run"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap()).unwrap();
-    let warnings = summary["stability"]["warnings"].as_array().unwrap();
-    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("spans only 3.0")), "{warnings:?}");
-    assert_eq!(summary["exit"], "ok");
+    for (name, extra) in [("preset", None), ("verbatim", Some(["time.dt=1e-7", "time.allow_unstable=true"]))] {
+        let mut c = wetdem();
+        c.args(["run", "-q"]).arg(&scene);
+        for s in ["bed.count=400", "bed.granule=20", "bed.free_wet=20", "bed.settle_rotations=0.002"] {
+            c.args(["--set", s]);
+        }
+        c.args(["--set", "time.rotations=0.002"]);
+        for s in extra.iter().flatten() {
+            c.args(["--set", s]);
+        }
+        let out = c.arg("--out").arg(d.join(name)).output().unwrap();
+        let code = out.status.code();
+        assert!(
+            code == Some(0) || (extra.is_some() && code == Some(3)),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(name).join("summary.json")).unwrap()).unwrap();
+        if extra.is_some() && code == Some(0) {
+            let warnings = summary["stability"]["warnings"].as_array().unwrap();
+            assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("allow_unstable: ")), "{warnings:?}");
+        }
+    }
 }
 
 /// The quick scene, shortened: every output of docs/scene.md, the granule bookkeeping

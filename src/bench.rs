@@ -1,0 +1,748 @@
+//! `wetdem bench`: run time against error (docs/benchmarks.md).
+//!
+//! Each benchmark scene is poured, settled and wetted once (as `wetdem run` does); every
+//! variant (backend, dt, viscous treatment, skin, re-sort interval) then starts from that
+//! same state and runs the same physical horizon, measured in collision times `t_col`
+//! of the smallest pair. The reference is the CPU engine (f64) at the smallest dt;
+//! copies of it started from positions nudged by 1e-9 `d_min` give the chaos floor: an
+//! error below the floor cannot be told apart from the bed's own sensitivity.
+
+use crate::cpu::{Engine, Params, Particles};
+use crate::drum::Drum;
+use crate::gpu::engine::{GpuEngine, GpuStop};
+use crate::gpu::{AdapterChoice, GpuContext};
+use crate::granule::{label_components, GranuleTracker};
+use crate::output;
+use crate::physics::{self, Viscous};
+use crate::run::{setup, wet_bed, RunError};
+use crate::scene::{load_scene, Scene};
+use crate::stability;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What `wetdem bench` was asked to do.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// the short sweep (under 10 minutes on 2 cores) instead of the full one
+    pub quick: bool,
+    pub scenes: Vec<PathBuf>,
+    pub out: PathBuf,
+    pub force: bool,
+    pub threads: usize,
+    /// GPU rows: Some(adapter name filter) to include them
+    pub gpu: Option<Option<String>>,
+}
+
+/// Which engine and arithmetic a variant runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    CpuF64,
+    GpuF32,
+}
+
+/// One point of the sweep.
+#[derive(Debug, Clone)]
+pub struct Variant {
+    pub label: String,
+    pub backend: Backend,
+    /// `t_col / dt` (an integer, so that every horizon is a whole number of steps)
+    pub steps_per_collision: u64,
+    pub viscous: Viscous,
+    /// Verlet skin, fraction of `d_min`
+    pub skin: f64,
+    /// list builds between spatial re-sorts (CPU; 0 = never)
+    pub reorder_every: u64,
+    /// GPU neighbour slots per particle
+    pub slots: u32,
+    /// positions nudged by this fraction of `d_min` (chaos floor), with this seed
+    pub nudge: Option<u64>,
+}
+
+/// What a variant measured.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    pub wall_seconds: f64,
+    pub steps: u64,
+    pub particles: usize,
+    /// positions by id at the short horizon
+    pub pos_short: Vec<DVec3>,
+    /// kinetic + rotational energy at each sample (J)
+    pub kinetic: Vec<f64>,
+    /// kinetic + rotational + gravitational at the first and last sample (J)
+    pub mech: (f64, f64),
+    pub bonds: usize,
+    pub n_g: Option<usize>,
+    pub builds: u64,
+    /// the run stopped as unstable: why
+    pub unstable: Option<String>,
+    /// the GPU lists overflowed (a capacity limit, not an instability)
+    pub capacity: Option<String>,
+    /// the start-up check would refuse this dt: why
+    pub refused: Option<String>,
+}
+
+/// A scene poured, settled and wetted: the common start of every variant.
+pub struct Prepared {
+    pub name: String,
+    pub scene: Scene,
+    pub p: Particles,
+    pub drum: Option<Drum>,
+    pub seed: Option<Vec<u32>>,
+    pub d_min: f64,
+    pub t_col: f64,
+    pub prepare_seconds: f64,
+}
+
+/// Horizons in collision times.
+#[derive(Debug, Clone, Copy)]
+pub struct Horizon {
+    /// position error is taken here (before trajectories diverge)
+    pub short: u64,
+    /// energy, bonds and N_g over this
+    pub long: u64,
+    /// energy samples every this many t_col
+    pub every: u64,
+}
+
+/// Pour, settle and wet a scene on the CPU engine, then hand its state over (the drum
+/// keeps turning from where it was).
+pub fn prepare(path: &Path, threads: usize) -> Result<Prepared, RunError> {
+    prepare_overridden(path, &[], threads)
+}
+
+/// `prepare` with `--set`-style overrides of the scene's keys.
+pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Result<Prepared, RunError> {
+    let (scene, src) = load_scene(path, sets)?;
+    let t = Instant::now();
+    let mut st = setup(&scene, &src)?;
+    st.engine.threads = threads;
+    st.engine.reorder_every = scene.numerics.reorder_every;
+    let mut seed = None;
+    if let Some(plan) = st.bed.clone() {
+        st.engine
+            .run(plan.settle_steps)
+            .map_err(|i| RunError::Unstable(format!("error: settling {}: {i}", src.name)))?;
+        seed = wet_bed(&mut st.engine, &plan).map(|s| s.0);
+    }
+    let e = &st.engine;
+    let mut drum = e.drum.clone();
+    if let Some(d) = &mut drum {
+        d.phase0 = d.phase(e.time);
+    }
+    let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+    Ok(Prepared {
+        name,
+        p: e.p.clone(),
+        drum,
+        seed,
+        d_min: st.d_min,
+        t_col: 0.0,
+        scene,
+        prepare_seconds: t.elapsed().as_secs_f64(),
+    }
+    .with_collision_time())
+}
+
+impl Prepared {
+    /// Set `t_col`, the collision time of the smallest pair (MODEL.md 6).
+    fn with_collision_time(mut self) -> Prepared {
+        self.t_col = self.margins(1.0, self.scene.time.viscous).collision_time;
+        self
+    }
+
+    /// A CPU engine at the variant's numerics, in the prepared state (time 0).
+    pub fn engine(&self, v: &Variant, threads: usize) -> Engine {
+        let dt = self.t_col / v.steps_per_collision as f64;
+        self.engine_at(dt, v.viscous, v.skin, v.reorder_every, v.nudge, threads)
+    }
+
+    /// A CPU engine in the prepared state (time 0) at `dt` (s), skin in `d_min`, with
+    /// positions nudged by 1e-9 `d_min` from `nudge`'s seed when given.
+    pub fn engine_at(
+        &self,
+        dt: f64,
+        viscous: Viscous,
+        skin: f64,
+        reorder_every: u64,
+        nudge: Option<u64>,
+        threads: usize,
+    ) -> Engine {
+        let s = &self.scene;
+        let params = Params::new(&s.material, &s.liquid, self.d_min, dt, viscous, DVec3::from_array(s.gravity));
+        let mut p = self.p.clone();
+        if let Some(seed) = nudge {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            for x in &mut p.pos {
+                *x += (DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - DVec3::ONE) * (1e-9 * self.d_min);
+            }
+        }
+        let mut e =
+            Engine::new(p, params, self.drum.clone(), s.material.density, s.liquid.liquid_content, skin * self.d_min);
+        e.threads = threads;
+        e.reorder_every = reorder_every;
+        e
+    }
+
+    /// Whether MODEL.md 6's start-up check would refuse the variant's dt, and why.
+    fn refusal(&self, v: &Variant) -> Option<String> {
+        let margins = self.margins(self.t_col / v.steps_per_collision as f64, v.viscous);
+        stability::refusal(&margins, v.viscous)
+    }
+}
+
+/// Kinetic + rotational and gravitational energy (J) of particle states.
+fn energies(e: &Engine) -> (f64, f64) {
+    let (mass, _, inv_inertia, _, _) = e.particle_constants();
+    let mut k = 0.0;
+    let mut g = 0.0;
+    for i in 0..e.len() {
+        k += 0.5 * mass[i] * e.p.vel[i].length_squared() + 0.5 / inv_inertia[i] * e.p.omega[i].length_squared();
+        g -= mass[i] * e.params.gravity.dot(e.p.pos[i]);
+    }
+    (k, g)
+}
+
+/// Run one variant over the horizon. `ctx` is taken for GPU variants and given back.
+pub fn run_variant(
+    pr: &Prepared,
+    v: &Variant,
+    h: Horizon,
+    threads: usize,
+    ctx: &mut Option<GpuContext>,
+) -> Result<Outcome, String> {
+    let mut e = pr.engine(v, threads);
+    let n = e.len();
+    let mut out = Outcome { particles: n, refused: pr.refusal(v), ..Default::default() };
+    let mut gpu = match v.backend {
+        Backend::CpuF64 => None,
+        Backend::GpuF32 => {
+            let c = ctx.take().ok_or("no GPU adapter")?;
+            Some(GpuEngine::new(c, &e, v.slots).map_err(|e| e.to_string())?)
+        }
+    };
+    let mut tracker = pr.seed.as_ref().map(|s| GranuleTracker::new(n, s));
+    let wet = e.wet_by_id();
+    let spc = v.steps_per_collision;
+    let mut done_tc = 0;
+    let (k0, g0) = energies(&e);
+    out.kinetic.push(k0);
+    out.mech.0 = k0 + g0;
+    while done_tc < h.long {
+        // To the next sample (and the short horizon on the way).
+        let next = if done_tc < h.short { h.short.min(h.every) } else { (done_tc / h.every + 1) * h.every };
+        let next = next.min(h.long);
+        let t = Instant::now();
+        let r = match &mut gpu {
+            Some(g) => g.run((next - done_tc) * spc),
+            None => e.run((next - done_tc) * spc).map_err(GpuStop::Unstable),
+        };
+        out.wall_seconds += t.elapsed().as_secs_f64();
+        match r {
+            Err(GpuStop::Unstable(i)) => {
+                out.unstable = Some(i.to_string());
+                break;
+            }
+            Err(GpuStop::Capacity(m)) => {
+                out.capacity = Some(m);
+                break;
+            }
+            Ok(()) => {}
+        }
+        out.steps += (next - done_tc) * spc;
+        done_tc = next;
+        if let Some(g) = &gpu {
+            g.download(&mut e);
+        }
+        if done_tc == h.short {
+            let idx = e.index_of_id();
+            out.pos_short = idx.iter().map(|&i| e.p.pos[i]).collect();
+        }
+        if done_tc % h.every == 0 || done_tc == h.long {
+            let (k, g) = energies(&e);
+            out.kinetic.push(k);
+            out.mech.1 = k + g;
+            let bonds = match &gpu {
+                Some(g) => g.bonds(),
+                None => e.bonds(),
+            };
+            out.bonds = bonds.len();
+            if let Some(t) = &mut tracker {
+                out.n_g = Some(t.sample(&label_components(n, &bonds), &wet, bonds.len()).n_g);
+            }
+        }
+    }
+    out.builds = match &gpu {
+        Some(g) => g.builds,
+        None => e.list.builds,
+    };
+    if let Some(g) = gpu {
+        *ctx = Some(g.ctx);
+    }
+    Ok(out)
+}
+
+/// The variants of one scene. The reference comes first, then the chaos-floor copies.
+pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Vec<Variant> {
+    let base = Variant {
+        label: String::new(),
+        backend: Backend::CpuF64,
+        steps_per_collision: 20,
+        viscous: scene_viscous,
+        skin: 0.2,
+        reorder_every: 10,
+        slots: 32,
+        nudge: None,
+    };
+    let name = |v: &Variant| {
+        let b = match v.backend {
+            Backend::CpuF64 => "cpu-f64",
+            Backend::GpuF32 => "gpu-f32",
+        };
+        let vis = match v.viscous {
+            Viscous::Exponential => "exp",
+            Viscous::Explicit => "expl",
+        };
+        let mut s = format!("{b} t/{} {vis} skin {}", v.steps_per_collision, v.skin);
+        if v.backend == Backend::CpuF64 && v.reorder_every != 10 {
+            write!(s, " reorder {}", v.reorder_every).unwrap();
+        }
+        if v.backend == Backend::GpuF32 && v.slots != 32 {
+            write!(s, " K {}", v.slots).unwrap();
+        }
+        if let Some(k) = v.nudge {
+            write!(s, " nudged #{k}").unwrap();
+        }
+        s
+    };
+    let mut out = Vec::new();
+    let mut push = |mut v: Variant| {
+        v.label = name(&v);
+        out.push(v);
+    };
+    let finest = 100;
+    push(Variant { steps_per_collision: finest, ..base.clone() });
+    for k in 1..=if quick { 2 } else { 4 } {
+        push(Variant { steps_per_collision: finest, nudge: Some(k), ..base.clone() });
+    }
+    let spcs: &[u64] = match (quick, big) {
+        (_, true) => &[10, 20],
+        (true, false) => &[5, 10, 20, 50],
+        (false, false) => &[5, 8, 10, 15, 20, 30, 50],
+    };
+    for &spc in spcs {
+        for viscous in [Viscous::Exponential, Viscous::Explicit] {
+            push(Variant { steps_per_collision: spc, viscous, ..base.clone() });
+        }
+    }
+    if !big {
+        let skins: &[f64] = if quick { &[0.05, 0.5, 1.0] } else { &[0.05, 0.1, 0.5, 1.0] };
+        for &skin in skins {
+            push(Variant { skin, ..base.clone() });
+        }
+        let reorders: &[u64] = if quick { &[0, 1] } else { &[0, 1, 100] };
+        for &reorder_every in reorders {
+            push(Variant { reorder_every, ..base.clone() });
+        }
+    }
+    if gpu {
+        let g = Variant { backend: Backend::GpuF32, ..base.clone() };
+        push(g.clone());
+        if !big {
+            push(Variant { skin: 0.5, ..g.clone() });
+            push(Variant { steps_per_collision: 10, ..g.clone() });
+            if !quick {
+                push(Variant { skin: 1.0, ..g.clone() });
+                push(Variant { steps_per_collision: 50, ..g.clone() });
+                push(Variant { slots: 16, ..g.clone() });
+            }
+        }
+    }
+    out
+}
+
+/// Errors of an outcome against the reference (None where not defined).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Errors {
+    /// RMS position difference at the short horizon / d_min
+    pub pos: Option<f64>,
+    /// relative error of the time-mean kinetic (+ rotational) energy
+    pub kinetic: Option<f64>,
+    /// error of the change of mechanical energy over the horizon, relative to the
+    /// larger of the reference's change and its mean kinetic energy
+    pub energy_change: Option<f64>,
+    /// relative error of the bond count at the end
+    pub bonds: Option<f64>,
+    /// relative error of N_g at the end
+    pub n_g: Option<f64>,
+    /// |e - e_exact| of a head-on collision of two d_min spheres at this dt
+    pub restitution: Option<f64>,
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+pub fn errors(o: &Outcome, r: &Outcome, d_min: f64) -> Errors {
+    if o.unstable.is_some() || o.capacity.is_some() {
+        return Errors::default();
+    }
+    let pos = (o.pos_short.len() == r.pos_short.len() && !r.pos_short.is_empty()).then(|| {
+        let s: f64 = o.pos_short.iter().zip(&r.pos_short).map(|(a, b)| (*a - *b).length_squared()).sum();
+        (s / o.pos_short.len() as f64).sqrt() / d_min
+    });
+    let (km, kr) = (mean(&o.kinetic), mean(&r.kinetic));
+    let kinetic = (kr > 0.0).then(|| (km - kr).abs() / kr);
+    let (dv, dr) = (o.mech.1 - o.mech.0, r.mech.1 - r.mech.0);
+    let scale = dr.abs().max(kr);
+    let energy_change = (scale > 0.0).then(|| (dv - dr).abs() / scale);
+    let bonds = (r.bonds > 0).then(|| (o.bonds as f64 - r.bonds as f64).abs() / r.bonds as f64);
+    let n_g = match (o.n_g, r.n_g) {
+        (Some(a), Some(b)) if b > 0 => Some((a as f64 - b as f64).abs() / b as f64),
+        _ => None,
+    };
+    Errors { pos, kinetic, energy_change, bonds, n_g, restitution: None }
+}
+
+/// Restitution error of a head-on collision of two spheres of the scene's smallest
+/// diameter at this variant's dt and viscous treatment (CPU engine), against
+/// `exp(-zeta pi / sqrt(1 - zeta^2))` (0 when overdamped).
+pub fn restitution_error(pr: &Prepared, v: &Variant) -> Option<f64> {
+    let s = &pr.scene;
+    let m = &s.material;
+    let r = 0.5 * pr.d_min;
+    let mass = physics::sphere_mass(m.density, r);
+    let meff = 0.5 * mass;
+    let w0 = (m.kn / meff).sqrt();
+    let zeta = m.gamma_n / (2.0 * (m.kn * meff).sqrt());
+    let exact = if zeta < 1.0 { (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp() } else { 0.0 };
+    let t_col = std::f64::consts::PI / w0;
+    let dt = t_col / v.steps_per_collision as f64;
+    let mut prm = Params::new(m, &s.liquid, pr.d_min, dt, v.viscous, DVec3::ZERO);
+    prm.friction = 0.0;
+    let mut p = Particles::default();
+    let v0 = 1e-3 * w0 * r; // a small approach speed: overlap 1e-3 r
+    p.push(DVec3::new(-r - 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
+    p.push(DVec3::new(r + 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(-0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
+    let mut e = Engine::new(p, prm, None, m.density, s.liquid.liquid_content, 0.2 * pr.d_min);
+    let limit = (20.0 * t_col / dt) as u64;
+    for _ in 0..limit {
+        if e.step().is_err() {
+            return None;
+        }
+        let gap = (e.p.pos[1] - e.p.pos[0]).length() - 2.0 * r;
+        if gap > 0.0 && e.p.pos[1].x > 0.0 && (e.p.vel[1].x - e.p.vel[0].x) > 0.0 {
+            break;
+        }
+    }
+    let sep = (e.p.vel[1].x - e.p.vel[0].x).max(0.0);
+    Some((sep / v0 - exact).abs())
+}
+
+/// One row of the result table.
+pub struct Row {
+    pub scene: String,
+    pub variant: Variant,
+    pub outcome: Outcome,
+    pub errors: Errors,
+    /// the row is the reference or a chaos-floor copy
+    pub is_reference: bool,
+}
+
+impl Row {
+    pub fn seconds_per_step(&self) -> f64 {
+        self.outcome.wall_seconds / self.outcome.steps.max(1) as f64
+    }
+    pub fn particle_steps_per_second(&self) -> f64 {
+        if self.outcome.wall_seconds > 0.0 {
+            self.outcome.particles as f64 * self.outcome.steps as f64 / self.outcome.wall_seconds
+        } else {
+            0.0
+        }
+    }
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.3e}")).unwrap_or_default()
+}
+
+pub const CSV_HEADER: &str = "scene,variant,backend,steps_per_collision,viscous,skin,reorder_every,slots,nudged,\
+particles,steps,wall_seconds,seconds_per_step,particle_steps_per_second,list_builds,status,refused,\
+pos_err_dmin,kinetic_err,energy_change_err,bonds_err,n_g_err,restitution_err,bonds,n_g";
+
+pub fn csv(rows: &[Row]) -> String {
+    let mut s = String::from(CSV_HEADER);
+    s.push('\n');
+    for r in rows {
+        let v = &r.variant;
+        let o = &r.outcome;
+        let e = &r.errors;
+        writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{},{},{},{},{},{}",
+            r.scene,
+            v.label,
+            match v.backend {
+                Backend::CpuF64 => "cpu-f64",
+                Backend::GpuF32 => "gpu-f32",
+            },
+            v.steps_per_collision,
+            match v.viscous {
+                Viscous::Exponential => "exponential",
+                Viscous::Explicit => "explicit",
+            },
+            v.skin,
+            v.reorder_every,
+            v.slots,
+            v.nudge.is_some(),
+            o.particles,
+            o.steps,
+            o.wall_seconds,
+            r.seconds_per_step(),
+            r.particle_steps_per_second(),
+            o.builds,
+            if o.unstable.is_some() {
+                "unstable"
+            } else if o.capacity.is_some() {
+                "gpu-lists-full"
+            } else {
+                "ok"
+            },
+            o.refused.is_some(),
+            opt(e.pos),
+            opt(e.kinetic),
+            opt(e.energy_change),
+            opt(e.bonds),
+            opt(e.n_g),
+            opt(e.restitution),
+            o.bonds,
+            o.n_g.map(|x| x.to_string()).unwrap_or_default(),
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// The Markdown table for BENCHMARKS.md.
+pub fn markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| scene | variant | particle-steps/s | wall s (horizon) | builds | pos err / d_min | KE err | dE err | bonds err | N_g err | restitution err | note |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for r in rows {
+        let e = &r.errors;
+        let note = match (&r.outcome.unstable, &r.outcome.refused, r.is_reference && r.variant.nudge.is_none()) {
+            _ if r.outcome.capacity.is_some() => "GPU lists full (raise numerics.gpu_slots)",
+            (Some(_), Some(_), _) => "unstable (refused at start-up)",
+            (Some(_), None, _) => "unstable (NOT refused)",
+            (None, Some(_), _) => "refused at start-up, ran",
+            (None, None, true) => "reference",
+            (None, None, false) if r.variant.nudge.is_some() => "chaos floor",
+            _ => "",
+        };
+        writeln!(
+            s,
+            "| {} | {} | {:.3e} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.scene,
+            r.variant.label,
+            r.particle_steps_per_second(),
+            r.outcome.wall_seconds,
+            r.outcome.builds,
+            opt(e.pos),
+            opt(e.kinetic),
+            opt(e.energy_change),
+            opt(e.bonds),
+            opt(e.n_g),
+            opt(e.restitution),
+            note
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// Indices of the rows on the Pareto front of (cost, error): no other row is both
+/// cheaper and more accurate.
+pub fn pareto(points: &[(usize, f64, f64)]) -> Vec<usize> {
+    let mut front = Vec::new();
+    for &(i, c, e) in points {
+        let dominated = points.iter().any(|&(j, c2, e2)| j != i && c2 <= c && e2 <= e && (c2 < c || e2 < e));
+        if !dominated {
+            front.push(i);
+        }
+    }
+    front
+}
+
+/// The run-time-against-error plot: one panel per scene and error, wall seconds for the
+/// horizon against the error, the Pareto front joined, the chaos floor dashed.
+pub fn plot(rows: &[Row], path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    use plotters::style::{register_font, FontStyle};
+    let _ = register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    let panels: [(&str, fn(&Errors) -> Option<f64>); 2] =
+        [("position error / d_min (short horizon)", |e| e.pos), ("kinetic energy error (relative)", |e| e.kinetic)];
+    let (w, h) = (1400u32, 360 * scenes.len() as u32);
+    // Written whole: to a temporary name with the encoder's extension, then renamed.
+    let tmp = path.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((scenes.len(), 2));
+        for (si, scene) in scenes.iter().enumerate() {
+            for (pi, (title, f)) in panels.iter().enumerate() {
+                let area = &areas[si * 2 + pi];
+                let pts: Vec<(usize, f64, f64)> = rows
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, r)| r.scene == *scene && !r.is_reference)
+                    .filter_map(|(i, r)| f(&r.errors).filter(|e| *e > 0.0).map(|e| (i, r.outcome.wall_seconds, e)))
+                    .collect();
+                let floor: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.scene == *scene && r.variant.nudge.is_some())
+                    .filter_map(|r| f(&r.errors))
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
+                for &(_, x, y) in &pts {
+                    x0 = x0.min(x);
+                    x1 = x1.max(x);
+                    y0 = y0.min(y);
+                    y1 = y1.max(y);
+                }
+                for &y in &floor {
+                    if y > 0.0 {
+                        y0 = y0.min(y);
+                        y1 = y1.max(y);
+                    }
+                }
+                let mut chart = ChartBuilder::on(area)
+                    .caption(format!("{scene}: {title}"), ("sans-serif", 16))
+                    .margin(8)
+                    .x_label_area_size(32)
+                    .y_label_area_size(60)
+                    .build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale())
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .configure_mesh()
+                    .x_desc("wall seconds for the horizon")
+                    .x_label_formatter(&|x| format!("{x:.2}"))
+                    .y_label_formatter(&|y| format!("{y:.0e}"))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                let front = pareto(&pts);
+                let mut fp: Vec<(f64, f64)> =
+                    pts.iter().filter(|p| front.contains(&p.0)).map(|&(_, x, y)| (x, y)).collect();
+                fp.sort_by(|a, b| a.0.total_cmp(&b.0));
+                chart.draw_series(LineSeries::new(fp, RED.stroke_width(2))).map_err(|e| e.to_string())?;
+                if let Some(fl) = floor.iter().cloned().filter(|y| *y > 0.0).reduce(f64::max) {
+                    chart
+                        .draw_series(DashedLineSeries::new(vec![(x0 / 1.5, fl), (x1 * 1.5, fl)], 6, 4, BLACK.into()))
+                        .map_err(|e| e.to_string())?;
+                }
+                for &(i, x, y) in &pts {
+                    let r = &rows[i];
+                    let color = match (r.variant.backend, r.variant.viscous) {
+                        (Backend::GpuF32, _) => GREEN.to_rgba(),
+                        (_, Viscous::Explicit) => MAGENTA.to_rgba(),
+                        _ => BLUE.to_rgba(),
+                    };
+                    chart
+                        .draw_series(std::iter::once(Circle::new((x, y), 4, color.filled())))
+                        .map_err(|e| e.to_string())?;
+                    let short = r.variant.label.replace("cpu-f64 ", "").replace("gpu-f32 ", "gpu ");
+                    chart
+                        .draw_series(std::iter::once(Text::new(short, (x, y), ("sans-serif", 10))))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+}
+
+/// Run the sweep, write `bench.csv`, `bench.md` and `bench.png` into `opts.out`.
+pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
+    output::prepare_dir(&opts.out, opts.force).map_err(RunError::BadInput)?;
+    let mut ctx = match &opts.gpu {
+        None => None,
+        Some(name) => match GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, false) {
+            Ok(c) => {
+                eprintln!("bench: GPU rows on {}", c.adapter.name);
+                Some(c)
+            }
+            Err(e) => {
+                eprintln!("bench: no GPU rows ({e})");
+                None
+            }
+        },
+    };
+    let h = if opts.quick {
+        Horizon { short: 5, long: 100, every: 10 }
+    } else {
+        Horizon { short: 5, long: 500, every: 25 }
+    };
+    let mut rows: Vec<Row> = Vec::new();
+    let started = Instant::now();
+    for path in &opts.scenes {
+        let pr = prepare(path, opts.threads)?;
+        let big = pr.p.len() > 20_000;
+        eprintln!(
+            "bench: {} ({} particles, t_col {:.3e} s) prepared in {:.1} s",
+            pr.name,
+            pr.p.len(),
+            pr.t_col,
+            pr.prepare_seconds
+        );
+        let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), big);
+        for v in vs.iter_mut().filter(|v| v.slots == 32) {
+            v.slots = pr.scene.numerics.gpu_slots;
+        }
+
+        let mut reference: Option<Outcome> = None;
+        for v in vs {
+            let o =
+                run_variant(&pr, &v, h, opts.threads, &mut ctx).map_err(|e| RunError::Other(format!("error: {e}")))?;
+            let is_reference = v.steps_per_collision == 100 && v.backend == Backend::CpuF64 && v.skin == 0.2 && {
+                v.reorder_every == 10 && v.viscous == pr.scene.time.viscous
+            };
+            let mut errors = match &reference {
+                Some(r) => errors(&o, r, pr.d_min),
+                None => Errors::default(),
+            };
+            errors.restitution = restitution_error(&pr, &v);
+            eprintln!(
+                "  {:<40} {:>9.3e} particle-steps/s  {:6.2} s  pos {:<10} KE {:<10}{}",
+                v.label,
+                if o.wall_seconds > 0.0 { o.particles as f64 * o.steps as f64 / o.wall_seconds } else { 0.0 },
+                o.wall_seconds,
+                opt(errors.pos),
+                opt(errors.kinetic),
+                o.unstable
+                    .as_ref()
+                    .map(|u| format!("  UNSTABLE: {u}"))
+                    .or(o.capacity.as_ref().map(|c| format!("  STOPPED: {c}")))
+                    .unwrap_or_default()
+            );
+            if reference.is_none() {
+                reference = Some(o.clone());
+            }
+            rows.push(Row { scene: pr.name.clone(), variant: v, outcome: o, errors, is_reference });
+        }
+        // Written after every scene, whole: a long sweep keeps what it measured.
+        let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", opts.out.display()));
+        output::write_atomic(&opts.out.join("bench.csv"), csv(&rows).as_bytes()).map_err(io)?;
+        output::write_atomic(&opts.out.join("bench.md"), markdown(&rows).as_bytes()).map_err(io)?;
+    }
+    plot(&rows, &opts.out.join("bench.png")).map_err(|e| RunError::Other(format!("error: plotting: {e}")))?;
+    eprintln!("bench: {} variants in {:.0} s", rows.len(), started.elapsed().as_secs_f64());
+    Ok(rows)
+}
