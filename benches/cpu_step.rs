@@ -3,10 +3,13 @@
 //! BENCHMARKS.md with the machine and date.
 //!
 //! Each scene is set up as `wetdem run` would (bed poured, settled dry, wetted when the
-//! scene has wet particles), then timed for `steps` steps per thread count.
+//! scene has wet particles), then timed for `steps` steps per thread count. Per phase
+//! (ns per particle-step): drift = half kick + drift + checks (integration), lists =
+//! displacement check + binning + list build, bonds, pairs = pair forces, gather = walls
+//! + gather + gravity + second half kick; and the granule labelling of one sample.
 
 use std::time::Instant;
-use wetdem::bed;
+use wetdem::granule::label_components;
 use wetdem::scene;
 
 fn main() {
@@ -16,8 +19,8 @@ fn main() {
         ("quick (wet, 3000)", "configs/quick.toml", &[], 4000),
         ("paper-mm (wet, 5000, alpha 3)", "configs/paper-mm.toml", &["bed.settle_rotations=0.3"], 3000),
     ];
-    println!("| scene | particles | threads | particle-steps/s | list builds per 100 steps |");
-    println!("| --- | --- | --- | --- | --- |");
+    println!("| scene | particles | threads | particle-steps/s | list builds per 100 steps | drift | lists | bonds | pairs | gather (walls) | labelling (ms a sample) |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for (name, path, sets, steps) in cases {
         if !only.is_empty() && !only.iter().any(|o| path.contains(o.as_str())) {
             continue;
@@ -31,24 +34,34 @@ fn main() {
         let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
         e.run(settle).expect("settle");
         if let Some(b) = &st.bed {
-            if b.granule > 0 {
-                let (seed, free, _) = bed::choose_wet(&e.p.pos, &e.p.radius, b.granule, b.free_wet, b.seed);
-                for &i in seed.iter().chain(&free) {
-                    e.p.wet[i as usize] = true;
-                }
-                e.refresh_wet();
-            }
+            wetdem::run::wet_bed(e, b);
         }
         e.run(500).expect("warm-up");
         for threads in [1, 2] {
             e.threads = threads;
             let b0 = e.list.builds;
+            let p0 = e.timings;
             let t = Instant::now();
             e.run(steps).expect("run");
             let s = t.elapsed().as_secs_f64();
             let rate = e.len() as f64 * steps as f64 / s;
             let builds = (e.list.builds - b0) as f64 * 100.0 / steps as f64;
-            println!("| {name} | {} | {} | {rate:.3e} | {builds:.1} |", e.len(), e.threads);
+            let ns = |a: f64, b: f64| (a - b) * 1e9 / (e.len() as f64 * steps as f64);
+            let p = e.timings;
+            let t = Instant::now();
+            let labels = label_components(e.len(), &e.bonds());
+            let label_ms = t.elapsed().as_secs_f64() * 1e3;
+            assert_eq!(labels.len(), e.len());
+            println!(
+                "| {name} | {} | {} | {rate:.3e} | {builds:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {label_ms:.2} |",
+                e.len(),
+                e.threads,
+                ns(p.drift, p0.drift),
+                ns(p.neighbor, p0.neighbor),
+                ns(p.bonds, p0.bonds),
+                ns(p.pairs, p0.pairs),
+                ns(p.gather, p0.gather)
+            );
         }
     }
 }

@@ -691,6 +691,9 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
         Horizon { short: 5, long: 500, every: 25 }
     };
     let mut rows: Vec<Row> = Vec::new();
+    let mut skips: Vec<SkipRow> = Vec::new();
+    let mut skip_md;
+
     let started = Instant::now();
     for path in &opts.scenes {
         let pr = prepare(path, opts.threads)?;
@@ -737,12 +740,124 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
             }
             rows.push(Row { scene: pr.name.clone(), variant: v, outcome: o, errors, is_reference });
         }
+        let steps = if opts.quick { 2000 } else { 10000 };
+        let sk = skip_rows(&pr, steps, opts.threads, &mut ctx);
+        for r in &sk {
+            eprintln!(
+                "  skip: {:<62} {:7.3} s vs {:7.3} s  difference {:.1e} d_min",
+                r.skip, r.seconds_with, r.seconds_without, r.max_difference
+            );
+        }
+        skips.extend(sk);
+        skip_md = skip_markdown(&skips, steps);
         // Written after every scene, whole: a long sweep keeps what it measured.
         let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", opts.out.display()));
         output::write_atomic(&opts.out.join("bench.csv"), csv(&rows).as_bytes()).map_err(io)?;
         output::write_atomic(&opts.out.join("bench.md"), markdown(&rows).as_bytes()).map_err(io)?;
+        output::write_atomic(&opts.out.join("skips.md"), skip_md.as_bytes()).map_err(io)?;
     }
     plot(&rows, &opts.out.join("bench.png")).map_err(|e| RunError::Other(format!("error: plotting: {e}")))?;
     eprintln!("bench: {} variants in {:.0} s", rows.len(), started.elapsed().as_secs_f64());
     Ok(rows)
+}
+
+/// One skip measured: the same bed and steps with and without it.
+pub struct SkipRow {
+    pub scene: String,
+    pub skip: String,
+    pub seconds_with: f64,
+    pub seconds_without: f64,
+    /// largest position difference between the two runs / d_min
+    pub max_difference: f64,
+}
+
+/// The skips of a dry bed, each timed against the same run without it over `steps`
+/// steps at t_col/20: the bond passes (CPU) and the WET specialisation (GPU), and list
+/// rebuilds only past half the skin against a rebuild every step (both engines).
+pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<GpuContext>) -> Vec<SkipRow> {
+    let dt = pr.t_col / 20.0;
+    let viscous = pr.scene.time.viscous;
+    let run_cpu = |skin: f64, all: bool| {
+        let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
+        if all {
+            e.run_all_passes();
+        }
+        let t = Instant::now();
+        let ok = e.run(steps).is_ok();
+        (t.elapsed().as_secs_f64(), ok.then(|| by_id(&e)))
+    };
+    let mut rows = Vec::new();
+    let mut push = |skip: &str, with: (f64, Option<Vec<DVec3>>), without: (f64, Option<Vec<DVec3>>)| {
+        let diff = match (&with.1, &without.1) {
+            (Some(a), Some(b)) => a.iter().zip(b).map(|(x, y)| (*x - *y).length()).fold(0.0, f64::max) / pr.d_min,
+            _ => f64::NAN,
+        };
+        rows.push(SkipRow {
+            scene: pr.name.clone(),
+            skip: skip.into(),
+            seconds_with: with.0,
+            seconds_without: without.0,
+            max_difference: diff,
+        });
+    };
+    if !pr.p.wet.iter().any(|&w| w) {
+        push("CPU: no bond passes in a dry bed", run_cpu(0.2, false), run_cpu(0.2, true));
+    }
+    // A skin of 1e-9 d_min: every step moves some particle past half of it.
+    push("CPU: rebuild only past half the skin (0.2 d_min) vs every step", run_cpu(0.2, false), run_cpu(1e-9, false));
+    if let Some(c) = ctx.take() {
+        let e0 = pr.engine_at(dt, viscous, 0.2, 10, None, threads);
+        let mut c = Some(c);
+        let mut run_gpu = |skin: f64, all: bool| -> (f64, Option<Vec<DVec3>>) {
+            let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
+            let k = pr.scene.numerics.gpu_slots;
+            let g = if all {
+                GpuEngine::with_all_passes(c.take().unwrap(), &e, k)
+            } else {
+                GpuEngine::new(c.take().unwrap(), &e, k)
+            };
+            let Ok(mut g) = g else { return (f64::NAN, None) };
+            let t = Instant::now();
+            let ok = g.run(steps).is_ok();
+            let s = t.elapsed().as_secs_f64();
+            g.download(&mut e);
+            c = Some(g.ctx);
+            (s, ok.then(|| by_id(&e)))
+        };
+        if !e0.p.wet.iter().any(|&w| w) {
+            let a = run_gpu(0.2, false);
+            let b = run_gpu(0.2, true);
+            push("GPU: WET = false (no bond/count passes, no liquid branch)", a, b);
+        }
+        let a = run_gpu(0.2, false);
+        let b = run_gpu(1e-9, false);
+        push("GPU: rebuild only past half the skin (0.2 d_min) vs every step", a, b);
+        *ctx = c;
+    }
+    rows
+}
+
+fn by_id(e: &Engine) -> Vec<DVec3> {
+    e.index_of_id().iter().map(|&i| e.p.pos[i]).collect()
+}
+
+/// The skips as a Markdown table.
+pub fn skip_markdown(rows: &[SkipRow], steps: u64) -> String {
+    let mut s = format!(
+        "| scene | skip ({steps} steps at t_col/20) | s with | s without | saved | max position difference / d_min |\n| --- | --- | --- | --- | --- | --- |\n"
+    );
+    for r in rows {
+        writeln!(
+            s,
+            "| {} | {} | {:.3} | {:.3} | {:.2}x | {:.1e} |",
+            r.scene,
+            r.skip,
+            r.seconds_with,
+            r.seconds_without,
+            r.seconds_without / r.seconds_with,
+            r.max_difference
+        )
+        .unwrap();
+    }
+    s
 }

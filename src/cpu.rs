@@ -394,6 +394,12 @@ impl Engine {
         }
     }
 
+    /// Run the bond passes even in a dry bed (they then find nothing): only to measure
+    /// what skipping them saves (BENCHMARKS.md, "Skips").
+    pub fn run_all_passes(&mut self) {
+        self.any_wet = true;
+    }
+
     pub fn len(&self) -> usize {
         self.p.len()
     }

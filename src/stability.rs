@@ -36,7 +36,8 @@ pub struct Margins {
     pub steps_per_wall_collision: Option<f64>,
     /// `(w dt)^2 + 2 (c/m) dt` of the smallest pair's normal spring-dashpot, with the
     /// dashpot as applied (explicit or exponential); velocity Verlet with a half-step
-    /// dashpot is stable only below 4 (see `oscillator_index`)
+    /// dashpot is stable only below 4 (see `oscillator_index`); refused from
+    /// `INDEX_LIMIT` on
     pub normal_index: f64,
     /// the same for the tangential spring-dashpot, effective mass `2/7 m_eff`
     pub tangential_index: f64,
@@ -50,6 +51,10 @@ pub struct Margins {
 /// limit (h c/m < 2) of MODEL.md 6 are each necessary, not sufficient: measured, the dry
 /// drum at dt = 1e-7 s with the explicit tangential dashpot (index 4.2) pumps energy into
 /// the particles' spins, while the exponential one (index 2.7) settles.
+/// The index from which a dt is refused: below the one-contact bound 4, since a
+/// particle held by several contacts has stiffer modes (measured: docs/stability.md).
+pub const INDEX_LIMIT: f64 = 3.5;
+
 pub fn oscillator_index(k: f64, c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
     let c = physics::effective_damping(c, m, dt, viscous);
     (k / m) * dt * dt + 2.0 * c * dt / m
@@ -120,12 +125,12 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let tangential_index = oscillator_index(s.kt, s.gamma_t, 2.0 / 7.0 * meff_min, dt, s.viscous);
     let mut warnings = Vec::new();
     for (name, index) in [("normal", normal_index), ("tangential", tangential_index)] {
-        if index >= 4.0 {
+        if index >= INDEX_LIMIT {
             warnings.push(format!(
                 "the {name} spring and dashpot of the smallest pair are unstable together at this dt: \
-                 (w dt)^2 + 2 c dt/m = {index:.2} >= 4 (MODEL.md 6's separate limits do not catch this); expect energy to grow \
-                 in sticking contacts (spins first); dt <= {:.3e} s brings it below 4",
-                dt * (3.6 / index).sqrt()
+                 (w dt)^2 + 2 c dt/m = {index:.2} >= {INDEX_LIMIT} (MODEL.md 6's separate limits do not catch this); expect energy to grow \
+                 in sticking contacts (spins first); dt <= {:.3e} s brings it below {INDEX_LIMIT}",
+                dt * (0.9 * INDEX_LIMIT / index).sqrt()
             ));
         }
     }
@@ -193,16 +198,17 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
             }
         }
     }
-    // Measured by `wetdem stress` (docs/stability.md): every dt that blew up had an
-    // index >= 4, while the spring limit alone let t_col/2 through (which blew up in all
-    // three swept beds). So the index is refused too, on the safe side of the boundary.
+    // Measured by `wetdem stress` (docs/stability.md): the spring limit alone let t_col/2
+    // through, which blew up in all three swept beds; every dt that blew up had an index
+    // of 3.73 or more, none below 3.11 did. So the index is refused too, from 3.5.
     for (name, index) in [("normal", m.normal_index), ("tangential", m.tangential_index)] {
-        if index >= 4.0 {
+        if index >= INDEX_LIMIT {
             return Some(format!(
-                "time.dt = {:.3e} s makes the {name} spring-dashpot of the smallest pair unstable: (w dt)^2 + 2 c dt/m = {index:.2} >= 4 \
-                 (velocity Verlet's bound; docs/stability.md measured blow-ups there); {}; time.allow_unstable = true runs it anyway",
+                "time.dt = {:.3e} s makes the {name} spring-dashpot of the smallest pair unstable: (w dt)^2 + 2 c dt/m = {index:.2} >= {INDEX_LIMIT} \
+                 (4 bounds one isolated contact; particles in several contacts blow up from 3.73, docs/stability.md); {}; \
+                 time.allow_unstable = true runs it anyway",
                 m.dt,
-                suggest(m.dt * (3.6 / index).sqrt())
+                suggest(m.dt * (0.9 * INDEX_LIMIT / index).sqrt())
             ));
         }
     }
@@ -224,7 +230,7 @@ impl Margins {
                 self.collision_time, self.steps_per_collision
             ),
             format!(
-                "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (stable below 4)",
+                "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (refused from {INDEX_LIMIT})",
                 self.normal_index, self.tangential_index
             ),
         ];

@@ -110,6 +110,16 @@ fn v4(v: DVec3, w: f64) -> [f32; 4] {
 impl GpuEngine {
     /// A device copy of `e`'s state, history included. `k` neighbour slots per particle.
     pub fn new(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
+        Self::specialised(ctx, e, k, false)
+    }
+
+    /// `new`, with the liquid passes compiled in even for a dry bed (they then find
+    /// nothing): only to measure what the WET=false specialisation saves.
+    pub fn with_all_passes(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
+        Self::specialised(ctx, e, k, true)
+    }
+
+    fn specialised(ctx: GpuContext, e: &Engine, k: u32, all_passes: bool) -> Result<GpuEngine, GpuError> {
         if !(8..=64).contains(&k) {
             return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
         }
@@ -118,7 +128,8 @@ impl GpuEngine {
         let prm = &e.params;
         let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
         let (force, torque) = e.forces();
-        let wet = e.p.wet.iter().filter(|&&w| w).count() >= 2;
+        let wet = all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
+
         let drum = e.drum.as_ref();
         // The grid: the drum's bounding box (or the particles' with a margin).
         let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);

@@ -3,7 +3,12 @@
 # missing) and wetdem's CPU engine on the dry drum of configs/bench/dry-5k.toml, for 5000
 # and 50 000 particles on 1 and 2 cores. Prints particle-steps per second of each (the
 # timed loop only: LIGGGHTS's "Loop time" of the second run, wetdem's wall_seconds) and
-# the ratio. Usage: run.sh [N...]   (default: 5000 50000)
+# the ratio. Usage: run.sh [--wet] [N...]   (default: 5000 50000; with --wet: 5000)
+#
+# --wet: every particle wet on both sides, LIGGGHTS with cohesion easo/capillary/viscous
+# (pair.wet says how its model differs), wetdem with MODEL.md's bridges (bed.granule +
+# bed.free_wet = N, liquid_content 0.09); both codes settle dry and wet the bed for the
+# timed 5000 steps.
 #
 # Same particles (monodisperse 10 um, density 3500), stiffness-equivalent contact
 # (LIGGGHTS hooke/stiffness with absolute damping: kn 100, kt 28.57 N/m, gamma_n = gamma_t
@@ -15,8 +20,12 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../../.." && pwd)
+wet=0
+if [ "${1:-}" = "--wet" ]; then wet=1; shift; fi
 sizes=("$@")
-[ ${#sizes[@]} -gt 0 ] || sizes=(5000 50000)
+if [ ${#sizes[@]} -eq 0 ]; then
+    if [ $wet = 1 ]; then sizes=(5000); else sizes=(5000 50000); fi
+fi
 
 if ! command -v liggghts >/dev/null; then
     export DEBIAN_FRONTEND=noninteractive
@@ -29,28 +38,32 @@ work=$(mktemp -d)
 echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS |"
 echo "| --- | --- | --- | --- | --- | --- | --- |"
 for n in "${sizes[@]}"; do
-    read -r D L PERIOD SETTLE STEPS ROT < <(python3 - "$n" <<'PY'
+    read -r D L PERIOD SETTLE STEPS ROT < <(python3 - "$n" "$wet" <<'PY'
 import math, sys
-n = int(sys.argv[1]); d = 1e-5
+n = int(sys.argv[1]); wet = sys.argv[2] == "1"; d = 1e-5
 vol = n * math.pi / 6 * d**3 / 0.6 / 0.2          # drum volume for a 20 % fill
 D = (12 * vol / math.pi) ** (1 / 3)                 # pi D^2/4 * D/3 = vol
 omega = math.sqrt(2 * 9.81 * 0.5 / D)
 period = 2 * math.pi / omega
 settle, steps = (125000, 20000) if n <= 10000 else (20000, 2000)
+if wet:
+    steps = 5000
 print(D, D / 3, period, settle, steps, settle * 1e-7 / period)
 PY
 )
-    dir="$work/$n"; mkdir -p "$dir"; cp "$here/in.drum" "$dir/"
+    dir="$work/$n"; mkdir -p "$dir"; cp "$here/in.drum" "$here/pair.dry" "$here/pair.wet" "$dir/"
     python3 "$here/drum_stl.py" "$D" "$L" 64 > "$dir/drum.stl"
     vars=(-var N "$n" -var R "$(python3 -c "print(0.53*$D)")" -var H "$(python3 -c "print($L/2+1e-5)")"
           -var RI "$(python3 -c "print(0.45*$D)")" -var HI "$(python3 -c "print($L/2-7.5e-6)")"
-          -var PERIOD "$PERIOD" -var SETTLE "$SETTLE" -var STEPS "$STEPS")
+          -var PERIOD "$PERIOD" -var SETTLE "$SETTLE" -var STEPS "$STEPS" -var PAIR "pair.$( [ $wet = 1 ] && echo wet || echo dry)")
+    wetsets=()
+    [ $wet = 1 ] && wetsets=(--set bed.granule=100 --set bed.free_wet=$((n - 100)))
     for cores in 1 2; do
         (cd "$dir" && mpirun --allow-run-as-root --oversubscribe -np "$cores" liggghts -in in.drum "${vars[@]}" > "log.$cores" 2>&1)
         lig=$(grep "^Loop time" "$dir/log.$cores" | tail -1 | awk -v n="$n" -v s="$STEPS" '{print n * s / $4}')
         "$wetdem" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/wetdem.$cores" \
             --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
-            --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" > /dev/null
+            --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" "${wetsets[@]}" > /dev/null
         wd=$(python3 -c "import json; print(json.load(open('$dir/wetdem.$cores/summary.json'))['particle_steps_per_second'])")
         python3 -c "print(f'| $n | $SETTLE | $STEPS | $cores | {$lig:.3e} | {$wd:.3e} | {$wd/$lig:.2f} |')"
     done
