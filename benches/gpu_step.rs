@@ -5,7 +5,9 @@
 //! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
 //! from that same state. `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
-//! neighbour slots, default 16) set the two list knobs.
+//! neighbour slots, default 16) set the two list knobs. After the table, the GPU time
+//! of each kernel from timestamp queries (one pass a kernel, `GpuEngine::profile`) over
+//! the same number of steps, per size.
 
 use std::time::Instant;
 use wetdem::gpu::engine::GpuEngine;
@@ -20,6 +22,7 @@ fn main() {
         adapter_name()
     );
     println!("| --- | --- | --- | --- | --- | --- | --- |");
+    let mut profiles = Vec::new();
     for n in sizes {
         let (settle, steps) = match n {
             0..=10_000 => (60_000, 2000),
@@ -58,6 +61,32 @@ fn main() {
         e.run(steps).expect("cpu run");
         let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
         println!("| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} |", g / c, gpu.builds);
+        let b0 = gpu.builds;
+        match gpu.profile(steps) {
+            Ok(times) => profiles.push((n, steps, times, b0)),
+            Err(e) => println!("(no kernel timings: {e})"),
+        }
+    }
+    for (n, steps, times, builds) in profiles {
+        let total: f64 = times.iter().map(|t| t.1).sum();
+        println!(
+            "\nGPU kernel times, {n} particles, {steps} steps (timestamp queries; list builds so far {builds}):\n"
+        );
+        println!("| kernel | us a step | ns a particle-step | share |");
+        println!("| --- | --- | --- | --- |");
+        for (name, t) in &times {
+            println!(
+                "| {name} | {:.1} | {:.1} | {:.0} % |",
+                t * 1e6 / steps as f64,
+                t * 1e9 / (steps as f64 * n as f64),
+                100.0 * t / total
+            );
+        }
+        println!(
+            "| all kernels | {:.1} | {:.1} | |",
+            total * 1e6 / steps as f64,
+            total * 1e9 / (steps as f64 * n as f64)
+        );
     }
 }
 

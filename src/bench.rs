@@ -740,8 +740,11 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
             }
             rows.push(Row { scene: pr.name.clone(), variant: v, outcome: o, errors, is_reference });
         }
-        let steps = if opts.quick { 2000 } else { 10000 };
-        let sk = skip_rows(&pr, steps, opts.threads, &mut ctx);
+        // Skips on the 5000-particle beds (a rebuild every step of 50 000 particles on
+        // the software adapter alone would take minutes).
+        let steps = if opts.quick { 1000 } else { 5000 };
+        let sk = if big { Vec::new() } else { skip_rows(&pr, steps, opts.threads, &mut ctx) };
+
         for r in &sk {
             eprintln!(
                 "  skip: {:<62} {:7.3} s vs {:7.3} s  difference {:.1e} d_min",

@@ -117,7 +117,6 @@ struct Slot {
     rg: f64,
     d_rupt: f64,
     lambda: f64,
-    flags: u8,
 }
 
 /// What a slot contributes: force on i (on j the opposite) and `n x Ft` (torque on a
@@ -246,6 +245,9 @@ pub struct Engine {
     wall_gn: Vec<f64>,
     wall_gt: Vec<f64>,
     slots: Vec<Slot>,
+    /// per slot: CONTACT, BOND, WETPAIR, OUT_ZERO. Apart from the slots, so that the
+    /// many listed pairs that are apart cost a byte a pass, not a slot's cache line
+    flags: Vec<u8>,
     out: Vec<SlotOut>,
     force: Vec<DVec3>,
     torque: Vec<DVec3>,
@@ -286,6 +288,7 @@ struct View {
     force: Raw<DVec3>,
     torque: Raw<DVec3>,
     slots: Raw<Slot>,
+    flags: Raw<u8>,
     out: Raw<SlotOut>,
     nbonds: Raw<u32>,
     wall_hist: Raw<WallHistory>,
@@ -316,6 +319,7 @@ impl Engine {
             wall_gn: Vec::new(),
             wall_gt: Vec::new(),
             slots: Vec::new(),
+            flags: Vec::new(),
             out: Vec::new(),
             force: vec![DVec3::ZERO; n],
             torque: vec![DVec3::ZERO; n],
@@ -416,6 +420,7 @@ impl Engine {
             force: Raw::of(&mut self.force),
             torque: Raw::of(&mut self.torque),
             slots: Raw::of(&mut self.slots),
+            flags: Raw::of(&mut self.flags),
             out: Raw::of(&mut self.out),
             nbonds: Raw::of(&mut self.nbonds),
             wall_hist: Raw::of(&mut self.wall_hist),
@@ -437,7 +442,7 @@ impl Engine {
             return;
         }
         for k in self.list.row(i) {
-            if self.slots[k].flags & BOND != 0 {
+            if self.flags[k] & BOND != 0 {
                 let j = self.list.nbr[k];
                 if let Err(at) = out[first..].binary_search(&j) {
                     out.insert(first + at, j);
@@ -473,15 +478,17 @@ impl Engine {
         list.builds = self.list.builds + 1;
         let map = list.map_from(&self.list);
         let old = std::mem::take(&mut self.slots);
-        let carried = old.iter().filter(|s| s.flags & CONTACT_FLAGS != 0).count();
+        let old_flags = std::mem::take(&mut self.flags);
+        let carried = old_flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
         let wet = &self.p.wet;
+        let mut flags = Vec::with_capacity(list.len());
         let slots: Vec<Slot> = (0..list.len())
             .map(|s| {
                 let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
                 let (meff, gn, gt) = self.pair_table.get(i, j, self);
                 let wetpair = wet[i] && wet[j];
-                let mut slot =
-                    Slot { meff, gn, gt, flags: OUT_ZERO | if wetpair { WETPAIR } else { 0 }, ..Default::default() };
+                let mut slot = Slot { meff, gn, gt, ..Default::default() };
+                let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
 
                 if wetpair {
                     slot.rg = physics::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
@@ -494,17 +501,19 @@ impl Engine {
                     slot.d_rupt = o.d_rupt;
                     slot.lambda = o.lambda;
 
-                    slot.flags |= o.flags & CONTACT_FLAGS;
-                    if slot.flags & WETPAIR == 0 {
-                        slot.flags &= !BOND;
+                    fl |= old_flags[m as usize] & CONTACT_FLAGS;
+                    if fl & WETPAIR == 0 {
+                        fl &= !BOND;
                     }
                 }
+                flags.push(fl);
                 slot
             })
             .collect();
-        let kept = slots.iter().filter(|s| s.flags & CONTACT_FLAGS != 0).count();
+        let kept = flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
         self.lost_history += carried.saturating_sub(kept) as u64;
         self.slots = slots;
+        self.flags = flags;
         self.out = vec![SlotOut::default(); list.len()];
 
         let n = self.len();
@@ -586,6 +595,7 @@ impl Engine {
                 slot
             })
             .collect();
+        self.flags = pairs.iter().map(|&(_, _, s, _)| self.flags[s as usize]).collect();
         self.list = renumbered;
     }
 
@@ -629,26 +639,28 @@ impl Engine {
         let radius = &self.p.radius;
         let list = &self.list;
         let base = list.start[r.start] as usize;
-        let slots = v.slots.part(base..list.start[r.end] as usize);
+        let end = list.start[r.end] as usize;
+        let (slots, flags) = (v.slots.part(base..end), v.flags.part(base..end));
         for i in r {
             if !self.p.wet[i] {
                 continue; // a dry particle's row has no wet pair
             }
             for k in list.row(i) {
-                let s = &mut slots[k - base];
-                if s.flags & WETPAIR == 0 {
+                let fl = &mut flags[k - base];
+                if *fl & WETPAIR == 0 {
                     continue;
                 }
+                let s = &mut slots[k - base];
                 let j = list.nbr[k] as usize;
                 let delta = (pos[j] - pos[i]).length() - radius[i] - radius[j];
-                if s.flags & BOND != 0 {
+                if *fl & BOND != 0 {
                     // Newly formed bonds (vb = 0) are in contact: nothing to break.
                     if s.vb > 0.0 && delta > s.d_rupt {
-                        s.flags &= !BOND;
+                        *fl &= !BOND;
                         s.vb = 0.0;
                     }
                 } else if delta <= 0.0 {
-                    s.flags |= BOND;
+                    *fl |= BOND;
                     s.vb = 0.0;
                 }
             }
@@ -657,7 +669,7 @@ impl Engine {
 
     /// MODEL.md 4 (b): bonds per particle, particles `r`.
     unsafe fn count_bonds(&self, v: View, r: Range<usize>) {
-        let slots = v.slots.all();
+        let flags = v.flags.all();
         let nb = v.nbonds.part(r.clone());
         let list = &self.list;
         for (k, i) in r.enumerate() {
@@ -668,10 +680,10 @@ impl Engine {
             let mut c = 0;
 
             for s in list.row(i) {
-                c += (slots[s].flags & BOND != 0) as u32;
+                c += (flags[s] & BOND != 0) as u32;
             }
             for &s in list.reverse(i) {
-                c += (slots[s as usize].flags & BOND != 0) as u32;
+                c += (flags[s as usize] & BOND != 0) as u32;
             }
             nb[k] = c;
         }
@@ -686,27 +698,31 @@ impl Engine {
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
-        let (slots, outs) = (v.slots.part(base..end), v.out.part(base..end));
+        let (slots, outs, flags) = (v.slots.part(base..end), v.out.part(base..end), v.flags.part(base..end));
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
             for k in list.row(i) {
                 let j = list.nbr[k] as usize;
-                let s = &mut slots[k - base];
-                let o = &mut outs[k - base];
+                let fl = &mut flags[k - base];
                 let rsum = rad_i + radius[j];
-                let bonded = s.flags & BOND != 0;
+                let bonded = *fl & BOND != 0;
                 let d2 = (pos[j] - ri).length_squared();
                 if d2 >= rsum * rsum && !bonded {
-                    // Apart and unbonded: the spring is deleted (MODEL.md 3). Outputs
-                    // already zero stay untouched (most listed pairs are apart).
-                    s.xi = DVec3::ZERO;
-                    if s.flags & OUT_ZERO == 0 {
-                        *o = SlotOut::default();
+                    // Apart and unbonded: the spring is deleted (MODEL.md 3); a spring is
+                    // non-zero only after a contact. Most listed pairs are apart and
+                    // stay so: they touch only their flags.
+                    if *fl & CONTACT != 0 {
+                        slots[k - base].xi = DVec3::ZERO;
                     }
-                    s.flags = (s.flags & !CONTACT) | OUT_ZERO;
+                    if *fl & OUT_ZERO == 0 {
+                        outs[k - base] = SlotOut::default();
+                    }
+                    *fl = (*fl & !CONTACT) | OUT_ZERO;
                     continue;
                 }
-                s.flags &= !OUT_ZERO;
+                let s = &mut slots[k - base];
+                let o = &mut outs[k - base];
+                *fl &= !OUT_ZERO;
                 let kin = physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
                 let mut f_normal = 0.0;
                 let mut ft = DVec3::ZERO;
@@ -733,10 +749,10 @@ impl Engine {
                         physics::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
                     ft = f;
                     s.xi = xi;
-                    s.flags |= CONTACT;
+                    *fl |= CONTACT;
                     f_normal += fnc;
                 } else {
-                    s.flags &= !CONTACT;
+                    *fl &= !CONTACT;
                     s.xi = DVec3::ZERO;
                     if c_lub > 0.0 {
                         c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
@@ -767,7 +783,7 @@ impl Engine {
         let drum = self.drum.as_ref();
         let pose = drum.map(|d| d.pose(d.phase(time)));
         let list = &self.list;
-        let out = v.out.all();
+        let (out, flags) = (v.out.all(), v.flags.all());
         let pos = v.pos.part(r.clone());
         let (vel, omega) = (v.vel.part(r.clone()), v.omega.part(r.clone()));
         let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
@@ -775,13 +791,20 @@ impl Engine {
         for (k, i) in r.enumerate() {
             let mut f = self.mass[i] * prm.gravity;
             let mut tq = DVec3::ZERO;
+            // Zero outputs (apart pairs) are skipped on their flag: the sums are those
+            // of all slots, in the same order, bit for bit.
             for s in list.row(i) {
-                f += out[s].f;
-                tq += out[s].tq;
+                if flags[s] & OUT_ZERO == 0 {
+                    f += out[s].f;
+                    tq += out[s].tq;
+                }
             }
             for &s in list.reverse(i) {
-                f -= out[s as usize].f;
-                tq += out[s as usize].tq;
+                let s = s as usize;
+                if flags[s] & OUT_ZERO == 0 {
+                    f -= out[s].f;
+                    tq += out[s].tq;
+                }
             }
             let mut t = self.p.radius[i] * tq;
             if let (Some(d), Some(pose)) = (drum, &pose) {
@@ -889,7 +912,7 @@ impl Engine {
             .slots
             .iter()
             .enumerate()
-            .filter(|(_, s)| s.flags & BOND != 0)
+            .filter(|(k, _)| self.flags[*k] & BOND != 0)
             .map(|(k, s)| {
                 let (a, b) = (self.p.id[self.list.owner[k] as usize], self.p.id[self.list.nbr[k] as usize]);
                 ((a.min(b), a.max(b)), s.vb)
@@ -991,9 +1014,10 @@ impl Engine {
         self.slots
             .iter()
             .enumerate()
-            .filter(|(_, s)| s.flags & CONTACT_FLAGS != 0)
+            .filter(|(k, _)| self.flags[*k] & CONTACT_FLAGS != 0)
             .map(|(k, s)| {
-                (self.list.owner[k], self.list.nbr[k], s.xi, s.vb, s.flags & CONTACT != 0, s.flags & BOND != 0)
+                let fl = self.flags[k];
+                (self.list.owner[k], self.list.nbr[k], s.xi, s.vb, fl & CONTACT != 0, fl & BOND != 0)
             })
             .collect()
     }
@@ -1011,7 +1035,7 @@ impl Engine {
 
     /// Number of contacts (pairs with overlap at the last force pass).
     pub fn contacts(&self) -> usize {
-        self.slots.iter().filter(|s| s.flags & CONTACT != 0).count()
+        self.flags.iter().filter(|&&f| f & CONTACT != 0).count()
     }
 }
 

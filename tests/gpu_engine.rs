@@ -92,3 +92,58 @@ fn the_gpu_is_deterministic() {
     assert_eq!(a.2, b.2);
     assert_eq!(a.3, b.3);
 }
+
+/// Granular flow is chaotic, so over a longer run the GPU (f32) cannot follow the CPU
+/// trajectory; it must give the same statistics. A small wet drum (configs/quick.toml at
+/// 400 particles, 40 seed + 80 free wet) runs 1000 collision times (about 0.04 rotation)
+/// on the CPU from four copies of the state nudged by 1e-9 d_min, and on the GPU from
+/// the state itself. At every sample the GPU's bond count, N_g and kinetic energy must
+/// lie within the CPU copies' range widened by that range itself (so by 3x the spread
+/// about its middle) plus one bond or particle: differences the CPU's own chaos makes.
+#[test]
+fn the_gpu_agrees_with_the_cpu_statistically() {
+    use wetdem::granule::{label_components, GranuleTracker};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sets = ["bed.count=400", "bed.granule=40", "bed.free_wet=80", "bed.settle_rotations=0.2"].map(String::from);
+    let pr = wetdem::bench::prepare_overridden(&root.join("configs/quick.toml"), &sets, 2).unwrap();
+    let dt = pr.t_col / 20.0;
+    let (samples, every) = (10u64, 2000u64);
+    let observe = |e: &wetdem::cpu::Engine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
+        let (mass, _, inv_i, _, _) = e.particle_constants();
+        let ke: f64 = (0..e.len())
+            .map(|i| 0.5 * mass[i] * e.p.vel[i].length_squared() + 0.5 / inv_i[i] * e.p.omega[i].length_squared())
+            .sum();
+        let n_g = t.sample(&label_components(e.len(), bonds), &e.wet_by_id(), bonds.len()).n_g;
+        [bonds.len() as f64, n_g as f64, ke]
+    };
+    let mut cpu: Vec<Vec<[f64; 3]>> = Vec::new();
+    for k in 1..=4 {
+        let mut e = pr.engine_at(dt, Viscous::Exponential, 0.2, 10, Some(k), 2);
+        let mut t = GranuleTracker::new(e.len(), pr.seed.as_ref().unwrap());
+        let mut obs = Vec::new();
+        for _ in 0..samples {
+            e.run(every).unwrap();
+            obs.push(observe(&e, &e.bonds(), &mut t));
+        }
+        cpu.push(obs);
+    }
+    let mut e = pr.engine_at(dt, Viscous::Exponential, 0.2, 10, None, 2);
+    let mut g = GpuEngine::new(gpu_context(), &e, 32).unwrap();
+    let mut t = GranuleTracker::new(e.len(), pr.seed.as_ref().unwrap());
+    for s in 0..samples as usize {
+        g.run(every).unwrap();
+        g.download(&mut e);
+        let o = observe(&e, &g.bonds(), &mut t);
+        for (q, name) in ["bonds", "N_g", "kinetic energy"].iter().enumerate() {
+            let lo = cpu.iter().map(|c| c[s][q]).fold(f64::INFINITY, f64::min);
+            let hi = cpu.iter().map(|c| c[s][q]).fold(f64::NEG_INFINITY, f64::max);
+            let slack = (hi - lo) + if q < 2 { 1.0 } else { 0.0 };
+            println!("sample {s} {name}: GPU {:.4e}, CPU {lo:.4e} .. {hi:.4e}", o[q]);
+            assert!(
+                o[q] >= lo - slack && o[q] <= hi + slack,
+                "sample {s}: GPU {name} {} outside CPU {lo} .. {hi}",
+                o[q]
+            );
+        }
+    }
+}

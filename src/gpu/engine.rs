@@ -84,6 +84,13 @@ impl std::fmt::Display for GpuStop {
     }
 }
 
+/// How a kernel's workgroups are counted: fixed, or from the indirect arguments.
+#[derive(Debug, Clone, Copy)]
+enum Dispatch {
+    Groups(u32),
+    Indirect(u64),
+}
+
 pub struct GpuEngine {
     pub ctx: GpuContext,
     pipes: Pipelines,
@@ -449,29 +456,15 @@ impl GpuEngine {
                     .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
                 pass.set_bind_group(0, &self.bind, &[]);
                 pass.set_bind_group(1, &self.args_bind, &[]);
+                let kernels = self.step_kernels();
                 for _ in 0..m {
-                    pass.set_pipeline(&self.pipes.kick_drift);
-                    pass.dispatch_workgroups(groups, 1, 1);
-                    // The rebuild's dispatch sizes, decided on the device.
-                    pass.set_pipeline(&self.pipes.decide);
-                    pass.dispatch_workgroups(1, 1, 1);
-                    // Rebuild: zero workgroups unless decide said so.
-                    pass.set_pipeline(&self.pipes.count_cells);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
-                    pass.set_pipeline(&self.pipes.scan_cells);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 24);
-                    pass.set_pipeline(&self.pipes.scatter);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
-                    pass.set_pipeline(&self.pipes.build);
-                    pass.dispatch_workgroups_indirect(&self.bufs.args, 0);
-                    if self.wet {
-                        pass.set_pipeline(&self.pipes.bond_update);
-                        pass.dispatch_workgroups(groups, 1, 1);
-                        pass.set_pipeline(&self.pipes.bond_count);
-                        pass.dispatch_workgroups(groups, 1, 1);
+                    for (_, pipe, d) in &kernels {
+                        pass.set_pipeline(pipe);
+                        match *d {
+                            Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
+                            Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
+                        }
                     }
-                    pass.set_pipeline(&self.pipes.forces);
-                    pass.dispatch_workgroups(groups, 1, 1);
                 }
                 // The last step's second half kick (the others are fused into the next
                 // step's kick_drift), so that states read back are at whole steps.
@@ -519,6 +512,103 @@ impl GpuEngine {
             done += m;
         }
         Ok(())
+    }
+
+    /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
+    /// the device: zero workgroups unless `decide` said so). The second half kick is
+    /// fused into the next step's `kick_drift`.
+    fn step_kernels(&self) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
+        let g = Dispatch::Groups((self.n as u32).div_ceil(64));
+        let p = &self.pipes;
+        let mut v = vec![
+            ("kick_drift", &p.kick_drift, g),
+            ("decide", &p.decide, Dispatch::Groups(1)),
+            ("count_cells", &p.count_cells, Dispatch::Indirect(0)),
+            ("scan_cells", &p.scan_cells, Dispatch::Indirect(24)),
+            ("scatter", &p.scatter, Dispatch::Indirect(0)),
+            ("build", &p.build, Dispatch::Indirect(0)),
+        ];
+        if self.wet {
+            v.push(("bond_update", &p.bond_update, g));
+            v.push(("bond_count", &p.bond_count, g));
+        }
+        v.push(("forces", &p.forces, g));
+        v
+    }
+
+    /// Run `steps` steps with every kernel in a compute pass of its own, timed by
+    /// timestamp queries; returns the GPU seconds per kernel, summed over the steps, in
+    /// step order. Separate passes cost more than `run`'s single one: the per-kernel
+    /// split is what this is for, not the total. The state advances as in `run` (no
+    /// stability checks are read back).
+    pub fn profile(&mut self, steps: u64) -> Result<Vec<(&'static str, f64)>, GpuError> {
+        if !self.ctx.device.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
+            return Err(GpuError(format!("{} has no TIMESTAMP_QUERY", self.ctx.adapter.name)));
+        }
+        let dev = &self.ctx.device;
+        let names: Vec<&'static str> = self.step_kernels().iter().map(|k| k.0).collect();
+        let mut total = vec![0.0f64; names.len()];
+        let per_batch = (2048 / (2 * names.len() as u64)).max(1);
+        let queries = (2 * names.len() as u64 * per_batch) as u32;
+        let set = dev.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("kernel times"),
+            ty: wgpu::QueryType::Timestamp,
+            count: queries,
+        });
+        let bytes = 8 * queries as u64;
+        let resolve = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: bytes,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let period = self.ctx.queue.get_timestamp_period() as f64 * 1e-9;
+        let mut done = 0;
+        while done < steps {
+            let m = (steps - done).min(per_batch);
+            self.params.drum2[1] = (self.omega * self.step as f64 * self.dt).rem_euclid(std::f64::consts::TAU) as f32;
+            self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            let kernels = self.step_kernels();
+            let mut q = 0u32;
+            for _ in 0..m {
+                for (name, pipe, d) in &kernels {
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some(name),
+                        timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                            query_set: &set,
+                            beginning_of_pass_write_index: Some(q),
+                            end_of_pass_write_index: Some(q + 1),
+                        }),
+                    });
+                    q += 2;
+                    pass.set_bind_group(0, &self.bind, &[]);
+                    pass.set_bind_group(1, &self.args_bind, &[]);
+                    pass.set_pipeline(pipe);
+                    match *d {
+                        Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
+                        Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
+                    }
+                }
+            }
+            {
+                let mut pass = enc
+                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("kick"), timestamp_writes: None });
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_bind_group(1, &self.args_bind, &[]);
+                pass.set_pipeline(&self.pipes.kick);
+                pass.dispatch_workgroups((self.n as u32).div_ceil(64), 1, 1);
+            }
+            enc.resolve_query_set(&set, 0..q, &resolve, 0);
+            self.ctx.queue.submit([enc.finish()]);
+            let t: Vec<u64> = self.read(&resolve, 0, 8 * q as u64);
+            for (k, pair) in t.chunks(2).enumerate() {
+                total[k % names.len()] += pair[1].saturating_sub(pair[0]) as f64 * period;
+            }
+            self.step += m;
+            done += m;
+        }
+        Ok(names.into_iter().zip(total).collect())
     }
 
     fn read<T: Pod>(&self, buf: &wgpu::Buffer, offset: u64, size: u64) -> Vec<T> {
