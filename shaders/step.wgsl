@@ -62,6 +62,9 @@ struct Params {
 // `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
 // the buffer is never storage and indirect in the same dispatch.
 @group(1) @binding(0) var<storage, read_write> args: array<u32>;
+// Bonds compacted for the host at granule samples: (i, j) engine indices, i < j, in
+// whatever order the invocations reach them (the host sorts); ctrl[4] counts them.
+@group(1) @binding(1) var<storage, read_write> bond_out: array<u32>;
 
 const CONTACT: u32 = 1u;
 const BOND: u32 = 2u;
@@ -86,45 +89,56 @@ fn count_index(i: u32, half: u32) -> u32 {
 
 // ---- integration ----
 
+// The largest squared displacement since the build, per workgroup first: one global
+// atomic a workgroup instead of one a particle (a single address all invocations hit).
+var<workgroup> moved_max: atomic<u32>;
+
 @compute @workgroup_size(64)
-fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if (i >= n_particles()) {
-        return;
+fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    if (li == 0u) {
+        atomicStore(&moved_max, 0u);
     }
-    let dt = P.misc.z;
-    let half = 0.5 * dt;
-    var v = vel[i];
-    var w = omg[i];
-    // The previous step's second half kick, except at a submission's first step (the
-    // previous submission ended with `kick`); two separate adds, as unfused.
-    if (atomicLoad(&ctrl[3]) > 0u) {
+    workgroupBarrier();
+    let i = id.x;
+    if (i < n_particles()) {
+        let dt = P.misc.z;
+        let half = 0.5 * dt;
+        var v = vel[i];
+        var w = omg[i];
+        // The previous step's second half kick, except at a submission's first step (the
+        // previous submission ended with `kick`); two separate adds, as unfused.
+        if (atomicLoad(&ctrl[3]) > 0u) {
+            v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
+            w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+        }
         v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
         w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+        let p = pos[i];
+        let dx = dt * v.xyz;
+        let x = p.xyz + dx;
+        vel[i] = v;
+        omg[i] = w;
+        pos[i] = vec4<f32>(x, p.w);
+        var code = 0u;
+        // NaN compares false with everything.
+        if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
+            code = 1u;
+        } else if (dot(dx, dx) > p.w * p.w) {
+            code = 2u;
+        } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
+            code = 3u;
+        }
+        if (code != 0u) {
+            atomicMin(&ctrl[1], (i << 2u) | code);
+        }
+        let m = x - refp[i].xyz;
+        // Non-negative floats order like their bits.
+        atomicMax(&moved_max, bitcast<u32>(dot(m, m)));
     }
-    v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
-    w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
-    let p = pos[i];
-    let dx = dt * v.xyz;
-    let x = p.xyz + dx;
-    vel[i] = v;
-    omg[i] = w;
-    pos[i] = vec4<f32>(x, p.w);
-    var code = 0u;
-    // NaN compares false with everything.
-    if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
-        code = 1u;
-    } else if (dot(dx, dx) > p.w * p.w) {
-        code = 2u;
-    } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
-        code = 3u;
+    workgroupBarrier();
+    if (li == 0u) {
+        atomicMax(&ctrl[0], atomicLoad(&moved_max));
     }
-    if (code != 0u) {
-        atomicMin(&ctrl[1], (i << 2u) | code);
-    }
-    let m = x - refp[i].xyz;
-    // Non-negative floats order like their bits.
-    atomicMax(&ctrl[0], bitcast<u32>(dot(m, m)));
 }
 
 // One thread: whether to rebuild, as indirect dispatch arguments.
@@ -542,11 +556,15 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
             t += wf.t;
             nw += 1u;
         }
+        // Entries fill from the first, so the old ones end at the first NO_WALL: a
+        // particle away from the walls reads one entry and writes none.
         for (var q = 0u; q < 4u; q++) {
             if (q < nw) {
                 wall_hist[i * 4u + q] = wall_hist_next[q];
-            } else {
+            } else if (bitcast<u32>(wall_hist[i * 4u + q].w) != NO_WALL) {
                 wall_hist[i * 4u + q] = vec4<f32>(0.0, 0.0, 0.0, bitcast<f32>(NO_WALL));
+            } else {
+                break;
             }
         }
     }
@@ -571,4 +589,24 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
 
 fn nf_of(dphi: f32) -> i32 {
     return i32(round(6.283185307179586 / dphi));
+}
+
+// The bond list for the host (granule labelling): each bond once, from its smaller end.
+// Room for n K / 2 bonds, the most the rows can hold.
+@compute @workgroup_size(64)
+fn compact_bonds(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let half_now = current_half();
+    let base = row_base(i, half_now);
+    for (var k = 0u; k < nbr_count[count_index(i, half_now)]; k++) {
+        let j = nbr[base + k];
+        if (j > i && (flags[base + k] & BOND) != 0u) {
+            let at = atomicAdd(&ctrl[4], 1u);
+            bond_out[2u * at] = i;
+            bond_out[2u * at + 1u] = j;
+        }
+    }
 }

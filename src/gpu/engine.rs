@@ -44,6 +44,7 @@ struct Pipelines {
     bond_count: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     kick: wgpu::ComputePipeline,
+    compact_bonds: wgpu::ComputePipeline,
 }
 
 /// Buffers the host reads or writes after creation.
@@ -57,11 +58,10 @@ struct Buffers {
     args: wgpu::Buffer,
     /// where the control block is read back after each submission
     ctrl_staging: wgpu::Buffer,
-    nbr_count: wgpu::Buffer,
-    nbr: wgpu::Buffer,
-    flags: wgpu::Buffer,
     frc: wgpu::Buffer,
     trq: wgpu::Buffer,
+    /// the bonds `compact_bonds` writes for the host
+    bond_out: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
 }
@@ -336,20 +336,23 @@ impl GpuEngine {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        // The indirect arguments, as storage for `decide` alone (group 1).
+        // The indirect arguments, as storage for `decide` alone, and the compacted bonds
+        // (group 1).
+        let storage_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let args_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("args"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: false },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[storage_entry(0), storage_entry(1)],
         });
+        let bond_out = zeros("bond_out", 4 * (n * k as usize) as u64);
         let args = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("args"),
             size: 48,
@@ -359,7 +362,10 @@ impl GpuEngine {
         let args_bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("args"),
             layout: &args_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: bond_out.as_entire_binding() },
+            ],
         });
         let decide_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("decide"),
@@ -399,6 +405,7 @@ impl GpuEngine {
             bond_count: make("bond_count"),
             forces: make("forces"),
             kick: make("kick"),
+            compact_bonds: make_with("compact_bonds", &decide_pl),
         };
         let bufs = Buffers {
             params: params_buf,
@@ -413,12 +420,22 @@ impl GpuEngine {
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
-            nbr_count: nbr_count_b,
-            nbr: nbr_b,
-            flags: flags_b,
             frc: frc_b,
             trq: trq_b,
-            _device_only: vec![refp_b, props_b, cell_count, cell_start, cell_items, hist_b, nbonds_b, wall_b],
+            bond_out,
+            _device_only: vec![
+                nbr_count_b,
+                nbr_b,
+                flags_b,
+                refp_b,
+                props_b,
+                cell_count,
+                cell_start,
+                cell_items,
+                hist_b,
+                nbonds_b,
+                wall_b,
+            ],
         };
         Ok(GpuEngine {
             ctx,
@@ -649,22 +666,27 @@ impl GpuEngine {
     /// Bonds as pairs of particle ids (smaller first), sorted: read from the rows (each
     /// bond is held by both its ends; the smaller index reports it).
     pub fn bonds(&self) -> Vec<(u32, u32)> {
-        let ku = self.k as usize;
-        let half = self.read::<u32>(&self.bufs.ctrl, 56, 4)[0] as u64;
-        let (n, nk) = (self.n as u64, (self.n * ku) as u64);
-        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 4 * half * n, 4 * n);
-        let nbr: Vec<u32> = self.read(&self.bufs.nbr, 4 * half * nk, 4 * nk);
-        let flags: Vec<u32> = self.read(&self.bufs.flags, 4 * half * nk, 4 * nk);
-        let mut out = Vec::new();
-        for i in 0..self.n {
-            for q in 0..count[i] as usize {
-                let j = nbr[i * ku + q] as usize;
-                if j > i && flags[i * ku + q] & 2 != 0 {
-                    let (a, b) = (self.ids[i], self.ids[j]);
-                    out.push((a.min(b), a.max(b)));
-                }
-            }
+        // Compacted on the device: the host reads 8 bytes a bond, not the rows.
+        self.ctx.queue.write_buffer(&self.bufs.ctrl, 16, bytemuck::bytes_of(&0u32));
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
+        {
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("bonds"), timestamp_writes: None });
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.set_bind_group(1, &self.args_bind, &[]);
+            pass.set_pipeline(&self.pipes.compact_bonds);
+            pass.dispatch_workgroups((self.n as u32).div_ceil(64), 1, 1);
         }
+        self.ctx.queue.submit([enc.finish()]);
+        let count = self.read::<u32>(&self.bufs.ctrl, 16, 4)[0] as u64;
+        let pairs: Vec<u32> = if count > 0 { self.read(&self.bufs.bond_out, 0, 8 * count) } else { Vec::new() };
+        let mut out: Vec<(u32, u32)> = pairs
+            .chunks(2)
+            .map(|p| {
+                let (a, b) = (self.ids[p[0] as usize], self.ids[p[1] as usize]);
+                (a.min(b), a.max(b))
+            })
+            .collect();
         out.sort_unstable();
         out
     }
