@@ -324,7 +324,7 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
     };
     let finest = 100;
     push(Variant { steps_per_collision: finest, ..base.clone() });
-    for k in 1..=if quick { 2 } else { 4 } {
+    for k in 1..=if quick { 2 } else { 3 } {
         push(Variant { steps_per_collision: finest, nudge: Some(k), ..base.clone() });
     }
     let spcs: &[u64] = match (quick, big) {
@@ -355,8 +355,6 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
             push(Variant { steps_per_collision: 10, ..g.clone() });
             if !quick {
                 push(Variant { skin: 1.0, ..g.clone() });
-                push(Variant { steps_per_collision: 50, ..g.clone() });
-                push(Variant { slots: 16, ..g.clone() });
             }
         }
     }
@@ -688,7 +686,7 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
     let h = if opts.quick {
         Horizon { short: 5, long: 100, every: 10 }
     } else {
-        Horizon { short: 5, long: 500, every: 25 }
+        Horizon { short: 5, long: 300, every: 20 }
     };
     let mut rows: Vec<Row> = Vec::new();
     let mut skips: Vec<SkipRow> = Vec::new();

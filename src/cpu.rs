@@ -783,7 +783,8 @@ impl Engine {
         let drum = self.drum.as_ref();
         let pose = drum.map(|d| d.pose(d.phase(time)));
         let list = &self.list;
-        let (out, flags) = (v.out.all(), v.flags.all());
+        let out = v.out.all();
+
         let pos = v.pos.part(r.clone());
         let (vel, omega) = (v.vel.part(r.clone()), v.omega.part(r.clone()));
         let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
@@ -791,20 +792,15 @@ impl Engine {
         for (k, i) in r.enumerate() {
             let mut f = self.mass[i] * prm.gravity;
             let mut tq = DVec3::ZERO;
-            // Zero outputs (apart pairs) are skipped on their flag: the sums are those
-            // of all slots, in the same order, bit for bit.
+            // Unconditional sums: a test of the slot's flag per output measured slower
+            // than adding the zeros.
             for s in list.row(i) {
-                if flags[s] & OUT_ZERO == 0 {
-                    f += out[s].f;
-                    tq += out[s].tq;
-                }
+                f += out[s].f;
+                tq += out[s].tq;
             }
             for &s in list.reverse(i) {
-                let s = s as usize;
-                if flags[s] & OUT_ZERO == 0 {
-                    f -= out[s].f;
-                    tq += out[s].tq;
-                }
+                f -= out[s as usize].f;
+                tq += out[s as usize].tq;
             }
             let mut t = self.p.radius[i] * tq;
             if let (Some(d), Some(pose)) = (drum, &pose) {
