@@ -11,7 +11,9 @@
 
 override WET: bool = true;
 override DRUM: bool = true;
-override K: u32 = 32u;           // neighbour slots per particle (at most KMAX)
+override K: u32 = 32u;
+// invocations a workgroup of the per-particle kernels (the host dispatches n / WG groups)
+override WG: u32 = 64u;           // neighbour slots per particle (at most KMAX)
 const KMAX: u32 = 64u;
 override CLAMP_NORMAL: bool = false;
 override EXPONENTIAL: bool = true;
@@ -93,7 +95,7 @@ fn count_index(i: u32, half: u32) -> u32 {
 // atomic a workgroup instead of one a particle (a single address all invocations hit).
 var<workgroup> moved_max: atomic<u32>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     if (li == 0u) {
         atomicStore(&moved_max, 0u);
@@ -151,7 +153,7 @@ fn decide() {
     var cells = 0u;
     var one = 0u;
     if (moved2 > P.misc.w) {
-        groups = (n_particles() + 63u) / 64u;
+        groups = (n_particles() + WG - 1u) / WG;
         cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
         one = 1u;
         atomicAdd(&ctrl[13], 1u);
@@ -180,7 +182,7 @@ fn cell_index(c: vec3<u32>) -> u32 {
     return (c.z * P.dims.y + c.y) * P.dims.x + c.x;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn count_cells(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
@@ -227,7 +229,7 @@ fn scan_cells(@builtin(local_invocation_id) lid: vec3<u32>) {
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
@@ -269,7 +271,7 @@ fn insert_sorted(list: ptr<function, array<u32, KMAX>>, n: ptr<function, u32>, j
     return true;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
@@ -340,7 +342,7 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // ---- capillary bonds (MODEL.md 4 a-b) ----
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (!WET || i >= n_particles() || props[i].y == 0.0) {
@@ -370,7 +372,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (!WET || i >= n_particles()) {
@@ -417,7 +419,7 @@ fn wall_contact(i: u32, wall: u32, n: vec3<f32>, delta: f32, x: vec3<f32>, v: ve
 
 var<private> wall_hist_next: array<vec4<f32>, 4>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
@@ -574,7 +576,7 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // The second half kick, after every particle's forces (which read the neighbours'
 // half-step velocities) are done.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
@@ -593,7 +595,7 @@ fn nf_of(dphi: f32) -> i32 {
 
 // The bond list for the host (granule labelling): each bond once, from its smaller end.
 // Room for n K / 2 bonds, the most the rows can hold.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn compact_bonds(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {

@@ -57,6 +57,8 @@ pub struct Variant {
     pub reorder_every: u64,
     /// GPU neighbour slots per particle
     pub slots: u32,
+    /// GPU invocations a workgroup
+    pub workgroup: u32,
     /// positions nudged by this fraction of `d_min` (chaos floor), with this seed
     pub nudge: Option<u64>,
 }
@@ -220,7 +222,7 @@ pub fn run_variant(
         Backend::CpuF64 => None,
         Backend::GpuF32 => {
             let c = ctx.take().ok_or("no GPU adapter")?;
-            Some(GpuEngine::new(c, &e, v.slots).map_err(|e| e.to_string())?)
+            Some(GpuEngine::with_workgroup_size(c, &e, v.slots, v.workgroup).map_err(|e| e.to_string())?)
         }
     };
     let mut tracker = pr.seed.as_ref().map(|s| GranuleTracker::new(n, s));
@@ -294,6 +296,7 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
         skin: 0.2,
         reorder_every: 10,
         slots: 32,
+        workgroup: 64,
         nudge: None,
     };
     let name = |v: &Variant| {
@@ -311,6 +314,9 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
         }
         if v.backend == Backend::GpuF32 && v.slots != 32 {
             write!(s, " K {}", v.slots).unwrap();
+        }
+        if v.backend == Backend::GpuF32 && v.workgroup != 64 {
+            write!(s, " wg {}", v.workgroup).unwrap();
         }
         if let Some(k) = v.nudge {
             write!(s, " nudged #{k}").unwrap();
@@ -353,6 +359,10 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
         if !big {
             push(Variant { skin: 0.5, ..g.clone() });
             push(Variant { steps_per_collision: 10, ..g.clone() });
+            let sizes: &[u32] = if quick { &[256] } else { &[32, 128, 256] };
+            for &workgroup in sizes {
+                push(Variant { workgroup, ..g.clone() });
+            }
             if !quick {
                 push(Variant { skin: 1.0, ..g.clone() });
             }
@@ -466,7 +476,8 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3e}")).unwrap_or_default()
 }
 
-pub const CSV_HEADER: &str = "scene,variant,backend,steps_per_collision,viscous,skin,reorder_every,slots,nudged,\
+pub const CSV_HEADER: &str =
+    "scene,variant,backend,steps_per_collision,viscous,skin,reorder_every,slots,workgroup,nudged,\
 particles,steps,wall_seconds,seconds_per_step,particle_steps_per_second,list_builds,status,refused,\
 pos_err_dmin,kinetic_err,energy_change_err,bonds_err,n_g_err,restitution_err,bonds,n_g";
 
@@ -479,7 +490,7 @@ pub fn csv(rows: &[Row]) -> String {
         let e = &r.errors;
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{},{},{},{},{},{}",
             r.scene,
             v.label,
             match v.backend {
@@ -494,6 +505,7 @@ pub fn csv(rows: &[Row]) -> String {
             v.skin,
             v.reorder_every,
             v.slots,
+            v.workgroup,
             v.nudge.is_some(),
             o.particles,
             o.steps,

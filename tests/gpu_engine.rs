@@ -147,3 +147,26 @@ fn the_gpu_agrees_with_the_cpu_statistically() {
         }
     }
 }
+
+/// Every particle's forces are gathered by one invocation in a fixed order, and the only
+/// cross-invocation results (cell counts, the displacement maximum) do not depend on how
+/// invocations are grouped: 32, 64 and 256 invocations a workgroup give the same bits.
+#[test]
+fn the_workgroup_size_does_not_change_a_bit() {
+    let start = wet_drum(400);
+    let run = |wg: u32| {
+        let mut e = wet_drum(400);
+        let mut g = GpuEngine::with_workgroup_size(gpu_context(), &e, 32, wg).unwrap();
+        g.run(300).unwrap();
+        g.download(&mut e);
+        assert!(worst(&start, &e) > 0.0, "the bed must move");
+        (e.p.pos.clone(), e.p.vel.clone(), g.bonds())
+    };
+    let a = run(64);
+    for wg in [32, 256] {
+        let b = run(wg);
+        assert_eq!(a.0, b.0, "positions, workgroup size {wg}");
+        assert_eq!(a.1, b.1, "velocities, workgroup size {wg}");
+        assert_eq!(a.2, b.2, "bonds, workgroup size {wg}");
+    }
+}

@@ -100,6 +100,8 @@ pub struct GpuEngine {
     params: Params,
     n: usize,
     k: u32,
+    /// invocations a workgroup of the per-particle kernels
+    wg: u32,
     wet: bool,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
@@ -117,16 +119,31 @@ fn v4(v: DVec3, w: f64) -> [f32; 4] {
 impl GpuEngine {
     /// A device copy of `e`'s state, history included. `k` neighbour slots per particle.
     pub fn new(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
-        Self::specialised(ctx, e, k, false)
+        Self::specialised(ctx, e, k, false, 64)
+    }
+
+    /// `new` with `wg` invocations a workgroup in the per-particle kernels (32 to 256, a
+    /// power of two): the workgroup-size knob of `wetdem bench`.
+    pub fn with_workgroup_size(ctx: GpuContext, e: &Engine, k: u32, wg: u32) -> Result<GpuEngine, GpuError> {
+        if !(32..=256).contains(&wg) || !wg.is_power_of_two() {
+            return Err(GpuError(format!("workgroup size must be 32, 64, 128 or 256, got {wg}")));
+        }
+        if wg > ctx.adapter.max_workgroup_invocations {
+            return Err(GpuError(format!(
+                "{} allows {} invocations a workgroup, fewer than {wg}",
+                ctx.adapter.name, ctx.adapter.max_workgroup_invocations
+            )));
+        }
+        Self::specialised(ctx, e, k, false, wg)
     }
 
     /// `new`, with the liquid passes compiled in even for a dry bed (they then find
     /// nothing): only to measure what the WET=false specialisation saves.
     pub fn with_all_passes(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
-        Self::specialised(ctx, e, k, true)
+        Self::specialised(ctx, e, k, true, 64)
     }
 
-    fn specialised(ctx: GpuContext, e: &Engine, k: u32, all_passes: bool) -> Result<GpuEngine, GpuError> {
+    fn specialised(ctx: GpuContext, e: &Engine, k: u32, all_passes: bool, wg: u32) -> Result<GpuEngine, GpuError> {
         if !(8..=64).contains(&k) {
             return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
         }
@@ -380,6 +397,7 @@ impl GpuEngine {
             ("WET", wet as u32 as f64),
             ("DRUM", drum.is_some() as u32 as f64),
             ("K", k as f64),
+            ("WG", wg as f64),
             ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
             ("EXPONENTIAL", (prm.viscous == crate::physics::Viscous::Exponential) as u32 as f64),
         ];
@@ -446,6 +464,7 @@ impl GpuEngine {
             params,
             n,
             k,
+            wg,
             wet,
             step: e.step,
             dt: prm.dt,
@@ -467,7 +486,7 @@ impl GpuEngine {
             self.ctx.queue.write_buffer(&self.bufs.ctrl, 12, bytemuck::bytes_of(&0u32));
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
-            let groups = (self.n as u32).div_ceil(64);
+            let groups = (self.n as u32).div_ceil(self.wg);
             {
                 let mut pass = enc
                     .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
@@ -535,7 +554,7 @@ impl GpuEngine {
     /// the device: zero workgroups unless `decide` said so). The second half kick is
     /// fused into the next step's `kick_drift`.
     fn step_kernels(&self) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
-        let g = Dispatch::Groups((self.n as u32).div_ceil(64));
+        let g = Dispatch::Groups((self.n as u32).div_ceil(self.wg));
         let p = &self.pipes;
         let mut v = vec![
             ("kick_drift", &p.kick_drift, g),
@@ -614,7 +633,7 @@ impl GpuEngine {
                 pass.set_bind_group(0, &self.bind, &[]);
                 pass.set_bind_group(1, &self.args_bind, &[]);
                 pass.set_pipeline(&self.pipes.kick);
-                pass.dispatch_workgroups((self.n as u32).div_ceil(64), 1, 1);
+                pass.dispatch_workgroups((self.n as u32).div_ceil(self.wg), 1, 1);
             }
             enc.resolve_query_set(&set, 0..q, &resolve, 0);
             self.ctx.queue.submit([enc.finish()]);
@@ -675,7 +694,7 @@ impl GpuEngine {
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &self.args_bind, &[]);
             pass.set_pipeline(&self.pipes.compact_bonds);
-            pass.dispatch_workgroups((self.n as u32).div_ceil(64), 1, 1);
+            pass.dispatch_workgroups((self.n as u32).div_ceil(self.wg), 1, 1);
         }
         self.ctx.queue.submit([enc.finish()]);
         let count = self.read::<u32>(&self.bufs.ctrl, 16, 4)[0] as u64;
