@@ -21,6 +21,13 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> io::Result<()> {
 pub fn is_result_file(name: &str) -> bool {
     matches!(name, "scene.toml" | "summary.json" | "granule.csv")
         || (name.starts_with("state_") && name.ends_with(".csv"))
+        // `wetdem bench` and `wetdem stress`
+        || matches!(
+            name,
+            "bench.csv" | "bench.md" | "bench.png" | "skips.md" | "sweep.csv" | "sweep.png" | "extremes.csv"
+                | "soak.csv" | "stress.md"
+        )
+        || name.ends_with(".tmp.png")
 }
 
 fn result_files(dir: &Path) -> io::Result<Vec<PathBuf>> {

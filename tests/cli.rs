@@ -56,6 +56,35 @@ fn base_scene_is_valid() {
     assert_eq!(code, 0, "{err}");
 }
 
+/// A free wet cluster (no drum): 50 spheres of 1 mm in a ball, random velocities.
+const CLUSTER: &str = "gravity = [0.0, 0.0, 0.0]\n[time]\ndt = \"auto\"\nsteps = 200\n\
+[cluster]\ncount = 50\nd_min = 1e-3\npacking = 0.3\nspeed = 0.01\n[output]\ngranule_every = 100\n";
+
+/// A `[cluster]` scene runs, places its particles inside the ball without overlaps, wet,
+/// with the requested root-mean-square speed and no net momentum.
+#[test]
+fn a_cluster_scene_runs() {
+    let (sc, src) = wetdem::scene::parse_scene("cluster", CLUSTER, &[]).unwrap();
+    let st = wetdem::run::setup(&sc, &src).unwrap();
+    let p = &st.engine.p;
+    assert_eq!(p.len(), 50);
+    assert!(p.wet.iter().all(|&w| w));
+    let rms = (p.vel.iter().map(|v| v.length_squared()).sum::<f64>() / 50.0).sqrt();
+    assert!((rms - 0.01).abs() < 1e-12, "rms speed {rms}");
+    let momentum: glam::DVec3 = p.vel.iter().zip(&p.radius).map(|(v, r)| *v * r.powi(3)).sum();
+    assert!(momentum.length() < 1e-15, "net momentum {momentum}");
+    for i in 0..50 {
+        for j in 0..i {
+            assert!((p.pos[i] - p.pos[j]).length() >= p.radius[i] + p.radius[j], "overlap {i} {j}");
+        }
+    }
+    let d = tmp("cluster");
+    let scene = d.join("cluster.toml");
+    std::fs::write(&scene, CLUSTER).unwrap();
+    let out = wetdem().args(["run", "-q"]).arg(&scene).arg("--out").arg(d.join("run")).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 #[test]
 fn bad_inputs_exit_2_naming_the_culprit() {
     let cases: Vec<(String, &str)> = vec![
@@ -87,7 +116,12 @@ fn bad_inputs_exit_2_naming_the_culprit() {
         ("[time]\ndt = 1e-5\nsteps = 1\n".to_string(), "no particles"),
         ("[time\ndt = 1".to_string(), "s.toml:1"),
         (format!("{BASE}\n[output]\nsamples_per_rotation = 0\n"), "output.samples_per_rotation"),
+        (format!("{BASE}\n[cluster]\ncount = 10\nd_min = 1e-3\n"), "cannot be combined with [drum]"),
+        (CLUSTER.replace("packing = 0.3", "packing = 0.6"), "cluster.packing"),
+        (CLUSTER.replace("count = 50", "count = 50\nsize_ratio = 2.0"), "cluster.classes"),
+        (CLUSTER.replace("speed = 0.01", "speed = -1.0"), "cluster.speed"),
     ];
+
     for (text, want) in &cases {
         let (code, err) = check_scene(text);
         assert_eq!(code, 2, "expected exit 2 for a scene that should mention {want:?}; got {code}: {err}");
