@@ -699,8 +699,14 @@ impl Engine {
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
         let (slots, outs, flags) = (v.slots.part(base..end), v.out.part(base..end), v.flags.part(base..end));
+        // The owner's side of its row, summed here in row order while the outputs are in
+        // registers (the gather then reads only the reverse slots). `force`/`torque` are
+        // free between the drift's half kick and the gather, which completes them.
+        let (row_f, row_t) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+        let first = r.start;
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
+            let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
             for k in list.row(i) {
                 let j = list.nbr[k] as usize;
                 let fl = &mut flags[k - base];
@@ -771,7 +777,11 @@ impl Engine {
                 }
                 o.f = -f_normal * kin.n + ft;
                 o.tq = kin.n.cross(ft);
+                sf += o.f;
+                st += o.tq;
             }
+            row_f[i - first] = sf;
+            row_t[i - first] = st;
         }
     }
 
@@ -790,14 +800,10 @@ impl Engine {
         let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
         let hist = v.wall_hist.part(r.clone());
         for (k, i) in r.enumerate() {
-            let mut f = self.mass[i] * prm.gravity;
-            let mut tq = DVec3::ZERO;
-            // Unconditional sums: a test of the slot's flag per output measured slower
-            // than adding the zeros.
-            for s in list.row(i) {
-                f += out[s].f;
-                tq += out[s].tq;
-            }
+            // The row's sums from the pair pass (in `force`/`torque`), then the reverse
+            // slots: a fixed order whatever the thread partition.
+            let mut f = self.mass[i] * prm.gravity + force[k];
+            let mut tq = torque[k];
             for &s in list.reverse(i) {
                 f -= out[s as usize].f;
                 tq += out[s as usize].tq;
