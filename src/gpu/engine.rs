@@ -7,6 +7,7 @@
 
 use super::{GpuContext, GpuError};
 use crate::cpu::{Engine, Instability};
+use crate::drum::Drum;
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -106,7 +107,8 @@ pub struct GpuEngine {
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
     dt: f64,
-    omega: f64,
+    /// the drum, for its phase at a step (None without one)
+    drum: Option<Drum>,
     ids: Vec<u32>,
     /// list builds on the device
     pub builds: u64,
@@ -177,7 +179,6 @@ impl GpuEngine {
         };
         let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE).as_uvec3();
         let ncell = dims.x * dims.y * dims.z;
-        let omega = drum.map(|d| d.omega).unwrap_or(0.0);
         let params = Params {
             gravity: v4(prm.gravity, 0.0),
             contact: [prm.kn as f32, prm.kt as f32, prm.gamma_n as f32, prm.gamma_t as f32],
@@ -468,7 +469,7 @@ impl GpuEngine {
             wet,
             step: e.step,
             dt: prm.dt,
-            omega,
+            drum: drum.cloned(),
             ids: e.p.id.clone(),
             builds: 0,
         })
@@ -481,8 +482,7 @@ impl GpuEngine {
         while done < steps {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
             // Phase at the submission's first step, exact from the step count (f64).
-            self.params.drum2[1] = (self.omega * self.step as f64 * self.dt).rem_euclid(std::f64::consts::TAU) as f32;
-            self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+            self.upload_params();
             self.ctx.queue.write_buffer(&self.bufs.ctrl, 12, bytemuck::bytes_of(&0u32));
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
@@ -550,6 +550,15 @@ impl GpuEngine {
         Ok(())
     }
 
+    /// The parameters with the drum's phase at the coming submission's first step (the
+    /// drum's own `phase`, exact from the step count in f64, its starting angle included).
+    fn upload_params(&mut self) {
+        if let Some(d) = &self.drum {
+            self.params.drum2[1] = d.phase(self.step as f64 * self.dt) as f32;
+        }
+        self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+    }
+
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
     /// the device: zero workgroups unless `decide` said so). The second half kick is
     /// fused into the next step's `kick_drift`.
@@ -581,7 +590,7 @@ impl GpuEngine {
         if !self.ctx.device.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
             return Err(GpuError(format!("{} has no TIMESTAMP_QUERY", self.ctx.adapter.name)));
         }
-        let dev = &self.ctx.device;
+        let dev = self.ctx.device.clone();
         let names: Vec<&'static str> = self.step_kernels().iter().map(|k| k.0).collect();
         let mut total = vec![0.0f64; names.len()];
         let per_batch = (2048 / (2 * names.len() as u64)).max(1);
@@ -602,8 +611,7 @@ impl GpuEngine {
         let mut done = 0;
         while done < steps {
             let m = (steps - done).min(per_batch);
-            self.params.drum2[1] = (self.omega * self.step as f64 * self.dt).rem_euclid(std::f64::consts::TAU) as f32;
-            self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+            self.upload_params();
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             let kernels = self.step_kernels();
             let mut q = 0u32;
