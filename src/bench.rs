@@ -195,16 +195,10 @@ impl Prepared {
     }
 }
 
-/// Kinetic + rotational and gravitational energy (J) of particle states.
+/// Kinetic + rotational and gravitational energy (J) of the particle states.
 fn energies(e: &Engine) -> (f64, f64) {
-    let (mass, _, inv_inertia, _, _) = e.particle_constants();
-    let mut k = 0.0;
-    let mut g = 0.0;
-    for i in 0..e.len() {
-        k += 0.5 * mass[i] * e.p.vel[i].length_squared() + 0.5 / inv_inertia[i] * e.p.omega[i].length_squared();
-        g -= mass[i] * e.params.gravity.dot(e.p.pos[i]);
-    }
-    (k, g)
+    let en = e.energy_without_springs();
+    (en.kinetic + en.rotational, en.gravitational)
 }
 
 /// Run one variant over the horizon. `ctx` is taken for GPU variants and given back.
@@ -476,6 +470,14 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3e}")).unwrap_or_default()
 }
 
+impl Errors {
+    /// The error columns in table order (empty where undefined), for the CSV and the
+    /// Markdown table alike.
+    fn cells(&self) -> [String; 6] {
+        [self.pos, self.kinetic, self.energy_change, self.bonds, self.n_g, self.restitution].map(opt)
+    }
+}
+
 pub const CSV_HEADER: &str =
     "scene,variant,backend,steps_per_collision,viscous,skin,reorder_every,slots,workgroup,nudged,\
 particles,steps,wall_seconds,seconds_per_step,particle_steps_per_second,list_builds,status,refused,\
@@ -490,7 +492,7 @@ pub fn csv(rows: &[Row]) -> String {
         let e = &r.errors;
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{}",
             r.scene,
             v.label,
             match v.backend {
@@ -521,12 +523,7 @@ pub fn csv(rows: &[Row]) -> String {
                 "ok"
             },
             o.refused.is_some(),
-            opt(e.pos),
-            opt(e.kinetic),
-            opt(e.energy_change),
-            opt(e.bonds),
-            opt(e.n_g),
-            opt(e.restitution),
+            e.cells().join(","),
             o.bonds,
             o.n_g.map(|x| x.to_string()).unwrap_or_default(),
         )
@@ -554,18 +551,13 @@ pub fn markdown(rows: &[Row]) -> String {
         };
         writeln!(
             s,
-            "| {} | {} | {:.3e} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {:.3e} | {:.2} | {} | {} | {} |",
             r.scene,
             r.variant.label,
             r.particle_steps_per_second(),
             r.outcome.wall_seconds,
             r.outcome.builds,
-            opt(e.pos),
-            opt(e.kinetic),
-            opt(e.energy_change),
-            opt(e.bonds),
-            opt(e.n_g),
-            opt(e.restitution),
+            e.cells().join(" | "),
             note
         )
         .unwrap();

@@ -961,15 +961,23 @@ impl Engine {
         self.p.vel.iter().zip(&self.mass).map(|(v, m)| *m * *v).sum()
     }
 
-    /// Kinetic, rotational, elastic (springs) and gravitational energy.
-    pub fn energy(&self) -> Energy {
-        let prm = &self.params;
+    /// Kinetic, rotational and gravitational energy: the particles' states alone (valid
+    /// after a GPU engine's `download`, whose lists the CPU side does not have).
+    pub fn energy_without_springs(&self) -> Energy {
+        let g = self.params.gravity;
         let mut e = Energy::default();
         for i in 0..self.len() {
             e.kinetic += 0.5 * self.mass[i] * self.p.vel[i].length_squared();
             e.rotational += 0.5 / self.inv_inertia[i] * self.p.omega[i].length_squared();
-            e.gravitational -= self.mass[i] * prm.gravity.dot(self.p.pos[i]);
+            e.gravitational -= self.mass[i] * g.dot(self.p.pos[i]);
         }
+        e
+    }
+
+    /// Kinetic, rotational, elastic (springs) and gravitational energy.
+    pub fn energy(&self) -> Energy {
+        let prm = &self.params;
+        let mut e = self.energy_without_springs();
         for (k, s) in self.slots.iter().enumerate() {
             let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
             let delta = (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];

@@ -128,16 +128,7 @@ fn main() -> ExitCode {
         Command::Stress { quick, sweep } => {
             let (out, threads) = sweep.resolve("runs/stress");
             let opts = wetdem::stress::StressOptions { quick, out: out.clone(), force: sweep.force, threads };
-            match wetdem::stress::stress(&opts) {
-                Ok(md) => {
-                    println!("{md}\nresults in {}", out.display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(e.exit_code() as u8)
-                }
-            }
+            finish(wetdem::stress::stress(&opts).map(|md| println!("{md}")), &out)
         }
 
         Command::Bench { scenes, quick, sweep, no_gpu, adapter } => {
@@ -166,16 +157,7 @@ fn main() -> ExitCode {
                 threads,
                 gpu: (!no_gpu).then_some(adapter),
             };
-            match wetdem::bench::bench(&opts) {
-                Ok(_) => {
-                    println!("results in {}", out.display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(e.exit_code() as u8)
-                }
-            }
+            finish(wetdem::bench::bench(&opts).map(|_| ()), &out)
         }
 
         Command::Info => {
@@ -252,6 +234,20 @@ fn main() -> ExitCode {
                     })
                 }
             }
+        }
+    }
+}
+
+/// The end of `bench` and `stress`: where the results are, or the error and its exit code.
+fn finish(result: Result<(), RunError>, out: &std::path::Path) -> ExitCode {
+    match result {
+        Ok(()) => {
+            println!("results in {}", out.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(e.exit_code() as u8)
         }
     }
 }

@@ -8,7 +8,7 @@
 //! (exit 3), never NaN with exit 0. A soak runs a small wet drum for many steps and
 //! watches the liquid, the energy and the memory.
 
-use crate::bench::Prepared;
+use crate::bench::{prepare_overridden, Prepared};
 use crate::cpu::Engine;
 use crate::output;
 use crate::physics::Viscous;
@@ -68,10 +68,8 @@ fn energy_peak(pr: &Prepared, n: f64, viscous: Viscous, tcols: u64, threads: usi
 }
 
 fn kinetic(e: &Engine) -> f64 {
-    let (mass, _, inv_inertia, _, _) = e.particle_constants();
-    (0..e.len())
-        .map(|i| 0.5 * mass[i] * e.p.vel[i].length_squared() + 0.5 / inv_inertia[i] * e.p.omega[i].length_squared())
-        .sum()
+    let en = e.energy_without_springs();
+    en.kinetic + en.rotational
 }
 
 /// A run counts as blown up when its peak energy exceeds the reference's by this factor
@@ -152,56 +150,34 @@ pub struct ExtremeRow {
     pub seconds: f64,
 }
 
-/// The extreme scenes: (name, what it tests, scene text). Sizes are small so that the
+/// The extreme scenes: (name, what it tests, scene text, `--set` overrides). Sizes are small so that the
 /// whole list runs in about a minute; `scale` multiplies the particle counts.
-pub fn extreme_scenes(scale: f64) -> Vec<(String, String, String)> {
-    let n = |k: f64| ((k * scale).round() as usize).max(20);
-    let drum_bed = |count: usize, extra_bed: &str, extra: &str| {
-        format!(
-            "[material]\ngamma_n = 4e-3\ngamma_t = 4e-3\n[time]\ndt = \"auto\"\nrotations = 0.2\n{extra}\n\
-             [drum]\nfacets = 48\nfroude = 0.5\n[bed]\ncount = {count}\nd_min = 1e-3\nsize_ratio = 2.0\nclasses = 2\n\
-             fill = 0.2\nsettle_rotations = 0.2\ngranule = {}\nfree_wet = {}\n{extra_bed}\n",
-            (count / 10).max(2),
-            (count / 5).max(2),
-        )
-    };
+pub fn extreme_scenes(scale: f64) -> Vec<(String, String, String, Vec<String>)> {
+    let count = ((600.0 * scale).round() as usize).max(20);
+    // One drum bed; each extreme changes it through the `--set` overrides a user has.
+    let bed = format!(
+        "[material]\ngamma_n = 4e-3\ngamma_t = 4e-3\n[time]\ndt = \"auto\"\nrotations = 0.2\n\
+         [drum]\nfacets = 48\nfroude = 0.5\n[bed]\ncount = {count}\nd_min = 1e-3\nsize_ratio = 2.0\nclasses = 2\n\
+         fill = 0.2\nsettle_rotations = 0.2\ngranule = {}\nfree_wet = {}\n",
+        (count / 10).max(2),
+        (count / 5).max(2),
+    );
+    let sets = |s: &[&str]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let all_wet = format!("bed.free_wet={}", count - (count / 10).max(2));
     let mut v = vec![
+        ("size-ratio-10", "polydisperse bed, d_max / d_min = 10", sets(&["bed.size_ratio=10.0", "bed.classes=3"])),
         (
-            "size-ratio-10".to_string(),
-            "polydisperse bed, d_max / d_min = 10".to_string(),
-            drum_bed(n(600.0), "", "")
-                .replace("size_ratio = 2.0", "size_ratio = 10.0")
-                .replace("classes = 2", "classes = 3"),
+            "froude-1e-3",
+            "a drum turning at Fr = 1e-3 (slumping)",
+            sets(&["drum.froude=1e-3", "time.rotations=0.05", "bed.settle_rotations=0.01"]),
         ),
-        (
-            "froude-1e-3".into(),
-            "a drum turning at Fr = 1e-3 (slumping)".into(),
-            drum_bed(n(600.0), "", "")
-                .replace("froude = 0.5", "froude = 1e-3")
-                .replace("\nrotations = 0.2", "\nsteps = 20000")
-                .replace("settle_rotations = 0.2", "settle_rotations = 0.01"),
-        ),
-        (
-            "froude-2".into(),
-            "a drum turning at Fr = 2 (centrifuging)".into(),
-            drum_bed(n(600.0), "", "")
-                .replace("froude = 0.5", "froude = 2.0")
-                .replace("rotations = 0.2", "rotations = 1.0"),
-        ),
-        (
-            "all-wet".into(),
-            "every particle wet (seed + free wet = count)".into(),
-            drum_bed(n(600.0), "", "").replace(
-                &format!("free_wet = {}", (n(600.0) / 5).max(2)),
-                &format!("free_wet = {}", n(600.0) - (n(600.0) / 10).max(2)),
-            ),
-        ),
-        (
-            "packed-drum".into(),
-            "the largest fill the scene allows (bed.fill = 0.5)".into(),
-            drum_bed(n(600.0), "", "").replace("fill = 0.2", "fill = 0.5"),
-        ),
-    ];
+        ("froude-2", "a drum turning at Fr = 2 (centrifuging)", sets(&["drum.froude=2.0", "time.rotations=1.0"])),
+        ("all-wet", "every particle wet (seed + free wet = count)", vec![all_wet]),
+        ("packed-drum", "the largest fill the scene allows (bed.fill = 0.5)", sets(&["bed.fill=0.5"])),
+    ]
+    .into_iter()
+    .map(|(name, what, s)| (name.to_string(), what.to_string(), bed.clone(), s))
+    .collect::<Vec<_>>();
     // Heavy initial overlaps: 8 spheres of 1 mm, 40 % of a diameter into each other, in
     // a drum at rest; and a wet pair approaching at 0.1 m/s from a gap of 1e-12 m (the
     // lubrication force near zero gap, regularised by the asperity length).
@@ -213,17 +189,22 @@ pub fn extreme_scenes(scale: f64) -> Vec<(String, String, String)> {
         let x = -0.0021 + 0.0006 * k as f64;
         writeln!(overlap, "[[particle]]\npos = [{x:.6}, 0.0, 0.0]\nradius = 5e-4\nwet = {}", k % 2 == 0).unwrap();
     }
-    v.push(("heavy-overlap".into(), "8 spheres overlapping by 40 % of a diameter".into(), overlap));
+    v.push(("heavy-overlap".into(), "8 spheres overlapping by 40 % of a diameter".into(), overlap, Vec::new()));
     let gap = "gravity = [0.0, 0.0, 0.0]\n[material]\ngamma_n = 4e-3\ngamma_t = 4e-3\n[time]\ndt = \"auto\"\nsteps = 20000\n\
                [output]\ngranule_every = 1000\n\
                [[particle]]\npos = [-5.0000000000005e-4, 0.0, 0.0]\nvel = [0.05, 0.0, 0.0]\nradius = 5e-4\nwet = true\n\
                [[particle]]\npos = [5.0000000000005e-4, 0.0, 0.0]\nvel = [-0.05, 0.0, 0.0]\nradius = 5e-4\nwet = true\n";
-    v.push(("near-zero-gap".into(), "wet pair at 1e-12 m gap approaching at 0.1 m/s".into(), gap.to_string()));
+    v.push((
+        "near-zero-gap".into(),
+        "wet pair at 1e-12 m gap approaching at 0.1 m/s".into(),
+        gap.to_string(),
+        Vec::new(),
+    ));
     v
 }
 
 /// Run one extreme scene the way `wetdem run` does and classify the end.
-pub fn run_extreme(name: &str, what: &str, text: &str, dir: &Path, threads: usize) -> ExtremeRow {
+pub fn run_extreme(name: &str, what: &str, text: &str, sets: &[String], dir: &Path, threads: usize) -> ExtremeRow {
     let t = Instant::now();
     let row = |outcome: &str, message: String| ExtremeRow {
         name: name.into(),
@@ -232,7 +213,7 @@ pub fn run_extreme(name: &str, what: &str, text: &str, dir: &Path, threads: usiz
         message,
         seconds: t.elapsed().as_secs_f64(),
     };
-    let (scene, src) = match parse_scene(name, text, &[]) {
+    let (scene, src) = match parse_scene(name, text, sets) {
         Ok(v) => v,
         Err(e) => return row("refused", e.to_string()),
     };
@@ -375,7 +356,7 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     let tcols = if opts.quick { 300 } else { 2000 };
     let mut sweep = Vec::new();
     for (name, file, sets) in sweep_scenes() {
-        let mut pr = prepare_with(Path::new(file), &sets, opts.threads)?;
+        let mut pr = prepare_overridden(Path::new(file), &sets, opts.threads)?;
         pr.name = name.into();
         eprintln!("stress: dt sweep of {name} ({} particles) prepared in {:.1} s", pr.p.len(), pr.prepare_seconds);
         for viscous in [Viscous::Explicit, Viscous::Exponential] {
@@ -443,8 +424,8 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     // 2. Extremes.
     let mut ext = Vec::new();
     let scratch = opts.out.join("extremes");
-    for (name, what, text) in extreme_scenes(if opts.quick { 1.0 } else { 3.0 }) {
-        let r = run_extreme(&name, &what, &text, &scratch, opts.threads);
+    for (name, what, text, sets) in extreme_scenes(if opts.quick { 1.0 } else { 3.0 }) {
+        let r = run_extreme(&name, &what, &text, &sets, &scratch, opts.threads);
         eprintln!("stress: {name}: {} ({}) {:.1} s", r.outcome, r.message, r.seconds);
         ext.push(r);
     }
@@ -459,7 +440,7 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
 
     // 3. Soak.
     let steps = if opts.quick { 100_000 } else { 1_000_000 };
-    let mut pr = prepare_with(
+    let mut pr = prepare_overridden(
         Path::new("configs/quick.toml"),
         &[
             "bed.count=500".into(),
@@ -517,11 +498,6 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
         )));
     }
     Ok(md)
-}
-
-/// `bench::prepare` with scene overrides.
-pub fn prepare_with(path: &Path, sets: &[String], threads: usize) -> Result<Prepared, RunError> {
-    crate::bench::prepare_overridden(path, sets, threads)
 }
 
 /// The sweep as a Markdown table: one row per scene and viscous treatment, one column

@@ -111,10 +111,8 @@ fn the_gpu_agrees_with_the_cpu_statistically() {
     let dt = pr.t_col / 20.0;
     let (samples, every) = (10u64, 2000u64);
     let observe = |e: &wetdem::cpu::Engine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
-        let (mass, _, inv_i, _, _) = e.particle_constants();
-        let ke: f64 = (0..e.len())
-            .map(|i| 0.5 * mass[i] * e.p.vel[i].length_squared() + 0.5 / inv_i[i] * e.p.omega[i].length_squared())
-            .sum();
+        let en = e.energy_without_springs();
+        let ke = en.kinetic + en.rotational;
         let n_g = t.sample(&label_components(e.len(), bonds), &e.wet_by_id(), bonds.len()).n_g;
         [bonds.len() as f64, n_g as f64, ke]
     };

@@ -4,8 +4,9 @@
 //! keeps its liquid over a long run.
 
 use std::path::Path;
+use wetdem::bench::prepare_overridden;
 use wetdem::physics::Viscous;
-use wetdem::stress::{dt_sweep, extreme_scenes, prepare_with, run_extreme, soak, unsafe_rows};
+use wetdem::stress::{dt_sweep, extreme_scenes, run_extreme, soak, unsafe_rows};
 
 fn repo(p: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -18,7 +19,7 @@ fn repo(p: &str) -> std::path::PathBuf {
 #[test]
 fn refusal_is_on_the_safe_side_of_the_measured_boundary() {
     let sets = ["bed.count=300", "bed.granule=20", "bed.free_wet=40", "bed.settle_rotations=0.2"].map(String::from);
-    let pr = prepare_with(&repo("configs/quick.toml"), &sets, 2).unwrap();
+    let pr = prepare_overridden(&repo("configs/quick.toml"), &sets, 2).unwrap();
     let mut rows = Vec::new();
     for v in [Viscous::Explicit, Viscous::Exponential] {
         rows.extend(dt_sweep(&pr, v, &[1.6, 2.0, 3.0, 10.0], 150, 2));
@@ -43,8 +44,8 @@ fn refusal_is_on_the_safe_side_of_the_measured_boundary() {
 #[test]
 fn extreme_scenes_run_or_refuse_never_nan() {
     let dir = std::env::temp_dir().join(format!("wetdem-test-extremes-{}", std::process::id()));
-    for (name, what, text) in extreme_scenes(0.3) {
-        let r = run_extreme(&name, &what, &text, &dir, 2);
+    for (name, what, text, sets) in extreme_scenes(0.3) {
+        let r = run_extreme(&name, &what, &text, &sets, &dir, 2);
         println!("{name}: {} {}", r.outcome, r.message);
         assert!(["ran", "refused", "unstable"].contains(&r.outcome.as_str()), "{name}: {} {}", r.outcome, r.message);
         assert!(!r.message.is_empty(), "{name}: no message");
@@ -58,7 +59,7 @@ fn extreme_scenes_run_or_refuse_never_nan() {
 #[test]
 fn soak_keeps_liquid_and_stays_finite() {
     let sets = ["bed.count=200", "bed.granule=20", "bed.free_wet=40", "bed.settle_rotations=0.2"].map(String::from);
-    let pr = prepare_with(&repo("configs/quick.toml"), &sets, 1).unwrap();
+    let pr = prepare_overridden(&repo("configs/quick.toml"), &sets, 1).unwrap();
     let s = soak(&pr, 40_000, 20, 1).unwrap();
     assert_eq!(s.len(), 20);
     for x in &s {
