@@ -16,7 +16,7 @@ use crate::output;
 use crate::physics::{self, Viscous};
 use crate::run::{setup, wet_bed, RunError};
 use crate::scene::{load_scene, Scene};
-use crate::stability;
+use crate::stability::{self, StabilityInput};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use std::fmt::Write as _;
@@ -186,6 +186,17 @@ impl Prepared {
         e.threads = threads;
         e.reorder_every = reorder_every;
         e
+    }
+
+    /// MODEL.md 6's margins of this bed at `dt` (all particles counted wet when any is,
+    /// as the start-up check does for a bed that will be wetted).
+    pub fn margins(&self, dt: f64, viscous: Viscous) -> stability::Margins {
+        let all_wet = vec![true; self.p.len()];
+        let wet = if self.p.wet.iter().any(|&w| w) { &all_wet } else { &self.p.wet };
+        let s = &self.scene;
+        let input =
+            StabilityInput::new(&s.material, &s.liquid, &self.p.radius, wet, self.d_min, self.drum.is_some(), viscous);
+        stability::margins(&input, dt)
     }
 
     /// Whether MODEL.md 6's start-up check would refuse the variant's dt, and why.

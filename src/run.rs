@@ -184,20 +184,8 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     let m = &s.material;
     let l = &s.liquid;
     let d_min = 2.0 * rmin;
-    let delta0 = l.asperity * d_min;
-    let stab_input = StabilityInput {
-        radius: &particles.radius,
-        wet: &particles.wet,
-        density: m.density,
-        kn: m.kn,
-        gamma_n: m.gamma_n,
-        kt: m.kt,
-        gamma_t: m.gamma_t,
-        viscosity: l.viscosity,
-        delta0,
-        has_drum: drum.is_some(),
-        viscous: s.time.viscous,
-    };
+    let stab_input =
+        StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, drum.is_some(), s.time.viscous);
     let dt = match s.time.dt {
         Dt::Seconds(v) => v,
         Dt::Auto => stability::smallest_collision_time(&stab_input) / s.time.steps_per_collision,

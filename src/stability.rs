@@ -9,6 +9,7 @@
 //! it is exactly MODEL.md's `2 m_eff,min / c_lub,max`).
 
 use crate::physics::{self, Viscous};
+use crate::scene::{Liquid, Material};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]
@@ -78,6 +79,34 @@ pub struct StabilityInput<'a> {
     pub viscous: Viscous,
 }
 
+impl<'a> StabilityInput<'a> {
+    /// The input of a scene's material and liquid for particles of these radii and wet
+    /// flags, smallest diameter `d_min` (m).
+    pub fn new(
+        m: &Material,
+        l: &Liquid,
+        radius: &'a [f64],
+        wet: &'a [bool],
+        d_min: f64,
+        has_drum: bool,
+        viscous: Viscous,
+    ) -> StabilityInput<'a> {
+        StabilityInput {
+            radius,
+            wet,
+            density: m.density,
+            kn: m.kn,
+            gamma_n: m.gamma_n,
+            kt: m.kt,
+            gamma_t: m.gamma_t,
+            viscosity: l.viscosity,
+            delta0: l.asperity * d_min,
+            has_drum,
+            viscous,
+        }
+    }
+}
+
 fn min_max(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     it.fold(None, |acc, r| match acc {
         None => Some((r, r)),
@@ -124,16 +153,8 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);
     let tangential_index = oscillator_index(s.kt, s.gamma_t, 2.0 / 7.0 * meff_min, dt, s.viscous);
     let mut warnings = Vec::new();
-    for (name, index) in [("normal", normal_index), ("tangential", tangential_index)] {
-        if index >= INDEX_LIMIT {
-            warnings.push(format!(
-                "the {name} spring and dashpot of the smallest pair are unstable together at this dt: \
-                 (w dt)^2 + 2 c dt/m = {index:.2} >= {INDEX_LIMIT} (MODEL.md 6's separate limits do not catch this); expect energy to grow \
-                 in sticking contacts (spins first); dt <= {:.3e} s brings it below {INDEX_LIMIT}",
-                dt * (0.9 * INDEX_LIMIT / index).sqrt()
-            ));
-        }
-    }
+    // An index at or above INDEX_LIMIT is refused (`refusal`); with allow_unstable the
+    // run records that refusal's message as its warning.
     if steps_per_collision < 10.0 {
         warnings.push(format!(
             "a collision of the smallest pair spans only {steps_per_collision:.2} steps (t_col = {collision_time:.3e} s, dt = {dt:.3e} s); \

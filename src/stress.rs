@@ -14,7 +14,7 @@ use crate::output;
 use crate::physics::Viscous;
 use crate::run::{execute, BackendChoice, RunError, RunOptions};
 use crate::scene::{parse_scene, Dt};
-use crate::stability::{self, StabilityInput};
+use crate::stability;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -113,29 +113,6 @@ pub fn dt_sweep(pr: &Prepared, viscous: Viscous, ns: &[f64], tcols: u64, threads
 /// on the unsafe side of the measured boundary there.
 pub fn unsafe_rows(rows: &[SweepRow]) -> Vec<&SweepRow> {
     rows.iter().filter(|r| r.refused.is_none() && !r.stable()).collect()
-}
-
-impl Prepared {
-    /// MODEL.md 6's margins of this bed at `dt` (all particles counted wet when any is).
-    pub fn margins(&self, dt: f64, viscous: Viscous) -> stability::Margins {
-        let m = &self.scene.material;
-        let all_wet = vec![true; self.p.len()];
-        let wet = if self.p.wet.iter().any(|&w| w) { &all_wet } else { &self.p.wet };
-        let stab = StabilityInput {
-            radius: &self.p.radius,
-            wet,
-            density: m.density,
-            kn: m.kn,
-            gamma_n: m.gamma_n,
-            kt: m.kt,
-            gamma_t: m.gamma_t,
-            viscosity: self.scene.liquid.viscosity,
-            delta0: self.scene.liquid.asperity * self.d_min,
-            has_drum: self.drum.is_some(),
-            viscous,
-        };
-        stability::margins(&stab, dt)
-    }
 }
 
 /// How an extreme scene ended.
