@@ -3,7 +3,7 @@
 // creation by override constants (WET, DRUM, K) rather than by run-time branches.
 //
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells ->
-// scatter -> build] (indirect: zero workgroups unless some particle moved half
+// scatter -> build -> commit] (indirect: zero workgroups unless some particle moved half
 // the skin) -> [bond_update -> bond_count] (WET) -> forces (gather per particle, walls,
 // gravity); the second half kick is fused into the next step's kick_drift (and a
 // submission ends with `kick`). No float atomics: forces are gathered per particle from
@@ -47,17 +47,21 @@ struct Params {
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> props: array<vec4<f32>>;      // mass, liquid, wall gn, wall gt
 // ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
-// 2 overflowed lists, 3 step within submission, 13 builds, 14 current list half
+// 2 overflowed lists, 3 step within submission, 4 compacted bonds, 13 builds
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
 @group(0) @binding(11) var<storage, read_write> cell_items: array<u32>;
-// The lists are double: halves 0 and 1, `ctrl[14]` the current one; a rebuild writes the
-// other half from the current and flips (no copy).
+// The lists, K slots a particle: a slot holds j (bits 0-29) and the pair's CONTACT and
+// BOND flags (bits 30, 31). A rebuild writes the new_ arrays from the current ones and
+// `commit` copies them back: two arrays of one list, not one of two, so that no binding
+// is larger than one list's springs (16 K bytes a particle).
 @group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
 @group(0) @binding(14) var<storage, read_write> hist: array<vec4<f32>>;  // spring xyz, bond liquid
-@group(0) @binding(15) var<storage, read_write> flags: array<u32>;      // 1 contact, 2 bond
+@group(0) @binding(15) var<storage, read_write> new_count: array<u32>;
+@group(0) @binding(16) var<storage, read_write> new_nbr: array<u32>;
+@group(0) @binding(17) var<storage, read_write> new_hist: array<vec4<f32>>;
 @group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
 @group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<f32>>; // 4 per particle: xi, wall id (bits)
 // The rebuild's indirect dispatch sizes (particles, cells, one group), written by
@@ -68,25 +72,18 @@ struct Params {
 // whatever order the invocations reach them (the host sorts); ctrl[4] counts them.
 @group(1) @binding(1) var<storage, read_write> bond_out: array<u32>;
 
-const CONTACT: u32 = 1u;
-const BOND: u32 = 2u;
+const CONTACT: u32 = 0x40000000u;
+const BOND: u32 = 0x80000000u;
+const JMASK: u32 = 0x3fffffffu;
 const NO_WALL: u32 = 0xffffffffu;
 
 fn n_particles() -> u32 {
     return P.dims.w;
 }
 
-fn current_half() -> u32 {
-    return atomicLoad(&ctrl[14]);
-}
-
-// First slot of particle i's row in a half of the lists, and its count's index.
-fn row_base(i: u32, half: u32) -> u32 {
-    return (half * n_particles() + i) * K;
-}
-
-fn count_index(i: u32, half: u32) -> u32 {
-    return half * n_particles() + i;
+// First slot of particle i's row.
+fn row_base(i: u32) -> u32 {
+    return i * K;
 }
 
 // ---- integration ----
@@ -157,7 +154,6 @@ fn decide() {
         cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
         one = 1u;
         atomicAdd(&ctrl[13], 1u);
-        atomicXor(&ctrl[14], 1u);
     }
     args[0] = groups;
     args[1] = 1u;
@@ -303,12 +299,11 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         }
     }
     // Existing bonds stay listed until they break.
-    let new_half = current_half();
-    let base = row_base(i, new_half ^ 1u);
-    let new_base = row_base(i, new_half);
-    let old_n = nbr_count[count_index(i, new_half ^ 1u)];
+    let base = row_base(i);
+    let old_n = nbr_count[i];
     for (var q = 0u; q < old_n; q++) {
-        if ((flags[base + q] & BOND) != 0u && !insert_sorted(&list, &n, nbr[base + q])) {
+        let s = nbr[base + q];
+        if ((s & BOND) != 0u && !insert_sorted(&list, &n, s & JMASK)) {
             overflow = true;
         }
     }
@@ -319,24 +314,39 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     var o = 0u;
     for (var k = 0u; k < n; k++) {
         let j = list[k];
-        while (o < old_n && nbr[base + o] < j) {
+        while (o < old_n && (nbr[base + o] & JMASK) < j) {
             o += 1u;
         }
-        nbr[new_base + k] = j;
-        if (o < old_n && nbr[base + o] == j) {
-            hist[new_base + k] = hist[base + o];
-            flags[new_base + k] = flags[base + o];
+        if (o < old_n && (nbr[base + o] & JMASK) == j) {
+            new_nbr[base + k] = nbr[base + o];
+            new_hist[base + k] = hist[base + o];
         } else {
-            hist[new_base + k] = vec4<f32>(0.0);
-            flags[new_base + k] = 0u;
+            new_nbr[base + k] = j;
+            new_hist[base + k] = vec4<f32>(0.0);
         }
     }
-    nbr_count[count_index(i, new_half)] = n;
+    new_count[i] = n;
     refp[i] = pos[i];
     // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
     let ncell = P.dims.x * P.dims.y * P.dims.z;
     for (var c = i; c <= ncell; c += n_particles()) {
         atomicStore(&cell_count[c], 0u);
+    }
+}
+
+// The rebuilt rows become the current ones (after every row was built from the old).
+@compute @workgroup_size(WG)
+fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let base = row_base(i);
+    let n = new_count[i];
+    nbr_count[i] = n;
+    for (var k = 0u; k < n; k++) {
+        nbr[base + k] = new_nbr[base + k];
+        hist[base + k] = new_hist[base + k];
     }
 }
 
@@ -348,16 +358,16 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!WET || i >= n_particles() || props[i].y == 0.0) {
         return;
     }
-    let base = row_base(i, current_half());
+    let base = row_base(i);
     let p = pos[i];
-    for (var k = 0u; k < nbr_count[count_index(i, current_half())]; k++) {
-        let j = nbr[base + k];
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        var f = nbr[base + k];
+        let j = f & JMASK;
         let q = pos[j];
         if (props[j].y == 0.0) {
             continue;
         }
         let delta = length(q.xyz - p.xyz) - p.w - q.w;
-        var f = flags[base + k];
         let vb = hist[base + k].w;
         if ((f & BOND) != 0u) {
             if (vb > 0.0 && delta > rupture_distance(P.liquid.z, vb)) {
@@ -368,7 +378,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
             f |= BOND;
             hist[base + k].w = 0.0;
         }
-        flags[base + k] = f;
+        nbr[base + k] = f;
     }
 }
 
@@ -379,9 +389,9 @@ fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     var c = 0u;
-    let base = row_base(i, current_half());
-    for (var k = 0u; k < nbr_count[count_index(i, current_half())]; k++) {
-        c += select(0u, 1u, (flags[base + k] & BOND) != 0u);
+    let base = row_base(i);
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        c += select(0u, 1u, (nbr[base + k] & BOND) != 0u);
     }
     nbonds[i] = c;
 }
@@ -432,19 +442,18 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     let mass = props[i].x;
     var f = mass * P.gravity.xyz;
     var tq = vec3<f32>(0.0);
-    let half_now = current_half();
-    let base = row_base(i, half_now);
+    let base = row_base(i);
     let kn = P.contact.x;
-    for (var k = 0u; k < nbr_count[count_index(i, half_now)]; k++) {
-        let j = nbr[base + k];
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        var fl = nbr[base + k];
+        let j = fl & JMASK;
         let pj = pos[j];
-        var fl = flags[base + k];
         let bonded = (fl & BOND) != 0u;
         let dd = pj.xyz - pi.xyz;
         let rsum = pi.w + pj.w;
         if (dot(dd, dd) >= rsum * rsum && !bonded) {
             if ((fl & CONTACT) != 0u) {
-                flags[base + k] = fl & ~CONTACT;
+                nbr[base + k] = fl & ~CONTACT;
                 hist[base + k] = vec4<f32>(0.0, 0.0, 0.0, hist[base + k].w);
             }
             continue;
@@ -497,7 +506,7 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
             f_normal += c_lub_eff * kin.vn;
         }
         hist[base + k] = h;
-        flags[base + k] = fl;
+        nbr[base + k] = fl;
         f += -f_normal * kin.n + ft;
         tq += cross(kin.n, ft);
     }
@@ -601,11 +610,11 @@ fn compact_bonds(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
-    let half_now = current_half();
-    let base = row_base(i, half_now);
-    for (var k = 0u; k < nbr_count[count_index(i, half_now)]; k++) {
-        let j = nbr[base + k];
-        if (j > i && (flags[base + k] & BOND) != 0u) {
+    let base = row_base(i);
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        let s = nbr[base + k];
+        let j = s & JMASK;
+        if (j > i && (s & BOND) != 0u) {
             let at = atomicAdd(&ctrl[4], 1u);
             bond_out[2u * at] = i;
             bond_out[2u * at + 1u] = j;

@@ -41,6 +41,7 @@ struct Pipelines {
     scan_cells: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
     build: wgpu::ComputePipeline,
+    commit: wgpu::ComputePipeline,
     bond_update: wgpu::ComputePipeline,
     bond_count: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
@@ -233,11 +234,27 @@ impl GpuEngine {
             rows[j as usize].insert(i, (v4(-xi, vb), fl));
         }
         let ku = k as usize;
-        // Two halves (the current list and the next), the CPU's rows in half 0.
-        let mut nbr = vec![0u32; 2 * n * ku];
-        let mut hist = vec![[0f32; 4]; 2 * n * ku];
-        let mut flags = vec![0u32; 2 * n * ku];
-        let mut count = vec![0u32; 2 * n];
+        // The largest binding is one list's springs, 16 K bytes a particle.
+        let largest = 16 * (n * ku) as u64;
+        let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
+        if largest > limit {
+            return Err(GpuError(format!(
+                "{n} particles x {k} slots need {} MiB in one binding (16 bytes a slot); {} allows {} MiB: \
+                 lower numerics.gpu_slots to {} or run at most {} particles",
+                largest >> 20,
+                ctx.adapter.name,
+                limit >> 20,
+                (limit / (16 * n as u64)).clamp(8, 64),
+                limit / (16 * ku as u64)
+            )));
+        }
+        if n >= 1 << 30 {
+            return Err(GpuError(format!("{n} particles: the GPU lists index at most 2^30")));
+        }
+        // The CPU's rows as the current list; a slot is j with the flags in bits 30-31.
+        let mut nbr = vec![0u32; n * ku];
+        let mut hist = vec![[0f32; 4]; n * ku];
+        let mut count = vec![0u32; n];
         for (i, row) in rows.iter().enumerate() {
             if row.len() > ku {
                 return Err(GpuError(format!(
@@ -247,9 +264,8 @@ impl GpuEngine {
                 )));
             }
             for (q, (&j, &(h, f))) in row.iter().enumerate() {
-                nbr[i * ku + q] = j;
+                nbr[i * ku + q] = j | (f << 30);
                 hist[i * ku + q] = h;
-                flags[i * ku + q] = f;
             }
             count[i] = row.len() as u32;
         }
@@ -287,19 +303,13 @@ impl GpuEngine {
         let nbr_count_b = init("nbr_count", bytemuck::cast_slice(&count));
         let nbr_b = init("nbr", bytemuck::cast_slice(&nbr));
         let hist_b = init("hist", &b(&hist));
-        let flags_b = init("flags", bytemuck::cast_slice(&flags));
+        let new_count_b = zeros("new_count", 4 * n as u64);
+        let new_nbr_b = zeros("new_nbr", 4 * (n * ku) as u64);
+        let new_hist_b = zeros("new_hist", 16 * (n * ku) as u64);
         let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
         let wall_b = init("wall_hist", &b(&wall));
-        let max_binding = ctx.adapter.max_storage_binding_bytes;
-        if 32 * (n * ku) as u64 > max_binding {
-            return Err(GpuError(format!(
-                "{n} particles x {k} slots need {} MiB in one binding; the adapter allows {} MiB (fewer slots or particles)",
-                (32 * n * ku) >> 20,
-                max_binding >> 20
-            )));
-        }
-        // Bindings 0..=15, 20, 21 (16-19 are free).
-        let numbers: Vec<u32> = (0..16).chain([20, 21]).collect();
+        // Bindings 0..=17, 20, 21 (18 and 19 are free).
+        let numbers: Vec<u32> = (0..18).chain([20, 21]).collect();
         let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
             .iter()
             .map(|&binding| wgpu::BindGroupLayoutEntry {
@@ -335,7 +345,9 @@ impl GpuEngine {
             &nbr_count_b,
             &nbr_b,
             &hist_b,
-            &flags_b,
+            &new_count_b,
+            &new_nbr_b,
+            &new_hist_b,
             &nbonds_b,
             &wall_b,
         ];
@@ -420,6 +432,7 @@ impl GpuEngine {
             scan_cells: make("scan_cells"),
             scatter: make("scatter"),
             build: make("build"),
+            commit: make("commit"),
             bond_update: make("bond_update"),
             bond_count: make("bond_count"),
             forces: make("forces"),
@@ -445,7 +458,9 @@ impl GpuEngine {
             _device_only: vec![
                 nbr_count_b,
                 nbr_b,
-                flags_b,
+                new_count_b,
+                new_nbr_b,
+                new_hist_b,
                 refp_b,
                 props_b,
                 cell_count,
@@ -572,6 +587,7 @@ impl GpuEngine {
             ("scan_cells", &p.scan_cells, Dispatch::Indirect(24)),
             ("scatter", &p.scatter, Dispatch::Indirect(0)),
             ("build", &p.build, Dispatch::Indirect(0)),
+            ("commit", &p.commit, Dispatch::Indirect(0)),
         ];
         if self.wet {
             v.push(("bond_update", &p.bond_update, g));
