@@ -4,13 +4,15 @@
 //!
 //! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
-//! from that same state. `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
+//! from that same state (the f64 kernels too, where the adapter has SHADER_F64; in f64
+//! a binding holds half as many particles). `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
+
 //! neighbour slots, default 16) set the two list knobs. After the table, the GPU time
 //! of each kernel from timestamp queries (one pass a kernel, `GpuEngine::profile`) over
 //! the same number of steps, per size.
 
 use std::time::Instant;
-use wetdem::gpu::engine::GpuEngine;
+use wetdem::gpu::engine::{GpuEngine, GpuOptions};
 use wetdem::gpu::{AdapterChoice, GpuContext};
 use wetdem::scene;
 
@@ -18,10 +20,11 @@ fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
     println!(
-        "| particles | settle steps | timed steps | CPU 2 threads | GPU ({}) | GPU / CPU | GPU list builds |",
+        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f64 |",
         adapter_name()
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+
     let mut profiles = Vec::new();
     for n in sizes {
         let (settle, steps) = match n {
@@ -52,15 +55,27 @@ fn main() {
         // 16 slots hold a dry monodisperse bed (at most 12 neighbours within contact
         // range plus skin) and keep 200 000 particles inside lavapipe's 128 MiB binding.
         let slots = std::env::var("SLOTS").ok().and_then(|s| s.parse().ok()).unwrap_or(16);
+        // The f64 kernels on the same state, where the adapter has SHADER_F64.
+        let g64 = GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, true)
+            .ok()
+            .and_then(|c| GpuEngine::with_options(c, e, &GpuOptions { slots, f64: true, ..Default::default() }).ok())
+            .map(|mut g| {
+                g.run(20).expect("gpu f64 warm-up");
+                let t = Instant::now();
+                g.run(steps).expect("gpu f64 run");
+                n as f64 * steps as f64 / t.elapsed().as_secs_f64()
+            });
         let mut gpu = GpuEngine::new(ctx, e, slots).expect("gpu engine");
         gpu.run(20).expect("gpu warm-up");
         let t = Instant::now();
         gpu.run(steps).expect("gpu run");
         let g = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
+
         let t = Instant::now();
         e.run(steps).expect("cpu run");
         let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
-        println!("| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} |", g / c, gpu.builds);
+        let f64_cell = g64.map(|x| format!("{x:.3e}")).unwrap_or("(no SHADER_F64)".into());
+        println!("| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {f64_cell} |", g / c, gpu.builds);
         let b0 = gpu.builds;
         match gpu.profile(steps) {
             Ok(times) => profiles.push((n, steps, times, b0)),

@@ -2,25 +2,25 @@
 // (Appended to laws.wgsl when the module is built.)
 
 struct Case {
-    ri: vec4<f32>, rj: vec4<f32>, vi: vec4<f32>, vj: vec4<f32>, wi: vec4<f32>, wj: vec4<f32>,
-    xi: vec4<f32>,
+    ri: vec4<real>, rj: vec4<real>, vi: vec4<real>, vj: vec4<real>, wi: vec4<real>, wj: vec4<real>,
+    xi: vec4<real>,
     // radius_i, radius_j, mass_i, mass_j
-    a: vec4<f32>,
+    a: vec4<real>,
     // kn, kt, gamma_n, gamma_t
-    b: vec4<f32>,
+    b: vec4<real>,
     // mu, dt, kappa, theta
-    c: vec4<f32>,
+    c: vec4<real>,
     // vb, lambda_c, viscosity, delta0
-    d: vec4<f32>,
+    d: vec4<real>,
 }
 
 struct Result {
-    n: vec4<f32>,      // n, delta
-    ut: vec4<f32>,     // ut, vn
-    ft: vec4<f32>,     // tangential force, normal contact force
-    xi: vec4<f32>,     // new spring, capillary force
-    e: vec4<f32>,      // effective damping (explicit, exponential), rupture distance, lambda
-    f: vec4<f32>,      // lubrication coefficient, bond volume (1 and 2 bonds), effective mass
+    n: vec4<real>,      // n, delta
+    ut: vec4<real>,     // ut, vn
+    ft: vec4<real>,     // tangential force, normal contact force
+    xi: vec4<real>,     // new spring, capillary force
+    e: vec4<real>,      // effective damping (explicit, exponential), rupture distance, lambda
+    f: vec4<real>,      // lubrication coefficient, bond volume (1 and 2 bonds), effective mass
 }
 
 @group(0) @binding(0) var<storage, read> cases: array<Case>;
@@ -49,11 +49,11 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     let fc = capillary_force(c.c.z, rg, kin.delta, lambda, d_rupt);
     let lub = lubrication_coefficient(rg, c.d.z, kin.delta, c.d.w);
     results[k] = Result(
-        vec4<f32>(kin.n, kin.delta),
-        vec4<f32>(kin.ut, kin.vn),
-        vec4<f32>(t.ft, fnc),
-        vec4<f32>(t.xi, fc),
-        vec4<f32>(effective_damping(c.b.z, meff, c.c.y, false), gn, d_rupt, lambda),
-        vec4<f32>(lub, bond_volume(vb * 0.5, 1u, vb * 0.5, 1u), bond_volume(vb, 2u, vb, 2u), meff),
+        vec4<real>(kin.n, kin.delta),
+        vec4<real>(kin.ut, kin.vn),
+        vec4<real>(t.ft, fnc),
+        vec4<real>(t.xi, fc),
+        vec4<real>(effective_damping(c.b.z, meff, c.c.y, false), gn, d_rupt, lambda),
+        vec4<real>(lub, bond_volume(vb * 0.5, 1u, vb * 0.5, 1u), bond_volume(vb, 2u, vb, 2u), meff),
     );
 }

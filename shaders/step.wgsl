@@ -1,6 +1,8 @@
 // The GPU engine's step, one entry point per phase (appended to laws.wgsl when the module
-// is built). f32, positions relative to the drum centre. Specialised at pipeline
-// creation by override constants (WET, DRUM, K) rather than by run-time branches.
+// is built). In `real` (f32, or f64 where the adapter has SHADER_F64: the prelude file
+// real_f32.wgsl or real_f64.wgsl, chosen at start-up), positions relative to the drum
+// centre. Specialised at pipeline creation by override constants (WET, DRUM, K) rather
+// than by run-time branches.
 //
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells ->
 // scatter -> build -> commit] (indirect: zero workgroups unless some particle moved half
@@ -19,33 +21,34 @@ override CLAMP_NORMAL: bool = false;
 override EXPONENTIAL: bool = true;
 
 struct Params {
-    gravity: vec4<f32>,     // xyz
+    gravity: vec4<real>,     // xyz
     // kn, kt, gamma_n, gamma_t
-    contact: vec4<f32>,
+    contact: vec4<real>,
     // friction, kappa, theta, viscosity
-    liquid: vec4<f32>,
+    liquid: vec4<real>,
     // delta0, lambda_c, dt, half skin^2
-    misc: vec4<f32>,
+    misc: vec4<real>,
     // drum: apothem, half chord, half length, facet angle
-    drum: vec4<f32>,
+    drum: vec4<real>,
     // drum: omega, phase at the submission's first step, omega*dt, circle radius^2
-    drum2: vec4<f32>,
+    drum2: vec4<real>,
     // grid origin xyz, cell size
-    grid: vec4<f32>,
-    // grid dims xyz, number of particles
-    dims: vec4<u32>,
+    grid: vec4<real>,
     // unused, skin, unused, unused
-    reach: vec4<f32>,
+    reach: vec4<real>,
+    // grid dims xyz, number of particles (last: the same offsets in f32 and f64)
+    dims: vec4<u32>,
 }
 
+
 @group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;    // xyz, radius
-@group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;    // xyz, 1/m
-@group(0) @binding(3) var<storage, read_write> omg: array<vec4<f32>>;    // xyz, 1/I
-@group(0) @binding(4) var<storage, read_write> frc: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> trq: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> refp: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read> props: array<vec4<f32>>;      // mass, liquid, wall gn, wall gt
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;    // xyz, radius
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;    // xyz, 1/m
+@group(0) @binding(3) var<storage, read_write> omg: array<vec4<real>>;    // xyz, 1/I
+@group(0) @binding(4) var<storage, read_write> frc: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read_write> refp: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read> props: array<vec4<real>>;      // mass, liquid, wall gn, wall gt
 // ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
 // 2 overflowed lists, 3 step within submission, 4 compacted bonds, 13 builds
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
@@ -58,12 +61,16 @@ struct Params {
 // is larger than one list's springs (16 K bytes a particle).
 @group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
-@group(0) @binding(14) var<storage, read_write> hist: array<vec4<f32>>;  // spring xyz, bond liquid
+@group(0) @binding(14) var<storage, read_write> hist: array<vec4<real>>;  // spring xyz, bond liquid
 @group(0) @binding(15) var<storage, read_write> new_count: array<u32>;
 @group(0) @binding(16) var<storage, read_write> new_nbr: array<u32>;
-@group(0) @binding(17) var<storage, read_write> new_hist: array<vec4<f32>>;
+@group(0) @binding(17) var<storage, read_write> new_hist: array<vec4<real>>;
 @group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
-@group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<f32>>; // 4 per particle: xi, wall id (bits)
+@group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<real>>; // 4 per particle: xi, wall index
+// The drum's turn, from the host in f64: (cos, sin) of its phase at step s of the
+// submission at index s, and of facet k's angle in the drum at TURN_FACETS + k; a facet's
+// normal is their product, so the kernels need no sine or cosine.
+@group(0) @binding(18) var<storage, read> turn: array<vec2<real>>;
 // The rebuild's indirect dispatch sizes (particles, cells, one group), written by
 // `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
 // the buffer is never storage and indirect in the same dispatch.
@@ -75,7 +82,10 @@ struct Params {
 const CONTACT: u32 = 0x40000000u;
 const BOND: u32 = 0x80000000u;
 const JMASK: u32 = 0x3fffffffu;
-const NO_WALL: u32 = 0xffffffffu;
+// A wall spring's w: the wall's index (facets, then the two end planes), or NO_WALL.
+const NO_WALL: real = -1.0;
+// Where the facets' own angles start in `turn`.
+const TURN_FACETS: u32 = 256u;
 
 fn n_particles() -> u32 {
     return P.dims.w;
@@ -107,17 +117,17 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
         // The previous step's second half kick, except at a submission's first step (the
         // previous submission ended with `kick`); two separate adds, as unfused.
         if (atomicLoad(&ctrl[3]) > 0u) {
-            v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
-            w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+            v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+            w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
         }
-        v = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
-        w = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+        v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+        w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
         let p = pos[i];
         let dx = dt * v.xyz;
         let x = p.xyz + dx;
         vel[i] = v;
         omg[i] = w;
-        pos[i] = vec4<f32>(x, p.w);
+        pos[i] = vec4<real>(x, p.w);
         var code = 0u;
         // NaN compares false with everything.
         if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
@@ -132,7 +142,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
         }
         let m = x - refp[i].xyz;
         // Non-negative floats order like their bits.
-        atomicMax(&moved_max, bitcast<u32>(dot(m, m)));
+        atomicMax(&moved_max, bitcast<u32>(f32(dot(m, m))));
     }
     workgroupBarrier();
     if (li == 0u) {
@@ -143,7 +153,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
 // One thread: whether to rebuild, as indirect dispatch arguments.
 @compute @workgroup_size(1)
 fn decide() {
-    let moved2 = bitcast<f32>(atomicLoad(&ctrl[0]));
+    let moved2 = real(bitcast<f32>(atomicLoad(&ctrl[0])));
     atomicStore(&ctrl[0], 0u);
     atomicAdd(&ctrl[3], 1u);
     var groups = 0u;
@@ -168,7 +178,7 @@ fn decide() {
 
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 
-fn cell_coord(x: vec3<f32>) -> vec3<u32> {
+fn cell_coord(x: vec3<real>) -> vec3<u32> {
     let c = (x - P.grid.xyz) / P.grid.w;
     let d = P.dims.xyz;
     return vec3<u32>(clamp(vec3<i32>(floor(c)), vec3<i32>(0), vec3<i32>(d) - vec3<i32>(1)));
@@ -241,7 +251,7 @@ fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
 // so the only pairs that interact farther apart are existing bonds, which `build`
 // keeps from the old rows until they break. (Listing every wet pair within its largest
 // rupture distance instead needs about 100 slots a particle in a dense wet bed.)
-fn cutoff(i: u32, j: u32) -> f32 {
+fn cutoff(i: u32, j: u32) -> real {
     return pos[i].w + pos[j].w + P.reach.y;
 }
 
@@ -322,7 +332,7 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
             new_hist[base + k] = hist[base + o];
         } else {
             new_nbr[base + k] = j;
-            new_hist[base + k] = vec4<f32>(0.0);
+            new_hist[base + k] = vec4<real>(0.0);
         }
     }
     new_count[i] = n;
@@ -399,35 +409,35 @@ fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
 // ---- forces: pairs (gathered), walls, gravity, second half kick ----
 
 struct WallForce {
-    f: vec3<f32>,
-    t: vec3<f32>,
+    f: vec3<real>,
+    t: vec3<real>,
 }
 
-fn wall_contact(i: u32, wall: u32, n: vec3<f32>, delta: f32, x: vec3<f32>, v: vec3<f32>, w: vec3<f32>,
-                radius: f32, out_slot: u32) -> WallForce {
+fn wall_contact(i: u32, wall: u32, n: vec3<real>, delta: real, x: vec3<real>, v: vec3<real>, w: vec3<real>,
+                radius: real, out_slot: u32) -> WallForce {
     let lever = radius * n;
     let cp = x + lever;
     let omega = P.drum2.x;
-    let vw = vec3<f32>(omega * cp.z, 0.0, -omega * cp.x);
+    let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
     let u = (v + cross(w, lever)) - vw;
     let vn = dot(u, n);
     let ut = u - vn * n;
     let pr = props[i];
     let fnc = normal_contact_force(P.contact.x, pr.z, delta, vn, CLAMP_NORMAL);
     // The spring of this wall from the previous step, if any.
-    var old = vec3<f32>(0.0);
+    var old = vec3<real>(0.0);
     for (var q = 0u; q < 4u; q++) {
         let h = wall_hist[i * 4u + q];
-        if (bitcast<u32>(h.w) == wall) {
+        if (h.w == real(wall)) {
             old = h.xyz;
         }
     }
     let t = tangential_force(old, ut, n, P.misc.z, P.contact.y, pr.w, P.liquid.x, fnc);
-    wall_hist_next[out_slot] = vec4<f32>(t.xi, bitcast<f32>(wall));
+    wall_hist_next[out_slot] = vec4<real>(t.xi, real(wall));
     return WallForce(-fnc * n + t.ft, cross(lever, t.ft));
 }
 
-var<private> wall_hist_next: array<vec4<f32>, 4>;
+var<private> wall_hist_next: array<vec4<real>, 4>;
 
 @compute @workgroup_size(WG)
 fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -441,7 +451,7 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     let wi = omg[i];
     let mass = props[i].x;
     var f = mass * P.gravity.xyz;
-    var tq = vec3<f32>(0.0);
+    var tq = vec3<real>(0.0);
     let base = row_base(i);
     let kn = P.contact.x;
     for (var k = 0u; k < nbr_count[i]; k++) {
@@ -454,23 +464,23 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         if (dot(dd, dd) >= rsum * rsum && !bonded) {
             if ((fl & CONTACT) != 0u) {
                 nbr[base + k] = fl & ~CONTACT;
-                hist[base + k] = vec4<f32>(0.0, 0.0, 0.0, hist[base + k].w);
+                hist[base + k] = vec4<real>(0.0, 0.0, 0.0, hist[base + k].w);
             }
             continue;
         }
         let kin = pair_kinematics(pi.xyz, pj.xyz, vi.xyz, vel[j].xyz, wi.xyz, omg[j].xyz, pi.w, pj.w);
         let meff = effective_mass(mass, props[j].x);
         var h = hist[base + k];
-        var f_normal = 0.0;
-        var ft = vec3<f32>(0.0);
-        var c_lub = 0.0;
-        var c_lub_eff = 0.0;
+        var f_normal: real = 0.0;
+        var ft = vec3<real>(0.0);
+        var c_lub: real = 0.0;
+        var c_lub_eff: real = 0.0;
         let rg = sqrt(pi.w * pj.w);
         if (WET && bonded && P.liquid.w > 0.0) {
             c_lub = lubrication_coefficient(rg, P.liquid.w, kin.delta, P.misc.x);
         }
         if (kin.delta < 0.0) {
-            var gn: f32;
+            var gn: real;
             if (c_lub > 0.0 && EXPONENTIAL) {
                 let c = P.contact.z + c_lub;
                 let ce = effective_damping(c, meff, dt, true);
@@ -484,12 +494,12 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
             let gt = effective_damping(P.contact.w, 2.0 / 7.0 * meff, dt, EXPONENTIAL);
             let t = tangential_force(h.xyz, kin.ut, kin.n, dt, P.contact.y, gt, P.liquid.x, fnc);
             ft = t.ft;
-            h = vec4<f32>(t.xi, h.w);
+            h = vec4<real>(t.xi, h.w);
             fl |= CONTACT;
             f_normal += fnc;
         } else {
             fl &= ~CONTACT;
-            h = vec4<f32>(0.0, 0.0, 0.0, h.w);
+            h = vec4<real>(0.0, 0.0, 0.0, h.w);
             if (c_lub > 0.0) {
                 c_lub_eff = effective_damping(c_lub, meff, dt, EXPONENTIAL);
             }
@@ -518,25 +528,31 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         let half_chord = P.drum.y;
         let half_len = P.drum.z;
         let dphi = P.drum.w;
-        let phase = P.drum2.y + f32(atomicLoad(&ctrl[3])) * P.drum2.z;
+        let s_now = atomicLoad(&ctrl[3]);
+        let phase = P.drum2.y + real(s_now) * P.drum2.z;
+        let rot = turn[s_now];
         var nw = 0u;
         let reach = apothem - radius;
         if (reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach) {
-            let psi = atan2(-x.z, x.x);
+            // Only to pick the facet (its neighbours are tried too): f32 is enough.
+            let psi = real(atan2(f32(-x.z), f32(x.x)));
             var rel = psi - phase;
             rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
             let nf = i32(round(6.283185307179586 / dphi));
             let k0 = min(i32(rel / dphi), nf - 1);
             for (var dk = -1; dk <= 1; dk++) {
                 let k = u32(((k0 + dk) % nf + nf) % nf);
-                let a = (f32(k) + 0.5) * dphi + phase;
-                let o = vec3<f32>(cos(a), 0.0, -sin(a));
-                let tg = vec3<f32>(-sin(a), 0.0, -cos(a));
+                let fk = turn[TURN_FACETS + k];
+                let ca = fk.x * rot.x - fk.y * rot.y;
+                let sa = fk.y * rot.x + fk.x * rot.y;
+                let o = vec3<real>(ca, 0.0, -sa);
+                let tg = vec3<real>(-sa, 0.0, -ca);
+
                 let s = x.x * tg.x + x.z * tg.z;
                 let depth = apothem - (x.x * o.x + x.z * o.z);
                 let off = s - clamp(s, -half_chord, half_chord);
-                var delta: f32;
-                var n: vec3<f32>;
+                var delta: real;
+                var n: vec3<real>;
                 if (off == 0.0) {
                     delta = depth - radius;
                     n = o;
@@ -555,14 +571,14 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         let dp = half_len - x.y - radius;
         if (dp < 0.0 && nw < 4u) {
-            let wf = wall_contact(i, u32(nf_of(dphi)), vec3<f32>(0.0, 1.0, 0.0), dp, x, vi.xyz, wi.xyz, radius, nw);
+            let wf = wall_contact(i, u32(nf_of(dphi)), vec3<real>(0.0, 1.0, 0.0), dp, x, vi.xyz, wi.xyz, radius, nw);
             f += wf.f;
             t += wf.t;
             nw += 1u;
         }
         let dm = half_len + x.y - radius;
         if (dm < 0.0 && nw < 4u) {
-            let wf = wall_contact(i, u32(nf_of(dphi)) + 1u, vec3<f32>(0.0, -1.0, 0.0), dm, x, vi.xyz, wi.xyz, radius, nw);
+            let wf = wall_contact(i, u32(nf_of(dphi)) + 1u, vec3<real>(0.0, -1.0, 0.0), dm, x, vi.xyz, wi.xyz, radius, nw);
             f += wf.f;
             t += wf.t;
             nw += 1u;
@@ -572,15 +588,15 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         for (var q = 0u; q < 4u; q++) {
             if (q < nw) {
                 wall_hist[i * 4u + q] = wall_hist_next[q];
-            } else if (bitcast<u32>(wall_hist[i * 4u + q].w) != NO_WALL) {
-                wall_hist[i * 4u + q] = vec4<f32>(0.0, 0.0, 0.0, bitcast<f32>(NO_WALL));
+            } else if (wall_hist[i * 4u + q].w != NO_WALL) {
+                wall_hist[i * 4u + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);
             } else {
                 break;
             }
         }
     }
-    frc[i] = vec4<f32>(f, 0.0);
-    trq[i] = vec4<f32>(t, 0.0);
+    frc[i] = vec4<real>(f, 0.0);
+    trq[i] = vec4<real>(t, 0.0);
 }
 
 // The second half kick, after every particle's forces (which read the neighbours'
@@ -594,11 +610,11 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let half = 0.5 * P.misc.z;
     let v = vel[i];
     let w = omg[i];
-    vel[i] = vec4<f32>(v.xyz + half * v.w * frc[i].xyz, v.w);
-    omg[i] = vec4<f32>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    vel[i] = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    omg[i] = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
 }
 
-fn nf_of(dphi: f32) -> i32 {
+fn nf_of(dphi: real) -> i32 {
     return i32(round(6.283185307179586 / dphi));
 }
 

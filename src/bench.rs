@@ -9,7 +9,7 @@
 
 use crate::cpu::{Engine, Params, Particles};
 use crate::drum::Drum;
-use crate::gpu::engine::{GpuEngine, GpuStop};
+use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
 use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output;
@@ -41,6 +41,22 @@ pub struct BenchOptions {
 pub enum Backend {
     CpuF64,
     GpuF32,
+    /// the f64 kernels (adapters with SHADER_F64)
+    GpuF64,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::CpuF64 => "cpu-f64",
+            Backend::GpuF32 => "gpu-f32",
+            Backend::GpuF64 => "gpu-f64",
+        }
+    }
+
+    pub fn is_gpu(self) -> bool {
+        self != Backend::CpuF64
+    }
 }
 
 /// One point of the sweep.
@@ -225,9 +241,15 @@ pub fn run_variant(
     let mut out = Outcome { particles: n, refused: pr.refusal(v), ..Default::default() };
     let mut gpu = match v.backend {
         Backend::CpuF64 => None,
-        Backend::GpuF32 => {
+        Backend::GpuF32 | Backend::GpuF64 => {
             let c = ctx.take().ok_or("no GPU adapter")?;
-            Some(GpuEngine::with_workgroup_size(c, &e, v.slots, v.workgroup).map_err(|e| e.to_string())?)
+            let opt = GpuOptions {
+                slots: v.slots,
+                workgroup: v.workgroup,
+                f64: v.backend == Backend::GpuF64,
+                ..Default::default()
+            };
+            Some(GpuEngine::with_options(c, &e, &opt).map_err(|e| e.to_string())?)
         }
     };
     let mut tracker = pr.seed.as_ref().map(|s| GranuleTracker::new(n, s));
@@ -292,7 +314,8 @@ pub fn run_variant(
 }
 
 /// The variants of one scene. The reference comes first, then the chaos-floor copies.
-pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Vec<Variant> {
+/// `gpu`: GPU rows; `gpu_f64`: the f64 kernels' rows too.
+pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, big: bool) -> Vec<Variant> {
     let base = Variant {
         label: String::new(),
         backend: Backend::CpuF64,
@@ -305,10 +328,7 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
         nudge: None,
     };
     let name = |v: &Variant| {
-        let b = match v.backend {
-            Backend::CpuF64 => "cpu-f64",
-            Backend::GpuF32 => "gpu-f32",
-        };
+        let b = v.backend.name();
         let vis = match v.viscous {
             Viscous::Exponential => "exp",
             Viscous::Explicit => "expl",
@@ -317,10 +337,10 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
         if v.backend == Backend::CpuF64 && v.reorder_every != 10 {
             write!(s, " reorder {}", v.reorder_every).unwrap();
         }
-        if v.backend == Backend::GpuF32 && v.slots != 32 {
+        if v.backend.is_gpu() && v.slots != 32 {
             write!(s, " K {}", v.slots).unwrap();
         }
-        if v.backend == Backend::GpuF32 && v.workgroup != 64 {
+        if v.backend.is_gpu() && v.workgroup != 64 {
             write!(s, " wg {}", v.workgroup).unwrap();
         }
         if let Some(k) = v.nudge {
@@ -370,6 +390,16 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, big: bool) -> Ve
             }
             if !quick {
                 push(Variant { skin: 1.0, ..g.clone() });
+            }
+        }
+        if gpu_f64 {
+            // The precision knob of the runtime-versus-error study: f64 kernels at the
+            // default dt and at the finest dt of the f32 rows' comparison.
+            let g = Variant { backend: Backend::GpuF64, ..base.clone() };
+            push(g.clone());
+            if !big {
+                push(Variant { steps_per_collision: 50, ..g.clone() });
+                push(Variant { steps_per_collision: 50, backend: Backend::GpuF32, ..base.clone() });
             }
         }
     }
@@ -506,10 +536,7 @@ pub fn csv(rows: &[Row]) -> String {
             "{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4e},{:.4e},{},{},{},{},{},{}",
             r.scene,
             v.label,
-            match v.backend {
-                Backend::CpuF64 => "cpu-f64",
-                Backend::GpuF32 => "gpu-f32",
-            },
+            v.backend.name(),
             v.steps_per_collision,
             match v.viscous {
                 Viscous::Exponential => "exponential",
@@ -664,6 +691,7 @@ pub fn plot(rows: &[Row], path: &Path) -> Result<(), String> {
                     let r = &rows[i];
                     let color = match (r.variant.backend, r.variant.viscous) {
                         (Backend::GpuF32, _) => GREEN.to_rgba(),
+                        (Backend::GpuF64, _) => CYAN.to_rgba(),
                         (_, Viscous::Explicit) => MAGENTA.to_rgba(),
                         _ => BLUE.to_rgba(),
                     };
@@ -687,7 +715,10 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
     output::prepare_dir(&opts.out, opts.force).map_err(RunError::BadInput)?;
     let mut ctx = match &opts.gpu {
         None => None,
-        Some(name) => match GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, false) {
+        // With SHADER_F64 where the adapter has it (the f64 kernels' rows), else without.
+        Some(name) => match GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, true)
+            .or_else(|_| GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, false))
+        {
             Ok(c) => {
                 eprintln!("bench: GPU rows on {}", c.adapter.name);
                 Some(c)
@@ -718,7 +749,8 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
             pr.t_col,
             pr.prepare_seconds
         );
-        let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), big);
+        let f64 = ctx.as_ref().is_some_and(|c| c.device.features().contains(wgpu::Features::SHADER_F64));
+        let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), f64, big);
         for v in vs.iter_mut().filter(|v| v.slots == 32) {
             v.slots = pr.scene.numerics.gpu_slots;
         }
@@ -827,11 +859,11 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
         let mut run_gpu = |skin: f64, all: bool| -> (f64, Option<Vec<DVec3>>) {
             let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
             let k = pr.scene.numerics.gpu_slots;
-            let g = if all {
-                GpuEngine::with_all_passes(c.take().unwrap(), &e, k)
-            } else {
-                GpuEngine::new(c.take().unwrap(), &e, k)
-            };
+            let g = GpuEngine::with_options(
+                c.take().unwrap(),
+                &e,
+                &GpuOptions { slots: k, all_passes: all, ..Default::default() },
+            );
             let Ok(mut g) = g else { return (f64::NAN, None) };
             let t = Instant::now();
             let ok = g.run(steps).is_ok();

@@ -5,11 +5,11 @@
 use crate::bed;
 use crate::cpu::{liquid_in_bonds_and_films, Engine, Params, Particles};
 use crate::drum::Drum;
-use crate::gpu::engine::{GpuEngine, GpuStop};
+use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
 use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output::{self, GranuleLog};
-use crate::scene::{Dt, Scene, SceneError, Source};
+use crate::scene::{Dt, GpuPrecision, Scene, SceneError, Source};
 use crate::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
 use std::io::IsTerminal;
@@ -311,7 +311,8 @@ pub enum BackendChoice {
 struct Sim<'a> {
     e: &'a mut Engine,
     gpu: Option<GpuEngine>,
-    ctx_slots: u32,
+    /// how the GPU engine is built (again after wetting)
+    gpu_options: GpuOptions,
 }
 
 impl Sim<'_> {
@@ -341,7 +342,8 @@ impl Sim<'_> {
         if let Some(g) = self.gpu.take() {
             let ctx = g.ctx;
             self.gpu = Some(
-                GpuEngine::new(ctx, self.e, self.ctx_slots).map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+                GpuEngine::with_options(ctx, self.e, &self.gpu_options)
+                    .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
             );
         }
         Ok(())
@@ -463,16 +465,23 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let mut st = setup(scene, src)?;
     st.engine.threads = threads;
     st.engine.reorder_every = scene.numerics.reorder_every;
-    let f32_note = f32_resolution_note(&st.engine);
+    let f64 = scene.numerics.gpu_precision == GpuPrecision::F64;
+    let f32_note = if f64 { None } else { f32_resolution_note(&st.engine) };
     let ctx = match &opts.backend {
         BackendChoice::Cpu => None,
-        // The GPU engine is f32: auto takes it only where f32 resolves the contacts.
+        // With f32 kernels auto takes the GPU only where f32 resolves the contacts.
         BackendChoice::Auto if f32_note.is_some() => None,
-        BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, false).ok(),
-        BackendChoice::Gpu { adapter } => Some(
-            GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, false)
-                .map_err(|e| RunError::BadInput(format!("error: --backend gpu: {e}")))?,
-        ),
+        BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, f64).ok(),
+        BackendChoice::Gpu { adapter } => {
+            Some(GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, f64).map_err(|e| {
+                let hint = if f64 {
+                    " (numerics.gpu_precision = \"f64\" needs SHADER_F64; \"f32\" runs anywhere)"
+                } else {
+                    ""
+                };
+                RunError::BadInput(format!("error: --backend gpu: {e}{hint}"))
+            })?)
+        }
     };
 
     let dir = match (&opts.out, &scene.output.dir) {
@@ -497,9 +506,18 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     }
     let adapter = ctx.as_ref().map(|c| c.adapter.name.clone());
     if let Some(a) = &adapter {
-        log(quiet, format!("  GPU engine on {a} (f32; {} neighbour slots a particle)", scene.numerics.gpu_slots));
+        log(
+            quiet,
+            format!(
+                "  GPU engine on {a} ({}; {} neighbour slots a particle)",
+                if f64 { "f64" } else { "f32" },
+                scene.numerics.gpu_slots
+            ),
+        );
     }
     let backend = if ctx.is_some() { "gpu" } else { "cpu" };
+    // The arithmetic of the step (the CPU engine is f64).
+    let precision = if ctx.is_some() && !f64 { "f32" } else { "f64" };
     if let Some(note) = &f32_note {
         if ctx.is_some() {
             st.margins.warnings.push(format!("GPU engine (f32): {note}"));
@@ -508,12 +526,15 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             log(quiet, format!("  backend auto: CPU engine, since {note}"));
         }
     }
-    let slots = scene.numerics.gpu_slots;
+    let gpu_options = GpuOptions { slots: scene.numerics.gpu_slots, f64, ..Default::default() };
     let gpu = match ctx {
-        Some(c) => Some(GpuEngine::new(c, &st.engine, slots).map_err(|e| RunError::BadInput(format!("error: {e}")))?),
+        Some(c) => Some(
+            GpuEngine::with_options(c, &st.engine, &gpu_options)
+                .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+        ),
         None => None,
     };
-    let mut sim = Sim { e: &mut st.engine, gpu, ctx_slots: slots };
+    let mut sim = Sim { e: &mut st.engine, gpu, gpu_options };
     let n = sim.e.len();
 
     let unstable = |sim: &mut Sim, dir: &Path, stop: &GpuStop, glog: Option<&GranuleLog>, step0: u64| -> RunError {
@@ -531,7 +552,7 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             let _ = g.write(dir);
         }
         let summary = serde_json::json!({
-            "backend": backend, "adapter": adapter, "exit": "unstable",
+            "backend": backend, "precision": precision, "adapter": adapter, "exit": "unstable",
             "unstable": { "step": inst.step, "time": inst.time, "particle": inst.particle, "reason": inst.reason },
         });
         let _ =
@@ -668,6 +689,7 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
     let last = glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
     let summary = serde_json::json!({
         "backend": backend,
+        "precision": precision,
         "adapter": adapter,
         "threads": threads,
         "particles": n,

@@ -325,6 +325,18 @@ pub struct Numerics {
     /// neighbour slots per particle of the GPU engine's lists (8 to 64)
     #[serde(default = "default_gpu_slots")]
     pub gpu_slots: u32,
+    /// the GPU kernels' arithmetic: f32 (every adapter) or f64 (adapters with SHADER_F64)
+    #[serde(default)]
+    pub gpu_precision: GpuPrecision,
+}
+
+/// The GPU kernels' arithmetic (docs/gpu.md, Precision).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpuPrecision {
+    #[default]
+    F32,
+    F64,
 }
 
 fn default_gpu_slots() -> u32 {
@@ -337,7 +349,13 @@ fn default_reorder() -> u64 {
 
 impl Default for Numerics {
     fn default() -> Self {
-        Numerics { skin: default_skin(), threads: 0, reorder_every: default_reorder(), gpu_slots: default_gpu_slots() }
+        Numerics {
+            skin: default_skin(),
+            threads: 0,
+            reorder_every: default_reorder(),
+            gpu_slots: default_gpu_slots(),
+            gpu_precision: GpuPrecision::F32,
+        }
     }
 }
 

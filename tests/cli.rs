@@ -120,6 +120,7 @@ fn bad_inputs_exit_2_naming_the_culprit() {
         (CLUSTER.replace("packing = 0.3", "packing = 0.6"), "cluster.packing"),
         (CLUSTER.replace("count = 50", "count = 50\nsize_ratio = 2.0"), "cluster.classes"),
         (CLUSTER.replace("speed = 0.01", "speed = -1.0"), "cluster.speed"),
+        (format!("{BASE}\n[numerics]\ngpu_precision = \"f16\"\n"), "expected `f32` or `f64`"),
     ];
 
     for (text, want) in &cases {
@@ -283,7 +284,9 @@ fn the_gpu_backend_runs_a_bed() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["backend"], "gpu");
+    assert_eq!(summary["precision"], "f32");
     assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()));
+
     assert!(summary["liquid"]["max_relative_drift"].as_f64().unwrap() < 1e-12);
     let g = std::fs::read_to_string(d.join("granule.csv")).unwrap();
     for row in g.lines().skip(1) {

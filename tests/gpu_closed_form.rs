@@ -1,5 +1,6 @@
 //! The CPU engine's closed-form checks (tests/contact_laws.rs, liquid_bridges.rs,
-//! conservation.rs), on the GPU engine (f32), from the same scenarios (tests/common).
+//! conservation.rs), on the GPU engine (f32, and f64 against the CPU), from the same
+//! scenarios (tests/common).
 mod common;
 
 use common::*;
@@ -83,4 +84,41 @@ fn gpu_sliding_sphere_ends_rolling_at_five_sevenths() {
     let v = e.p.vel[0].y;
     println!("GPU v/v0 = {:.6}", v / v0);
     assert!((v / v0 - 5.0 / 7.0).abs() < 2e-3 * 5.0 / 7.0);
+}
+
+/// The same scenarios on the f64 kernels against the CPU engine stepping the same state.
+/// Two or a few bodies are not chaotic, so the two f64 runs differ only by rounding
+/// (a few eps a step, 1.1e-16) accumulated over the steps: at most ~1e-16 x 2e4 steps x a
+/// few, 1e-11 of the motion; held to 1e-9 of the largest velocity (and of the
+/// displacement), which also holds the lubrication pair at the CPU test's own dt = 3e-8 s,
+/// where f32 rounds each increment away (above).
+#[test]
+fn gpu_f64_closed_forms_follow_the_cpu() {
+    use wetdem::gpu::engine::GpuOptions;
+    let scenarios: Vec<(&str, wetdem::cpu::Engine, u64)> = vec![
+        ("restitution", head_on(0.3, Viscous::Exponential).0, head_on(0.3, Viscous::Exponential).1),
+        ("bond work", bond_pull().0, 9000),
+        ("momentum", colliding_cluster(), 2000),
+        ("lubrication at dt 3e-8 s", lubricated_pair(3e-8).0, 20_000),
+        ("rolling", sliding_sphere().0, sliding_sphere().1),
+    ];
+    let mut ctx = Some(gpu_context_f64());
+    for (name, mut cpu, steps) in scenarios {
+        let start_pos = cpu.p.pos.clone();
+        let opt = GpuOptions { slots: 16, f64: true, ..Default::default() };
+        let mut g = GpuEngine::with_options(ctx.take().unwrap(), &cpu, &opt).unwrap();
+        g.run(steps).unwrap();
+        cpu.run(steps).unwrap();
+        let (pos, vel, bonds) = (cpu.p.pos.clone(), cpu.p.vel.clone(), cpu.bonds());
+        g.download(&mut cpu);
+        let n = pos.len();
+        let vmax = vel.iter().map(|v| v.length()).fold(0.0, f64::max);
+        let moved = (0..n).map(|i| (pos[i] - start_pos[i]).length()).fold(0.0, f64::max);
+        let dv = (0..n).map(|i| (cpu.p.vel[i] - vel[i]).length()).fold(0.0, f64::max) / vmax;
+        let dx = (0..n).map(|i| (cpu.p.pos[i] - pos[i]).length()).fold(0.0, f64::max) / moved;
+        println!("f64 GPU vs CPU, {name} ({steps} steps): velocity {dv:.2e}, position {dx:.2e}");
+        assert!(dv < 1e-9 && dx < 1e-9, "{name}: velocity {dv:e}, position {dx:e} relative");
+        assert_eq!(g.bonds(), bonds, "{name}: bonds");
+        ctx = Some(g.ctx);
+    }
 }

@@ -4,7 +4,7 @@ mod common;
 use common::*;
 use glam::DVec3;
 use wetdem::drum::Drum;
-use wetdem::gpu::engine::GpuEngine;
+use wetdem::gpu::engine::{GpuEngine, GpuOptions};
 use wetdem::physics::Viscous;
 
 /// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
@@ -71,6 +71,32 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
     );
     assert!(w20 < 1e-5 * d_min, "after 20 steps positions differ by {:e} d_min", w20 / d_min);
     assert!(w200 < 5e-3 * d_min, "after 200 steps {:e} d_min, chaos reference {:e}", w200 / d_min, chaos / d_min);
+    assert_eq!(gpu.bonds(), cpu.bonds());
+    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+}
+
+/// The f64 kernels (shaders/real_f64.wgsl) against the CPU from the same state of the same
+/// bed. Both now round at f64's 1.1e-16; they differ only in summation order and in
+/// their own exp, cube root and facet frames, each within a few eps. Chaos amplifies a
+/// difference over 200 steps by the factor the f32 test shows (a 3e-10 m = 3e-7 d_min
+/// nudge grew to 1.7e-5 - 1e-4 d_min: at most ~1e3), so a rounding of ~1e-18 m (1.1e-16
+/// of the 8 mm positions) stays below 1e-12 d_min; held to 1e-10 d_min, six orders
+/// tighter than the f32 kernels' 5e-3 (measured there: 9.5e-4). Bonds identical.
+#[test]
+fn the_f64_gpu_follows_the_cpu_closely() {
+    let d_min = 1e-3;
+    let start = wet_drum(400);
+    let opt = GpuOptions { f64: true, ..Default::default() };
+    let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
+    assert!(gpu.is_f64());
+    let mut cpu = wet_drum(400);
+    let mut g = wet_drum(400);
+    cpu.run(200).unwrap();
+    gpu.run(200).unwrap();
+    gpu.download(&mut g);
+    let w200 = worst(&cpu, &g);
+    println!("f64 GPU vs CPU: {:.2e} d_min after 200 steps; {} bonds", w200 / d_min, cpu.bonds().len());
+    assert!(w200 < 1e-10 * d_min, "after 200 steps positions differ by {:e} d_min", w200 / d_min);
     assert_eq!(gpu.bonds(), cpu.bonds());
     assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
 }
@@ -155,7 +181,8 @@ fn the_workgroup_size_does_not_change_a_bit() {
     let start = wet_drum(400);
     let run = |wg: u32| {
         let mut e = wet_drum(400);
-        let mut g = GpuEngine::with_workgroup_size(gpu_context(), &e, 32, wg).unwrap();
+        let mut g =
+            GpuEngine::with_options(gpu_context(), &e, &GpuOptions { workgroup: wg, ..Default::default() }).unwrap();
         g.run(300).unwrap();
         g.download(&mut e);
         assert!(worst(&start, &e) > 0.0, "the bed must move");

@@ -1,30 +1,40 @@
-//! The WGSL force laws (shaders/laws.wgsl, f32) against `physics` (f64) on random inputs:
-//! contacts, bonds at all gap ranges, both viscous treatments. Runs on any adapter
-//! (lavapipe in CI); without one it fails saying how to install one.
+//! The WGSL force laws (shaders/laws.wgsl, in f32 and in f64) against `physics` (f64) on
+//! random inputs: contacts, bonds at all gap ranges, both viscous treatments. Runs on any
+//! adapter (lavapipe in CI); without one it fails saying how to install one.
 mod common;
 
-use common::{gpu_context, Rng};
+use common::{gpu_context, gpu_context_f64, Rng};
 use glam::DVec3;
 use wetdem::gpu::laws::{probe, ProbeCase};
+use wetdem::gpu::GpuContext;
 use wetdem::physics::{self, Viscous};
 
-fn v4(v: DVec3) -> [f32; 4] {
-    [v.x as f32, v.y as f32, v.z as f32, 0.0]
-}
-
-fn back(v: [f32; 4]) -> DVec3 {
-    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+fn back(v: [f64; 4]) -> DVec3 {
+    DVec3::new(v[0], v[1], v[2])
 }
 
 /// f32 carries 24 bits (eps 6e-8). Each output is a handful of operations deep, and the
 /// cancellations are bounded by the scale each is compared at (the gap against the
 /// centre distance, forces against the largest force of the case): 1e-5 of that scale
 /// leaves a factor of ~100 over the rounding of ~10 chained operations.
-const TOL: f64 = 1e-5;
-
 #[test]
 fn wgsl_laws_equal_the_rust_laws() {
-    let ctx = gpu_context();
+    laws_agree(&gpu_context(), false, 1e-5);
+}
+
+/// The f64 kernels' laws, with their own exp and cube root (shaders/real_f64.wgsl): f64's
+/// eps is 1.1e-16, so the same factor of ~100 over ~10 chained roundings gives 1e-13; the
+/// series and polynomials there are accurate to below 1e-16.
+#[test]
+fn wgsl_f64_laws_equal_the_rust_laws() {
+    laws_agree(&gpu_context_f64(), true, 1e-13);
+}
+
+fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
+    let eps = if f64 { f64::EPSILON } else { f32::EPSILON as f64 };
+    // The inputs as the device holds them.
+    let r = |x: f64| if f64 { x } else { x as f32 as f64 };
+    let v4 = |v: DVec3| [r(v.x), r(v.y), r(v.z), 0.0];
     let mut rng = Rng(42);
     let mut cases = Vec::new();
     for k in 0..4096 {
@@ -48,19 +58,19 @@ fn wgsl_laws_equal_the_rust_laws() {
             wi: v4(rng.vec(0.1 / scale)),
             wj: v4(rng.vec(0.1 / scale)),
             xi: v4(rng.vec(1e-3 * scale)),
-            a: [ri_ as f32, rj_ as f32, m(ri_) as f32, m(rj_) as f32],
-            b: [100.0, 80.0, 5e-5 * rng.range(0.0, 100.0) as f32, 5e-5],
-            c: [0.5, (1e-7 * scale / 1e-5) as f32, 0.392, 0.5236],
-            d: [vb as f32, 0.9, 1e-3, 5e-4 * 2.0 * scale as f32],
+            a: [r(ri_), r(rj_), r(m(ri_)), r(m(rj_))],
+            b: [100.0, 80.0, r(5e-5 * rng.range(0.0, 100.0)), r(5e-5)],
+            c: [0.5, r(1e-7 * scale / 1e-5), r(0.392), r(0.5236)],
+            d: [r(vb), r(0.9), r(1e-3), r(5e-4 * 2.0 * scale)],
         });
     }
-    let out = probe(&ctx, &cases);
+    let out = probe(ctx, &cases, f64).unwrap();
     assert_eq!(out.len(), cases.len());
     let mut worst: f64 = 0.0;
     let mut compared = 0;
     for (c, g) in cases.iter().zip(&out) {
-        // The CPU laws on exactly the f32 inputs the GPU saw.
-        let f = |x: f32| x as f64;
+        // The CPU laws on exactly the inputs the GPU saw.
+        let f = |x: f64| x;
         let (ri, rj) = (back(c.ri), back(c.rj));
         let (radius_i, radius_j, mi, mj) = (f(c.a[0]), f(c.a[1]), f(c.a[2]), f(c.a[3]));
         let (kn, kt, gamma_n, gamma_t) = (f(c.b[0]), f(c.b[1]), f(c.b[2]), f(c.b[3]));
@@ -81,7 +91,7 @@ fn wgsl_laws_equal_the_rust_laws() {
         let mut check = |name: &str, gpu: f64, cpu: f64, scale: f64| {
             let e = (gpu - cpu).abs() / scale;
             worst = worst.max(e);
-            assert!(e <= TOL, "{name}: gpu {gpu:e} cpu {cpu:e} (relative to {scale:e}: {e:e})");
+            assert!(e <= tol, "{name}: gpu {gpu:e} cpu {cpu:e} (relative to {scale:e}: {e:e})");
         };
         check("delta", f(g.n[3]), kin.delta, dist);
         check("n", (back(g.n) - kin.n).length(), 0.0, 1.0);
@@ -99,25 +109,25 @@ fn wgsl_laws_equal_the_rust_laws() {
         check("bond volume (2, 2)", f(g.f[2]), physics::bond_volume(vb, 2, vb, 2), vb);
         // c_lub ~ 1/(delta + delta0): the gap's rounding (a few eps of the centre
         // distance) is amplified by dist/(delta + delta0) near contact.
-        let amplification = 4.0 * f32::EPSILON as f64 * dist / (kin.delta.max(0.0) + delta0);
-        check("lubrication", f(g.f[0]), lub, lub * (1.0 + amplification / TOL));
+        let amplification = 4.0 * eps * dist / (kin.delta.max(0.0) + delta0);
+        check("lubrication", f(g.f[0]), lub, lub * (1.0 + amplification / tol));
 
         // Forces relative to the largest force of the case, and never finer than what the
-        // gap can resolve in f32: a spring force is known to kn * (a few eps of the
-        // centre distance), so the bound is TOL of the largest force or that.
-        let gap_force = kn * 4.0 * f32::EPSILON as f64 * dist / TOL;
+        // gap can resolve: a spring force is known to kn * (a few eps of the centre
+        // distance), so the bound is tol of the largest force or that.
+        let gap_force = kn * 4.0 * eps * dist / tol;
         let fscale = fnc.abs().max(kappa * pr.rg).max(ft.length()).max(gap_force);
 
-        // Skip the capillary force within one f32 rounding of rupture (branch may differ).
-        if (kin.delta - d_rupt).abs() > 1e-5 * dist {
+        // Skip the capillary force within rounding of rupture (branch may differ).
+        if (kin.delta - d_rupt).abs() > tol * dist {
             check("capillary", f(g.xi[3]), fc, fscale);
         }
         check("normal contact", f(g.ft[3]), fnc, fscale);
         // The tangential law switches branch at the Coulomb limit: skip cases within
-        // f32 rounding of the switch, where either answer is right.
+        // rounding of the switch, where either answer is right.
         let trial = (-kt * xi - gt * kin.ut).length();
         let limit = mu * fnc.max(0.0);
-        if kin.delta < 0.0 && (trial - limit).abs() > 1e-4 * limit.max(1e-30) {
+        if kin.delta < 0.0 && (trial - limit).abs() > 10.0 * tol * limit.max(1e-30) {
             check("tangential force", (back(g.ft) - ft).length(), 0.0, fscale);
             check(
                 "tangential spring",
@@ -129,9 +139,10 @@ fn wgsl_laws_equal_the_rust_laws() {
         }
     }
     println!(
-        "{} cases on {}: worst relative difference {worst:.2e} (bound {TOL:e}); tangential compared in {compared}",
+        "{} cases on {} ({}): worst relative difference {worst:.2e} (bound {tol:e}); tangential compared in {compared}",
         cases.len(),
-        ctx.adapter.name
+        ctx.adapter.name,
+        if f64 { "f64" } else { "f32" }
     );
     assert!(compared > 500);
 }

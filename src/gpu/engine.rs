@@ -8,30 +8,101 @@
 use super::{GpuContext, GpuError};
 use crate::cpu::{Engine, Instability};
 use crate::drum::Drum;
-use bytemuck::{Pod, Zeroable};
+use bytemuck::Pod;
 use glam::DVec3;
 use std::collections::BTreeMap;
 use wgpu::util::DeviceExt;
 
-/// The step kernels: the laws' library followed by the phases (static text).
-pub const STEP_SOURCE: &str = concat!(include_str!("../../shaders/laws.wgsl"), include_str!("../../shaders/step.wgsl"));
+/// The step kernels in f32: the prelude that makes `real` f32, the laws' library, the
+/// phases (static text, no templating).
+pub const STEP_SOURCE_F32: &str = concat!(
+    include_str!("../../shaders/real_f32.wgsl"),
+    include_str!("../../shaders/laws.wgsl"),
+    include_str!("../../shaders/step.wgsl")
+);
+/// The same kernels in f64 (adapters with SHADER_F64).
+pub const STEP_SOURCE_F64: &str = concat!(
+    include_str!("../../shaders/real_f64.wgsl"),
+    include_str!("../../shaders/laws.wgsl"),
+    include_str!("../../shaders/step.wgsl")
+);
 
 /// Most steps recorded in one submission.
 const STEPS_PER_SUBMIT: u64 = 200;
-const NO_WALL: u32 = u32::MAX;
+/// A wall spring's w when the entry is free (`NO_WALL` in step.wgsl).
+const NO_WALL: f64 = -1.0;
+/// Where the facets' angles start in the `turn` table (`TURN_FACETS` in step.wgsl).
+const TURN_FACETS: usize = 256;
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+/// How the engine is built: the knobs of the benchmark and the precision.
+#[derive(Debug, Clone, Copy)]
+pub struct GpuOptions {
+    /// neighbour slots per particle (8 to 64)
+    pub slots: u32,
+    /// invocations a workgroup of the per-particle kernels (32 to 256, a power of two)
+    pub workgroup: u32,
+    /// the f64 kernels (the adapter needs SHADER_F64, requested by `GpuContext::new`)
+    pub f64: bool,
+    /// the liquid passes compiled in even for a dry bed (they then find nothing): only to
+    /// measure what the WET = false specialisation saves
+    pub all_passes: bool,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions { slots: 32, workgroup: 64, f64: false, all_passes: false }
+    }
+}
+
+/// The uniform block of step.wgsl, its reals in f64 here and in the kernels' precision
+/// on the device (`bytes`).
+#[derive(Clone, Copy, Debug, Default)]
 struct Params {
-    gravity: [f32; 4],
-    contact: [f32; 4],
-    liquid: [f32; 4],
-    misc: [f32; 4],
-    drum: [f32; 4],
-    drum2: [f32; 4],
-    grid: [f32; 4],
+    gravity: [f64; 4],
+    contact: [f64; 4],
+    liquid: [f64; 4],
+    misc: [f64; 4],
+    drum: [f64; 4],
+    drum2: [f64; 4],
+    grid: [f64; 4],
+    reach: [f64; 4],
     dims: [u32; 4],
-    reach: [f32; 4],
+}
+
+impl Params {
+    /// The WGSL layout: eight vec4<real>, then vec4<u32>, the struct rounded up to its
+    /// alignment (32 bytes in f64).
+    fn bytes(&self, f64: bool) -> Vec<u8> {
+        let reals = [self.gravity, self.contact, self.liquid, self.misc, self.drum, self.drum2, self.grid, self.reach];
+        let mut b = pack(&reals, f64);
+        b.extend_from_slice(bytemuck::cast_slice(&self.dims));
+        b.resize(b.len().next_multiple_of(if f64 { 32 } else { 16 }), 0);
+        b
+    }
+}
+
+/// vec2s or vec4s as the kernels' reals: f64 as they are, or rounded to f32.
+fn pack<const N: usize>(v: &[[f64; N]], f64: bool) -> Vec<u8>
+where
+    [f64; N]: Pod,
+    [f32; N]: Pod,
+{
+    if f64 {
+        bytemuck::cast_slice(v).to_vec()
+    } else {
+        let f: Vec<[f32; N]> = v.iter().map(|a| a.map(|x| x as f32)).collect();
+        bytemuck::cast_slice(&f).to_vec()
+    }
+}
+
+/// The inverse of `pack`.
+
+fn unpack(bytes: &[u8], f64: bool) -> Vec<[f64; 4]> {
+    if f64 {
+        bytemuck::pod_collect_to_vec(bytes)
+    } else {
+        bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(bytes).iter().map(|a| a.map(|x| x as f64)).collect()
+    }
 }
 
 struct Pipelines {
@@ -64,6 +135,8 @@ struct Buffers {
     trq: wgpu::Buffer,
     /// the bonds `compact_bonds` writes for the host
     bond_out: wgpu::Buffer,
+    /// the drum's turn table (phases per submission, facet angles)
+    turn: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
 }
@@ -105,6 +178,8 @@ pub struct GpuEngine {
     /// invocations a workgroup of the per-particle kernels
     wg: u32,
     wet: bool,
+    /// the kernels' reals are f64
+    f64: bool,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
     dt: f64,
@@ -115,19 +190,27 @@ pub struct GpuEngine {
     pub builds: u64,
 }
 
-fn v4(v: DVec3, w: f64) -> [f32; 4] {
-    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+fn v4(v: DVec3, w: f64) -> [f64; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+fn xyz(a: [f64; 4]) -> DVec3 {
+    DVec3::new(a[0], a[1], a[2])
 }
 
 impl GpuEngine {
-    /// A device copy of `e`'s state, history included. `k` neighbour slots per particle.
+    /// A device copy of `e`'s state, history included, in f32 with `k` neighbour slots
+    /// per particle.
     pub fn new(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
-        Self::specialised(ctx, e, k, false, 64)
+        Self::with_options(ctx, e, &GpuOptions { slots: k, ..Default::default() })
     }
 
-    /// `new` with `wg` invocations a workgroup in the per-particle kernels (32 to 256, a
-    /// power of two): the workgroup-size knob of `wetdem bench`.
-    pub fn with_workgroup_size(ctx: GpuContext, e: &Engine, k: u32, wg: u32) -> Result<GpuEngine, GpuError> {
+    /// `new` with every knob: slots, workgroup size, precision, the liquid passes.
+    pub fn with_options(ctx: GpuContext, e: &Engine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+        let (k, wg, f64) = (opt.slots, opt.workgroup, opt.f64);
+        if !(8..=64).contains(&k) {
+            return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
+        }
         if !(32..=256).contains(&wg) || !wg.is_power_of_two() {
             return Err(GpuError(format!("workgroup size must be 32, 64, 128 or 256, got {wg}")));
         }
@@ -137,25 +220,19 @@ impl GpuEngine {
                 ctx.adapter.name, ctx.adapter.max_workgroup_invocations
             )));
         }
-        Self::specialised(ctx, e, k, false, wg)
-    }
-
-    /// `new`, with the liquid passes compiled in even for a dry bed (they then find
-    /// nothing): only to measure what the WET=false specialisation saves.
-    pub fn with_all_passes(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
-        Self::specialised(ctx, e, k, true, 64)
-    }
-
-    fn specialised(ctx: GpuContext, e: &Engine, k: u32, all_passes: bool, wg: u32) -> Result<GpuEngine, GpuError> {
-        if !(8..=64).contains(&k) {
-            return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
+        if f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
+            return Err(GpuError(format!(
+                "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
+                ctx.adapter.name,
+                if ctx.adapter.shader_f64 { "has it but the device was created without it" } else { "has none" }
+            )));
         }
         let dev = &ctx.device;
         let n = e.len();
         let prm = &e.params;
         let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
         let (force, torque) = e.forces();
-        let wet = all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
+        let wet = opt.all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
 
         let drum = e.drum.as_ref();
         // The grid: the drum's bounding box (or the particles' with a margin).
@@ -182,25 +259,16 @@ impl GpuEngine {
         let ncell = dims.x * dims.y * dims.z;
         let params = Params {
             gravity: v4(prm.gravity, 0.0),
-            contact: [prm.kn as f32, prm.kt as f32, prm.gamma_n as f32, prm.gamma_t as f32],
-            liquid: [prm.friction as f32, prm.kappa as f32, prm.theta as f32, prm.viscosity as f32],
-            misc: [prm.delta0 as f32, prm.lambda_c as f32, prm.dt as f32, (0.25 * skin * skin) as f32],
-            drum: drum
-                .map(|d| [d.apothem as f32, d.half_chord as f32, (0.5 * d.length) as f32, d.facet_angle as f32])
-                .unwrap_or_default(),
+            contact: [prm.kn, prm.kt, prm.gamma_n, prm.gamma_t],
+            liquid: [prm.friction, prm.kappa, prm.theta, prm.viscosity],
+            misc: [prm.delta0, prm.lambda_c, prm.dt, (0.25 * skin * skin)],
+            drum: drum.map(|d| [d.apothem, d.half_chord, (0.5 * d.length), d.facet_angle]).unwrap_or_default(),
             drum2: drum
-                .map(|d| {
-                    [
-                        d.omega as f32,
-                        d.phase(e.time) as f32,
-                        (d.omega * prm.dt) as f32,
-                        (0.25 * d.diameter * d.diameter) as f32,
-                    ]
-                })
+                .map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), (0.25 * d.diameter * d.diameter)])
                 .unwrap_or_default(),
             grid: v4(lo, cell),
             dims: [dims.x, dims.y, dims.z, n as u32],
-            reach: [0.0, skin as f32, 0.0, 0.0],
+            reach: [0.0, skin, 0.0, 0.0],
         };
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let init = |label: &str, bytes: &[u8]| {
@@ -218,34 +286,35 @@ impl GpuEngine {
                 mapped_at_creation: false,
             })
         };
-        let pos: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
-        let vel: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
-        let omg: Vec<[f32; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
-        let frc: Vec<[f32; 4]> = force.iter().map(|f| v4(*f, 0.0)).collect();
-        let trq: Vec<[f32; 4]> = torque.iter().map(|f| v4(*f, 0.0)).collect();
-        let props: Vec<[f32; 4]> =
-            (0..n).map(|i| [mass[i] as f32, e.liquid[i] as f32, wall_gn[i] as f32, wall_gt[i] as f32]).collect();
+        let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
+        let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
+        let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
+        let frc: Vec<[f64; 4]> = force.iter().map(|f| v4(*f, 0.0)).collect();
+        let trq: Vec<[f64; 4]> = torque.iter().map(|f| v4(*f, 0.0)).collect();
+        let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
         // The CPU's history as the current rows (sorted by j); the first step rebuilds
         // and carries it over.
-        let mut rows: Vec<BTreeMap<u32, ([f32; 4], u32)>> = vec![BTreeMap::new(); n];
+        let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
         for (i, j, xi, vb, contact, bond) in e.pair_history() {
             let fl = contact as u32 | ((bond as u32) << 1);
             rows[i as usize].insert(j, (v4(xi, vb), fl));
             rows[j as usize].insert(i, (v4(-xi, vb), fl));
         }
         let ku = k as usize;
-        // The largest binding is one list's springs, 16 K bytes a particle.
-        let largest = 16 * (n * ku) as u64;
+        // The largest binding is one list's springs, a vec4 of reals a slot.
+        let rs: u64 = if f64 { 8 } else { 4 };
+        let largest = 4 * rs * (n * ku) as u64;
         let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
         if largest > limit {
             return Err(GpuError(format!(
-                "{n} particles x {k} slots need {} MiB in one binding (16 bytes a slot); {} allows {} MiB: \
+                "{n} particles x {k} slots need {} MiB in one binding ({} bytes a slot); {} allows {} MiB: \
                  lower numerics.gpu_slots to {} or run at most {} particles",
                 largest >> 20,
+                4 * rs,
                 ctx.adapter.name,
                 limit >> 20,
-                (limit / (16 * n as u64)).clamp(8, 64),
-                limit / (16 * ku as u64)
+                (limit / (4 * rs * n as u64)).clamp(8, 64),
+                limit / (4 * rs * ku as u64)
             )));
         }
         if n >= 1 << 30 {
@@ -253,7 +322,7 @@ impl GpuEngine {
         }
         // The CPU's rows as the current list; a slot is j with the flags in bits 30-31.
         let mut nbr = vec![0u32; n * ku];
-        let mut hist = vec![[0f32; 4]; n * ku];
+        let mut hist = vec![[0f64; 4]; n * ku];
         let mut count = vec![0u32; n];
         for (i, row) in rows.iter().enumerate() {
             if row.len() > ku {
@@ -269,20 +338,20 @@ impl GpuEngine {
             }
             count[i] = row.len() as u32;
         }
-        let mut wall = vec![[0f32, 0.0, 0.0, f32::from_bits(NO_WALL)]; 4 * n];
+        let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
         for i in 0..n {
             for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
-                wall[4 * i + q] = [xi.x as f32, xi.y as f32, xi.z as f32, f32::from_bits(id)];
+                wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
             }
         }
         let nbonds: Vec<u32> = e.nbonds.clone();
         let mut ctrl = vec![0u32; 16];
         ctrl[0] = f32::MAX.to_bits(); // rebuild at the first step
         ctrl[1] = u32::MAX;
-        let b = |x: &[[f32; 4]]| bytemuck::cast_slice::<[f32; 4], u8>(x).to_vec();
+        let b = |x: &[[f64; 4]]| pack(x, f64);
         let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
+            contents: &params.bytes(f64),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let pos_b = init("pos", &b(&pos));
@@ -305,11 +374,22 @@ impl GpuEngine {
         let hist_b = init("hist", &b(&hist));
         let new_count_b = zeros("new_count", 4 * n as u64);
         let new_nbr_b = zeros("new_nbr", 4 * (n * ku) as u64);
-        let new_hist_b = zeros("new_hist", 16 * (n * ku) as u64);
+        let new_hist_b = zeros("new_hist", 4 * rs * (n * ku) as u64);
+        // The drum's turn table: the phases are written at each submission, the facets'
+        // own angles (MODEL.md: facet k's centre at (k + 1/2) times the facet angle) once.
+        let nf = drum.map(|d| d.facets as usize).unwrap_or(0);
+        let mut turn = vec![[0.0f64; 2]; TURN_FACETS + nf];
+        if let Some(d) = drum {
+            for (k, t) in turn[TURN_FACETS..].iter_mut().enumerate() {
+                let a = (k as f64 + 0.5) * d.facet_angle;
+                *t = [a.cos(), a.sin()];
+            }
+        }
+        let turn_b = init("turn", &pack(&turn, f64));
         let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
         let wall_b = init("wall_hist", &b(&wall));
-        // Bindings 0..=17, 20, 21 (18 and 19 are free).
-        let numbers: Vec<u32> = (0..18).chain([20, 21]).collect();
+        // Bindings 0..=18, 20, 21 (19 is free).
+        let numbers: Vec<u32> = (0..19).chain([20, 21]).collect();
         let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
             .iter()
             .map(|&binding| wgpu::BindGroupLayoutEntry {
@@ -319,7 +399,7 @@ impl GpuEngine {
                     ty: if binding == 0 {
                         wgpu::BufferBindingType::Uniform
                     } else {
-                        wgpu::BufferBindingType::Storage { read_only: binding == 7 }
+                        wgpu::BufferBindingType::Storage { read_only: binding == 7 || binding == 18 }
                     },
                     has_dynamic_offset: false,
                     min_binding_size: None,
@@ -348,6 +428,7 @@ impl GpuEngine {
             &new_count_b,
             &new_nbr_b,
             &new_hist_b,
+            &turn_b,
             &nbonds_b,
             &wall_b,
         ];
@@ -404,7 +485,7 @@ impl GpuEngine {
         });
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("step"),
-            source: wgpu::ShaderSource::Wgsl(STEP_SOURCE.into()),
+            source: wgpu::ShaderSource::Wgsl(if f64 { STEP_SOURCE_F64 } else { STEP_SOURCE_F32 }.into()),
         });
         let constants = [
             ("WET", wet as u32 as f64),
@@ -455,6 +536,7 @@ impl GpuEngine {
             frc: frc_b,
             trq: trq_b,
             bond_out,
+            turn: turn_b,
             _device_only: vec![
                 nbr_count_b,
                 nbr_b,
@@ -482,6 +564,7 @@ impl GpuEngine {
             k,
             wg,
             wet,
+            f64,
             step: e.step,
             dt: prm.dt,
             drum: drum.cloned(),
@@ -497,7 +580,7 @@ impl GpuEngine {
         while done < steps {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
             // Phase at the submission's first step, exact from the step count (f64).
-            self.upload_params();
+            self.upload_params(m);
             self.ctx.queue.write_buffer(&self.bufs.ctrl, 12, bytemuck::bytes_of(&0u32));
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
@@ -567,11 +650,20 @@ impl GpuEngine {
 
     /// The parameters with the drum's phase at the coming submission's first step (the
     /// drum's own `phase`, exact from the step count in f64, its starting angle included).
-    fn upload_params(&mut self) {
+    /// With a drum, also the turn table's (cos, sin) of the phase at each of the coming
+    /// `m` steps, from the f64 phase (step.wgsl's `turn`).
+    fn upload_params(&mut self, m: u64) {
         if let Some(d) = &self.drum {
-            self.params.drum2[1] = d.phase(self.step as f64 * self.dt) as f32;
+            self.params.drum2[1] = d.phase(self.step as f64 * self.dt);
+            let turn: Vec<[f64; 2]> = (0..=m)
+                .map(|s| {
+                    let a = d.phase((self.step + s) as f64 * self.dt);
+                    [a.cos(), a.sin()]
+                })
+                .collect();
+            self.ctx.queue.write_buffer(&self.bufs.turn, 0, &pack(&turn, self.f64));
         }
-        self.ctx.queue.write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.params));
+        self.ctx.queue.write_buffer(&self.bufs.params, 0, &self.params.bytes(self.f64));
     }
 
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
@@ -627,7 +719,7 @@ impl GpuEngine {
         let mut done = 0;
         while done < steps {
             let m = (steps - done).min(per_batch);
-            self.upload_params();
+            self.upload_params(m);
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             let kernels = self.step_kernels();
             let mut q = 0u32;
@@ -692,15 +784,12 @@ impl GpuEngine {
     /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
     /// step and time.
     pub fn download(&self, e: &mut Engine) {
-        let sz = 16 * self.n as u64;
-        let p: Vec<[f32; 4]> = self.read(&self.bufs.pos, 0, sz);
-        let v: Vec<[f32; 4]> = self.read(&self.bufs.vel, 0, sz);
-        let w: Vec<[f32; 4]> = self.read(&self.bufs.omg, 0, sz);
-        let d = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let (p, v, w) =
+            (self.read_vec4(&self.bufs.pos), self.read_vec4(&self.bufs.vel), self.read_vec4(&self.bufs.omg));
         for i in 0..self.n {
-            e.p.pos[i] = d(p[i]);
-            e.p.vel[i] = d(v[i]);
-            e.p.omega[i] = d(w[i]);
+            e.p.pos[i] = xyz(p[i]);
+            e.p.vel[i] = xyz(v[i]);
+            e.p.omega[i] = xyz(w[i]);
         }
         e.step = self.step;
         e.time = self.step as f64 * self.dt;
@@ -736,11 +825,20 @@ impl GpuEngine {
 
     /// Forces and torques of the last force pass (engine order), for tests.
     pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
-        let sz = 16 * self.n as u64;
-        let d = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-        let f: Vec<[f32; 4]> = self.read(&self.bufs.frc, 0, sz);
-        let t: Vec<[f32; 4]> = self.read(&self.bufs.trq, 0, sz);
-        (f.iter().map(d).collect(), t.iter().map(d).collect())
+        let f = self.read_vec4(&self.bufs.frc);
+        let t = self.read_vec4(&self.bufs.trq);
+        (f.into_iter().map(xyz).collect(), t.into_iter().map(xyz).collect())
+    }
+
+    /// A per-particle vec4 array of reals, in f64 whatever the kernels' precision.
+    fn read_vec4(&self, buf: &wgpu::Buffer) -> Vec<[f64; 4]> {
+        let rs = if self.f64 { 8 } else { 4 };
+        unpack(&self.read::<u8>(buf, 0, 4 * rs * self.n as u64), self.f64)
+    }
+
+    /// Whether the kernels run in f64.
+    pub fn is_f64(&self) -> bool {
+        self.f64
     }
 
     pub fn len(&self) -> usize {

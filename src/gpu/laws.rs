@@ -1,60 +1,80 @@
 //! Evaluate the WGSL force laws on a table of inputs (`shaders/laws_probe.wgsl`), so that
 //! tests can hold them equal to `physics`.
 
-use super::GpuContext;
-use bytemuck::{Pod, Zeroable};
+use super::{GpuContext, GpuError};
 use wgpu::util::DeviceExt;
 
-/// The laws' library followed by the probe kernel (static text: no templating).
-pub const PROBE_SOURCE: &str =
-    concat!(include_str!("../../shaders/laws.wgsl"), include_str!("../../shaders/laws_probe.wgsl"));
+/// The f32 prelude, the laws' library and the probe kernel (static text: no templating).
+pub const PROBE_SOURCE_F32: &str = concat!(
+    include_str!("../../shaders/real_f32.wgsl"),
+    include_str!("../../shaders/laws.wgsl"),
+    include_str!("../../shaders/laws_probe.wgsl")
+);
+/// The same in f64.
+pub const PROBE_SOURCE_F64: &str = concat!(
+    include_str!("../../shaders/real_f64.wgsl"),
+    include_str!("../../shaders/laws.wgsl"),
+    include_str!("../../shaders/laws_probe.wgsl")
+);
 
-/// One set of inputs; layout of `Case` in laws_probe.wgsl.
+/// One set of inputs; layout of `Case` in laws_probe.wgsl (in the kernels' precision on
+/// the device: round the inputs first to compare in f32).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ProbeCase {
-    pub ri: [f32; 4],
-    pub rj: [f32; 4],
-    pub vi: [f32; 4],
-    pub vj: [f32; 4],
-    pub wi: [f32; 4],
-    pub wj: [f32; 4],
-    pub xi: [f32; 4],
+    pub ri: [f64; 4],
+    pub rj: [f64; 4],
+    pub vi: [f64; 4],
+    pub vj: [f64; 4],
+    pub wi: [f64; 4],
+    pub wj: [f64; 4],
+    pub xi: [f64; 4],
     /// radius_i, radius_j, mass_i, mass_j
-    pub a: [f32; 4],
+    pub a: [f64; 4],
     /// kn, kt, gamma_n, gamma_t
-    pub b: [f32; 4],
+    pub b: [f64; 4],
     /// mu, dt, kappa, theta
-    pub c: [f32; 4],
+    pub c: [f64; 4],
     /// vb, lambda_c, viscosity, delta0
-    pub d: [f32; 4],
+    pub d: [f64; 4],
 }
 
 /// The laws' outputs; layout of `Result` in laws_probe.wgsl.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ProbeResult {
     /// n, delta
-    pub n: [f32; 4],
+    pub n: [f64; 4],
     /// ut, vn
-    pub ut: [f32; 4],
+    pub ut: [f64; 4],
     /// tangential force, normal contact force
-    pub ft: [f32; 4],
+    pub ft: [f64; 4],
     /// new spring, capillary force
-    pub xi: [f32; 4],
+    pub xi: [f64; 4],
     /// damping explicit, exponential, rupture distance, lambda
-    pub e: [f32; 4],
+    pub e: [f64; 4],
     /// lubrication coefficient, bond volume (1 bond each end), (2 bonds each end), m_eff
-    pub f: [f32; 4],
+    pub f: [f64; 4],
 }
 
-/// Run the probe kernel on `cases`.
-pub fn probe(ctx: &GpuContext, cases: &[ProbeCase]) -> Vec<ProbeResult> {
+/// Run the probe kernel on `cases`, in f64 (the device needs SHADER_F64) or f32.
+pub fn probe(ctx: &GpuContext, cases: &[ProbeCase], f64: bool) -> Result<Vec<ProbeResult>, GpuError> {
     let dev = &ctx.device;
+    if f64 && !dev.features().contains(wgpu::Features::SHADER_F64) {
+        return Err(GpuError(format!("the f64 laws need SHADER_F64, which this device of {} lacks", ctx.adapter.name)));
+    }
     let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("laws_probe"),
-        source: wgpu::ShaderSource::Wgsl(PROBE_SOURCE.into()),
+        source: wgpu::ShaderSource::Wgsl(if f64 { PROBE_SOURCE_F64 } else { PROBE_SOURCE_F32 }.into()),
     });
+    // In f32 each f64 becomes an f32: the same struct layouts at half the size.
+    let narrow = |x: &[f64]| -> Vec<u8> {
+        if f64 {
+            bytemuck::cast_slice(x).to_vec()
+        } else {
+            bytemuck::cast_slice(&x.iter().map(|&v| v as f32).collect::<Vec<f32>>()).to_vec()
+        }
+    };
     let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("laws_probe"),
         layout: None,
@@ -65,10 +85,10 @@ pub fn probe(ctx: &GpuContext, cases: &[ProbeCase]) -> Vec<ProbeResult> {
     });
     let input = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("cases"),
-        contents: bytemuck::cast_slice(cases),
+        contents: &narrow(bytemuck::cast_slice(cases)),
         usage: wgpu::BufferUsages::STORAGE,
     });
-    let size = (cases.len() * std::mem::size_of::<ProbeResult>()) as u64;
+    let size = (cases.len() * std::mem::size_of::<ProbeResult>() / if f64 { 1 } else { 2 }) as u64;
     let output = dev.create_buffer(&wgpu::BufferDescriptor {
         label: Some("results"),
         size,
@@ -103,5 +123,10 @@ pub fn probe(ctx: &GpuContext, cases: &[ProbeCase]) -> Vec<ProbeResult> {
     slice.map_async(wgpu::MapMode::Read, |r| r.expect("map results"));
     dev.poll(wgpu::PollType::wait_indefinitely()).expect("poll");
     let data = slice.get_mapped_range().expect("mapped results");
-    bytemuck::cast_slice(&data).to_vec()
+    let wide: Vec<f64> = if f64 {
+        bytemuck::pod_collect_to_vec(&data)
+    } else {
+        bytemuck::pod_collect_to_vec::<u8, f32>(&data).into_iter().map(|v| v as f64).collect()
+    };
+    Ok(bytemuck::pod_collect_to_vec(bytemuck::cast_slice::<f64, u8>(&wide)))
 }

@@ -102,6 +102,12 @@ pub fn gpu_context() -> wetdem::gpu::GpuContext {
         .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
 
+/// `gpu_context` with SHADER_F64 (lavapipe has it), for the f64 kernels.
+pub fn gpu_context_f64() -> wetdem::gpu::GpuContext {
+    wetdem::gpu::GpuContext::new(&wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() }, true)
+        .unwrap_or_else(|e| panic!("the f64 GPU tests need an adapter with SHADER_F64 (lavapipe has it): {e}"))
+}
+
 // ---- Closed-form scenarios, shared by the CPU tests and their GPU twins ----
 
 /// Radius of the spheres of the closed-form scenarios (m).
