@@ -5,7 +5,10 @@
 //! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
 //! from that same state (the f64 kernels too, where the adapter has SHADER_F64; in f64
-//! a binding holds half as many particles). `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
+//! a binding holds half as many particles; and the f32 kernels re-sorting the particles
+//! by cell at every list build). `CPU_REORDER` (default 10) is the re-sort interval of
+//! the CPU settling and run, and of the main GPU column; 0 leaves the pour order.
+//! `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
 
 //! neighbour slots, default 16) set the two list knobs. After the table, the GPU time
 //! of each kernel from timestamp queries (one pass a kernel, `GpuEngine::profile`) over
@@ -20,10 +23,13 @@ fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
     println!(
-        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f64 |",
+        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f32 re-sorted at each build | GPU f64 |",
         adapter_name()
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    // Re-sort interval (list builds) of the CPU settling and run, and of the GPU column:
+    // CPU_REORDER=0 leaves the bed in its pour order.
+    let reorder: u64 = std::env::var("CPU_REORDER").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
 
     let mut profiles = Vec::new();
     for n in sizes {
@@ -48,34 +54,40 @@ fn main() {
         let mut st = wetdem::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
         e.threads = 2;
-        e.reorder_every = 10;
+        e.reorder_every = reorder;
         e.run(settle).expect("settle");
-        let ctx =
-            GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, false).expect("adapter");
         // 16 slots hold a dry monodisperse bed (at most 12 neighbours within contact
         // range plus skin) and keep 200 000 particles inside lavapipe's 128 MiB binding.
         let slots = std::env::var("SLOTS").ok().and_then(|s| s.parse().ok()).unwrap_or(16);
+        let choice = AdapterChoice { allow_software: true, ..Default::default() };
+        let timed = |g: &mut GpuEngine| {
+            g.run(20).expect("gpu warm-up");
+            let t = Instant::now();
+            g.run(steps).expect("gpu run");
+            n as f64 * steps as f64 / t.elapsed().as_secs_f64()
+        };
         // The f64 kernels on the same state, where the adapter has SHADER_F64.
-        let g64 = GpuContext::new(&AdapterChoice { allow_software: true, ..Default::default() }, true)
+        let g64 = GpuContext::new(&choice, true)
             .ok()
             .and_then(|c| GpuEngine::with_options(c, e, &GpuOptions { slots, f64: true, ..Default::default() }).ok())
-            .map(|mut g| {
-                g.run(20).expect("gpu f64 warm-up");
-                let t = Instant::now();
-                g.run(steps).expect("gpu f64 run");
-                n as f64 * steps as f64 / t.elapsed().as_secs_f64()
-            });
-        let mut gpu = GpuEngine::new(ctx, e, slots).expect("gpu engine");
-        gpu.run(20).expect("gpu warm-up");
-        let t = Instant::now();
-        gpu.run(steps).expect("gpu run");
-        let g = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
+            .map(|mut g| timed(&mut g));
+        // The same state re-sorted by cell on the device at its first build (the GPU's
+        // re-sort interval is the engine's `reorder_every`).
+        e.reorder_every = 1;
+        let sorted = timed(&mut GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).unwrap());
+        e.reorder_every = reorder;
+        let mut gpu = GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).expect("gpu engine");
+        let g = timed(&mut gpu);
 
         let t = Instant::now();
         e.run(steps).expect("cpu run");
         let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
         let f64_cell = g64.map(|x| format!("{x:.3e}")).unwrap_or("(no SHADER_F64)".into());
-        println!("| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {f64_cell} |", g / c, gpu.builds);
+        println!(
+            "| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {sorted:.3e} | {f64_cell} |",
+            g / c,
+            gpu.builds
+        );
         let b0 = gpu.builds;
         match gpu.profile(steps) {
             Ok(times) => profiles.push((n, steps, times, b0)),

@@ -5,7 +5,7 @@
 // than by run-time branches.
 //
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells ->
-// scatter -> build -> commit] (indirect: zero workgroups unless some particle moved half
+// scatter -> [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero workgroups unless some particle moved half
 // the skin) -> [bond_update -> bond_count] (WET) -> forces (gather per particle, walls,
 // gravity); the second half kick is fused into the next step's kick_drift (and a
 // submission ends with `kick`). No float atomics: forces are gathered per particle from
@@ -19,6 +19,8 @@ override WG: u32 = 64u;           // neighbour slots per particle (at most KMAX)
 const KMAX: u32 = 64u;
 override CLAMP_NORMAL: bool = false;
 override EXPONENTIAL: bool = true;
+// Re-sort the particle arrays by cell every this many list builds (0 = never).
+override REORDER_EVERY: u32 = 10u;
 
 struct Params {
     gravity: vec4<real>,     // xyz
@@ -48,9 +50,11 @@ struct Params {
 @group(0) @binding(4) var<storage, read_write> frc: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read> props: array<vec4<real>>;      // mass, liquid, wall gn, wall gt
+@group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
 // ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
-// 2 overflowed lists, 3 step within submission, 4 compacted bonds, 13 builds
+// 2 overflowed lists, 3 step within submission, 4 compacted bonds, 5 this build
+// re-sorts (1) or not (0), 6 re-sorts, 13 builds
+
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
@@ -71,6 +75,15 @@ struct Params {
 // submission at index s, and of facet k's angle in the drum at TURN_FACETS + k; a facet's
 // normal is their product, so the kernels need no sine or cosine.
 @group(0) @binding(18) var<storage, read> turn: array<vec2<real>>;
+// The re-sort (`permute`, `permute_commit`): the moved particles' vec4s, PERMUTED a
+// particle, before they are copied back; `moved_u` the inverse permutation (old index ->
+// new, first n) and the moved `orig` (next n); `orig` the index each particle had when
+// the engine was made (the host maps its outputs through it).
+@group(0) @binding(19) var<storage, read_write> moved: array<vec4<real>>;
+@group(0) @binding(22) var<storage, read_write> moved_u: array<u32>;
+@group(0) @binding(23) var<storage, read_write> orig: array<u32>;
+const PERMUTED: u32 = 10u;
+
 // The rebuild's indirect dispatch sizes (particles, cells, one group), written by
 // `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
 // the buffer is never storage and indirect in the same dispatch.
@@ -174,7 +187,25 @@ fn decide() {
     args[6] = one;
     args[7] = 1u;
     args[8] = 1u;
+    // Every REORDER_EVERY-th build re-sorts the particles by cell first.
+    var sort_groups = 0u;
+    var cell_groups = 0u;
+    var reorder = 0u;
+    if (groups > 0u && REORDER_EVERY > 0u && atomicLoad(&ctrl[13]) % max(REORDER_EVERY, 1u) == 0u) {
+        sort_groups = groups;
+        cell_groups = cells;
+        reorder = 1u;
+        atomicAdd(&ctrl[6], 1u);
+    }
+    atomicStore(&ctrl[5], reorder);
+    args[9] = sort_groups;
+    args[10] = 1u;
+    args[11] = 1u;
+    args[12] = cell_groups;
+    args[13] = 1u;
+    args[14] = 1u;
 }
+
 
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 
@@ -245,7 +276,75 @@ fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
     cell_items[slot] = i;
 }
 
+// ---- re-sorting the particles by cell (every REORDER_EVERY-th build) ----
+
+// Each cell's items by index, so that the new order does not depend on the order the
+// scatter's atomics came in (same bits run after run). A cell holds a few particles.
+@compute @workgroup_size(64)
+fn sort_cells(@builtin(global_invocation_id) id: vec3<u32>) {
+    let c = id.x;
+    if (c >= P.dims.x * P.dims.y * P.dims.z) {
+        return;
+    }
+    let a = cell_start[c];
+    let b = cell_start[c + 1u];
+    for (var s = a + 1u; s < b; s++) {
+        let v = cell_items[s];
+        var t = s;
+        while (t > a && cell_items[t - 1u] > v) {
+            cell_items[t] = cell_items[t - 1u];
+            t -= 1u;
+        }
+        cell_items[t] = v;
+    }
+}
+
+// Particle s of the new order is cell_items[s] of the old: its state into `moved`.
+@compute @workgroup_size(WG)
+fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
+    let s = id.x;
+    let n = n_particles();
+    if (s >= n) {
+        return;
+    }
+    let o = cell_items[s];
+    let m = s * PERMUTED;
+    moved[m] = pos[o];
+    moved[m + 1u] = vel[o];
+    moved[m + 2u] = omg[o];
+    moved[m + 3u] = frc[o];
+    moved[m + 4u] = trq[o];
+    moved[m + 5u] = props[o];
+    for (var q = 0u; q < 4u; q++) {
+        moved[m + 6u + q] = wall_hist[o * 4u + q];
+    }
+    moved_u[o] = s;
+    moved_u[n + s] = orig[o];
+}
+
+// ... and back, now in the new order (after every invocation has read the old).
+@compute @workgroup_size(WG)
+fn permute_commit(@builtin(global_invocation_id) id: vec3<u32>) {
+    let s = id.x;
+    let n = n_particles();
+    if (s >= n) {
+        return;
+    }
+    let m = s * PERMUTED;
+    pos[s] = moved[m];
+    vel[s] = moved[m + 1u];
+    omg[s] = moved[m + 2u];
+    frc[s] = moved[m + 3u];
+    trq[s] = moved[m + 4u];
+    props[s] = moved[m + 5u];
+    for (var q = 0u; q < 4u; q++) {
+        wall_hist[s * 4u + q] = moved[m + 6u + q];
+    }
+    orig[s] = moved_u[n + s];
+}
+
 // ---- neighbour lists with a Verlet skin, history carried over ----
+
 
 // Pairs are listed within contact range plus the skin; a bond forms only at contact,
 // so the only pairs that interact farther apart are existing bonds, which `build`
@@ -283,6 +382,9 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    // After a re-sort the cells hold the new indices in order, and cell_items[s] is the
+    // old index of particle s: the old rows are found through it.
+    let reordering = atomicLoad(&ctrl[5]) == 1u;
     let xi = pos[i].xyz;
     let c = vec3<i32>(cell_coord(xi));
     let d = vec3<i32>(P.dims.xyz);
@@ -294,7 +396,7 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
             for (var x = max(c.x - 1, 0); x <= min(c.x + 1, d.x - 1); x++) {
                 let cell = cell_index(vec3<u32>(u32(x), u32(y), u32(z)));
                 for (var s = cell_start[cell]; s < cell_start[cell + 1u]; s++) {
-                    let j = cell_items[s];
+                    let j = select(cell_items[s], s, reordering);
                     if (j == i) {
                         continue;
                     }
@@ -309,33 +411,46 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         }
     }
     // Existing bonds stay listed until they break.
-    let base = row_base(i);
-    let old_n = nbr_count[i];
+    let old_i = select(i, cell_items[i], reordering);
+    let base = row_base(old_i);
+    let old_n = nbr_count[old_i];
     for (var q = 0u; q < old_n; q++) {
         let s = nbr[base + q];
-        if ((s & BOND) != 0u && !insert_sorted(&list, &n, s & JMASK)) {
+        let j = select(s & JMASK, moved_u[s & JMASK], reordering);
+        if ((s & BOND) != 0u && !insert_sorted(&list, &n, j)) {
             overflow = true;
         }
     }
+
     if (overflow) {
         atomicAdd(&ctrl[2], 1u);
     }
-    // Carry springs and bonds over by a merge with the old sorted row.
-    var o = 0u;
+    // Carry springs and bonds over: each new pair looked up (by its old index) in the
+    // old row, which is sorted by that index.
+    let new_base = row_base(i);
     for (var k = 0u; k < n; k++) {
         let j = list[k];
-        while (o < old_n && (nbr[base + o] & JMASK) < j) {
-            o += 1u;
+        let key = select(j, cell_items[j], reordering);
+        var lo = 0u;
+        var hi = old_n;
+        while (lo < hi) {
+            let mid = (lo + hi) / 2u;
+            if ((nbr[base + mid] & JMASK) < key) {
+                lo = mid + 1u;
+            } else {
+                hi = mid;
+            }
         }
-        if (o < old_n && (nbr[base + o] & JMASK) == j) {
-            new_nbr[base + k] = nbr[base + o];
-            new_hist[base + k] = hist[base + o];
+        if (lo < old_n && (nbr[base + lo] & JMASK) == key) {
+            new_nbr[new_base + k] = j | (nbr[base + lo] & ~JMASK);
+            new_hist[new_base + k] = hist[base + lo];
         } else {
-            new_nbr[base + k] = j;
-            new_hist[base + k] = vec4<real>(0.0);
+            new_nbr[new_base + k] = j;
+            new_hist[new_base + k] = vec4<real>(0.0);
         }
     }
     new_count[i] = n;
+
     refp[i] = pos[i];
     // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
     let ncell = P.dims.x * P.dims.y * P.dims.z;

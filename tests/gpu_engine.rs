@@ -101,14 +101,45 @@ fn the_f64_gpu_follows_the_cpu_closely() {
     assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
 }
 
+/// The device's re-sort by cell (every list build here) renumbers the particles and moves
+/// every row, spring and bond with them; the outputs come back in the engine's order. On
+/// the f64 kernels it may change only the summation order, so the run must stay within
+/// the f64 bound above of the CPU (which does not re-sort), with identical bonds.
+#[test]
+fn the_gpu_resort_keeps_the_physics() {
+    let d_min = 1e-3;
+    let mut start = wet_drum(400);
+    start.reorder_every = 1;
+    let opt = GpuOptions { f64: true, ..Default::default() };
+    let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
+    let mut cpu = wet_drum(400);
+    let mut g = wet_drum(400);
+    cpu.run(200).unwrap();
+    gpu.run(200).unwrap();
+    gpu.download(&mut g);
+    let w200 = worst(&cpu, &g);
+    println!(
+        "f64 GPU re-sorting at each of {} builds vs CPU: {:.2e} d_min after 200 steps; {} bonds",
+        gpu.builds,
+        w200 / d_min,
+        cpu.bonds().len()
+    );
+    assert!(gpu.resorts > 2 && gpu.resorts == gpu.builds, "{} re-sorts in {} builds", gpu.resorts, gpu.builds);
+    assert!(w200 < 1e-10 * d_min, "after 200 steps positions differ by {:e} d_min", w200 / d_min);
+    assert_eq!(gpu.bonds(), cpu.bonds());
+}
+
 /// Same state, same adapter: bit-identical results (no float atomics; lists sorted by
 /// index whatever order the cells were filled in).
 #[test]
 fn the_gpu_is_deterministic() {
-    let start = wet_drum(300);
+    let mut start = wet_drum(300);
+    // Re-sorting at every list build: the new order must not depend on the atomics.
+    start.reorder_every = 1;
     let run = || {
         let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
         gpu.run(300).unwrap();
+        assert!(gpu.resorts > 2, "the run must re-sort ({} re-sorts)", gpu.resorts);
         let mut e = wet_drum(300);
         gpu.download(&mut e);
         (e.p.pos, e.p.vel, e.p.omega, gpu.bonds())

@@ -111,6 +111,9 @@ struct Pipelines {
     count_cells: wgpu::ComputePipeline,
     scan_cells: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
+    sort_cells: wgpu::ComputePipeline,
+    permute: wgpu::ComputePipeline,
+    permute_commit: wgpu::ComputePipeline,
     build: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
     bond_update: wgpu::ComputePipeline,
@@ -137,6 +140,8 @@ struct Buffers {
     bond_out: wgpu::Buffer,
     /// the drum's turn table (phases per submission, facet angles)
     turn: wgpu::Buffer,
+    /// each particle's engine index at creation (the device re-sorts them)
+    orig: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
 }
@@ -188,6 +193,8 @@ pub struct GpuEngine {
     ids: Vec<u32>,
     /// list builds on the device
     pub builds: u64,
+    /// re-sorts of the particles by cell on the device (every `reorder_every` builds)
+    pub resorts: u64,
 }
 
 fn v4(v: DVec3, w: f64) -> [f64; 4] {
@@ -388,8 +395,14 @@ impl GpuEngine {
         let turn_b = init("turn", &pack(&turn, f64));
         let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
         let wall_b = init("wall_hist", &b(&wall));
-        // Bindings 0..=18, 20, 21 (19 is free).
-        let numbers: Vec<u32> = (0..19).chain([20, 21]).collect();
+        // The re-sort's room: 10 vec4s a particle (step.wgsl's PERMUTED), two u32s, and
+        // each particle's index at creation.
+        let moved_b = zeros("moved", 10 * 4 * rs * n as u64);
+        let moved_u_b = zeros("moved_u", 8 * n as u64);
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let orig_b = init("orig", bytemuck::cast_slice(&identity));
+        // Bindings 0..=23.
+        let numbers: Vec<u32> = (0..24).collect();
         let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
             .iter()
             .map(|&binding| wgpu::BindGroupLayoutEntry {
@@ -399,7 +412,7 @@ impl GpuEngine {
                     ty: if binding == 0 {
                         wgpu::BufferBindingType::Uniform
                     } else {
-                        wgpu::BufferBindingType::Storage { read_only: binding == 7 || binding == 18 }
+                        wgpu::BufferBindingType::Storage { read_only: binding == 18 }
                     },
                     has_dynamic_offset: false,
                     min_binding_size: None,
@@ -429,8 +442,11 @@ impl GpuEngine {
             &new_nbr_b,
             &new_hist_b,
             &turn_b,
+            &moved_b,
             &nbonds_b,
             &wall_b,
+            &moved_u_b,
+            &orig_b,
         ];
         let bind_entries: Vec<wgpu::BindGroupEntry> = all
             .iter()
@@ -466,7 +482,7 @@ impl GpuEngine {
         let bond_out = zeros("bond_out", 4 * (n * k as usize) as u64);
         let args = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("args"),
-            size: 48,
+            size: 64,
             usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });
@@ -494,6 +510,7 @@ impl GpuEngine {
             ("WG", wg as f64),
             ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
             ("EXPONENTIAL", (prm.viscous == crate::physics::Viscous::Exponential) as u32 as f64),
+            ("REORDER_EVERY", e.reorder_every.min(u32::MAX as u64) as f64),
         ];
         let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
             dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -512,6 +529,9 @@ impl GpuEngine {
             count_cells: make("count_cells"),
             scan_cells: make("scan_cells"),
             scatter: make("scatter"),
+            sort_cells: make("sort_cells"),
+            permute: make("permute"),
+            permute_commit: make("permute_commit"),
             build: make("build"),
             commit: make("commit"),
             bond_update: make("bond_update"),
@@ -537,7 +557,10 @@ impl GpuEngine {
             trq: trq_b,
             bond_out,
             turn: turn_b,
+            orig: orig_b,
             _device_only: vec![
+                moved_b,
+                moved_u_b,
                 nbr_count_b,
                 nbr_b,
                 new_count_b,
@@ -570,6 +593,7 @@ impl GpuEngine {
             drum: drum.cloned(),
             ids: e.p.id.clone(),
             builds: 0,
+            resorts: 0,
         })
     }
 
@@ -626,6 +650,7 @@ impl GpuEngine {
                 )));
             }
             self.builds = ctrl[13] as u64;
+            self.resorts = ctrl[6] as u64;
             if ctrl[1] != u32::MAX {
                 let i = (ctrl[1] >> 2) as usize;
                 let reason = match ctrl[1] & 3 {
@@ -638,7 +663,7 @@ impl GpuEngine {
                 return Err(GpuStop::Unstable(Instability {
                     step: self.step,
                     time: self.step as f64 * self.dt,
-                    particle: self.ids[i],
+                    particle: self.ids[self.order()[i] as usize],
                     reason,
                 }));
             }
@@ -678,6 +703,10 @@ impl GpuEngine {
             ("count_cells", &p.count_cells, Dispatch::Indirect(0)),
             ("scan_cells", &p.scan_cells, Dispatch::Indirect(24)),
             ("scatter", &p.scatter, Dispatch::Indirect(0)),
+            // Zero workgroups except at every REORDER_EVERY-th build.
+            ("sort_cells", &p.sort_cells, Dispatch::Indirect(48)),
+            ("permute", &p.permute, Dispatch::Indirect(36)),
+            ("permute_commit", &p.permute_commit, Dispatch::Indirect(36)),
             ("build", &p.build, Dispatch::Indirect(0)),
             ("commit", &p.commit, Dispatch::Indirect(0)),
         ];
@@ -786,10 +815,11 @@ impl GpuEngine {
     pub fn download(&self, e: &mut Engine) {
         let (p, v, w) =
             (self.read_vec4(&self.bufs.pos), self.read_vec4(&self.bufs.vel), self.read_vec4(&self.bufs.omg));
-        for i in 0..self.n {
-            e.p.pos[i] = xyz(p[i]);
-            e.p.vel[i] = xyz(v[i]);
-            e.p.omega[i] = xyz(w[i]);
+        for (i, &o) in self.order().iter().enumerate() {
+            let o = o as usize;
+            e.p.pos[o] = xyz(p[i]);
+            e.p.vel[o] = xyz(v[i]);
+            e.p.omega[o] = xyz(w[i]);
         }
         e.step = self.step;
         e.time = self.step as f64 * self.dt;
@@ -812,10 +842,11 @@ impl GpuEngine {
         self.ctx.queue.submit([enc.finish()]);
         let count = self.read::<u32>(&self.bufs.ctrl, 16, 4)[0] as u64;
         let pairs: Vec<u32> = if count > 0 { self.read(&self.bufs.bond_out, 0, 8 * count) } else { Vec::new() };
+        let order = self.order();
         let mut out: Vec<(u32, u32)> = pairs
             .chunks(2)
             .map(|p| {
-                let (a, b) = (self.ids[p[0] as usize], self.ids[p[1] as usize]);
+                let (a, b) = (self.ids[order[p[0] as usize] as usize], self.ids[order[p[1] as usize] as usize]);
                 (a.min(b), a.max(b))
             })
             .collect();
@@ -825,9 +856,19 @@ impl GpuEngine {
 
     /// Forces and torques of the last force pass (engine order), for tests.
     pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
-        let f = self.read_vec4(&self.bufs.frc);
-        let t = self.read_vec4(&self.bufs.trq);
-        (f.into_iter().map(xyz).collect(), t.into_iter().map(xyz).collect())
+        let (f, t) = (self.read_vec4(&self.bufs.frc), self.read_vec4(&self.bufs.trq));
+        let (mut fo, mut to) = (vec![DVec3::ZERO; self.n], vec![DVec3::ZERO; self.n]);
+        for (i, &o) in self.order().iter().enumerate() {
+            fo[o as usize] = xyz(f[i]);
+            to[o as usize] = xyz(t[i]);
+        }
+        (fo, to)
+    }
+
+    /// For each device index, the engine index the particle had at creation (the
+    /// device re-sorts the particles by cell every `reorder_every` list builds).
+    fn order(&self) -> Vec<u32> {
+        self.read(&self.bufs.orig, 0, 4 * self.n as u64)
     }
 
     /// A per-particle vec4 array of reals, in f64 whatever the kernels' precision.
