@@ -178,15 +178,6 @@ fn decide() {
         one = 1u;
         atomicAdd(&ctrl[13], 1u);
     }
-    args[0] = groups;
-    args[1] = 1u;
-    args[2] = 1u;
-    args[3] = cells;
-    args[4] = 1u;
-    args[5] = 1u;
-    args[6] = one;
-    args[7] = 1u;
-    args[8] = 1u;
     // Every REORDER_EVERY-th build re-sorts the particles by cell first.
     var sort_groups = 0u;
     var cell_groups = 0u;
@@ -198,14 +189,20 @@ fn decide() {
         atomicAdd(&ctrl[6], 1u);
     }
     atomicStore(&ctrl[5], reorder);
-    args[9] = sort_groups;
-    args[10] = 1u;
-    args[11] = 1u;
-    args[12] = cell_groups;
-    args[13] = 1u;
-    args[14] = 1u;
+    // Byte offsets 0, 12, 24, 36, 48 on the host.
+    set_groups(0u, groups);
+    set_groups(3u, cells);
+    set_groups(6u, one);
+    set_groups(9u, sort_groups);
+    set_groups(12u, cell_groups);
 }
 
+// One indirect dispatch's arguments: x workgroups by 1 by 1.
+fn set_groups(at: u32, x: u32) {
+    args[at] = x;
+    args[at + 1u] = 1u;
+    args[at + 2u] = 1u;
+}
 
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 

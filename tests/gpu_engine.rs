@@ -84,8 +84,19 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
 /// tighter than the f32 kernels' 5e-3 (measured there: 9.5e-4). Bonds identical.
 #[test]
 fn the_f64_gpu_follows_the_cpu_closely() {
+    let (w200, gpu, bonds) = f64_against_cpu(0);
+    println!("f64 GPU vs CPU: {w200:.2e} d_min after 200 steps; {bonds} bonds");
+    assert!(w200 < 1e-10, "after 200 steps positions differ by {w200:e} d_min");
+    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+}
+
+/// 200 steps of the wet drum on the f64 kernels (re-sorting every `reorder` builds) and
+/// on the CPU from the same state: the largest position difference in d_min, the GPU
+/// engine, and the bond count (the bond sets asserted equal).
+fn f64_against_cpu(reorder: u64) -> (f64, GpuEngine, usize) {
     let d_min = 1e-3;
-    let start = wet_drum(400);
+    let mut start = wet_drum(400);
+    start.reorder_every = reorder;
     let opt = GpuOptions { f64: true, ..Default::default() };
     let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
     assert!(gpu.is_f64());
@@ -94,11 +105,8 @@ fn the_f64_gpu_follows_the_cpu_closely() {
     cpu.run(200).unwrap();
     gpu.run(200).unwrap();
     gpu.download(&mut g);
-    let w200 = worst(&cpu, &g);
-    println!("f64 GPU vs CPU: {:.2e} d_min after 200 steps; {} bonds", w200 / d_min, cpu.bonds().len());
-    assert!(w200 < 1e-10 * d_min, "after 200 steps positions differ by {:e} d_min", w200 / d_min);
     assert_eq!(gpu.bonds(), cpu.bonds());
-    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+    (worst(&cpu, &g) / d_min, gpu, cpu.bonds().len())
 }
 
 /// The device's re-sort by cell (every list build here) renumbers the particles and moves
@@ -107,26 +115,13 @@ fn the_f64_gpu_follows_the_cpu_closely() {
 /// the f64 bound above of the CPU (which does not re-sort), with identical bonds.
 #[test]
 fn the_gpu_resort_keeps_the_physics() {
-    let d_min = 1e-3;
-    let mut start = wet_drum(400);
-    start.reorder_every = 1;
-    let opt = GpuOptions { f64: true, ..Default::default() };
-    let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
-    let mut cpu = wet_drum(400);
-    let mut g = wet_drum(400);
-    cpu.run(200).unwrap();
-    gpu.run(200).unwrap();
-    gpu.download(&mut g);
-    let w200 = worst(&cpu, &g);
+    let (w200, gpu, bonds) = f64_against_cpu(1);
     println!(
-        "f64 GPU re-sorting at each of {} builds vs CPU: {:.2e} d_min after 200 steps; {} bonds",
-        gpu.builds,
-        w200 / d_min,
-        cpu.bonds().len()
+        "f64 GPU re-sorting at each of {} builds vs CPU: {w200:.2e} d_min after 200 steps; {bonds} bonds",
+        gpu.builds
     );
     assert!(gpu.resorts > 2 && gpu.resorts == gpu.builds, "{} re-sorts in {} builds", gpu.resorts, gpu.builds);
-    assert!(w200 < 1e-10 * d_min, "after 200 steps positions differ by {:e} d_min", w200 / d_min);
-    assert_eq!(gpu.bonds(), cpu.bonds());
+    assert!(w200 < 1e-10, "after 200 steps positions differ by {w200:e} d_min");
 }
 
 /// Same state, same adapter: bit-identical results (no float atomics; lists sorted by
