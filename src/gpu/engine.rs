@@ -185,6 +185,8 @@ pub struct GpuEngine {
     wet: bool,
     /// the kernels' reals are f64
     f64: bool,
+    /// the particles are re-sorted on the device (`reorder_every` > 0)
+    reorder: bool,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
     dt: f64,
@@ -588,6 +590,7 @@ impl GpuEngine {
             wg,
             wet,
             f64,
+            reorder: e.reorder_every > 0,
             step: e.step,
             dt: prm.dt,
             drum: drum.cloned(),
@@ -703,13 +706,15 @@ impl GpuEngine {
             ("count_cells", &p.count_cells, Dispatch::Indirect(0)),
             ("scan_cells", &p.scan_cells, Dispatch::Indirect(24)),
             ("scatter", &p.scatter, Dispatch::Indirect(0)),
-            // Zero workgroups except at every REORDER_EVERY-th build.
-            ("sort_cells", &p.sort_cells, Dispatch::Indirect(48)),
-            ("permute", &p.permute, Dispatch::Indirect(36)),
-            ("permute_commit", &p.permute_commit, Dispatch::Indirect(36)),
-            ("build", &p.build, Dispatch::Indirect(0)),
-            ("commit", &p.commit, Dispatch::Indirect(0)),
         ];
+        if self.reorder {
+            // Zero workgroups except at every REORDER_EVERY-th build.
+            v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(48)));
+            v.push(("permute", &p.permute, Dispatch::Indirect(36)));
+            v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(36)));
+        }
+        v.push(("build", &p.build, Dispatch::Indirect(0)));
+        v.push(("commit", &p.commit, Dispatch::Indirect(0)));
         if self.wet {
             v.push(("bond_update", &p.bond_update, g));
             v.push(("bond_count", &p.bond_count, g));
