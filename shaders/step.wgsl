@@ -51,8 +51,8 @@ struct Params {
 @group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<real>>;
 @group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
-// ctrl: 0 max displacement^2 (f32 bits), 1 first unstable (index << 2 | code, or ~0),
-// 2 overflowed lists, 3 step within submission, 4 compacted bonds, 5 this build
+// ctrl: 0 some particle moved past half the skin (1) or not (0), 1 first unstable
+// (index << 2 | code, or ~0), 2 overflowed lists, 4 compacted bonds, 5 this build
 // re-sorts (1) or not (0), 6 re-sorts, 13 builds
 
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
@@ -83,6 +83,9 @@ struct Params {
 @group(0) @binding(22) var<storage, read_write> moved_u: array<u32>;
 @group(0) @binding(23) var<storage, read_write> orig: array<u32>;
 const PERMUTED: u32 = 10u;
+// Steps of the submission done (written by `decide` alone, zeroed by the host at each
+// submission): a plain load for every invocation, where an atomic one cost more.
+@group(0) @binding(24) var<storage, read_write> clock: array<u32>;
 
 // The rebuild's indirect dispatch sizes (particles, cells, one group), written by
 // `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
@@ -111,68 +114,61 @@ fn row_base(i: u32) -> u32 {
 
 // ---- integration ----
 
-// The largest squared displacement since the build, per workgroup first: one global
-// atomic a workgroup instead of one a particle (a single address all invocations hit).
-var<workgroup> moved_max: atomic<u32>;
-
 @compute @workgroup_size(WG)
-fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    if (li == 0u) {
-        atomicStore(&moved_max, 0u);
-    }
-    workgroupBarrier();
+fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (i < n_particles()) {
-        let dt = P.misc.z;
-        let half = 0.5 * dt;
-        var v = vel[i];
-        var w = omg[i];
-        // The previous step's second half kick, except at a submission's first step (the
-        // previous submission ended with `kick`); two separate adds, as unfused.
-        if (atomicLoad(&ctrl[3]) > 0u) {
-            v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
-            w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
-        }
+    if (i >= n_particles()) {
+        return;
+    }
+    let dt = P.misc.z;
+    let half = 0.5 * dt;
+    var v = vel[i];
+    var w = omg[i];
+    // The previous step's second half kick, except at a submission's first step (the
+    // previous submission ended with `kick`); two separate adds, as unfused.
+    if (clock[0] > 0u) {
         v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
         w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
-        let p = pos[i];
-        let dx = dt * v.xyz;
-        let x = p.xyz + dx;
-        vel[i] = v;
-        omg[i] = w;
-        pos[i] = vec4<real>(x, p.w);
-        var code = 0u;
-        // NaN compares false with everything.
-        if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
-            code = 1u;
-        } else if (dot(dx, dx) > p.w * p.w) {
-            code = 2u;
-        } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
-            code = 3u;
-        }
-        if (code != 0u) {
-            atomicMin(&ctrl[1], (i << 2u) | code);
-        }
-        let m = x - refp[i].xyz;
-        // Non-negative floats order like their bits.
-        atomicMax(&moved_max, bitcast<u32>(f32(dot(m, m))));
     }
-    workgroupBarrier();
-    if (li == 0u) {
-        atomicMax(&ctrl[0], atomicLoad(&moved_max));
+    v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    let p = pos[i];
+    let dx = dt * v.xyz;
+    let x = p.xyz + dx;
+    vel[i] = v;
+    omg[i] = w;
+    pos[i] = vec4<real>(x, p.w);
+    var code = 0u;
+    // NaN compares false with everything.
+    if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
+        code = 1u;
+    } else if (dot(dx, dx) > p.w * p.w) {
+        code = 2u;
+    } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
+        code = 3u;
+    }
+    if (code != 0u) {
+        atomicMin(&ctrl[1], (i << 2u) | code);
+    }
+    // Some particle moved past half the skin since the build: rebuild. Rare, so a
+    // store only then (atomics on one address from every invocation were a tenth of
+    // the step on lavapipe).
+    let m = x - refp[i].xyz;
+    if (dot(m, m) > P.misc.w) {
+        atomicStore(&ctrl[0], 1u);
     }
 }
 
 // One thread: whether to rebuild, as indirect dispatch arguments.
 @compute @workgroup_size(1)
 fn decide() {
-    let moved2 = real(bitcast<f32>(atomicLoad(&ctrl[0])));
+    let rebuild = atomicLoad(&ctrl[0]) != 0u;
     atomicStore(&ctrl[0], 0u);
-    atomicAdd(&ctrl[3], 1u);
+    clock[0] += 1u;
     var groups = 0u;
     var cells = 0u;
     var one = 0u;
-    if (moved2 > P.misc.w) {
+    if (rebuild) {
         groups = (n_particles() + WG - 1u) / WG;
         cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
         one = 1u;
@@ -640,7 +636,7 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         let half_chord = P.drum.y;
         let half_len = P.drum.z;
         let dphi = P.drum.w;
-        let s_now = atomicLoad(&ctrl[3]);
+        let s_now = clock[0];
         let phase = P.drum2.y + real(s_now) * P.drum2.z;
         let rot = turn[s_now];
         var nw = 0u;

@@ -142,6 +142,8 @@ struct Buffers {
     turn: wgpu::Buffer,
     /// each particle's engine index at creation (the device re-sorts them)
     orig: wgpu::Buffer,
+    /// steps of the current submission done (step.wgsl's `clock`)
+    clock: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
 }
@@ -355,7 +357,7 @@ impl GpuEngine {
         }
         let nbonds: Vec<u32> = e.nbonds.clone();
         let mut ctrl = vec![0u32; 16];
-        ctrl[0] = f32::MAX.to_bits(); // rebuild at the first step
+        ctrl[0] = 1; // rebuild at the first step
         ctrl[1] = u32::MAX;
         let b = |x: &[[f64; 4]]| pack(x, f64);
         let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -403,8 +405,9 @@ impl GpuEngine {
         let moved_u_b = zeros("moved_u", 8 * n as u64);
         let identity: Vec<u32> = (0..n as u32).collect();
         let orig_b = init("orig", bytemuck::cast_slice(&identity));
-        // Bindings 0..=23.
-        let numbers: Vec<u32> = (0..24).collect();
+        let clock_b = zeros("clock", 16);
+        // Bindings 0..=24.
+        let numbers: Vec<u32> = (0..25).collect();
         let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
             .iter()
             .map(|&binding| wgpu::BindGroupLayoutEntry {
@@ -449,6 +452,7 @@ impl GpuEngine {
             &wall_b,
             &moved_u_b,
             &orig_b,
+            &clock_b,
         ];
         let bind_entries: Vec<wgpu::BindGroupEntry> = all
             .iter()
@@ -560,6 +564,7 @@ impl GpuEngine {
             bond_out,
             turn: turn_b,
             orig: orig_b,
+            clock: clock_b,
             _device_only: vec![
                 moved_b,
                 moved_u_b,
@@ -608,7 +613,6 @@ impl GpuEngine {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
             // Phase at the submission's first step, exact from the step count (f64).
             self.upload_params(m);
-            self.ctx.queue.write_buffer(&self.bufs.ctrl, 12, bytemuck::bytes_of(&0u32));
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let groups = (self.n as u32).div_ceil(self.wg);
@@ -676,10 +680,11 @@ impl GpuEngine {
         Ok(())
     }
 
-    /// The parameters with the drum's phase at the coming submission's first step (the
-    /// drum's own `phase`, exact from the step count in f64, its starting angle included).
-    /// With a drum, also the turn table's (cos, sin) of the phase at each of the coming
-    /// `m` steps, from the f64 phase (step.wgsl's `turn`).
+    /// Before a submission of `m` steps: its step count zeroed, the parameters with the
+    /// drum's phase at its first step (the drum's own `phase`, exact from the step count
+    /// in f64, its starting angle included) and the turn table's (cos, sin) of the phase
+    /// at each of its steps (step.wgsl's `turn`).
+
     fn upload_params(&mut self, m: u64) {
         if let Some(d) = &self.drum {
             self.params.drum2[1] = d.phase(self.step as f64 * self.dt);
@@ -692,6 +697,8 @@ impl GpuEngine {
             self.ctx.queue.write_buffer(&self.bufs.turn, 0, &pack(&turn, self.f64));
         }
         self.ctx.queue.write_buffer(&self.bufs.params, 0, &self.params.bytes(self.f64));
+        // The submission's step count starts at zero (step.wgsl's `clock`).
+        self.ctx.queue.write_buffer(&self.bufs.clock, 0, bytemuck::bytes_of(&0u32));
     }
 
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
