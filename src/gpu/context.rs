@@ -97,6 +97,17 @@ impl AdapterSummary {
                 self.max_workgroup_invocations,
                 self.max_storage_buffers_per_stage
             ),
+            {
+                let limit = self.max_storage_binding_bytes.min(self.max_buffer_bytes);
+                let fit = |k, f64| super::engine::max_particles(limit, k, f64);
+                format!(
+                    "  the GPU engine's bindings hold up to {} particles at 32 slots, {} at 16 (f32){}; {} bytes a particle at 32 slots",
+                    fit(32, false),
+                    fit(16, false),
+                    if self.shader_f64 { format!(", {} at 32 slots (f64)", fit(32, true)) } else { String::new() },
+                    super::engine::bytes_per_particle(32, false)
+                )
+            },
         ]
     }
 }

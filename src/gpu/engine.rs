@@ -34,6 +34,26 @@ const NO_WALL: f64 = -1.0;
 /// Where the facets' angles start in the `turn` table (`TURN_FACETS` in step.wgsl).
 const TURN_FACETS: usize = 256;
 
+/// Device bytes a particle with `k` neighbour slots: 21 vec4s of reals (state, wall
+/// springs, the re-sort's room), 7 u32s, and per slot two list entries, two springs
+/// and a compacted bond (docs/gpu.md, Memory per particle).
+pub fn bytes_per_particle(k: u32, f64: bool) -> u64 {
+    let rs: u64 = if f64 { 8 } else { 4 };
+    21 * 4 * rs + 28 + k as u64 * (12 + 8 * rs)
+}
+
+/// The largest binding's bytes a particle: one list's springs, or the re-sort's room
+/// (10 vec4s) at few slots.
+pub fn binding_bytes_per_particle(k: u32, f64: bool) -> u64 {
+    let rs: u64 = if f64 { 8 } else { 4 };
+    (4 * rs * k as u64).max(40 * rs)
+}
+
+/// The most particles an adapter's binding and buffer limits allow at `k` slots.
+pub fn max_particles(limit_bytes: u64, k: u32, f64: bool) -> u64 {
+    (limit_bytes / binding_bytes_per_particle(k, f64)).min(1 << 30)
+}
+
 /// How the engine is built: the knobs of the benchmark and the precision.
 #[derive(Debug, Clone, Copy)]
 pub struct GpuOptions {
@@ -312,24 +332,19 @@ impl GpuEngine {
             rows[j as usize].insert(i, (v4(-xi, vb), fl));
         }
         let ku = k as usize;
-        // The largest binding is one list's springs, a vec4 of reals a slot.
         let rs: u64 = if f64 { 8 } else { 4 };
-        let largest = 4 * rs * (n * ku) as u64;
         let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
-        if largest > limit {
+        let fits = max_particles(limit, k, f64);
+        if n as u64 > fits {
+            let fewer = (8..k).rev().find(|&s| max_particles(limit, s, f64) >= n as u64);
             return Err(GpuError(format!(
-                "{n} particles x {k} slots need {} MiB in one binding ({} bytes a slot); {} allows {} MiB: \
-                 lower numerics.gpu_slots to {} or run at most {} particles",
-                largest >> 20,
-                4 * rs,
+                "{n} particles x {k} slots need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
+                (binding_bytes_per_particle(k, f64) * n as u64) >> 20,
                 ctx.adapter.name,
                 limit >> 20,
-                (limit / (4 * rs * n as u64)).clamp(8, 64),
-                limit / (4 * rs * ku as u64)
+                fewer.map(|s| format!("lower numerics.gpu_slots to {s} or ")).unwrap_or_default(),
+                if f64 { " (f64 kernels: f32 holds twice as many)" } else { "" }
             )));
-        }
-        if n >= 1 << 30 {
-            return Err(GpuError(format!("{n} particles: the GPU lists index at most 2^30")));
         }
         // The CPU's rows as the current list; a slot is j with the flags in bits 30-31.
         let mut nbr = vec![0u32; n * ku];
@@ -900,5 +915,24 @@ impl GpuEngine {
 
     pub fn is_empty(&self) -> bool {
         self.n == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The figures docs/gpu.md gives (Memory per particle).
+    #[test]
+    fn memory_per_particle_is_what_the_docs_say() {
+        assert_eq!(bytes_per_particle(32, false), 364 + 44 * 32);
+        assert_eq!(bytes_per_particle(32, true), 700 + 76 * 32);
+        // lavapipe's 128 MiB binding: 262 144 particles at 32 slots, 524 288 at 16,
+        // 131 072 in f64 at 32.
+        assert_eq!(max_particles(128 << 20, 32, false), 262_144);
+        assert_eq!(max_particles(128 << 20, 16, false), 524_288);
+        assert_eq!(max_particles(128 << 20, 32, true), 131_072);
+        // At 8 slots the re-sort's room (160 B a particle) is the larger binding.
+        assert_eq!(binding_bytes_per_particle(8, false), 160);
     }
 }
