@@ -398,6 +398,18 @@ impl Engine {
         }
     }
 
+    /// The forces of the current state again (the pair pass, springs advanced as in a
+    /// step, and the gather with the walls), keeping the list and the bonds: for tests
+    /// that hold the GPU engine's forces of the same state to these.
+    pub fn recompute_forces(&mut self) {
+        let n = self.len();
+        let v = self.view();
+        unsafe {
+            self.pair_rows(v, 0..n);
+            self.gather(v, 0..n, self.time, false);
+        }
+    }
+
     /// Run the bond passes even in a dry bed (they then find nothing): only to measure
     /// what skipping them saves (BENCHMARKS.md, "Skips").
     pub fn run_all_passes(&mut self) {

@@ -2,25 +2,8 @@
 mod common;
 
 use common::*;
-use glam::DVec3;
-use wetdem::drum::Drum;
 use wetdem::gpu::engine::{GpuEngine, GpuOptions};
 use wetdem::physics::Viscous;
-
-/// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
-/// bed with bonds; returns the engine at that state.
-fn wet_drum(n: usize) -> wetdem::cpu::Engine {
-    let drum = Drum::new(0.016, 0.008, 48, 15.0);
-    let p = in_drum(&drum, n, 5e-4, 1.5, 3, 9, 0.05);
-    let mut prm = params(1.5e-5);
-    prm.gravity = DVec3::new(0.0, 0.0, -9.81);
-    prm.viscous = Viscous::Exponential;
-    prm.gamma_n = 4e-3;
-    prm.gamma_t = 4e-3;
-    let mut e = engine(p, prm, Some(drum));
-    e.run(3000).unwrap();
-    e
-}
 
 /// Largest position difference between two engines' states (m).
 fn worst(a: &wetdem::cpu::Engine, b: &wetdem::cpu::Engine) -> f64 {

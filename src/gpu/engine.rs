@@ -164,6 +164,11 @@ struct Buffers {
     orig: wgpu::Buffer,
     /// steps of the current submission done (step.wgsl's `clock`)
     clock: wgpu::Buffer,
+    /// the lists and the binning, read back by tests only
+    nbr_count: wgpu::Buffer,
+    nbr: wgpu::Buffer,
+    cell_start: wgpu::Buffer,
+    cell_items: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
 }
@@ -580,19 +585,19 @@ impl GpuEngine {
             turn: turn_b,
             orig: orig_b,
             clock: clock_b,
+            nbr_count: nbr_count_b,
+            nbr: nbr_b,
+            cell_start,
+            cell_items,
             _device_only: vec![
                 moved_b,
                 moved_u_b,
-                nbr_count_b,
-                nbr_b,
                 new_count_b,
                 new_nbr_b,
                 new_hist_b,
                 refp_b,
                 props_b,
                 cell_count,
-                cell_start,
-                cell_items,
                 hist_b,
                 nbonds_b,
                 wall_b,
@@ -701,11 +706,16 @@ impl GpuEngine {
     /// at each of its steps (step.wgsl's `turn`).
 
     fn upload_params(&mut self, m: u64) {
+        self.upload_params_from(self.step as i64, m);
+    }
+
+    /// `upload_params` with the clock's zero at step `first` (not the current step).
+    fn upload_params_from(&mut self, first: i64, m: u64) {
         if let Some(d) = &self.drum {
-            self.params.drum2[1] = d.phase(self.step as f64 * self.dt);
+            self.params.drum2[1] = d.phase(first as f64 * self.dt);
             let turn: Vec<[f64; 2]> = (0..=m)
                 .map(|s| {
-                    let a = d.phase((self.step + s) as f64 * self.dt);
+                    let a = d.phase((first + s as i64) as f64 * self.dt);
                     [a.cos(), a.sin()]
                 })
                 .collect();
@@ -896,6 +906,66 @@ impl GpuEngine {
     /// device re-sorts the particles by cell every `reorder_every` list builds).
     fn order(&self) -> Vec<u32> {
         self.read(&self.bufs.orig, 0, 4 * self.n as u64)
+    }
+
+    /// The forces of the current state (for tests): a list build, the bond passes and the
+    /// force pass, without a step (positions and velocities stay), so that they can be
+    /// held to the CPU engine's forces of the same state (`Engine::recompute_forces`).
+    /// The tangential springs advance as in a step. Panics if a row overflowed.
+    pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
+        // `decide` counts the clock to 1 before the force pass: its phase is the current one.
+        self.upload_params_from(self.step as i64 - 1, 1);
+        self.ctx.queue.write_buffer(&self.bufs.ctrl, 0, bytemuck::bytes_of(&1u32));
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
+        {
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("forces"), timestamp_writes: None });
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.set_bind_group(1, &self.args_bind, &[]);
+            // Every kernel of a step but the first, kick_drift.
+            for (_, pipe, d) in self.step_kernels().into_iter().skip(1) {
+                pass.set_pipeline(pipe);
+                match d {
+                    Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
+                    Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
+                }
+            }
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.builds += 1;
+        let overflowed = self.read::<u32>(&self.bufs.ctrl, 8, 4)[0];
+        assert_eq!(overflowed, 0, "{overflowed} rows overflowed the {} GPU slots", self.k);
+        self.forces()
+    }
+
+    /// Every listed pair as particle ids (smaller first), sorted, with the number of rows
+    /// that hold it (2: both ends; tests check the rows are symmetric).
+    pub fn pairs(&self) -> Vec<((u32, u32), u32)> {
+        let order = self.order();
+        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 0, 4 * self.n as u64);
+        let rows: Vec<u32> = self.read(&self.bufs.nbr, 0, 4 * (self.n * self.k as usize) as u64);
+        let id = |i: u32| self.ids[order[i as usize] as usize];
+        let mut seen: BTreeMap<(u32, u32), u32> = BTreeMap::new();
+        for i in 0..self.n {
+            for q in 0..count[i] as usize {
+                let j = rows[i * self.k as usize + q] & 0x3fff_ffff;
+                let (a, b) = (id(i as u32), id(j));
+                *seen.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        seen.into_iter().collect()
+    }
+
+    /// The last build's binning (for tests): the cell grid's origin, cell size and
+    /// dimensions, each cell's first item (one more entry: the end), and the items (the
+    /// particles' device indices, by cell).
+    pub fn cells(&self) -> (DVec3, f64, [u32; 3], Vec<u32>, Vec<u32>) {
+        let d = self.params.dims;
+        let ncell = (d[0] * d[1] * d[2]) as u64;
+        let start: Vec<u32> = self.read(&self.bufs.cell_start, 0, 4 * (ncell + 1));
+        let items: Vec<u32> = self.read(&self.bufs.cell_items, 0, 4 * self.n as u64);
+        let g = self.params.grid;
+        (DVec3::new(g[0], g[1], g[2]), g[3], [d[0], d[1], d[2]], start, items)
     }
 
     /// A per-particle vec4 array of reals, in f64 whatever the kernels' precision.
