@@ -4,12 +4,13 @@
 // centre. Specialised at pipeline creation by override constants (WET, DRUM, K) rather
 // than by run-time branches.
 //
-// Per step: kick_drift -> decide -> [count_cells -> scan_cells ->
-// scatter -> [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero workgroups unless some particle moved half
-// the skin) -> [bond_update -> bond_count] (WET) -> forces (gather per particle, walls,
-// gravity); the second half kick is fused into the next step's kick_drift (and a
-// submission ends with `kick`). No float atomics: forces are gathered per particle from
-// full neighbour lists sorted by index, so the sums have a fixed order.
+// Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
+// [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
+// workgroups unless some particle moved half the skin; the re-sort only at every
+// REORDER_EVERY-th build) -> [bond_update -> bond_count] (WET) -> forces (gather per
+// particle, walls, gravity); the second half kick is fused into the next step's
+// kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
+// per particle from full neighbour lists sorted by index, so the sums have a fixed order.
 
 override WET: bool = true;
 override DRUM: bool = true;
