@@ -7,7 +7,7 @@
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
 // [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
 // workgroups unless some particle moved half the skin; the re-sort only at every
-// REORDER_EVERY-th build) -> [bond_update -> bond_count] (WET) -> forces (gather per
+// REORDER_EVERY-th build) -> bond_update (WET: bonds and their counts) -> forces (gather per
 // particle, walls, gravity); the second half kick is fused into the next step's
 // kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
 // per particle from full neighbour lists sorted by index, so the sums have a fixed order.
@@ -474,11 +474,18 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (!WET || i >= n_particles() || props[i].y == 0.0) {
+    if (!WET || i >= n_particles()) {
+        return;
+    }
+    // Each particle's bond count (MODEL.md 4 b) in the same pass: its row is its own, and
+    // both ends of a pair take the same decision.
+    if (props[i].y == 0.0) {
+        nbonds[i] = 0u;
         return;
     }
     let base = row_base(i);
     let p = pos[i];
+    var c = 0u;
     for (var k = 0u; k < nbr_count[i]; k++) {
         var f = nbr[base + k];
         let j = f & JMASK;
@@ -498,19 +505,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
             hist[base + k].w = 0.0;
         }
         nbr[base + k] = f;
-    }
-}
-
-@compute @workgroup_size(WG)
-fn bond_count(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if (!WET || i >= n_particles()) {
-        return;
-    }
-    var c = 0u;
-    let base = row_base(i);
-    for (var k = 0u; k < nbr_count[i]; k++) {
-        c += select(0u, 1u, (nbr[base + k] & BOND) != 0u);
+        c += select(0u, 1u, (f & BOND) != 0u);
     }
     nbonds[i] = c;
 }

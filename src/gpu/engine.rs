@@ -137,7 +137,6 @@ struct Pipelines {
     build: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
     bond_update: wgpu::ComputePipeline,
-    bond_count: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     kick: wgpu::ComputePipeline,
     compact_bonds: wgpu::ComputePipeline,
@@ -561,7 +560,6 @@ impl GpuEngine {
             build: make("build"),
             commit: make("commit"),
             bond_update: make("bond_update"),
-            bond_count: make("bond_count"),
             forces: make("forces"),
             kick: make("kick"),
             compact_bonds: make_with("compact_bonds", &decide_pl),
@@ -749,7 +747,6 @@ impl GpuEngine {
         v.push(("commit", &p.commit, Dispatch::Indirect(0)));
         if self.wet {
             v.push(("bond_update", &p.bond_update, g));
-            v.push(("bond_count", &p.bond_count, g));
         }
         v.push(("forces", &p.forces, g));
         v
