@@ -246,7 +246,8 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     assert_eq!(args(true).status.code(), Some(0));
 }
 
-/// A run that blows up stops with exit 3, names the particle and step, keeps its files.
+/// A run that blows up stops with exit 3, names the particle and step, keeps its files:
+/// on the CPU engine and on the GPU's f32 and f64 kernels.
 #[test]
 fn an_unstable_run_exits_3_and_keeps_what_it_wrote() {
     let d = tmp("unstable");
@@ -256,27 +257,38 @@ fn an_unstable_run_exits_3_and_keeps_what_it_wrote() {
         .replace("wet = true\n\n[[particle]]", "wet = true\nvel = [0.0, 0.0, 50.0]\n\n[[particle]]")
         .replace("dt = 1e-5", "dt = 1.5e-4\nallow_unstable = true");
     std::fs::write(&f, text).unwrap();
-    let out = wetdem().args(["run", "-q"]).arg(&f).arg("--out").arg(d.join("run")).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(3), "{err}");
-    assert!(err.contains("unstable at step") && err.contains("particle"), "{err}");
-    let summary = std::fs::read_to_string(d.join("run/summary.json")).unwrap();
-    assert!(summary.contains("\"unstable\""));
-    assert!(std::fs::read_dir(d.join("run")).unwrap().any(|e| e
-        .unwrap()
-        .file_name()
-        .to_string_lossy()
-        .starts_with("state_")));
+    let backends: [&[&str]; 3] =
+        [&[], &["--backend", "gpu"], &["--backend", "gpu", "--set", "numerics.gpu_precision=f64"]];
+    for (k, backend) in backends.into_iter().enumerate() {
+        let run = d.join(format!("run{k}"));
+        let out = wetdem().args(["run", "-q"]).arg(&f).args(backend).arg("--out").arg(&run).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(3), "{backend:?}: {err}");
+        assert!(err.contains("unstable at step") && err.contains("particle"), "{backend:?}: {err}");
+        let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+        assert!(summary.contains("\"unstable\""), "{backend:?}");
+        assert!(
+            std::fs::read_dir(&run).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("state_")),
+            "{backend:?}"
+        );
+    }
 }
 
 /// `--backend gpu` runs the same scene on the GPU engine (lavapipe in CI) and writes the
-/// same outputs, recording the adapter.
+/// same outputs, recording the adapter; in f32 and in f64.
 #[test]
 fn the_gpu_backend_runs_a_bed() {
-    let d = tmp("gpu").join("run");
+    for precision in ["f32", "f64"] {
+        gpu_run(precision);
+    }
+}
+
+fn gpu_run(precision: &str) {
+    let d = tmp(&format!("gpu-{precision}")).join("run");
     let out = wetdem()
         .args(["run", "-q", "--backend", "gpu", "--set", "time.rotations=0.1", "--set", "bed.settle_rotations=0.05"])
-        .args(["--set", "bed.count=800", "--set", "bed.granule=40", "--set", "bed.free_wet=60", "--out"])
+        .args(["--set", "bed.count=800", "--set", "bed.granule=40", "--set", "bed.free_wet=60"])
+        .args(["--set", &format!("numerics.gpu_precision={precision}"), "--out"])
         .arg(&d)
         .output()
         .unwrap();
@@ -284,7 +296,7 @@ fn the_gpu_backend_runs_a_bed() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["backend"], "gpu");
-    assert_eq!(summary["precision"], "f32");
+    assert_eq!(summary["precision"], precision);
     assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()));
 
     assert!(summary["liquid"]["max_relative_drift"].as_f64().unwrap() < 1e-12);
