@@ -255,7 +255,18 @@ impl GpuEngine {
                 ctx.adapter.name, ctx.adapter.max_workgroup_invocations
             )));
         }
+        // Group 0's storage bindings (1-24) and group 1's two, in decide's and
+        // compact_bonds' layouts.
+        const STORAGE_BUFFERS: u32 = 26;
+        if ctx.adapter.max_storage_buffers_per_stage < STORAGE_BUFFERS {
+            return Err(GpuError(format!(
+                "the GPU engine binds {STORAGE_BUFFERS} storage buffers in a compute stage; {} allows {}: \
+                 use the CPU engine (--backend cpu)",
+                ctx.adapter.name, ctx.adapter.max_storage_buffers_per_stage
+            )));
+        }
         if f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
+
             return Err(GpuError(format!(
                 "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
                 ctx.adapter.name,
