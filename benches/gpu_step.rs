@@ -74,10 +74,18 @@ fn main() {
         // The same state re-sorted by cell on the device at its first build (the GPU's
         // re-sort interval is the engine's `reorder_every`).
         e.reorder_every = 1;
-        let sorted = timed(&mut GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).unwrap());
+        let sorted = match GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots) {
+            Ok(mut g) => timed(&mut g),
+            Err(err) => {
+                // Too large for the adapter's bindings: say so and go on with the next size.
+                println!("| {n} | {settle} | {steps} | | {err} | | | | |");
+                continue;
+            }
+        };
         e.reorder_every = reorder;
         let mut gpu = GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).expect("gpu engine");
         let g = timed(&mut gpu);
+
 
         let t = Instant::now();
         e.run(steps).expect("cpu run");
