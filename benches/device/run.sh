@@ -15,6 +15,12 @@ if ls .gl/*.deb >/dev/null 2>&1; then
     for f in .gl/*.deb; do dpkg -x "$f" /; done
     ldconfig
 fi
+# Where the device tool's README says the NVIDIA Vulkan driver may hide.
+icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+if [ -z "${VK_DRIVER_FILES:-}" ] && [ -e "$icd" ]; then
+    export VK_DRIVER_FILES=$icd
+fi
+
 # The tests read configs/ through the path they were built at.
 built=$(cat "$bin/built_at")
 [ -e "$built" ] || { mkdir -p "$(dirname "$built")" && ln -s "$PWD" "$built"; }
