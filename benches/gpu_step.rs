@@ -86,7 +86,6 @@ fn main() {
         let mut gpu = GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).expect("gpu engine");
         let g = timed(&mut gpu);
 
-
         let t = Instant::now();
         e.run(steps).expect("cpu run");
         let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();

@@ -175,6 +175,18 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     let (code, err) = check(&["time.viscous=explicit"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("wet-contact limit"), "{err}");
+    // The refusal comes before either engine starts: the GPU backend refuses alike.
+    let out = wetdem()
+        .args(["run", "-q", "--backend", "gpu"])
+        .arg(&scene)
+        .args(["--set", "time.dt=1e-7", "--out"])
+        .arg(tmp("table1-gpu").join("run"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("tangential spring-dashpot") && err.contains("would pass"), "{err}");
+
     // A small, short version of the preset runs; Table 1's dt with allow_unstable too,
     // recording the refusal it overrode.
     let d = tmp("table1");

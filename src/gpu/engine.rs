@@ -266,7 +266,6 @@ impl GpuEngine {
             )));
         }
         if f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
-
             return Err(GpuError(format!(
                 "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
                 ctx.adapter.name,
