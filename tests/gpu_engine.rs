@@ -73,6 +73,31 @@ fn the_f64_gpu_follows_the_cpu_closely() {
     assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
 }
 
+/// The criterion, 200 steps within 1e-4 d_min, on a calmer small wet drum: the same
+/// 400 spheres turning at 5 rad/s instead of 15, settled 10 000 steps into a rolling bed
+/// with dashpots 2e-2 (the dense bed above is 15 rad/s and 3000 steps in: flowing, more
+/// chaotic). f32 rounding (5e-10 m a step, 5e-7 d_min) amplified by this bed's weaker
+/// chaos: measured 1.3e-5 d_min, held to the 1e-4; bonds identical.
+#[test]
+fn the_gpu_follows_the_cpu_on_a_calm_drum() {
+    let bed = || wet_drum_with(400, 5.0, 10_000, 2e-2);
+    let start = bed();
+    let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
+    let (mut cpu, mut g) = (bed(), bed());
+    cpu.run(200).unwrap();
+    gpu.run(200).unwrap();
+    gpu.download(&mut g);
+    let w200 = worst(&cpu, &g) / 1e-3;
+    println!(
+        "calm drum: GPU (f32) vs CPU {w200:.2e} d_min after 200 steps; {} bonds; {} builds",
+        cpu.bonds().len(),
+        gpu.builds
+    );
+    assert!(w200 < 1e-4, "after 200 steps positions differ by {w200:e} d_min");
+    assert_eq!(gpu.bonds(), cpu.bonds());
+    assert!(cpu.bonds().len() > 100 && gpu.builds > 2, "the bed must be wet and the lists rebuilt");
+}
+
 /// 200 steps of the wet drum on the f64 kernels (re-sorting every `reorder` builds) and
 /// on the CPU from the same state: the largest position difference in d_min, the GPU
 /// engine, and the bond count (the bond sets asserted equal).

@@ -204,14 +204,19 @@ pub fn momentum_scale(e: &Engine) -> f64 {
 /// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
 /// bed with bonds; returns the engine at that state.
 pub fn wet_drum(n: usize) -> Engine {
-    let drum = Drum::new(0.016, 0.008, 48, 15.0);
+    wet_drum_with(n, 15.0, 3000, 4e-3)
+}
+
+/// `wet_drum` turning at `omega` (rad/s), run `settle` steps, with dashpots `gamma`.
+pub fn wet_drum_with(n: usize, omega: f64, settle: u64, gamma: f64) -> Engine {
+    let drum = Drum::new(0.016, 0.008, 48, omega);
     let p = in_drum(&drum, n, 5e-4, 1.5, 3, 9, 0.05);
     let mut prm = params(1.5e-5);
     prm.gravity = DVec3::new(0.0, 0.0, -9.81);
     prm.viscous = Viscous::Exponential;
-    prm.gamma_n = 4e-3;
-    prm.gamma_t = 4e-3;
+    prm.gamma_n = gamma;
+    prm.gamma_t = gamma;
     let mut e = engine(p, prm, Some(drum));
-    e.run(3000).unwrap();
+    e.run(settle).unwrap();
     e
 }
