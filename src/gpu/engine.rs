@@ -31,6 +31,8 @@ pub const STEP_SOURCE_F64: &str = concat!(
 const STEPS_PER_SUBMIT: u64 = 200;
 /// A wall spring's w when the entry is free (`NO_WALL` in step.wgsl).
 const NO_WALL: f64 = -1.0;
+/// A list slot's partner index, below its two flag bits (`JMASK` in step.wgsl).
+const JMASK: u32 = 0x3fff_ffff;
 /// Where the facets' angles start in the `turn` table (`TURN_FACETS` in step.wgsl).
 const TURN_FACETS: usize = 256;
 
@@ -240,7 +242,9 @@ impl GpuEngine {
         Self::with_options(ctx, e, &GpuOptions { slots: k, ..Default::default() })
     }
 
-    /// `new` with every knob: slots, workgroup size, precision, the liquid passes.
+    /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
+    /// device re-sorts the particles every `e.reorder_every` list builds (0 = never).
+
     pub fn with_options(ctx: GpuContext, e: &Engine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         let (k, wg, f64) = (opt.slots, opt.workgroup, opt.f64);
         if !(8..=64).contains(&k) {
@@ -955,7 +959,7 @@ impl GpuEngine {
         let mut seen: BTreeMap<(u32, u32), u32> = BTreeMap::new();
         for i in 0..self.n {
             for q in 0..count[i] as usize {
-                let j = rows[i * self.k as usize + q] & 0x3fff_ffff;
+                let j = rows[i * self.k as usize + q] & JMASK;
                 let (a, b) = (id(i as u32), id(j));
                 *seen.entry((a.min(b), a.max(b))).or_default() += 1;
             }
