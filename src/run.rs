@@ -445,7 +445,6 @@ pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
 }
 
 /// The default output directory: `runs/<scene name>`, numbered when it holds results.
-
 pub fn default_out_dir(scene_name: &str) -> PathBuf {
     let stem = Path::new(scene_name).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
     output::fresh_dir(&Path::new("runs").join(stem))

@@ -43,7 +43,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         let ri_ = scale * rng.range(0.5, 2.5);
         let rj_ = scale * rng.range(0.5, 2.5);
         let vb = 0.09 * physics::sphere_volume(ri_) + 0.09 * physics::sphere_volume(rj_);
-        let dr = physics::rupture_distance(0.5236, vb);
+        let dr = physics::rupture_distance(std::f64::consts::FRAC_PI_6, vb);
         let gap = if k % 3 == 0 { rng.range(-0.05 * scale, 0.0) } else { rng.range(-0.05 * scale, 1.3 * dr) };
 
         let dir = rng.vec(1.0).normalize();
@@ -60,7 +60,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             xi: v4(rng.vec(1e-3 * scale)),
             a: [r(ri_), r(rj_), r(m(ri_)), r(m(rj_))],
             b: [100.0, 80.0, r(5e-5 * rng.range(0.0, 100.0)), r(5e-5)],
-            c: [0.5, r(1e-7 * scale / 1e-5), r(0.392), r(0.5236)],
+            c: [0.5, r(1e-7 * scale / 1e-5), r(0.392), r(std::f64::consts::FRAC_PI_6)],
             d: [r(vb), r(0.9), r(1e-3), r(5e-4 * 2.0 * scale)],
         });
     }

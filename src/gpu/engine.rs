@@ -118,7 +118,6 @@ where
 }
 
 /// The inverse of `pack`.
-
 fn unpack(bytes: &[u8], f64: bool) -> Vec<[f64; 4]> {
     if f64 {
         bytemuck::pod_collect_to_vec(bytes)
@@ -244,7 +243,6 @@ impl GpuEngine {
 
     /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
     /// device re-sorts the particles every `e.reorder_every` list builds (0 = never).
-
     pub fn with_options(ctx: GpuContext, e: &Engine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         let (k, wg, f64) = (opt.slots, opt.workgroup, opt.f64);
         if !(8..=64).contains(&k) {
@@ -716,7 +714,6 @@ impl GpuEngine {
     /// drum's phase at its first step (the drum's own `phase`, exact from the step count
     /// in f64, its starting angle included) and the turn table's (cos, sin) of the phase
     /// at each of its steps (step.wgsl's `turn`).
-
     fn upload_params(&mut self, m: u64) {
         self.upload_params_from(self.step as i64, m);
     }
