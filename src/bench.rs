@@ -624,7 +624,8 @@ pub fn plot(rows: &[Row], path: &Path) -> Result<(), String> {
     let _ = register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
     let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
     scenes.dedup();
-    let panels: [(&str, fn(&Errors) -> Option<f64>); 2] =
+    type Panel = (&'static str, fn(&Errors) -> Option<f64>);
+    let panels: [Panel; 2] =
         [("position error / d_min (short horizon)", |e| e.pos), ("kinetic energy error (relative)", |e| e.kinetic)];
     let (w, h) = (1400u32, 360 * scenes.len() as u32);
     // Written whole: to a temporary name with the encoder's extension, then renamed.

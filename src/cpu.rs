@@ -298,6 +298,10 @@ struct View {
 /// the largest squared displacement since the list build.
 type DriftReport = (u64, f64);
 
+/// `Engine::particle_constants`: mass, inverse mass, inverse moment of inertia, wall
+/// normal and tangential dashpots, per particle.
+pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+
 impl Engine {
     /// Build the engine; wet pairs in contact are bonded (MODEL.md 4, t = 0) and the
     /// forces of the initial state are computed.
@@ -482,7 +486,7 @@ impl Engine {
     }
 
     fn reorder_due(&self) -> bool {
-        self.reorder_every > 0 && self.list.builds % self.reorder_every == 0
+        self.reorder_every > 0 && self.list.builds.is_multiple_of(self.reorder_every)
     }
 
     /// Carry springs and bonds from the current list to `list`, and make it current.
@@ -1026,7 +1030,7 @@ impl Engine {
 
     /// Mass, inverse mass and inverse moment of inertia, and the wall dashpots of each
     /// particle (engine order).
-    pub fn particle_constants(&self) -> (&[f64], &[f64], &[f64], &[f64], &[f64]) {
+    pub fn particle_constants(&self) -> ParticleConstants<'_> {
         (&self.mass, &self.inv_mass, &self.inv_inertia, &self.wall_gn, &self.wall_gt)
     }
 

@@ -171,7 +171,6 @@ pub struct DrumPose {
 }
 
 #[cfg(test)]
-
 mod tests {
     use super::*;
 

@@ -655,10 +655,10 @@ fn execute_threads(scene: &Scene, src: &Source, opts: &RunOptions, threads: usiz
             return Err(unstable(&mut sim, &dir, &inst, glog.as_ref(), step0));
         }
         done = next;
-        if done % sample_every == 0 || done == st.steps {
+        if done.is_multiple_of(sample_every) || done == st.steps {
             sample(&sim, step0 + done, &mut tracker, &mut glog)?;
         }
-        if done % state_every == 0 && done != st.steps {
+        if done.is_multiple_of(state_every) && done != st.steps {
             sim.sync();
             let labels = label_components(n, &sim.bonds());
             output::write_atomic(&dir.join(format!("state_{done}.csv")), output::state_csv(sim.e, &labels).as_bytes())

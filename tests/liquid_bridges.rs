@@ -68,7 +68,8 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
     let vb = e.bond_volumes();
     assert_eq!(vb.len(), 2, "C must bond with B");
     for ((i, j), v) in vb {
-        let want = if (i, j) == (0, 1) { l + 0.5 * l } else { 0.5 * l + l };
+        // V_b = L/1 + L/2 for both bonds of the chain (B holds two, its partners one).
+        let want = 1.5 * l;
         assert!((v - want).abs() < 1e-15 * l, "bond {i}-{j}: {v} vs {want}");
     }
     assert!((e.liquid_held() - e.liquid_total()).abs() < 1e-15 * e.liquid_total());

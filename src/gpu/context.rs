@@ -63,7 +63,7 @@ impl AdapterSummary {
             shader_f64: f.contains(wgpu::Features::SHADER_F64),
             subgroups: f.contains(wgpu::Features::SUBGROUP),
             timestamps: f.contains(wgpu::Features::TIMESTAMP_QUERY),
-            max_storage_binding_bytes: l.max_storage_buffer_binding_size as u64,
+            max_storage_binding_bytes: l.max_storage_buffer_binding_size,
             max_buffer_bytes: l.max_buffer_size,
             max_workgroup_invocations: l.max_compute_invocations_per_workgroup,
             max_storage_buffers_per_stage: l.max_storage_buffers_per_shader_stage,
