@@ -647,24 +647,16 @@ impl GpuEngine {
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let groups = (self.n as u32).div_ceil(self.wg);
             {
-                let mut pass = enc
-                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("steps"), timestamp_writes: None });
-                pass.set_bind_group(0, &self.bind, &[]);
-                pass.set_bind_group(1, &self.args_bind, &[]);
+                let mut pass = self.pass(&mut enc, "steps", None);
                 let kernels = self.step_kernels();
                 for _ in 0..m {
-                    for (_, pipe, d) in &kernels {
-                        pass.set_pipeline(pipe);
-                        match *d {
-                            Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
-                            Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
-                        }
+                    for &(_, pipe, d) in &kernels {
+                        self.dispatch(&mut pass, pipe, d);
                     }
                 }
                 // The last step's second half kick (the others are fused into the next
                 // step's kick_drift), so that states read back are at whole steps.
-                pass.set_pipeline(&self.pipes.kick);
-                pass.dispatch_workgroups(groups, 1, 1);
+                self.dispatch(&mut pass, &self.pipes.kick, Dispatch::Groups(groups));
             }
             // The control block comes back in the same submission, into a staging buffer
             // kept for the purpose (no allocation or extra submit per 200 steps).
@@ -735,6 +727,28 @@ impl GpuEngine {
         self.ctx.queue.write_buffer(&self.bufs.clock, 0, bytemuck::bytes_of(&0u32));
     }
 
+    /// A compute pass on `enc` with the engine's two bind groups set.
+    fn pass<'e>(
+        &self,
+        enc: &'e mut wgpu::CommandEncoder,
+        label: &str,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    ) -> wgpu::ComputePass<'e> {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes });
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_bind_group(1, &self.args_bind, &[]);
+        pass
+    }
+
+    /// One kernel into `pass`, sized fixed or from the indirect arguments.
+    fn dispatch(&self, pass: &mut wgpu::ComputePass, pipe: &wgpu::ComputePipeline, d: Dispatch) {
+        pass.set_pipeline(pipe);
+        match d {
+            Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
+            Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
+        }
+    }
+
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
     /// the device: zero workgroups unless `decide` said so). The second half kick is
     /// fused into the next step's `kick_drift`.
@@ -798,32 +812,20 @@ impl GpuEngine {
             let kernels = self.step_kernels();
             let mut q = 0u32;
             for _ in 0..m {
-                for (name, pipe, d) in &kernels {
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some(name),
-                        timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
-                            query_set: &set,
-                            beginning_of_pass_write_index: Some(q),
-                            end_of_pass_write_index: Some(q + 1),
-                        }),
-                    });
+                for &(name, pipe, d) in &kernels {
+                    let stamps = wgpu::ComputePassTimestampWrites {
+                        query_set: &set,
+                        beginning_of_pass_write_index: Some(q),
+                        end_of_pass_write_index: Some(q + 1),
+                    };
                     q += 2;
-                    pass.set_bind_group(0, &self.bind, &[]);
-                    pass.set_bind_group(1, &self.args_bind, &[]);
-                    pass.set_pipeline(pipe);
-                    match *d {
-                        Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
-                        Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
-                    }
+                    let mut pass = self.pass(&mut enc, name, Some(stamps));
+                    self.dispatch(&mut pass, pipe, d);
                 }
             }
             {
-                let mut pass = enc
-                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("kick"), timestamp_writes: None });
-                pass.set_bind_group(0, &self.bind, &[]);
-                pass.set_bind_group(1, &self.args_bind, &[]);
-                pass.set_pipeline(&self.pipes.kick);
-                pass.dispatch_workgroups((self.n as u32).div_ceil(self.wg), 1, 1);
+                let mut pass = self.pass(&mut enc, "kick", None);
+                self.dispatch(&mut pass, &self.pipes.kick, Dispatch::Groups((self.n as u32).div_ceil(self.wg)));
             }
             enc.resolve_query_set(&set, 0..q, &resolve, 0);
             self.ctx.queue.submit([enc.finish()]);
@@ -877,12 +879,8 @@ impl GpuEngine {
         self.ctx.queue.write_buffer(&self.bufs.ctrl, 16, bytemuck::bytes_of(&0u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
         {
-            let mut pass =
-                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("bonds"), timestamp_writes: None });
-            pass.set_bind_group(0, &self.bind, &[]);
-            pass.set_bind_group(1, &self.args_bind, &[]);
-            pass.set_pipeline(&self.pipes.compact_bonds);
-            pass.dispatch_workgroups((self.n as u32).div_ceil(self.wg), 1, 1);
+            let mut pass = self.pass(&mut enc, "bonds", None);
+            self.dispatch(&mut pass, &self.pipes.compact_bonds, Dispatch::Groups((self.n as u32).div_ceil(self.wg)));
         }
         self.ctx.queue.submit([enc.finish()]);
         let count = self.read::<u32>(&self.bufs.ctrl, 16, 4)[0] as u64;
@@ -926,17 +924,10 @@ impl GpuEngine {
         self.ctx.queue.write_buffer(&self.bufs.ctrl, 0, bytemuck::bytes_of(&1u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
         {
-            let mut pass =
-                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("forces"), timestamp_writes: None });
-            pass.set_bind_group(0, &self.bind, &[]);
-            pass.set_bind_group(1, &self.args_bind, &[]);
+            let mut pass = self.pass(&mut enc, "forces", None);
             // Every kernel of a step but the first, kick_drift.
             for (_, pipe, d) in self.step_kernels().into_iter().skip(1) {
-                pass.set_pipeline(pipe);
-                match d {
-                    Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
-                    Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
-                }
+                self.dispatch(&mut pass, pipe, d);
             }
         }
         self.ctx.queue.submit([enc.finish()]);
