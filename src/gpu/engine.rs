@@ -104,7 +104,7 @@ impl Params {
 }
 
 /// vec2s or vec4s as the kernels' reals: f64 as they are, or rounded to f32.
-fn pack<const N: usize>(v: &[[f64; N]], f64: bool) -> Vec<u8>
+pub(super) fn pack<const N: usize>(v: &[[f64; N]], f64: bool) -> Vec<u8>
 where
     [f64; N]: Pod,
     [f32; N]: Pod,
@@ -118,7 +118,7 @@ where
 }
 
 /// The inverse of `pack`.
-fn unpack(bytes: &[u8], f64: bool) -> Vec<[f64; 4]> {
+pub(super) fn unpack(bytes: &[u8], f64: bool) -> Vec<[f64; 4]> {
     if f64 {
         bytemuck::pod_collect_to_vec(bytes)
     } else {

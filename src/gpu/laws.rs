@@ -1,6 +1,7 @@
 //! Evaluate the WGSL force laws on a table of inputs (`shaders/laws_probe.wgsl`), so that
 //! tests can hold them equal to `physics`.
 
+use super::engine::{pack, unpack};
 use super::{GpuContext, GpuError};
 use wgpu::util::DeviceExt;
 
@@ -67,14 +68,6 @@ pub fn probe(ctx: &GpuContext, cases: &[ProbeCase], f64: bool) -> Result<Vec<Pro
         label: Some("laws_probe"),
         source: wgpu::ShaderSource::Wgsl(if f64 { PROBE_SOURCE_F64 } else { PROBE_SOURCE_F32 }.into()),
     });
-    // In f32 each f64 becomes an f32: the same struct layouts at half the size.
-    let narrow = |x: &[f64]| -> Vec<u8> {
-        if f64 {
-            bytemuck::cast_slice(x).to_vec()
-        } else {
-            bytemuck::cast_slice(&x.iter().map(|&v| v as f32).collect::<Vec<f32>>()).to_vec()
-        }
-    };
     let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("laws_probe"),
         layout: None,
@@ -85,7 +78,8 @@ pub fn probe(ctx: &GpuContext, cases: &[ProbeCase], f64: bool) -> Result<Vec<Pro
     });
     let input = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("cases"),
-        contents: &narrow(bytemuck::cast_slice(cases)),
+        // Every field a vec4 of reals: the struct layouts are the same at either precision.
+        contents: &pack::<4>(bytemuck::cast_slice(cases), f64),
         usage: wgpu::BufferUsages::STORAGE,
     });
     let size = (cases.len() * std::mem::size_of::<ProbeResult>() / if f64 { 1 } else { 2 }) as u64;
@@ -123,10 +117,5 @@ pub fn probe(ctx: &GpuContext, cases: &[ProbeCase], f64: bool) -> Result<Vec<Pro
     slice.map_async(wgpu::MapMode::Read, |r| r.expect("map results"));
     dev.poll(wgpu::PollType::wait_indefinitely()).expect("poll");
     let data = slice.get_mapped_range().expect("mapped results");
-    let wide: Vec<f64> = if f64 {
-        bytemuck::pod_collect_to_vec(&data)
-    } else {
-        bytemuck::pod_collect_to_vec::<u8, f32>(&data).into_iter().map(|v| v as f64).collect()
-    };
-    Ok(bytemuck::pod_collect_to_vec(bytemuck::cast_slice::<f64, u8>(&wide)))
+    Ok(bytemuck::pod_collect_to_vec(bytemuck::cast_slice::<[f64; 4], u8>(&unpack(&data, f64))))
 }
