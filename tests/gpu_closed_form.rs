@@ -89,7 +89,7 @@ fn gpu_sliding_sphere_ends_rolling_at_five_sevenths() {
 /// The same scenarios on the f64 kernels against the CPU engine stepping the same state.
 /// Two or a few bodies are not chaotic, so the two f64 runs differ only by rounding
 /// (a few eps a step, 1.1e-16) accumulated over the steps: at most ~1e-16 x 2e4 steps x a
-/// few, 1e-11 of the motion; held to 1e-9 of the largest velocity (and of the
+/// few, 1e-11 of the motion; held to that, of the largest velocity (and of the
 /// displacement), which also holds the lubrication pair at the CPU test's own dt = 3e-8 s,
 /// where f32 rounds each increment away (above).
 #[test]
@@ -117,7 +117,7 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
         let dv = (0..n).map(|i| (cpu.p.vel[i] - vel[i]).length()).fold(0.0, f64::max) / vmax;
         let dx = (0..n).map(|i| (cpu.p.pos[i] - pos[i]).length()).fold(0.0, f64::max) / moved;
         println!("f64 GPU vs CPU, {name} ({steps} steps): velocity {dv:.2e}, position {dx:.2e}");
-        assert!(dv < 1e-9 && dx < 1e-9, "{name}: velocity {dv:e}, position {dx:e} relative");
+        assert!(dv < 1e-11 && dx < 1e-11, "{name}: velocity {dv:e}, position {dx:e} relative");
         assert_eq!(g.bonds(), bonds, "{name}: bonds");
         ctx = Some(g.ctx);
     }

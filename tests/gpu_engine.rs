@@ -61,15 +61,15 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
 /// The f64 kernels (shaders/real_f64.wgsl) against the CPU from the same state of the same
 /// bed. Both now round at f64's 1.1e-16; they differ only in summation order and in
 /// their own exp, cube root and facet frames, each within a few eps. Chaos amplifies a
-/// difference over 200 steps by the factor the f32 test shows (a 3e-10 m = 3e-7 d_min
-/// nudge grew to 1.7e-5 - 1e-4 d_min: at most ~1e3), so a rounding of ~1e-18 m (1.1e-16
-/// of the 8 mm positions) stays below 1e-12 d_min; held to 1e-10 d_min, six orders
-/// tighter than the f32 kernels' 5e-3 (measured there: 9.5e-4). Bonds identical.
+/// difference over 200 steps by the factor the f32 test shows (its rounding, 5e-7 d_min a
+/// step, became 9.5e-4 d_min: about 2e3, accumulation included), so a rounding of ~1e-18
+/// m (1.1e-16 of the 8 mm positions, 1e-15 d_min) stays near 2e-12 d_min; held to 1e-11
+/// d_min (the f32 kernels: 5e-3). Bonds identical.
 #[test]
 fn the_f64_gpu_follows_the_cpu_closely() {
     let (w200, gpu, bonds) = f64_against_cpu(0);
     println!("f64 GPU vs CPU: {w200:.2e} d_min after 200 steps; {bonds} bonds");
-    assert!(w200 < 1e-10, "after 200 steps positions differ by {w200:e} d_min");
+    assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
     assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
 }
 
@@ -129,7 +129,7 @@ fn the_gpu_resort_keeps_the_physics() {
         gpu.builds
     );
     assert!(gpu.resorts > 2 && gpu.resorts == gpu.builds, "{} re-sorts in {} builds", gpu.resorts, gpu.builds);
-    assert!(w200 < 1e-10, "after 200 steps positions differ by {w200:e} d_min");
+    assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
 }
 
 /// Same state, same adapter: bit-identical results (no float atomics; lists sorted by

@@ -167,13 +167,13 @@ fn gpu_forces_equal_the_cpu_forces() {
         ctx = Some(g.ctx);
         // The f64 kernels on the same state hold the 1e-5 of the largest force
         // with no floor: their gap rounding, kn 4 eps |r| = 7e-16 N (eps = 2.2e-16), is
-        // 1.4e-12 of the drum's largest force; held to 1e-9.
+        // 1.4e-12 of the drum's largest force, some ten such terms a particle: held to 1e-11.
 
         let (hf, ht) = g64.forces_now();
         let hf_err = (0..e.len()).map(|i| (hf[i] - cf[i]).length()).fold(0.0, f64::max) / fmax;
         let ht_err = (0..e.len()).map(|i| (ht[i] - ct[i]).length()).fold(0.0, f64::max) / tmax.max(1e-300);
         println!("{name}, f64 kernels: worst force {hf_err:.2e}, torque {ht_err:.2e} of the largest");
-        assert!(hf_err < 1e-9 && ht_err < 1e-9, "{name} (f64): force {hf_err:e}, torque {ht_err:e}");
+        assert!(hf_err < 1e-11 && ht_err < 1e-11, "{name} (f64): force {hf_err:e}, torque {ht_err:e}");
         match name {
             "wet drum" => assert!(stretched > 10 && walls > 10, "the drum must have stretched bonds and wall contacts"),
             "pulled pair" => assert_eq!(stretched, 1, "the pair's bond must be stretched"),
