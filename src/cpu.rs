@@ -396,15 +396,13 @@ impl Engine {
                 self.count_bonds(v, 0..n);
             }
         }
-        unsafe {
-            self.pair_rows(v, 0..n);
-            self.gather(v, 0..n, self.time, false);
-        }
+        self.recompute_forces();
     }
 
     /// The forces of the current state again (the pair pass, springs advanced as in a
     /// step, and the gather with the walls), keeping the list and the bonds: for tests
     /// that hold the GPU engine's forces of the same state to these.
+    /// `refresh_wet` ends with it.
     pub fn recompute_forces(&mut self) {
         let n = self.len();
         let v = self.view();
