@@ -54,7 +54,8 @@ struct Tangential {
 }
 
 // Paper eq. (3), MODEL.md 3: spring increment, rotation into the tangent plane keeping
-// its length, trial force, Coulomb limit with the section-3 normal force only.
+// its length, trial force, Coulomb limit with the section-3 normal force only; after a
+// slip the spring holds at most the limit.
 fn tangential_force(xi: vec3<real>, ut: vec3<real>, n: vec3<real>, dt: real, kt: real, gamma_t: real, mu: real,
                     fn_contact: real) -> Tangential {
     var s = xi + ut * dt;
@@ -69,9 +70,16 @@ fn tangential_force(xi: vec3<real>, ut: vec3<real>, n: vec3<real>, dt: real, kt:
     let t2 = dot(trial, trial);
     if (t2 > limit * limit) {
         let ft = trial * (limit / sqrt(t2));
-        var slip = vec3<real>(0.0);
-        if (kt > 0.0) {
-            slip = -(ft + gamma_t * ut) / kt;
+        if (kt <= 0.0) {
+            return Tangential(ft, vec3<real>(0.0));
+        }
+        // The slip reset, then the clip at the Coulomb limit (MODEL.md 3, revised): the
+        // reset alone can stretch the spring where the dashpot dominates the trial force.
+        var slip = -(ft + gamma_t * ut) / kt;
+        let cap = limit / kt;
+        let l2 = dot(slip, slip);
+        if (l2 > cap * cap) {
+            slip = slip * (cap / sqrt(l2));
         }
         return Tangential(ft, slip);
     }

@@ -2,6 +2,7 @@
 //! the fill, a deterministic pour without overlaps, and the choice of wet particles.
 
 use crate::drum::Drum;
+use crate::neighbor::{CellGrid, SearchInput};
 use crate::physics;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -179,18 +180,94 @@ fn random_sequential(
     Ok((idx.iter().map(|&i| pos[i]).collect(), idx.iter().map(|&i| rad[i]).collect()))
 }
 
-/// MODEL.md 9: the `granule` particles nearest the centre top of the bed, and
-/// `free_wet` others chosen at random. The centre top is taken (choice) at the bed's
-/// mean x, y = 0, and the height of the bed's surface there: the 90th percentile of the
-/// particle tops within one largest diameter of that x (robust to particles in flight
-/// above the surface).
-/// Returns (seed, free) as particle indices, both sorted.
+/// The bonds wetting forms among `members` (wet particle indices; docs/model.md, "Bonds
+/// at wetting", a choice): every pair whose gap is within the rupture distance of the
+/// bridge it would hold. The bridge volumes follow from the counts, so the set is found by
+/// shrinking: start from every pair within the rupture distance of the largest bridge it
+/// could hold (each end's whole liquid, `max_reach`) and drop, until none is dropped, the
+/// pairs beyond the rupture distance that the current counts give. Dropping a pair only
+/// enlarges its neighbours' bridges, so a kept pair never fails later: every bond of the
+/// result holds at its own volume. Pairs (i, j), i < j, sorted.
+pub fn wetting_bonds(pos: &[DVec3], radius: &[f64], liquid: &[f64], members: &[u32], theta: f64) -> Vec<(u32, u32)> {
+    let sub = |v: &[f64]| members.iter().map(|&i| v[i as usize]).collect::<Vec<f64>>();
+    let (r, l) = (sub(radius), sub(liquid));
+    let p: Vec<DVec3> = members.iter().map(|&i| pos[i as usize]).collect();
+    let lmax = l.iter().cloned().fold(0.0, f64::max);
+    if members.len() < 2 || lmax <= 0.0 {
+        return Vec::new();
+    }
+    let input = SearchInput { pos: &p, radius: &r, skin: physics::rupture_distance(theta, 2.0 * lmax) };
+    let grid = CellGrid::new(&input);
+    let gap = |a: usize, b: usize| (p[b] - p[a]).length() - r[a] - r[b];
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    let mut row = Vec::new();
+    for a in 0..p.len() {
+        row.clear();
+        grid.row(&input, a, &mut row);
+        for &b in &row {
+            if gap(a, b as usize) <= physics::rupture_distance(theta, l[a] + l[b as usize]) {
+                pairs.push((a, b as usize));
+            }
+        }
+    }
+    loop {
+        let mut nb = vec![0u32; p.len()];
+        for &(a, b) in &pairs {
+            nb[a] += 1;
+            nb[b] += 1;
+        }
+        let holds = |&&(a, b): &&(usize, usize)| {
+            gap(a, b) <= physics::rupture_distance(theta, physics::bond_volume(l[a], nb[a], l[b], nb[b]))
+        };
+        let kept: Vec<(usize, usize)> = pairs.iter().filter(holds).copied().collect();
+        if kept.len() == pairs.len() {
+            break;
+        }
+        pairs = kept;
+    }
+    let mut out: Vec<(u32, u32)> = pairs
+        .into_iter()
+        .map(|(a, b)| {
+            let (i, j) = (members[a], members[b]);
+            (i.min(j), i.max(j))
+        })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+/// The largest gap (m) at which a pair could hold a bridge at wetting: the rupture
+/// distance of a bridge of both ends' whole liquid.
+pub fn max_reach(theta: f64, liquid_i: f64, liquid_j: f64) -> f64 {
+    physics::rupture_distance(theta, liquid_i + liquid_j)
+}
+
+/// What `choose_wet` needs of the liquid: each particle's liquid if it were wet (m^3)
+/// and the contact angle (rad).
+pub struct Wetting<'a> {
+    pub liquid: &'a [f64],
+    pub theta: f64,
+}
+
+/// MODEL.md 9: the seed granule near the centre top of the bed, and `free_wet` others
+/// chosen at random. The centre top is taken (choice) at the bed's mean x, y = 0, and the
+/// height of the bed's surface there: the 90th percentile of the particle tops within
+/// one largest diameter of that x (robust to particles in flight above the surface).
+/// The seed (choice, docs/model.md) is the paper's probe made one agglomerate: it grows
+/// from the particle nearest that point, each time taking the nearest particle within
+/// `max_reach` of a member, and members that the bonds of `wetting_bonds` would leave
+/// apart from the nearest particle's component are dropped (and the growth goes on), so
+/// the seed is one granule at wetting. The free wet particles are drawn from the
+/// particles farther than `max_reach` from every seed particle, so the granule starts as
+/// the seed alone (`N_g = granule`).
+/// Returns (seed, free) as particle indices, both sorted, and the point.
 pub fn choose_wet(
     pos: &[DVec3],
     radius: &[f64],
     granule: usize,
     free_wet: usize,
     seed: u64,
+    wetting: &Wetting,
 ) -> (Vec<u32>, Vec<u32>, DVec3) {
     let n = pos.len();
     let xc = pos.iter().map(|p| p.x).sum::<f64>() / n as f64;
@@ -212,10 +289,20 @@ pub fn choose_wet(
             .total_cmp(&(pos[b as usize] - point).length_squared())
             .then(a.cmp(&b))
     });
-    let mut seed_set: Vec<u32> = idx[..granule].to_vec();
-    seed_set.sort_unstable();
-    let mut rest: Vec<u32> = idx[granule..].to_vec();
+    let (liquid, theta) = (wetting.liquid, wetting.theta);
+    let within = |i: usize, j: usize| {
+        (pos[j] - pos[i]).length() - radius[i] - radius[j] <= max_reach(theta, liquid[i], liquid[j])
+    };
+    let seed_set = grow_seed(&idx, granule, &within, |members| {
+        let bonds = wetting_bonds(pos, radius, liquid, members, theta);
+        let labels = crate::granule::label_components(n, &bonds);
+        let root = labels[members[0] as usize];
+        members.iter().copied().filter(|&m| m == members[0] || (root >= 0 && labels[m as usize] == root)).collect()
+    });
+    let near_seed = |j: usize| seed_set.iter().any(|&i| within(i as usize, j));
+    let mut rest: Vec<u32> = idx.iter().copied().filter(|&j| !near_seed(j as usize)).collect();
     rest.sort_unstable();
+    let free_wet = free_wet.min(rest.len());
     // Partial Fisher-Yates with the scene's seed (a stream distinct from the pour's).
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5745_5444_454d_0001);
     for k in 0..free_wet {
@@ -224,7 +311,42 @@ pub fn choose_wet(
     }
     let mut free: Vec<u32> = rest[..free_wet].to_vec();
     free.sort_unstable();
+    let mut seed_set = seed_set;
+    seed_set.sort_unstable();
     (seed_set, free, point)
+}
+
+/// Grow a seed of `size` from `order[0]` through `order` (nearest first): each time the
+/// first candidate `within` reach of a member joins; when the seed is full, `connected`
+/// returns the members that hold together, and the growth goes on without the others
+/// (they are not tried again). Ends with fewer members only when no candidate is left.
+fn grow_seed(
+    order: &[u32],
+    size: usize,
+    within: &impl Fn(usize, usize) -> bool,
+    connected: impl Fn(&[u32]) -> Vec<u32>,
+) -> Vec<u32> {
+    let mut members: Vec<u32> = Vec::new();
+    let mut tried = vec![false; order.len()];
+    loop {
+        while members.len() < size {
+            let next = (0..order.len()).find(|&k| {
+                !tried[k] && (members.is_empty() || members.iter().any(|&m| within(m as usize, order[k] as usize)))
+            });
+            match next {
+                Some(k) => {
+                    tried[k] = true;
+                    members.push(order[k]);
+                }
+                None => return members,
+            }
+        }
+        let kept = connected(&members);
+        if kept.len() == members.len() {
+            return members;
+        }
+        members = kept;
+    }
 }
 
 #[cfg(test)]

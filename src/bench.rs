@@ -199,6 +199,11 @@ impl Prepared {
         }
         let mut e =
             Engine::new(p, params, self.drum.clone(), s.material.density, s.liquid.liquid_content, skin * self.d_min);
+        if self.seed.is_some() {
+            // The prepared state is the wetted bed: its bridges again (the same rule on
+            // the same positions gives the same set).
+            e.bond_wetted();
+        }
         e.threads = threads;
         e.reorder_every = reorder_every;
         e

@@ -18,6 +18,7 @@ use crate::physics::{self, Viscous};
 use crate::scene::{Liquid, Material};
 use crate::team::{balanced_bounds, Raw, SpinBarrier};
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, RwLock};
@@ -69,7 +70,7 @@ impl Params {
 }
 
 /// The particles, structure of arrays, in engine order (`id` maps to the user's order).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Particles {
     pub id: Vec<u32>,
     pub pos: Vec<DVec3>,
@@ -103,7 +104,7 @@ const OUT_ZERO: u8 = 8;
 
 /// Per-pair state that must survive a list rebuild (spring, bond, bond liquid) and
 /// per-pair constants cached at the build.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct Slot {
     xi: DVec3,
     vb: f64,
@@ -121,7 +122,7 @@ struct Slot {
 
 /// What a slot contributes: force on i (on j the opposite) and `n x Ft` (torque on a
 /// member is its radius times this).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct SlotOut {
     f: DVec3,
     tq: DVec3,
@@ -130,7 +131,7 @@ struct SlotOut {
 const WALL_SLOTS: usize = 4;
 
 /// Tangential springs of a particle's wall contacts, keyed by wall id.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct WallHistory {
     n: u8,
     wall: [u32; WALL_SLOTS],
@@ -138,7 +139,7 @@ struct WallHistory {
 }
 
 /// Why a run stopped as unstable: which particle, when, what.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Instability {
     pub step: u64,
     pub time: f64,
@@ -175,7 +176,7 @@ impl Energy {
 }
 
 /// Seconds spent per phase of the step, summed over steps.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct PhaseTimes {
     /// half kick + drift + stability checks
     pub drift: f64,
@@ -230,6 +231,33 @@ impl PairTable {
             self.table[self.class[i] as usize * self.nclass + self.class[j] as usize]
         }
     }
+}
+
+/// Everything of an engine's state that the next step reads and the scene does not fix:
+/// a checkpoint (`checkpoint.rs`) holds this, and `Engine::restore` continues from it
+/// bit for bit. The laws' parameters and the drum come from the scene again.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EngineState {
+    p: Particles,
+    list: NeighborList,
+    mass: Vec<f64>,
+    inv_mass: Vec<f64>,
+    inv_inertia: Vec<f64>,
+    liquid: Vec<f64>,
+    wall_gn: Vec<f64>,
+    wall_gt: Vec<f64>,
+    slots: Vec<Slot>,
+    flags: Vec<u8>,
+    out: Vec<SlotOut>,
+    force: Vec<DVec3>,
+    torque: Vec<DVec3>,
+    nbonds: Vec<u32>,
+    wall_hist: Vec<WallHistory>,
+    time: f64,
+    step: u64,
+    any_wet: bool,
+    lost_history: u64,
+    timings: PhaseTimes,
 }
 
 pub struct Engine {
@@ -399,6 +427,50 @@ impl Engine {
         self.recompute_forces();
     }
 
+    /// The bridges of a freshly wetted bed (docs/model.md, "Bonds at wetting", a choice):
+    /// besides the wet pairs in contact, every wet pair whose gap is within the rupture
+    /// distance of the bridge it would hold (`bed::wetting_bonds`). Returns the number of
+    /// bonds. Call after `refresh_wet` (the wet flags and liquids are set).
+    pub fn bond_wetted(&mut self) -> usize {
+        let pairs = self.wetting_pairs();
+        self.insert_bonds(&pairs);
+        let n = self.len();
+        let v = self.view();
+        unsafe { self.count_bonds(v, 0..n) };
+        self.recompute_forces();
+        pairs.len()
+    }
+
+    /// The consistent bond set of `bond_wetted`, as (i, j) with i < j, engine indices.
+    fn wetting_pairs(&self) -> Vec<(u32, u32)> {
+        if !self.any_wet {
+            return Vec::new();
+        }
+        let wet: Vec<u32> = (0..self.len() as u32).filter(|&i| self.p.wet[i as usize]).collect();
+        crate::bed::wetting_bonds(&self.p.pos, &self.p.radius, &self.liquid, &wet, self.params.theta)
+    }
+
+    /// Add `pairs` (i < j) to the current list as bonds; the list is the same build grown
+    /// by the pairs farther apart than its cutoff, which later rebuilds keep as bonds.
+    fn insert_bonds(&mut self, pairs: &[(u32, u32)]) {
+        let n = self.len();
+        let mut rows: Vec<Vec<u32>> = (0..n).map(|i| self.list.row(i).map(|k| self.list.nbr[k]).collect()).collect();
+        for &(i, j) in pairs {
+            if let Err(at) = rows[i as usize].binary_search(&j) {
+                rows[i as usize].insert(at, j);
+            }
+        }
+        let lens: Vec<u32> = rows.iter().map(|r| r.len() as u32).collect();
+        let flat: Vec<u32> = rows.concat();
+        let builds = self.list.builds;
+        self.install_list(NeighborList::assemble(&lens, &[&flat], &self.list.ref_pos));
+        self.list.builds = builds;
+        for &(i, j) in pairs {
+            let k = self.list.row(i as usize).find(|&k| self.list.nbr[k] == j).expect("inserted");
+            self.flags[k] |= BOND;
+        }
+    }
+
     /// The forces of the current state again (the pair pass, springs advanced as in a
     /// step, and the gather with the walls), keeping the list and the bonds: for tests
     /// that hold the GPU engine's forces of the same state to these.
@@ -410,6 +482,54 @@ impl Engine {
             self.pair_rows(v, 0..n);
             self.gather(v, 0..n, self.time, false);
         }
+    }
+
+    /// The state a checkpoint holds (see `EngineState`).
+    pub fn snapshot(&self) -> EngineState {
+        EngineState {
+            p: self.p.clone(),
+            list: self.list.clone(),
+            mass: self.mass.clone(),
+            inv_mass: self.inv_mass.clone(),
+            inv_inertia: self.inv_inertia.clone(),
+            liquid: self.liquid.clone(),
+            wall_gn: self.wall_gn.clone(),
+            wall_gt: self.wall_gt.clone(),
+            slots: self.slots.clone(),
+            flags: self.flags.clone(),
+            out: self.out.clone(),
+            force: self.force.clone(),
+            torque: self.torque.clone(),
+            nbonds: self.nbonds.clone(),
+            wall_hist: self.wall_hist.clone(),
+            time: self.time,
+            step: self.step,
+            any_wet: self.any_wet,
+            lost_history: self.lost_history,
+            timings: self.timings,
+        }
+    }
+
+    /// Continue from a snapshot of an engine built from the same scene: the next steps
+    /// are bit-identical to those the snapshotted engine would have taken. Errs when the
+    /// snapshot's particle count is not this engine's.
+    pub fn restore(&mut self, s: EngineState) -> Result<(), String> {
+        if s.p.len() != self.len() {
+            return Err(format!("the checkpoint holds {} particles, the scene {}", s.p.len(), self.len()));
+        }
+        (self.p, self.list, self.mass, self.inv_mass, self.inv_inertia) =
+            (s.p, s.list, s.mass, s.inv_mass, s.inv_inertia);
+        (self.liquid, self.wall_gn, self.wall_gt, self.slots, self.flags) =
+            (s.liquid, s.wall_gn, s.wall_gt, s.slots, s.flags);
+        (self.out, self.force, self.torque, self.nbonds, self.wall_hist) =
+            (s.out, s.force, s.torque, s.nbonds, s.wall_hist);
+        (self.time, self.step, self.any_wet, self.lost_history, self.timings) =
+            (s.time, s.step, s.any_wet, s.lost_history, s.timings);
+        // Derived from the radii alone, in the restored order.
+        self.pair_table = PairTable::new(self);
+        let list = std::mem::take(&mut self.list);
+        self.install_list_keeping(list);
+        Ok(())
     }
 
     /// Run the bond passes even in a dry bed (they then find nothing): only to measure

@@ -55,7 +55,7 @@ pub fn label_components(n: usize, bonds: &[(u32, u32)]) -> Vec<i64> {
 }
 
 /// One row of `granule.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct GranuleSample {
     /// size of the tracked granule
     pub n_g: usize,
@@ -73,6 +73,7 @@ pub struct GranuleSample {
 
 /// Follows the granule grown from a seed set. Before the first sample the granule is
 /// the seed itself, so `N_g = |seed| + N_g+ - N_g-` holds at every sample by construction.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct GranuleTracker {
     seed: Vec<u32>,
     member: Vec<bool>,

@@ -9,12 +9,15 @@ pub mod cpu;
 pub mod drum;
 pub mod gpu;
 pub mod granule;
+pub mod horizon;
 pub mod neighbor;
 pub mod output;
 pub mod physics;
+pub mod presets;
 pub mod run;
 pub mod scene;
 pub mod stability;
 pub mod stress;
+pub mod study;
 
 pub mod team;

@@ -73,6 +73,39 @@ enum Command {
         /// no progress output
         #[arg(long, short)]
         quiet: bool,
+        /// continue the run in DIR from its checkpoint (its scene.toml; no SCENE, --set or --out)
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "sets", "out", "force"])]
+        resume: Option<PathBuf>,
+    },
+    /// Run a study (docs/study.md): every combination of the swept scene keys times the
+    /// replicas, each an ordinary run in its own folder; then the aggregate (study.csv,
+    /// study.md, fig4.png, fig5.png). Run it again on the same --out to continue it.
+    Study {
+        /// study file (TOML), or a built-in one: study/quick, study/paper-mm, study/paper-table1
+        study: PathBuf,
+        /// output directory (default: runs/study-<name>)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// print the runs (index, folder, state, overrides) and exit
+        #[arg(long)]
+        list: bool,
+        /// run only the K-th run (as --list numbers them), then aggregate what has finished
+        #[arg(long, value_name = "K")]
+        only: Option<usize>,
+        /// aggregate what has finished, run nothing
+        #[arg(long)]
+        report: bool,
+        /// runs at once (default: study.jobs, else the cores / --threads)
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// CPU threads of each run
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// no progress output
+        #[arg(long, short)]
+        quiet: bool,
     },
     /// Check a scene without running it: validate, build the bed, print the start-up
     /// report (exit 0), or the error (exit 2)
@@ -84,11 +117,15 @@ enum Command {
     /// Show the compute devices found and the one a run would use
     Info,
     /// Numerical stability, measured: a dt sweep against the start-up limits, extreme
-    /// scenes, and a soak; writes sweep.csv/png, extremes.csv, soak.csv and stress.md
+    /// scenes, a soak and the long-horizon accuracy check; writes sweep.csv/png,
+    /// extremes.csv, soak.csv, horizon.csv and stress.md
     Stress {
         /// the short version (fewer dts, shorter runs, a 1e5-step soak)
         #[arg(long)]
         quick: bool,
+        /// only the long-horizon accuracy check (kinetic energy and bonds over 2000 t_col)
+        #[arg(long)]
+        horizon: bool,
         #[command(flatten)]
         sweep: SweepArgs,
     },
@@ -123,11 +160,18 @@ fn main() -> ExitCode {
         threads: None,
         adapter: None,
         quiet: false,
+        resume: None,
     });
     match command {
-        Command::Stress { quick, sweep } => {
+        Command::Stress { quick, horizon, sweep } => {
             let (out, threads) = sweep.resolve("runs/stress");
-            let opts = wetdem::stress::StressOptions { quick, out: out.clone(), force: sweep.force, threads };
+            let opts = wetdem::stress::StressOptions {
+                quick,
+                horizon_only: horizon,
+                out: out.clone(),
+                force: sweep.force,
+                threads,
+            };
             finish(wetdem::stress::stress(&opts).map(|md| println!("{md}")), &out)
         }
 
@@ -158,6 +202,10 @@ fn main() -> ExitCode {
                 gpu: (!no_gpu).then_some(adapter),
             };
             finish(wetdem::bench::bench(&opts).map(|_| ()), &out)
+        }
+
+        Command::Study { study, out, list, only, report, jobs, threads, backend, quiet } => {
+            cmd_study(&study, out, list, only, report, (jobs, threads), backend, quiet)
         }
 
         Command::Info => {
@@ -210,32 +258,100 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Run { scene, backend, out, sets, force, threads, adapter, quiet } => {
+        Command::Run { scene, backend, out, sets, force, threads, adapter, quiet, resume } => {
             let backend = match backend {
                 Backend::Auto if adapter.is_none() => wetdem::run::BackendChoice::Auto,
                 Backend::Cpu => wetdem::run::BackendChoice::Cpu,
                 Backend::Auto | Backend::Gpu => wetdem::run::BackendChoice::Gpu { adapter },
             };
+            let (scene, out) = match &resume {
+                Some(dir) => (Some(dir.join("scene.toml")), Some(dir.clone())),
+                None => (scene, out),
+            };
             let (sc, src) = match load(&scene, &sets) {
                 Ok(v) => v,
                 Err(code) => return code,
             };
-            match execute(&sc, &src, &RunOptions { out, force, quiet, threads, backend }) {
+            let stop = match stop_on_signals() {
+                Ok(f) => f,
+                Err(code) => return code,
+            };
+            let opts = RunOptions {
+                out,
+                force,
+                quiet,
+                threads,
+                backend,
+                resume: resume.is_some(),
+                stop: Some(stop),
+                ..Default::default()
+            };
+            match execute(&sc, &src, &opts) {
                 Ok(r) => {
                     println!("results in {}", r.dir.display());
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
                     eprintln!("{e}");
-                    ExitCode::from(match e {
-                        RunError::BadInput(_) => 2,
-                        RunError::Unstable(_) => 3,
-                        RunError::Other(_) => 1,
-                    })
+                    ExitCode::from(e.exit_code() as u8)
                 }
             }
         }
     }
+}
+
+/// `wetdem study`: load and check the study (exit 2 naming the key), then list, report
+/// or run it.
+#[allow(clippy::too_many_arguments)]
+fn cmd_study(
+    path: &std::path::Path,
+    out: Option<PathBuf>,
+    list: bool,
+    only: Option<usize>,
+    report: bool,
+    (jobs, threads): (Option<usize>, usize),
+    backend: Backend,
+    quiet: bool,
+) -> ExitCode {
+    let study = match wetdem::study::load_study(path) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let out = out.unwrap_or_else(|| wetdem::study::default_out(&study));
+    if list {
+        print!("{}", wetdem::study::list(&study, &out));
+        return ExitCode::SUCCESS;
+    }
+    if report {
+        return finish(wetdem::study::report::write(&study, &out).map(|md| println!("{md}")), &out);
+    }
+    let stop = match stop_on_signals() {
+        Ok(f) => f,
+        Err(code) => return code,
+    };
+    let backend = match backend {
+        Backend::Auto => wetdem::run::BackendChoice::Auto,
+        Backend::Cpu => wetdem::run::BackendChoice::Cpu,
+        Backend::Gpu => wetdem::run::BackendChoice::Gpu { adapter: None },
+    };
+    let opts = wetdem::study::StudyOptions { out: out.clone(), jobs, only, threads, backend, quiet, stop: Some(stop) };
+    finish(wetdem::study::study(&study, &opts).map(|md| println!("{md}")), &out)
+}
+
+/// SIGINT and SIGTERM raise a flag instead of ending the process: a run finishes its
+/// chunk of steps, writes its checkpoint and exits with 130.
+fn stop_on_signals() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, ExitCode> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(sig, flag.clone()) {
+            eprintln!("error: cannot install the signal handler: {e}");
+            return Err(ExitCode::from(1));
+        }
+    }
+    Ok(flag)
 }
 
 /// The end of `bench` and `stress`: where the results are, or the error and its exit code.

@@ -13,7 +13,7 @@
 
 use glam::DVec3;
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// row i holds slots `start[i]..start[i+1]`
     pub start: Vec<u32>,

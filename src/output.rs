@@ -19,7 +19,7 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> io::Result<()> {
 
 /// Files a run writes; a directory holding any of them holds results.
 pub fn is_result_file(name: &str) -> bool {
-    matches!(name, "scene.toml" | "summary.json" | "granule.csv")
+    matches!(name, "scene.toml" | "summary.json" | "granule.csv" | "checkpoint.bin")
         || (name.starts_with("state_") && name.ends_with(".csv"))
         // `wetdem bench` and `wetdem stress`
         || matches!(
@@ -109,7 +109,7 @@ pub fn state_csv(e: &Engine, labels: &[i64]) -> String {
 }
 
 /// `granule.csv`, kept in memory and written whole at each sample.
-#[derive(Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct GranuleLog {
     text: String,
     pub rows: Vec<(u64, f64, f64, GranuleSample)>,

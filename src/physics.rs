@@ -96,7 +96,8 @@ pub fn normal_contact_force(kn: f64, gamma_n: f64, delta: f64, vn: f64, clamp: b
 
 /// Paper eq. (3), MODEL.md 3: the tangential spring-dashpot with Coulomb limit.
 /// `xi` is the spring of the previous step; returns `(Ft, xi_new)` where `Ft` is the
-/// force on i (on j: `-Ft`). `fn_contact` is the section-3 normal force only.
+/// force on i (on j: `-Ft`). `fn_contact` is the section-3 normal force only. After a
+/// slip the spring never holds more than the limit: `kt |xi_new| <= mu max(F_n, 0)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn tangential_force(
@@ -122,7 +123,18 @@ pub fn tangential_force(
     let t2 = trial.length_squared();
     if t2 > limit * limit {
         let ft = trial * (limit / t2.sqrt());
-        let s_slip = if kt > 0.0 { -(ft + gamma_t * ut) / kt } else { DVec3::ZERO };
+        if kt <= 0.0 {
+            return (ft, DVec3::ZERO);
+        }
+        // The slip reset, then the clip: where the dashpot dominates the trial force the
+        // reset alone can stretch the spring past what the Coulomb limit lets it hold,
+        // creating elastic energy no force did work for (MODEL.md 3, revised).
+        let mut s_slip = -(ft + gamma_t * ut) / kt;
+        let cap = limit / kt;
+        let l2 = s_slip.length_squared();
+        if l2 > cap * cap {
+            s_slip *= cap / l2.sqrt();
+        }
         (ft, s_slip)
     } else {
         (trial, s)

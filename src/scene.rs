@@ -378,11 +378,15 @@ pub struct Output {
     /// steps between granule samples without a drum
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub granule_every: Option<u64>,
+    /// steps between checkpoints (default: one drum rotation, or 100 000 steps without a
+    /// turning drum; 0 = none but on SIGINT/SIGTERM)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<u64>,
 }
 
 impl Default for Output {
     fn default() -> Self {
-        Output { dir: None, state_every: 0, samples_per_rotation: 10, granule_every: None }
+        Output { dir: None, state_every: 0, samples_per_rotation: 10, granule_every: None, checkpoint_every: None }
     }
 }
 

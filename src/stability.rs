@@ -38,9 +38,10 @@ pub struct Margins {
     /// `(w dt)^2 + 2 (c/m) dt` of the smallest pair's normal spring-dashpot, with the
     /// dashpot as applied (explicit or exponential); velocity Verlet with a half-step
     /// dashpot is stable only below 4 (see `oscillator_index`); refused from
-    /// `INDEX_LIMIT` on
+    /// `NORMAL_INDEX_LIMIT` on
     pub normal_index: f64,
-    /// the same for the tangential spring-dashpot, effective mass `2/7 m_eff`
+    /// the same for the tangential spring-dashpot, effective mass `2/7 m_eff`; refused
+    /// from `INDEX_LIMIT` on
     pub tangential_index: f64,
     pub warnings: Vec<String>,
 }
@@ -52,9 +53,15 @@ pub struct Margins {
 /// limit (h c/m < 2) of MODEL.md 6 are each necessary, not sufficient: measured, the dry
 /// drum at dt = 1e-7 s with the explicit tangential dashpot (index 4.2) pumps energy into
 /// the particles' spins, while the exponential one (index 2.7) settles.
-/// The index from which a dt is refused: below the one-contact bound 4, since a
-/// particle held by several contacts has stiffer modes (measured: docs/stability.md).
+/// The tangential index from which a dt is refused: below the one-contact bound 4,
+/// since a particle held by several contacts has stiffer modes (measured before the slip
+/// clip of MODEL.md 3: beds blew up from 3.73; docs/stability.md).
 pub const INDEX_LIMIT: f64 = 3.5;
+/// The normal index from which a dt is refused. Re-measured with the slip clip
+/// (docs/stability.md, 2026-12-15): the tangential spring no longer fails first; beds
+/// blew up from a normal index of 3.1 (the wet 10 um bed at t_col/3, the 1 mm bed with
+/// explicit dashpots at t_col/2.25) and every run at 2.9 or less was stable.
+pub const NORMAL_INDEX_LIMIT: f64 = 3.0;
 
 pub fn oscillator_index(k: f64, c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
     let c = physics::effective_damping(c, m, dt, viscous);
@@ -153,7 +160,7 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);
     let tangential_index = oscillator_index(s.kt, s.gamma_t, 2.0 / 7.0 * meff_min, dt, s.viscous);
     let mut warnings = Vec::new();
-    // An index at or above INDEX_LIMIT is refused (`refusal`); with allow_unstable the
+    // An index at or above its limit is refused (`refusal`); with allow_unstable the
     // run records that refusal's message as its warning.
     if steps_per_collision < 10.0 {
         warnings.push(format!(
@@ -220,16 +227,18 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
         }
     }
     // Measured by `wetdem stress` (docs/stability.md): the spring limit alone let t_col/2
-    // through, which blew up in all three swept beds; every dt that blew up had an index
-    // of 3.73 or more, none below 3.11 did. So the index is refused too, from 3.5.
-    for (name, index) in [("normal", m.normal_index), ("tangential", m.tangential_index)] {
-        if index >= INDEX_LIMIT {
+    // through, which blew up in all three swept beds. So the indices are refused too:
+    // the tangential one from 3.5, the normal one from 3.0 (`NORMAL_INDEX_LIMIT`).
+    for (name, index, limit) in
+        [("tangential", m.tangential_index, INDEX_LIMIT), ("normal", m.normal_index, NORMAL_INDEX_LIMIT)]
+    {
+        if index >= limit {
             return Some(format!(
-                "time.dt = {:.3e} s makes the {name} spring-dashpot of the smallest pair unstable: (w dt)^2 + 2 c dt/m = {index:.2} >= {INDEX_LIMIT} \
-                 (4 bounds one isolated contact; particles in several contacts blow up from 3.73, docs/stability.md); {}; \
+                "time.dt = {:.3e} s makes the {name} spring-dashpot of the smallest pair unstable: (w dt)^2 + 2 c dt/m = {index:.2} >= {limit} \
+                 (4 bounds one isolated contact; particles in several contacts blow up from less, docs/stability.md); {}; \
                  time.allow_unstable = true runs it anyway",
                 m.dt,
-                suggest(m.dt * (0.9 * INDEX_LIMIT / index).sqrt())
+                suggest(m.dt * (0.9 * limit / index).sqrt())
             ));
         }
     }
@@ -251,7 +260,7 @@ impl Margins {
                 self.collision_time, self.steps_per_collision
             ),
             format!(
-                "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (refused from {INDEX_LIMIT})",
+                "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (refused from {NORMAL_INDEX_LIMIT} and {INDEX_LIMIT})",
                 self.normal_index, self.tangential_index
             ),
         ];

@@ -200,6 +200,7 @@ pub fn run_extreme(name: &str, what: &str, text: &str, sets: &[String], dir: &Pa
         quiet: true,
         threads: Some(threads),
         backend: BackendChoice::Cpu,
+        ..Default::default()
     };
     match execute(&scene, &src, &opts) {
         Ok(r) => {
@@ -226,7 +227,7 @@ pub fn run_extreme(name: &str, what: &str, text: &str, sets: &[String], dir: &Pa
         }
         Err(RunError::BadInput(m)) => row("refused", m.lines().next().unwrap_or("").to_string()),
         Err(RunError::Unstable(m)) => row("unstable", m.lines().next().unwrap_or("").to_string()),
-        Err(RunError::Other(m)) => row("FAILED", m),
+        Err(RunError::Other(m) | RunError::Interrupted(m)) => row("FAILED", m),
     }
 }
 
@@ -281,6 +282,8 @@ pub fn soak(pr: &Prepared, steps: u64, samples: u64, threads: usize) -> Result<V
 /// What `wetdem stress` was asked to do.
 pub struct StressOptions {
     pub quick: bool,
+    /// only part 4, the long-horizon check
+    pub horizon_only: bool,
     pub out: PathBuf,
     pub force: bool,
     pub threads: usize,
@@ -323,6 +326,11 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", opts.out.display()));
     let started = Instant::now();
     let mut md = String::new();
+    if opts.horizon_only {
+        md.push_str(&horizon_part(opts)?);
+        output::write_atomic(&opts.out.join("stress.md"), md.as_bytes()).map_err(io)?;
+        return Ok(md);
+    }
 
     // 1. dt sweep.
     let ns: Vec<f64> = if opts.quick {
@@ -459,6 +467,9 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
         Err(m) => writeln!(md, "FAILED: {m}\n").unwrap(),
     }
     output::write_atomic(&opts.out.join("soak.csv"), csv.as_bytes()).map_err(io)?;
+
+    // 4. Long horizon.
+    md.push_str(&horizon_part(opts)?);
     writeln!(
         md,
         "(`wetdem stress{}` in {:.0} s)",
@@ -577,4 +588,47 @@ pub fn plot_sweep(rows: &[SweepRow], path: &Path) -> Result<(), String> {
         root.present().map_err(|e| e.to_string())?;
     }
     std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+}
+
+/// The beds of the long-horizon check: Table 1's physics at 10 um and at 1 mm (the two
+/// study presets), 1000 particles, 50 seed + 100 free wet.
+pub fn horizon_scenes() -> Vec<(&'static str, &'static str, Vec<String>)> {
+    let wet = |extra: &[&str]| {
+        let mut v: Vec<String> = ["bed.count=1000", "bed.granule=50", "bed.free_wet=100"].map(String::from).to_vec();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    vec![
+        ("wet-10um-1k", "configs/bench/wet-10um-5k.toml", wet(&[])),
+        ("paper-mm-1k", "configs/paper-mm.toml", wet(&["bed.settle_rotations=0.3"])),
+    ]
+}
+
+/// Part 4: the long-horizon check of each bed (exponential dashpots, the presets'
+/// treatment); writes horizon.csv and returns its section of stress.md.
+fn horizon_part(opts: &StressOptions) -> Result<String, RunError> {
+    let (tcols, ns): (u64, Vec<f64>) = if opts.quick {
+        (300, vec![5.0, 10.0, 20.0, 50.0])
+    } else {
+        (2000, vec![3.0, 5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0])
+    };
+    let mut rows = Vec::new();
+    for (name, file, sets) in horizon_scenes() {
+        let mut pr = prepare_overridden(Path::new(file), &sets, opts.threads)?;
+        pr.name = name.into();
+        eprintln!("stress: long horizon of {name} prepared in {:.1} s", pr.prepare_seconds);
+        rows.extend(crate::horizon::long_horizon(&pr, Viscous::Exponential, &ns, tcols, opts.threads));
+    }
+    let mut csv = String::from("scene,steps_per_collision,sample,kinetic,bonds\n");
+    for r in &rows {
+        for (k, (e, b)) in r.trace.kinetic.iter().zip(&r.trace.bonds).enumerate() {
+            writeln!(csv, "{},{},{k},{e:e},{b}", r.scene, r.steps_per_collision).unwrap();
+        }
+    }
+    output::write_atomic(&opts.out.join("horizon.csv"), csv.as_bytes())
+        .map_err(|e| RunError::Other(format!("writing horizon.csv: {e}")))?;
+    Ok(format!(
+        "\n## Long horizon: {tcols} t_col of each wet bed against t_col/50 (exponential dashpots)\n\n{}",
+        crate::horizon::horizon_table(&rows, tcols)
+    ))
 }

@@ -172,7 +172,9 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     let (code, err) = check(&["time.dt=1e-7"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("tangential spring-dashpot") && err.contains("5.06") && err.contains("would pass"), "{err}");
-    let (code, err) = check(&["time.viscous=explicit"]);
+    // At t_col/10 (3.0e-8 s) explicit dashpots pass the dashpot (3.7e-8 s) and
+    // lubrication (5.0e-8 s) limits but not their sum on a wet contact (2.5e-8 s).
+    let (code, err) = check(&["time.viscous=explicit", "time.steps_per_collision=10"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("wet-contact limit"), "{err}");
     // The refusal comes before either engine starts: the GPU backend refuses alike.

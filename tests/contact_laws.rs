@@ -69,3 +69,47 @@ fn rebuilds_do_not_change_a_sliding_contact() {
     assert_eq!(b.3, 1);
     assert_eq!((a.0, a.1, a.2), (b.0, b.1, b.2));
 }
+
+/// MODEL.md 3 (revised): after a slip the spring stores at most the Coulomb limit,
+/// `kt |xi| <= mu F_n`, so its elastic energy never exceeds `(mu F_n)^2 / (2 kt)`.
+/// Sliding contacts whose dashpot dominates the trial force (`gamma_t |u_t|` up to 50x
+/// `mu F_n`, as Table 1's `gamma_t dt/m_t ~ 1` gives at 10 um) are stepped 200 times with
+/// a tangential velocity that turns and changes size; the old reset
+/// `xi = -(Ft + gamma_t u_t)/kt` stretches the spring past the cap in most of these steps
+/// (counted here, so the test would fail without the clip). The bound holds to the
+/// rounding of one rescale: 1e-12 relative.
+#[test]
+fn slip_never_stores_more_than_the_coulomb_limit() {
+    use wetdem::physics::tangential_force;
+    let mut rng = Rng(7);
+    let (mut slips, mut stretched) = (0, 0);
+    for _ in 0..200 {
+        let n = rng.vec(1.0).normalize();
+        let (kt, mu, dt) = (80.0, 0.5, 1e-7);
+        let fn_contact = rng.range(1e-6, 1e-4);
+        let gamma_t = rng.range(0.0, 50.0) * mu * fn_contact / 1e-2;
+        let mut xi = DVec3::ZERO;
+        let mut u = rng.vec(1e-2);
+        for _ in 0..200 {
+            u = (u + rng.vec(3e-3)).clamp_length_max(2e-2);
+            let ut = u - u.dot(n) * n;
+            let (ft, next) = tangential_force(xi, ut, n, dt, kt, gamma_t, mu, fn_contact);
+            let cap = mu * fn_contact;
+            if (ft.length() - cap).abs() <= 1e-12 * cap && ft.length() > 0.0 {
+                slips += 1;
+                if (-(ft + gamma_t * ut) / kt).length() > cap / kt * (1.0 + 1e-12) {
+                    stretched += 1;
+                }
+            }
+            let stored = 0.5 * kt * next.length_squared();
+            let bound = cap * cap / (2.0 * kt);
+            assert!(stored <= bound * (1.0 + 1e-12), "spring energy {stored:e} over the Coulomb bound {bound:e}");
+            xi = next;
+        }
+    }
+    println!("{slips} slip steps, {stretched} of them stretched by the old reset");
+    assert!(
+        slips > 10_000 && stretched > slips / 4,
+        "the cases must exercise the clip: {slips} slips, {stretched} stretched"
+    );
+}

@@ -1,0 +1,671 @@
+//! The run itself: choose the engine, settle the dry bed, wet it, step to the horizon
+//! with granule samples, state files and checkpoints, and write the summary. A run
+//! resumed from its checkpoint (`RunOptions::resume`) takes up the same loop where the
+//! checkpoint left it, so the steps it takes are those the uninterrupted run takes.
+
+use super::checkpoint::{self, Checkpoint, RunBook};
+use super::progress::Progress;
+use super::{
+    default_out_dir, f32_resolution_note, log, setup, startup_report, wet_bed, BackendChoice, BedPlan, RunError,
+    RunOptions, RunReport, Setup, Status,
+};
+use crate::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
+use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
+use crate::gpu::{AdapterChoice, GpuContext};
+use crate::granule::{label_components, GranuleTracker};
+use crate::output::{self, GranuleLog};
+use crate::scene::{GpuPrecision, Scene, Source};
+use crate::stability::Margins;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// The engine that steps: the CPU engine itself, or the GPU engine started from it
+/// (the CPU engine then holds the particles' constants and, after `sync`, the state).
+struct Sim<'a> {
+    e: &'a mut Engine,
+    gpu: Option<GpuEngine>,
+    /// how the GPU engine is built (again after wetting)
+    gpu_options: GpuOptions,
+}
+
+impl Sim<'_> {
+    fn run(&mut self, n: u64) -> Result<(), GpuStop> {
+        match &mut self.gpu {
+            Some(g) => g.run(n),
+            None => self.e.run(n).map_err(GpuStop::Unstable),
+        }
+    }
+
+    /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
+    fn sync(&mut self) {
+        if let Some(g) = &self.gpu {
+            g.download(self.e);
+        }
+    }
+
+    fn bonds(&self) -> Vec<(u32, u32)> {
+        match &self.gpu {
+            Some(g) => g.bonds(),
+            None => self.e.bonds(),
+        }
+    }
+
+    /// Restart the GPU engine from the CPU engine's state (after wetting on the CPU).
+    fn restart_gpu(&mut self) -> Result<(), RunError> {
+        if let Some(g) = self.gpu.take() {
+            let ctx = g.ctx;
+            self.gpu = Some(
+                GpuEngine::with_options(ctx, self.e, &self.gpu_options)
+                    .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+            );
+        }
+        Ok(())
+    }
+}
+
+/// How the summary names the engine that ran.
+#[derive(Debug, Clone, Serialize)]
+struct EngineLabel {
+    backend: &'static str,
+    /// the arithmetic of the step (the CPU engine is f64)
+    precision: &'static str,
+    adapter: Option<String>,
+    threads: usize,
+}
+
+/// The GPU context a run uses, if any, and the f32 note (docs/gpu.md, "Precision").
+fn choose_backend(
+    scene: &Scene,
+    e: &Engine,
+    opts: &RunOptions,
+) -> Result<(Option<GpuContext>, Option<String>), RunError> {
+    let f64 = scene.numerics.gpu_precision == GpuPrecision::F64;
+    let f32_note = if f64 { None } else { f32_resolution_note(e) };
+    let ctx = match &opts.backend {
+        BackendChoice::Cpu => None,
+        // With f32 kernels auto takes the GPU only where f32 resolves the contacts.
+        BackendChoice::Auto if f32_note.is_some() => None,
+        BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, f64).ok(),
+        BackendChoice::Gpu { adapter } => {
+            Some(GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, f64).map_err(|e| {
+                let hint = if f64 {
+                    " (numerics.gpu_precision = \"f64\" needs SHADER_F64; \"f32\" runs anywhere)"
+                } else {
+                    ""
+                };
+                RunError::BadInput(format!("error: --backend gpu: {e}{hint}"))
+            })?)
+        }
+    };
+    Ok((ctx, f32_note))
+}
+
+/// The output directory: made ready for a new run (refusing results unless --force),
+/// or, to resume, one that holds a checkpoint.
+fn output_dir(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<PathBuf, RunError> {
+    let dir = match (&opts.out, &scene.output.dir) {
+        (Some(d), _) => d.clone(),
+        (None, Some(d)) => PathBuf::from(d),
+        (None, None) => default_out_dir(&src.name),
+    };
+    if opts.resume {
+        if !dir.join(checkpoint::FILE).is_file() {
+            let finished = dir.join("summary.json").is_file();
+            return Err(RunError::BadInput(format!(
+                "error: --resume {}: no {} there{}",
+                dir.display(),
+                checkpoint::FILE,
+                if finished { " (the run there has finished: its results are complete)" } else { "" }
+            )));
+        }
+    } else {
+        output::prepare_dir(&dir, opts.force).map_err(RunError::BadInput)?;
+    }
+    Ok(dir)
+}
+
+/// `scene.toml`: the scene as run, with where it came from.
+fn record_scene(dir: &Path, src: &Source, scene_text: &str, dt: f64) -> Result<(), RunError> {
+    let header = format!(
+        "# The scene wetdem ran (file {} with overrides [{}]), resolved dt = {dt:e} s\n",
+        src.name,
+        src.overridden.join(", "),
+    );
+    output::write_atomic(&dir.join("scene.toml"), format!("{header}{scene_text}").as_bytes())
+        .map_err(|e| RunError::Other(format!("writing to {}: {e}", dir.display())))
+}
+
+/// Run a scene: settle, wet, step, sample, write; or continue one from its checkpoint.
+/// Errors carry their exit code.
+pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunReport, RunError> {
+    let threads = match opts.threads.unwrap_or(scene.numerics.threads) {
+        0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        t => t,
+    };
+    let mut st = setup(scene, src)?;
+    st.engine.threads = threads;
+    st.engine.reorder_every = scene.numerics.reorder_every;
+    let (ctx, f32_note) = choose_backend(scene, &st.engine, opts)?;
+    if opts.resume && ctx.is_some() {
+        return Err(RunError::BadInput(
+            "error: --resume continues a run on the CPU engine only (GPU runs keep no checkpoint, docs/scene.md); add --backend cpu"
+                .into(),
+        ));
+    }
+    let dir = output_dir(scene, src, opts)?;
+    let scene_text = toml::to_string(scene).map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
+    let book = if opts.resume {
+        let ck = checkpoint::load(&dir, &scene_text, st.dt).map_err(|m| RunError::BadInput(format!("error: {m}")))?;
+        st.engine.restore(ck.engine).map_err(|m| RunError::BadInput(format!("error: {}: {m}", dir.display())))?;
+        ck.book
+    } else {
+        record_scene(&dir, src, &scene_text, st.dt)?;
+        RunBook::default()
+    };
+    let label = EngineLabel {
+        backend: if ctx.is_some() { "gpu" } else { "cpu" },
+        precision: if ctx.is_some() && scene.numerics.gpu_precision == GpuPrecision::F32 { "f32" } else { "f64" },
+        adapter: ctx.as_ref().map(|c| c.adapter.name.clone()),
+        threads,
+    };
+    report_start(scene, src, &mut st, &dir, &label, f32_note, opts);
+    let gpu_options = GpuOptions {
+        slots: scene.numerics.gpu_slots,
+        f64: scene.numerics.gpu_precision == GpuPrecision::F64,
+        ..Default::default()
+    };
+    let gpu = match ctx {
+        Some(c) => Some(
+            GpuEngine::with_options(c, &st.engine, &gpu_options)
+                .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+        ),
+        None => None,
+    };
+    let Setup { mut engine, margins, dt, steps, steps_per_rotation, sample_every, bed, .. } = st;
+    let checkpoint_every = match (scene.output.checkpoint_every, steps_per_rotation) {
+        (Some(0), _) => u64::MAX,
+        (Some(n), _) => n,
+        (None, Some(spr)) => spr.ceil() as u64,
+        (None, None) => 100_000,
+    };
+    let mut r = Runner {
+        sim: Sim { e: &mut engine, gpu, gpu_options },
+        plan: bed,
+        steps,
+        steps_per_rotation,
+        sample_every: sample_every.unwrap_or(u64::MAX),
+        state_every: if scene.output.state_every == 0 { u64::MAX } else { scene.output.state_every },
+        checkpoint_every,
+        dir,
+        opts,
+        scene_text,
+        dt,
+        margins,
+        book,
+        label,
+    };
+    r.settle()?;
+    r.wet()?;
+    r.measure()?;
+    r.finish()
+}
+
+/// The start-up report (and the f32 note as a warning where the GPU runs in f32).
+fn report_start(
+    scene: &Scene,
+    src: &Source,
+    st: &mut Setup,
+    dir: &Path,
+    label: &EngineLabel,
+    f32_note: Option<String>,
+    opts: &RunOptions,
+) {
+    let quiet = opts.quiet;
+    let verb = if opts.resume { "resuming" } else { "" };
+    log(quiet, format!("wetdem: {verb}{}{} -> {}", if verb.is_empty() { "" } else { " " }, src.name, dir.display()));
+    for line in startup_report(st, label.threads) {
+        log(quiet, line);
+    }
+    if let Some(a) = &label.adapter {
+        log(
+            quiet,
+            format!(
+                "  GPU engine on {a} ({}; {} neighbour slots a particle)",
+                label.precision, scene.numerics.gpu_slots
+            ),
+        );
+    }
+    if let Some(note) = f32_note {
+        if label.adapter.is_some() {
+            st.margins.warnings.push(format!("GPU engine (f32): {note}"));
+            log(quiet, format!("  warning: GPU engine (f32): {note}"));
+        } else if opts.backend == BackendChoice::Auto {
+            log(quiet, format!("  backend auto: CPU engine, since {note}"));
+        }
+    }
+}
+
+/// One run in progress: the engine, its plan, and what it has done (`RunBook`, which a
+/// checkpoint holds).
+struct Runner<'a> {
+    sim: Sim<'a>,
+    plan: Option<BedPlan>,
+    steps: u64,
+    steps_per_rotation: Option<f64>,
+    sample_every: u64,
+    state_every: u64,
+    checkpoint_every: u64,
+    dir: PathBuf,
+    opts: &'a RunOptions,
+    scene_text: String,
+    dt: f64,
+    margins: Margins,
+    book: RunBook,
+    label: EngineLabel,
+}
+
+/// The first multiple of `every` after `done`.
+fn next_multiple(done: u64, every: u64) -> u64 {
+    (done / every + 1).saturating_mul(every)
+}
+
+impl Runner<'_> {
+    fn settle_steps(&self) -> u64 {
+        self.plan.as_ref().map(|p| p.settle_steps).unwrap_or(0)
+    }
+
+    fn io_err(&self, e: std::io::Error) -> RunError {
+        RunError::Other(format!("writing to {}: {e}", self.dir.display()))
+    }
+
+    /// Steps done in all, settling included.
+    fn total_done(&self) -> u64 {
+        self.book.settled + self.book.done
+    }
+
+    /// Where a test's `stop_after` falls, as a bound on the next chunk's end (in the
+    /// counter `done` of the current stage, whose stage began at `base` total steps).
+    fn stop_bound(&self, done: u64, base: u64) -> u64 {
+        match self.opts.stop_after {
+            Some(s) if s > base + done => s - base,
+            _ => u64::MAX,
+        }
+    }
+
+    /// Whether to stop now: SIGINT/SIGTERM, or a test's stop point reached.
+    fn stop_due(&self) -> bool {
+        self.opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
+            || self.opts.stop_after.is_some_and(|s| self.total_done() >= s)
+    }
+
+    fn checkpoint(&self) -> Result<(), RunError> {
+        if self.sim.gpu.is_some() {
+            return Ok(()); // GPU runs keep no checkpoint (docs/scene.md)
+        }
+        let ck = Checkpoint {
+            scene: self.scene_text.clone(),
+            dt: self.dt,
+            book: self.book.clone(),
+            engine: self.sim.e.snapshot(),
+        };
+        checkpoint::save(&self.dir, &ck).map_err(|m| RunError::Other(format!("error: {m}")))
+    }
+
+    /// Stop on request: write the checkpoint and say how to continue (exit 130).
+    fn interrupt(&mut self) -> RunError {
+        if self.sim.gpu.is_some() {
+            return RunError::Interrupted(format!(
+                "interrupted at step {} (GPU runs keep no checkpoint; what was written is in {})",
+                self.total_done(),
+                self.dir.display()
+            ));
+        }
+        match self.checkpoint() {
+            Ok(()) => RunError::Interrupted(format!(
+                "interrupted at step {}: checkpoint written; continue with `wetdem run --resume {}`",
+                self.total_done(),
+                self.dir.display()
+            )),
+            Err(e) => e,
+        }
+    }
+
+    fn status(&self, n_g: Option<usize>) {
+        if let Some(obs) = &self.opts.observer {
+            let total = (self.settle_steps() + self.steps).max(1);
+            let rotations = self.steps_per_rotation.map(|s| self.book.done as f64 / s).unwrap_or(0.0);
+            obs(Status { fraction: self.total_done() as f64 / total as f64, rotations, n_g });
+        }
+    }
+
+    /// Settle the dry bed (MODEL.md 9), from where a checkpoint left it.
+    fn settle(&mut self) -> Result<(), RunError> {
+        let total = self.settle_steps();
+        if self.book.wetted || self.book.settled >= total {
+            return Ok(());
+        }
+        let quiet = self.opts.quiet;
+        log(quiet, format!("  settling the dry bed: {total} steps"));
+        let mut prog = Progress::new("settling", total, quiet);
+        let chunk = (total / 200).max(1);
+        while self.book.settled < total {
+            let done = self.book.settled;
+            let next = [total, done + chunk, next_multiple(done, self.checkpoint_every), self.stop_bound(done, 0)]
+                .into_iter()
+                .min()
+                .unwrap();
+            let t = Instant::now();
+            let r = self.sim.run(next - done);
+            self.book.settle_seconds += t.elapsed().as_secs_f64();
+            if let Err(stop) = r {
+                prog.finish();
+                return Err(self.unstable(&stop));
+            }
+            self.book.settled = next;
+            prog.update(next, "");
+            self.status(None);
+            if self.stop_due() {
+                prog.finish();
+                return Err(self.interrupt());
+            }
+            if next.is_multiple_of(self.checkpoint_every) && next < total {
+                self.checkpoint()?;
+            }
+        }
+        prog.finish();
+        self.sim.sync();
+        Ok(())
+    }
+
+    /// Wet the settled bed and take the first sample (once; a resumed run past it skips).
+    fn wet(&mut self) -> Result<(), RunError> {
+        if self.book.wetted {
+            return Ok(());
+        }
+        let n = self.sim.e.len();
+        if let Some(plan) = self.plan.clone() {
+            // The GPU restarts from the CPU's lists and forces (springs of the settled bed
+            // start again at zero).
+            if let Some((seed, point)) = wet_bed(self.sim.e, &plan) {
+                self.book.tracker = Some(GranuleTracker::new(n, &seed));
+                self.book.glog = Some(GranuleLog::new());
+                self.book.seed_point = Some(point.to_array());
+                let bonds = self.sim.e.bonds().len();
+                log(
+                    self.opts.quiet,
+                    format!("  wetted {} seed + {} free particles; {bonds} bonds", seed.len(), plan.free_wet),
+                );
+            }
+            self.sim.restart_gpu()?;
+        }
+        let e = &*self.sim.e;
+        self.book.step0 = e.step;
+        self.book.t0 = e.time;
+        self.book.liquid_total = e.liquid_total();
+        self.book.wetted = true;
+        self.sample(self.book.step0)
+    }
+
+    /// A granule sample: the liquid's bookkeeping, the tracker, granule.csv.
+    fn sample(&mut self, step: u64) -> Result<(), RunError> {
+        let bonds = self.sim.bonds();
+        let e = &*self.sim.e;
+        let total = self.book.liquid_total;
+        if total > 0.0 {
+            let drift = (liquid_in_bonds_and_films(e, &bonds) - total).abs() / total;
+            self.book.liquid_drift_max = self.book.liquid_drift_max.max(drift);
+        }
+        if let (Some(t), Some(g)) = (self.book.tracker.as_mut(), self.book.glog.as_mut()) {
+            let labels = label_components(e.len(), &bonds);
+            let s = t.sample(&labels, &e.wet_by_id(), bonds.len());
+            let time = step as f64 * e.params.dt - self.book.t0;
+            let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
+            g.push(step - self.book.step0, time, omega * time / std::f64::consts::TAU, s);
+            g.write(&self.dir).map_err(|e| RunError::Other(format!("writing granule.csv: {e}")))?;
+        }
+        Ok(())
+    }
+
+    fn last_n_g(&self) -> Option<usize> {
+        self.book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3.n_g)
+    }
+
+    /// Step to the horizon, stopping at each event: sample, state file, progress tick,
+    /// checkpoint, stop point.
+    fn measure(&mut self) -> Result<(), RunError> {
+        let steps = self.steps;
+        let mut prog = Progress::new("running", steps, self.opts.quiet);
+        let progress_every = (steps / 200).max(1);
+        let base = self.book.settled;
+        while self.book.done < steps {
+            let done = self.book.done;
+            let next = [
+                steps,
+                next_multiple(done, self.sample_every),
+                next_multiple(done, self.state_every),
+                next_multiple(done, progress_every),
+                next_multiple(done, self.checkpoint_every),
+                self.stop_bound(done, base),
+            ]
+            .into_iter()
+            .min()
+            .unwrap();
+            let t = Instant::now();
+            let r = self.sim.run(next - done);
+            self.book.wall += t.elapsed().as_secs_f64();
+            if let Err(stop) = r {
+                prog.finish();
+                return Err(self.unstable(&stop));
+            }
+            self.book.done = next;
+            self.after_chunk(next, &mut prog)?;
+            if self.stop_due() && next < steps {
+                prog.finish();
+                return Err(self.interrupt());
+            }
+        }
+        prog.finish();
+        Ok(())
+    }
+
+    /// The events at `done` measured steps.
+    fn after_chunk(&mut self, done: u64, prog: &mut Progress) -> Result<(), RunError> {
+        if done.is_multiple_of(self.sample_every) || done == self.steps {
+            self.sample(self.book.step0 + done)?;
+        }
+        if done.is_multiple_of(self.state_every) && done != self.steps {
+            self.sim.sync();
+            let labels = label_components(self.sim.e.len(), &self.sim.bonds());
+            let csv = output::state_csv(self.sim.e, &labels);
+            output::write_atomic(&self.dir.join(format!("state_{done}.csv")), csv.as_bytes())
+                .map_err(|e| self.io_err(e))?;
+        }
+        if done.is_multiple_of(self.checkpoint_every) && done != self.steps {
+            self.checkpoint()?;
+        }
+        let extra = self
+            .book
+            .glog
+            .as_ref()
+            .and_then(|g| g.rows.last())
+            .map(|(_, _, rot, s)| format!("rotations {rot:.2}, N_g {}", s.n_g))
+            .unwrap_or_default();
+        prog.update(done, &extra);
+        self.status(self.last_n_g());
+        Ok(())
+    }
+
+    /// An unstable stop (exit 3): the state there, granule.csv and a summary saying
+    /// where and when; the last periodic checkpoint is kept as it was.
+    fn unstable(&mut self, stop: &GpuStop) -> RunError {
+        let inst = match stop {
+            GpuStop::Unstable(i) => i.clone(),
+            GpuStop::Capacity(m) => return RunError::Other(format!("error: {m}")),
+        };
+        self.sim.sync();
+        let labels = label_components(self.sim.e.len(), &self.sim.bonds());
+        let main_step = inst.step.saturating_sub(self.book.step0);
+        let dir = &self.dir;
+        let _ = output::write_atomic(
+            &dir.join(format!("state_{main_step}.csv")),
+            output::state_csv(self.sim.e, &labels).as_bytes(),
+        );
+        if let Some(g) = &self.book.glog {
+            let _ = g.write(dir);
+        }
+        let summary = UnstableSummary { engine: self.label.clone(), exit: "unstable", unstable: &inst };
+        let _ = output::write_atomic(&dir.join("summary.json"), to_json(&summary).as_bytes());
+        let kept = if dir.join(checkpoint::FILE).is_file() {
+            format!("; its last checkpoint is kept (`wetdem run --resume {}`)", dir.display())
+        } else {
+            String::new()
+        };
+        RunError::Unstable(format!(
+            "error: {inst}\n  (what was written so far is kept in {}{kept}; a smaller time.dt may help)",
+            dir.display()
+        ))
+    }
+
+    /// The final state, the summary; the checkpoint is removed (the run is complete).
+    fn finish(self) -> Result<RunReport, RunError> {
+        let mut sim = self.sim;
+        sim.sync();
+        let bonds = sim.bonds();
+        let labels = label_components(sim.e.len(), &bonds);
+        let liquid_final = liquid_in_bonds_and_films(sim.e, &bonds);
+        let gpu_builds = sim.gpu.as_ref().map(|g| g.builds);
+        let e = &mut *sim.e;
+        let io_err = |err: std::io::Error| RunError::Other(format!("writing to {}: {err}", self.dir.display()));
+        output::write_atomic(&self.dir.join("state_final.csv"), output::state_csv(e, &labels).as_bytes())
+            .map_err(io_err)?;
+        if gpu_builds.is_some() {
+            // The CPU side's lists are stale after a GPU run: rebuild them for the energy
+            // (the tangential springs, on the GPU, are not counted then).
+            e.refresh_wet();
+        }
+        let book = &self.book;
+        let n = e.len();
+        let last = book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
+        let summary = Summary {
+            engine: self.label.clone(),
+            particles: n,
+            wet: e.p.wet.iter().filter(|&&w| w).count(),
+            dt: self.dt,
+            steps: self.steps,
+            settle_steps: self.plan.as_ref().map(|b| b.settle_steps).unwrap_or(0),
+            wall_seconds: book.wall,
+            settle_seconds: book.settle_seconds,
+            particle_steps_per_second: if book.wall > 0.0 { n as f64 * self.steps as f64 / book.wall } else { 0.0 },
+            neighbor_builds: gpu_builds.unwrap_or(e.list.builds),
+            list_pairs: e.list_len(),
+            contacts: e.contacts(),
+            phase_seconds: e.timings,
+            drum: e.drum.as_ref().map(|d| DrumSummary {
+                diameter: d.diameter,
+                length: d.length,
+                facets: d.facets,
+                omega: d.omega,
+                steps_per_rotation: self.steps_per_rotation,
+            }),
+            rotations: self.steps_per_rotation.map(|s| self.steps as f64 / s),
+            stability: &self.margins,
+            energy: e.energy(),
+            liquid: LiquidSummary {
+                total: book.liquid_total,
+                in_bonds_and_films: liquid_final,
+                max_relative_drift: book.liquid_drift_max,
+            },
+            granule: last.map(|s| GranuleSummary {
+                n_g: s.n_g,
+                accreted: s.accreted,
+                eroded: s.eroded,
+                bonds: s.bonds,
+                free_wet: s.free_wet,
+                seed_point: book.seed_point,
+            }),
+            exit: "ok",
+        };
+        let text = to_json(&summary);
+        output::write_atomic(&self.dir.join("summary.json"), text.as_bytes()).map_err(io_err)?;
+        let _ = std::fs::remove_file(self.dir.join(checkpoint::FILE));
+        log(
+            self.opts.quiet,
+            format!(
+                "  done: {} steps in {:.2} s ({:.3e} particle-steps/s){}",
+                self.steps,
+                book.wall,
+                summary.particle_steps_per_second,
+                last.map(|s| format!(", N_g {} (+{} -{})", s.n_g, s.accreted, s.eroded)).unwrap_or_default()
+            ),
+        );
+        let summary = serde_json::from_str(&text).expect("our own JSON");
+        Ok(RunReport { dir: self.dir, summary })
+    }
+}
+
+fn to_json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).expect("summaries serialize")
+}
+
+/// `summary.json` of a finished run (docs/scene.md).
+#[derive(Serialize)]
+struct Summary<'a> {
+    #[serde(flatten)]
+    engine: EngineLabel,
+    particles: usize,
+    wet: usize,
+    dt: f64,
+    steps: u64,
+    settle_steps: u64,
+    wall_seconds: f64,
+    settle_seconds: f64,
+    particle_steps_per_second: f64,
+    neighbor_builds: u64,
+    list_pairs: usize,
+    contacts: usize,
+    phase_seconds: PhaseTimes,
+    drum: Option<DrumSummary>,
+    rotations: Option<f64>,
+    stability: &'a Margins,
+    energy: Energy,
+    liquid: LiquidSummary,
+    granule: Option<GranuleSummary>,
+    exit: &'static str,
+}
+
+#[derive(Serialize)]
+struct DrumSummary {
+    diameter: f64,
+    length: f64,
+    facets: u32,
+    omega: f64,
+    steps_per_rotation: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct LiquidSummary {
+    total: f64,
+    in_bonds_and_films: f64,
+    max_relative_drift: f64,
+}
+
+#[derive(Serialize)]
+struct GranuleSummary {
+    n_g: usize,
+    accreted: usize,
+    eroded: usize,
+    bonds: usize,
+    free_wet: usize,
+    seed_point: Option<[f64; 3]>,
+}
+
+/// `summary.json` of a run stopped as unstable (exit 3).
+#[derive(Serialize)]
+struct UnstableSummary<'a> {
+    #[serde(flatten)]
+    engine: EngineLabel,
+    exit: &'static str,
+    unstable: &'a crate::cpu::Instability,
+}

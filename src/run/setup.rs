@@ -1,0 +1,322 @@
+//! From a validated scene to an engine: the drum and the bed, the particles, the time
+//! plan and the stability checks (`setup`); the start-up report; wetting the settled
+//! bed (MODEL.md 9).
+
+use crate::bed;
+use crate::cpu::{Engine, Params, Particles};
+use crate::drum::Drum;
+use crate::output;
+use crate::physics;
+use crate::scene::{Dt, Scene, SceneError, Source};
+use crate::stability::{self, Margins, StabilityInput};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+
+/// The bed part of a setup: what to do before the measured run.
+#[derive(Debug, Clone)]
+pub struct BedPlan {
+    pub settle_steps: u64,
+    pub granule: usize,
+    pub free_wet: usize,
+    pub seed: u64,
+    pub d_min: f64,
+    pub size_ratio: f64,
+    pub class_diameters: Vec<f64>,
+    pub class_counts: Vec<usize>,
+}
+
+/// A scene made concrete.
+pub struct Setup {
+    pub engine: Engine,
+    pub margins: Margins,
+    pub dt: f64,
+    pub steps: u64,
+    pub steps_per_rotation: Option<f64>,
+    pub sample_every: Option<u64>,
+    pub bed: Option<BedPlan>,
+    /// smallest diameter (m)
+    pub d_min: f64,
+}
+
+/// Build the engine for a scene; every error names the key at fault.
+pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
+    let g = DVec3::from_array(s.gravity);
+    let mut particles = Particles::default();
+    let mut drum = None;
+    let mut bed_plan = None;
+    if let Some(ds) = &s.drum {
+        // Drum size: given, or from the bed's fill.
+        let (diameter, length) = match (&s.bed, ds.diameter) {
+            (Some(b), d) => {
+                let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
+                if b.classes == 1 && b.size_ratio != 1.0 {
+                    return Err(
+                        src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)")
+                    );
+                }
+                let counts = bed::class_counts(b.count, &dia);
+                let solid = bed::solid_volume(&dia, &counts);
+                let dd = match (d, b.fill) {
+                    (Some(d), Some(f)) => {
+                        let want = bed::diameter_for_fill(solid, f, ds.length);
+                        if (d / want - 1.0).abs() > 0.05 {
+                            return Err(src.error(
+                                "drum.diameter",
+                                format!("{d:.4e} m disagrees with bed.fill = {f} (which needs {want:.4e} m for bed.count = {}); give only one of them", b.count),
+                            ));
+                        }
+                        d
+                    }
+                    (Some(d), None) => d,
+                    (None, Some(f)) => bed::diameter_for_fill(solid, f, ds.length),
+                    (None, None) => unreachable!("validated"),
+                };
+                bed_plan = Some(BedPlan {
+                    settle_steps: 0,
+                    granule: b.granule,
+                    free_wet: b.free_wet,
+                    seed: b.seed,
+                    d_min: b.d_min,
+                    size_ratio: b.size_ratio,
+                    class_diameters: dia,
+                    class_counts: counts,
+                });
+                (dd, ds.length.unwrap_or(dd))
+            }
+            (None, Some(d)) => (d, ds.length.unwrap_or(d)),
+            (None, None) => unreachable!("validated"),
+        };
+        let omega = match (ds.omega, ds.froude) {
+            (Some(w), _) => w,
+            (None, fr) => {
+                let fr = fr.unwrap_or(0.5);
+                if g.length() == 0.0 && fr > 0.0 {
+                    return Err(
+                        src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead")
+                    );
+                }
+                Drum::omega_from_froude(fr, g.length(), diameter)
+            }
+        };
+        drum = Some(Drum::new(diameter, length, ds.facets, omega));
+    }
+    if let (Some(plan), Some(d)) = (&bed_plan, &drum) {
+        let (pos, rad) =
+            bed::pour(d, &plan.class_diameters, &plan.class_counts, plan.seed).map_err(|m| src.error("bed.fill", m))?;
+        for (p, r) in pos.into_iter().zip(rad) {
+            particles.push(p, DVec3::ZERO, DVec3::ZERO, r, false);
+        }
+    }
+    if let Some(c) = &s.cluster {
+        cluster_particles(c, &mut particles).map_err(|m| src.error("cluster.packing", m))?;
+    }
+    for p in &s.particles {
+        particles.push(DVec3::from_array(p.pos), DVec3::from_array(p.vel), DVec3::from_array(p.omega), p.radius, p.wet);
+    }
+    let rmax = particles.radius.iter().cloned().fold(0.0, f64::max);
+    let rmin = particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+    if let Some(d) = &drum {
+        if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
+            return Err(src.error(
+                "drum.diameter",
+                format!(
+                    "the drum ({:.3e} m across its facets, {:.3e} m long) is too small for the largest particle (diameter {:.3e} m)",
+                    2.0 * d.apothem,
+                    d.length,
+                    2.0 * rmax
+                ),
+            ));
+        }
+        for (i, _) in s.particles.iter().enumerate() {
+            let k = particles.len() - s.particles.len() + i;
+            if !d.contains(particles.pos[k], 0.0) {
+                return Err(src.error(
+                    &format!("particle[{i}].pos"),
+                    format!(
+                        "{:?} is outside the drum (facets {:.3e} m from the axis, end planes at y = +-{:.3e} m)",
+                        s.particles[i].pos,
+                        d.apothem,
+                        0.5 * d.length
+                    ),
+                ));
+            }
+        }
+    }
+    let m = &s.material;
+    let l = &s.liquid;
+    let d_min = 2.0 * rmin;
+    let stab_input =
+        StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, drum.is_some(), s.time.viscous);
+    let dt = match s.time.dt {
+        Dt::Seconds(v) => v,
+        Dt::Auto => stability::smallest_collision_time(&stab_input) / s.time.steps_per_collision,
+    };
+    // A bed is dry while it is checked here but will be wet: check as if all were wet.
+    let all_wet;
+    let stab_input = if bed_plan.as_ref().is_some_and(|b| b.granule + b.free_wet >= 2) {
+        all_wet = vec![true; particles.len()];
+        StabilityInput { wet: &all_wet, ..stab_input }
+    } else {
+        stab_input
+    };
+    let mut margins = stability::margins(&stab_input, dt);
+    if let Some(msg) = stability::refusal(&margins, s.time.viscous) {
+        if s.time.allow_unstable {
+            margins.warnings.push(format!("allow_unstable: {msg}"));
+        } else {
+            return Err(src.error("time.dt", msg));
+        }
+    }
+    let period = drum.as_ref().filter(|d| d.omega != 0.0).map(|d| d.period());
+    let steps_per_rotation = period.map(|p| p / dt);
+    let steps = match (s.time.steps, s.time.rotations) {
+        (Some(n), _) => n,
+        (None, Some(r)) => match steps_per_rotation {
+            Some(spr) => (r * spr).ceil() as u64,
+            None => return Err(src.error("time.rotations", "the drum does not turn (omega = 0); use time.steps")),
+        },
+        _ => unreachable!("validated"),
+    };
+    if let (Some(plan), Some(b)) = (&mut bed_plan, &s.bed) {
+        plan.settle_steps = match steps_per_rotation {
+            Some(spr) => (b.settle_rotations * spr).ceil() as u64,
+            None if b.settle_rotations == 0.0 => 0,
+            None => {
+                return Err(src.error(
+                    "bed.settle_rotations",
+                    "the drum does not turn (omega = 0): set bed.settle_rotations = 0 or give the drum a speed",
+                ))
+            }
+        };
+    }
+    let sample_every = match (s.output.granule_every, steps_per_rotation) {
+        (Some(n), _) => Some(n),
+        (None, Some(spr)) => Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1)),
+        (None, None) => None,
+    };
+    if bed_plan.is_some() && sample_every.is_none() {
+        return Err(
+            src.error("output.granule_every", "missing: the drum does not turn, so give granule samples in steps")
+        );
+    }
+    let params = Params::new(m, l, d_min, dt, s.time.viscous, g);
+    let skin = s.numerics.skin * d_min;
+    let engine = Engine::new(particles, params, drum, m.density, l.liquid_content, skin);
+    Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
+}
+
+/// The start-up report: particles, drum, Omega, steps per rotation, stability margins
+/// and warnings (MODEL.md 6).
+pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
+    let e = &st.engine;
+    let mut v = vec![format!(
+        "  backend cpu, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
+        e.len(),
+        e.p.wet.iter().filter(|&&w| w).count(),
+        st.d_min,
+        st.steps,
+        st.bed.as_ref().map(|b| format!(" after {} settling steps", b.settle_steps)).unwrap_or_default()
+    )];
+    if let Some(b) = &st.bed {
+        v.push(format!(
+            "  bed: classes {:?} m x {:?} particles; {} seed + {} free wet particles at wetting",
+            b.class_diameters, b.class_counts, b.granule, b.free_wet
+        ));
+    }
+    if let Some(d) = &e.drum {
+        v.push(format!(
+            "  drum D {:.4e} m, L {:.4e} m, {} facets, omega {:.4} rad/s{}",
+            d.diameter,
+            d.length,
+            d.facets,
+            d.omega,
+            st.steps_per_rotation.map(|s| format!(", {s:.0} steps per rotation")).unwrap_or_default()
+        ));
+    }
+    for line in st.margins.report() {
+        v.push(format!("  {line}"));
+    }
+    for w in &st.margins.warnings {
+        v.push(format!("  warning: {w}"));
+    }
+    v
+}
+
+/// Why f32 positions (the GPU engine) would not resolve this scene's contacts, if they
+/// would not: the position rounding (half an ulp at the largest distance from the drum
+/// centre) must be below a tenth of the overlap a particle's own weight makes
+/// (docs/gpu.md, "Precision").
+pub fn f32_resolution_note(e: &Engine) -> Option<String> {
+    let extent = match &e.drum {
+        Some(d) => 0.5 * d.diameter.max(d.length),
+        None => e.p.pos.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max),
+    };
+    let resolution = extent * f32::EPSILON as f64 * 0.5;
+    let g = e.params.gravity.length();
+    let m_min = e.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    let overlap = m_min * g / e.params.kn;
+    (g > 0.0 && resolution > 0.1 * overlap).then(|| {
+        format!(
+            "f32 positions resolve {resolution:.1e} m here, more than a tenth of the overlap under a particle's weight ({overlap:.1e} m): \
+             resting contacts are not resolved (use the CPU engine)"
+        )
+    })
+}
+
+/// Wet a settled bed (MODEL.md 9): the seed granule and the free wet particles; returns
+/// the seed's particle ids and the centre-top point, or None for a dry bed. The lists,
+/// bonds and forces are rebuilt either way.
+pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
+    let wetted = (plan.granule > 0).then(|| {
+        let w = e.liquid_content;
+        let liquid: Vec<f64> = e.p.radius.iter().map(|&r| w * physics::sphere_volume(r)).collect();
+        let wetting = bed::Wetting { liquid: &liquid, theta: e.params.theta };
+        let (seed, free, point) =
+            bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed, &wetting);
+        for &i in seed.iter().chain(&free) {
+            e.p.wet[i as usize] = true;
+        }
+        // The tracker works on ids (the engine may reorder particles).
+        (seed.iter().map(|&i| e.p.id[i as usize]).collect(), point)
+    });
+    e.refresh_wet();
+    if wetted.is_some() {
+        e.bond_wetted();
+    }
+    wetted
+}
+
+/// The default output directory: `runs/<scene name>`, numbered when it holds results.
+pub fn default_out_dir(scene_name: &str) -> PathBuf {
+    let stem = Path::new(scene_name).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
+    output::fresh_dir(&Path::new("runs").join(stem))
+}
+
+/// The particles of a `[cluster]`: placed at random in a ball, the wet ones a random
+/// subset, velocities uniform per component with the given root-mean-square speed and
+/// no net momentum.
+fn cluster_particles(c: &crate::scene::ClusterSpec, particles: &mut Particles) -> Result<(), String> {
+    use rand::{seq::SliceRandom, Rng, SeedableRng};
+    let dia = bed::class_diameters(c.d_min, c.size_ratio, c.classes);
+    let counts = bed::class_counts(c.count, &dia);
+    let (pos, rad) = bed::pour_ball(&dia, &counts, c.packing, c.seed)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(c.seed.wrapping_add(0x5eed));
+    let mut order: Vec<usize> = (0..pos.len()).collect();
+    order.shuffle(&mut rng);
+    let mut wet = vec![false; pos.len()];
+    for &i in &order[..(c.wet_fraction * pos.len() as f64).round() as usize] {
+        wet[i] = true;
+    }
+    let mut vel: Vec<DVec3> =
+        (0..pos.len()).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - DVec3::ONE).collect();
+    let mass: Vec<f64> = rad.iter().map(|r| r * r * r).collect();
+    let mean = vel.iter().zip(&mass).map(|(v, m)| *v * *m).sum::<DVec3>() / mass.iter().sum::<f64>();
+    let rms = (vel.iter().map(|v| (*v - mean).length_squared()).sum::<f64>() / pos.len() as f64).sqrt();
+    for v in &mut vel {
+        *v = if rms > 0.0 { (*v - mean) * (c.speed / rms) } else { DVec3::ZERO };
+    }
+    for i in 0..pos.len() {
+        particles.push(pos[i], vel[i], DVec3::ZERO, rad[i], wet[i]);
+    }
+    Ok(())
+}

@@ -1,0 +1,138 @@
+//! Checkpoints and resuming (docs/scene.md): a CPU run interrupted anywhere and resumed
+//! from its checkpoint ends bit-identical to the uninterrupted run (state and granule
+//! files byte for byte); SIGINT writes the checkpoint and exits 130; a checkpoint of
+//! another scene or format is refused with exit 2, never used.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use wetdem::run::{execute, BackendChoice, RunError, RunOptions};
+use wetdem::scene::{load_scene, parse_scene, QUICK_SCENE};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wetdem-ck-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// 400 spheres, a third of a rotation of settling and 1.2 measured rotations (about 2000
+/// settling steps, 12 granule samples, a checkpoint every 700 steps so that resumed runs
+/// also pass periodic checkpoints).
+const SETS: [&str; 7] = [
+    "bed.count=400",
+    "bed.granule=30",
+    "bed.free_wet=40",
+    "bed.settle_rotations=0.3",
+    "time.rotations=1.2",
+    "output.checkpoint_every=700",
+    "numerics.threads=1",
+];
+
+fn opts(out: &Path) -> RunOptions {
+    RunOptions { out: Some(out.to_path_buf()), quiet: true, backend: BackendChoice::Cpu, ..Default::default() }
+}
+
+fn files(dir: &Path) -> (Vec<u8>, Vec<u8>) {
+    (std::fs::read(dir.join("state_final.csv")).unwrap(), std::fs::read(dir.join("granule.csv")).unwrap())
+}
+
+#[test]
+fn a_resumed_run_is_bit_identical_to_the_uninterrupted_one() {
+    let sets: Vec<String> = SETS.map(String::from).to_vec();
+    let (scene, src) = parse_scene("quick", QUICK_SCENE, &sets).unwrap();
+    let whole = tmp("whole");
+    let r = execute(&scene, &src, &opts(&whole)).unwrap();
+    let settle = r.summary["settle_steps"].as_u64().unwrap();
+    let steps = r.summary["steps"].as_u64().unwrap();
+    let sample = steps / 12;
+    let reference = files(&whole);
+    // Mid-settling, at the end of settling (before wetting), between two granule samples,
+    // on a sample, and twice in one run (resumed, interrupted again, resumed).
+    let points: Vec<Vec<u64>> = vec![
+        vec![settle / 3],
+        vec![settle],
+        vec![settle + 2 * sample + sample / 2],
+        vec![settle + 5 * sample],
+        vec![settle / 2, settle + 7 * sample + 3],
+    ];
+    for stops in points {
+        let dir = tmp(&format!("cut-{}", stops[0]));
+        let mut o = opts(&dir);
+        for (k, &at) in stops.iter().enumerate() {
+            o.stop_after = Some(at);
+            o.resume = k > 0;
+            let run_scene =
+                if k > 0 { load_scene(&dir.join("scene.toml"), &[]).unwrap() } else { (scene.clone(), src.clone()) };
+            match execute(&run_scene.0, &run_scene.1, &o) {
+                Err(RunError::Interrupted(m)) => assert!(m.contains("--resume"), "{m}"),
+                other => panic!("stop at {at}: expected an interruption, got {:?}", other.map(|r| r.dir)),
+            }
+            assert!(dir.join("checkpoint.bin").is_file());
+        }
+        o.stop_after = None;
+        o.resume = true;
+        let (s2, src2) = load_scene(&dir.join("scene.toml"), &[]).unwrap();
+        execute(&s2, &src2, &o).unwrap();
+        assert!(files(&dir) == reference, "interrupted at {stops:?}: the resumed run differs");
+        assert!(!dir.join("checkpoint.bin").exists(), "a finished run keeps no checkpoint");
+        println!("interrupted at {stops:?} (settling {settle}, {steps} measured): identical");
+    }
+}
+
+fn wetdem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wetdem"))
+}
+
+/// SIGINT: the chunk of steps in progress ends, the checkpoint is written, exit 130 with
+/// the command that continues (that resuming is exact is the test above). Then the
+/// refusals: another scene's checkpoint, another format's, a directory without one.
+#[cfg(unix)]
+#[test]
+fn sigint_writes_a_checkpoint_and_resume_finishes_the_run() {
+    let sets: Vec<String> =
+        ["bed.count=400", "bed.granule=30", "bed.free_wet=40", "time.rotations=30"].map(String::from).to_vec();
+    let dir = tmp("sigint");
+    let mut cmd = wetdem();
+    cmd.args(["run", "--backend", "cpu", "--threads", "1", "-q", "--out"]).arg(&dir);
+    for s in &sets {
+        cmd.args(["--set", s]);
+    }
+    let child = cmd.stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // Wait for the run to start writing, then interrupt it.
+    let t = std::time::Instant::now();
+    while !dir.join("scene.toml").exists() && t.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("wetdem run --resume"), "{err}");
+    assert!(dir.join("checkpoint.bin").is_file());
+
+    // Another scene's checkpoint is refused: copy it next to a different scene.
+    let other = tmp("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let text = std::fs::read_to_string(dir.join("scene.toml")).unwrap().replace("friction = 0.5", "friction = 0.4");
+    std::fs::write(other.join("scene.toml"), text).unwrap();
+    std::fs::copy(dir.join("checkpoint.bin"), other.join("checkpoint.bin")).unwrap();
+    let out = wetdem().args(["run", "--backend", "cpu", "--resume"]).arg(&other).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("another scene") && err.contains("friction"), "{err}");
+
+    // A checkpoint of another format version is refused too.
+    let mut bytes = std::fs::read(dir.join("checkpoint.bin")).unwrap();
+    bytes[8] = bytes[8].wrapping_add(1);
+    std::fs::write(other.join("checkpoint.bin"), &bytes).unwrap();
+    std::fs::copy(dir.join("scene.toml"), other.join("scene.toml")).unwrap();
+    let out = wetdem().args(["run", "--backend", "cpu", "--resume"]).arg(&other).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("format"), "{err}");
+
+    // A directory without a checkpoint is bad input.
+    let empty = tmp("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = wetdem().args(["run", "--resume"]).arg(&empty).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
