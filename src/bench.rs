@@ -15,7 +15,7 @@ use crate::granule::{label_components, GranuleTracker};
 use crate::output;
 use crate::physics::{self, Viscous};
 use crate::run::{setup, wet_bed, RunError};
-use crate::scene::{load_scene, Scene};
+use crate::scene::{load_scene_or_preset, Scene};
 use crate::stability::{self, StabilityInput};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -133,7 +133,7 @@ pub fn prepare(path: &Path, threads: usize) -> Result<Prepared, RunError> {
 
 /// `prepare` with `--set`-style overrides of the scene's keys.
 pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Result<Prepared, RunError> {
-    let (scene, src) = load_scene(path, sets)?;
+    let (scene, src) = load_scene_or_preset(path, sets)?;
     let t = Instant::now();
     let mut st = setup(&scene, &src)?;
     st.engine.threads = threads;

@@ -49,7 +49,7 @@ impl SweepArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scene file (without one: the built-in quick scene, configs/quick.toml)
+    /// Run a scene file or a built-in preset (without one: the quick scene, configs/quick.toml)
     Run {
         /// scene file (TOML)
         scene: Option<PathBuf>,
@@ -132,7 +132,7 @@ enum Command {
     /// Run time against error: sweep backends, dt, viscous treatment, skin and re-sort
     /// interval over the benchmark scenes; writes bench.csv, bench.md and bench.png
     Bench {
-        /// scene files (default: configs/bench/*.toml)
+        /// scene files or presets (default: the built-in configs/bench/*.toml)
         scenes: Vec<PathBuf>,
         /// the short sweep (a shorter horizon, fewer variants; under 10 minutes on 2 cores)
         #[arg(long)]
@@ -177,18 +177,11 @@ fn main() -> ExitCode {
 
         Command::Bench { scenes, quick, sweep, no_gpu, adapter } => {
             let scenes = if scenes.is_empty() {
-                let mut v: Vec<PathBuf> = std::fs::read_dir("configs/bench")
-                    .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
-                    .unwrap_or_default();
-                v.retain(|p| p.extension().is_some_and(|x| x == "toml"));
-                v.sort();
-                if v.is_empty() {
-                    eprintln!(
-                        "error: no scene files given and no configs/bench/*.toml here (run from the repository root)"
-                    );
-                    return ExitCode::from(2);
-                }
-                v
+                // The benchmark scenes built into the binary (configs/bench/*.toml).
+                wetdem::presets::PRESETS
+                    .iter()
+                    .filter_map(|(k, _)| k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml"))))
+                    .collect()
             } else {
                 scenes
             };
@@ -371,7 +364,7 @@ fn finish(result: Result<(), RunError>, out: &std::path::Path) -> ExitCode {
 /// Load a scene file, or the built-in quick scene; a bad one is reported (exit 2).
 fn load(scene: &Option<PathBuf>, sets: &[String]) -> Result<(scene::Scene, scene::Source), ExitCode> {
     let parsed = match scene {
-        Some(p) => scene::load_scene(p, sets),
+        Some(p) => scene::load_scene_or_preset(p, sets),
         None => scene::parse_scene("quick", scene::QUICK_SCENE, sets),
     };
     parsed.map_err(|e| {

@@ -561,6 +561,18 @@ pub fn load_scene(path: &Path, overrides: &[String]) -> Result<(Scene, Source), 
     parse_scene(&path.display().to_string(), &text, overrides)
 }
 
+/// A scene file; where no such file exists, the built-in preset of that name
+/// (`configs/bench/dry-5k.toml` or `bench/dry-5k`), so that an installed binary runs its
+/// presets from any directory.
+pub fn load_scene_or_preset(path: &Path, overrides: &[String]) -> Result<(Scene, Source), SceneError> {
+    if !path.exists() {
+        if let Some(text) = crate::presets::preset(&path.to_string_lossy()) {
+            return parse_scene(&path.display().to_string(), text, overrides);
+        }
+    }
+    load_scene(path, overrides)
+}
+
 /// The built-in default scene (`configs/quick.toml`).
 pub const QUICK_SCENE: &str = include_str!("../configs/quick.toml");
 

@@ -1,0 +1,125 @@
+//! `wetdem study` as a user runs it (docs/study.md): bad study files exit 2 naming the
+//! key and line; `--list`, `--only K` and `--report`; the aggregate files; a study killed
+//! with SIGINT resumes and ends with the same results as an uninterrupted one.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn wetdem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wetdem"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wetdem-study-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Two size ratios of a 400-particle bed, 2 rotations each: a few seconds a run.
+const STUDY: &str = r#"
+[study]
+base = "quick"
+replicas = 1
+rotations = 2.0
+
+[set]
+"bed.count" = 400
+"bed.granule" = 30
+"bed.free_wet" = 40
+"bed.settle_rotations" = 0.2
+
+[sweep]
+"bed.size_ratio" = [1.0, 3.0]
+"#;
+
+fn write_study(dir: &Path, text: &str) -> PathBuf {
+    let f = dir.join("s.toml");
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+fn study(file: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let o = wetdem().arg("study").arg(file).arg("--out").arg(out).args(extra).output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+#[test]
+fn bad_study_files_exit_2_naming_the_key_and_line() {
+    let d = tmp("bad");
+    let (code, _, err) = study(&write_study(&d, &STUDY.replace("rotations = 2.0", "rotations = -1.0")), &d.join("o"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("s.toml:5") && err.contains("study.rotations"), "{err}");
+    let (code, _, err) = study(&write_study(&d, &STUDY.replace("[1.0, 3.0]", "[1.0, 0.5]")), &d.join("o"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("s.toml:14") && err.contains("sweep.bed.size_ratio") && err.contains("size_ratio=0.5"), "{err}");
+    let (code, _, err) = study(&write_study(&d, &STUDY.replace("base = \"quick\"", "base = \"nowhere\"")), &d.join("o"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("study.base") && err.contains("paper-mm"), "{err}");
+    let (code, _, err) = study(&write_study(&d, &STUDY.replace("replicas", "replica")), &d.join("o"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("replica"), "{err}");
+}
+
+#[test]
+fn list_only_report_and_a_resumed_study() {
+    let d = tmp("runs");
+    let file = write_study(&d, STUDY);
+    let whole = d.join("whole");
+    let (code, list, err) = study(&file, &whole, &["--list"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(list.lines().count(), 2, "{list}");
+    assert!(list.contains("000_size_ratio=1_r0") && list.contains("bed.size_ratio=3.0"), "{list}");
+
+    // --only 1: that run alone, and the aggregate of what has finished.
+    let (code, _, err) = study(&file, &whole, &["--only", "1", "-q"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(whole.join("001_size_ratio=3_r0/summary.json").is_file());
+    assert!(!whole.join("000_size_ratio=1_r0").exists());
+    let csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
+    assert!(csv.lines().skip(1).all(|l| l.starts_with("001_")), "{csv}");
+    let kept = std::fs::metadata(whole.join("001_size_ratio=3_r0/summary.json")).unwrap().modified().unwrap();
+
+    // The whole study keeps the finished run and adds the other.
+    let (code, _, err) = study(&file, &whole, &["-q"]);
+    assert_eq!(code, 0, "{err}");
+    let again = std::fs::metadata(whole.join("001_size_ratio=3_r0/summary.json")).unwrap().modified().unwrap();
+    assert_eq!(kept, again, "a finished run was run again");
+    for f in ["study.csv", "study.md", "fig4.png", "fig5.png"] {
+        assert!(whole.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
+    assert!(csv.starts_with("run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet\n"), "{csv}");
+    // Each run: the sample at wetting, 10 a rotation, and the one at the horizon (which
+    // may fall on the last tenth): 21 or 22 rows, the last at 2 rotations.
+    for run in ["000_", "001_"] {
+        let rows: Vec<&str> = csv.lines().filter(|l| l.starts_with(run)).collect();
+        assert!((21..=22).contains(&rows.len()), "{run}: {} rows", rows.len());
+        let rot: f64 = rows.last().unwrap().split(',').nth(4).unwrap().parse().unwrap();
+        assert!((rot - 2.0).abs() < 1e-3, "{run} ends at {rot} rotations");
+    }
+    let md = std::fs::read_to_string(whole.join("study.md")).unwrap();
+    assert!(md.contains("| N_g starts at 30 |") || md.contains("first samples 30 to 30"), "{md}");
+    let (code, report, _) = study(&file, &whole, &["--report"]);
+    assert_eq!(code, 0);
+    assert!(report.contains("The paper's statements"), "{report}");
+
+    // Interrupted with SIGINT once the first runs are under way, then resumed: the same
+    // samples as the uninterrupted study, byte for byte.
+    let cut = d.join("cut");
+    let child = wetdem().arg("study").arg(&file).arg("--out").arg(&cut).arg("-q").spawn().unwrap();
+    let t = std::time::Instant::now();
+    while !cut.join("000_size_ratio=1_r0/granule.csv").exists() && t.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "the study must stop with 130 on SIGINT");
+    assert!(cut.join("000_size_ratio=1_r0/checkpoint.bin").is_file());
+    let (code, _, err) = study(&file, &cut, &["-q"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read(cut.join("study.csv")).unwrap(),
+        std::fs::read(whole.join("study.csv")).unwrap(),
+        "the resumed study differs from the uninterrupted one"
+    );
+}
