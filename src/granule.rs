@@ -94,9 +94,10 @@ impl GranuleTracker {
         self.seed.len()
     }
 
-    /// The tracked granule: the component holding the most seed particles (ties: the
-    /// smallest label). An unbonded seed particle is a component of one.
-    pub fn sample(&mut self, labels: &[i64], wet: &[bool], bonds: usize) -> GranuleSample {
+    /// The tracked granule's label in `labels`: the component holding the most seed
+    /// particles (ties: the smallest label). An unbonded seed particle is a component of
+    /// one, returned as `-(index) - 2`.
+    pub fn choose(&self, labels: &[i64]) -> i64 {
         let mut counts: std::collections::BTreeMap<i64, usize> = Default::default();
         for &s in &self.seed {
             // A singleton is labelled by its own index (distinct from every component).
@@ -110,11 +111,16 @@ impl GranuleTracker {
                 best = (c, key);
             }
         }
-        let chosen: i64 = counts
+        counts
             .iter()
             .find(|(&l, &c)| c == best.0 && (if l >= 0 { l } else { -l - 2 }) == best.1)
             .map(|(&l, _)| l)
-            .unwrap_or(-1);
+            .unwrap_or(-1)
+    }
+
+    /// Sample the tracked granule (`choose`) and book what joined and left it.
+    pub fn sample(&mut self, labels: &[i64], wet: &[bool], bonds: usize) -> GranuleSample {
+        let chosen = self.choose(labels);
         let in_granule = |i: usize| -> bool {
             if chosen >= 0 {
                 labels[i] == chosen

@@ -2,6 +2,7 @@
 //!
 //! The physics contract is `docs/model.md`; the scene and output interface `docs/scene.md`.
 
+pub mod analytics;
 pub mod bed;
 pub mod bench;
 
@@ -21,3 +22,4 @@ pub mod stress;
 pub mod study;
 
 pub mod team;
+pub mod vtk;

@@ -180,7 +180,9 @@ fn main() -> ExitCode {
                 // The benchmark scenes built into the binary (configs/bench/*.toml).
                 wetdem::presets::PRESETS
                     .iter()
-                    .filter_map(|(k, _)| k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml"))))
+                    .filter_map(|(k, _)| {
+                        k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml")))
+                    })
                     .collect()
             } else {
                 scenes

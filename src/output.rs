@@ -19,7 +19,19 @@ pub fn write_atomic(path: &Path, data: &[u8]) -> io::Result<()> {
 
 /// Files a run writes; a directory holding any of them holds results.
 pub fn is_result_file(name: &str) -> bool {
-    matches!(name, "scene.toml" | "summary.json" | "granule.csv" | "checkpoint.bin")
+    matches!(
+        name,
+        "scene.toml"
+            | "summary.json"
+            | "granule.csv"
+            | "checkpoint.bin"
+            | "thermo.csv"
+            | "granules.csv"
+            | "granule.png"
+            | "particles.pvd"
+            | "bridges.pvd"
+            | "drum.pvd"
+    )
         || (name.starts_with("state_") && name.ends_with(".csv"))
         // `wetdem bench` and `wetdem stress`
         || matches!(
@@ -66,6 +78,11 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), String> {
         }
         for f in old {
             std::fs::remove_file(&f).map_err(|e| format!("cannot remove {}: {e}", f.display()))?;
+        }
+        // The ParaView frames of the old run, which the new .pvd files would otherwise list.
+        let vtk = dir.join("vtk");
+        if vtk.is_dir() {
+            std::fs::remove_dir_all(&vtk).map_err(|e| format!("cannot remove {}: {e}", vtk.display()))?;
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))

@@ -382,11 +382,25 @@ pub struct Output {
     /// turning drum; 0 = none but on SIGINT/SIGTERM)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<u64>,
+    /// ParaView output (VTK XML PolyData) at every state output
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub vtk: bool,
+    /// steps between thermo.csv lines (default: a hundredth of the measured steps)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermo_every: Option<u64>,
 }
 
 impl Default for Output {
     fn default() -> Self {
-        Output { dir: None, state_every: 0, samples_per_rotation: 10, granule_every: None, checkpoint_every: None }
+        Output {
+            dir: None,
+            state_every: 0,
+            samples_per_rotation: 10,
+            granule_every: None,
+            checkpoint_every: None,
+            vtk: false,
+            thermo_every: None,
+        }
     }
 }
 

@@ -68,6 +68,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     assert_eq!(out.len(), cases.len());
     let mut worst: f64 = 0.0;
     let mut compared = 0;
+    let mut clipped = 0;
     for (c, g) in cases.iter().zip(&out) {
         // The CPU laws on exactly the inputs the GPU saw.
         let f = |x: f64| x;
@@ -127,7 +128,13 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         // rounding of the switch, where either answer is right.
         let trial = (-kt * xi - gt * kin.ut).length();
         let limit = mu * fnc.max(0.0);
+        // The slip clip (MODEL.md 3): cases where the reset alone would stretch the spring
+        // past the Coulomb limit, so the probe holds the WGSL clip to the Rust one.
+        let s = back(c.xi) + kin.ut * dt;
+        let trial_now = -kt * (s - s.dot(kin.n) * kin.n).normalize_or_zero() * s.length() - gt * kin.ut;
+        let clips = trial_now.length() > limit && (ft + gt * kin.ut).length() > limit * (1.0 + 1e-3);
         if kin.delta < 0.0 && (trial - limit).abs() > 10.0 * tol * limit.max(1e-30) {
+            clipped += clips as usize;
             check("tangential force", (back(g.ft) - ft).length(), 0.0, fscale);
             check(
                 "tangential spring",
@@ -139,10 +146,11 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         }
     }
     println!(
-        "{} cases on {} ({}): worst relative difference {worst:.2e} (bound {tol:e}); tangential compared in {compared}",
+        "{} cases on {} ({}): worst relative difference {worst:.2e} (bound {tol:e}); tangential compared in {compared}, the slip clip acting in {clipped} of those",
         cases.len(),
         ctx.adapter.name,
         if f64 { "f64" } else { "f32" }
     );
     assert!(compared > 500);
+    assert!(clipped > 100, "only {clipped} cases exercise the slip clip");
 }

@@ -40,19 +40,28 @@ fn write_study(dir: &Path, text: &str) -> PathBuf {
 
 fn study(file: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
     let o = wetdem().arg("study").arg(file).arg("--out").arg(out).args(extra).output().unwrap();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
 }
 
 #[test]
 fn bad_study_files_exit_2_naming_the_key_and_line() {
     let d = tmp("bad");
-    let (code, _, err) = study(&write_study(&d, &STUDY.replace("rotations = 2.0", "rotations = -1.0")), &d.join("o"), &[]);
+    let (code, _, err) =
+        study(&write_study(&d, &STUDY.replace("rotations = 2.0", "rotations = -1.0")), &d.join("o"), &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("s.toml:5") && err.contains("study.rotations"), "{err}");
     let (code, _, err) = study(&write_study(&d, &STUDY.replace("[1.0, 3.0]", "[1.0, 0.5]")), &d.join("o"), &[]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("s.toml:14") && err.contains("sweep.bed.size_ratio") && err.contains("size_ratio=0.5"), "{err}");
-    let (code, _, err) = study(&write_study(&d, &STUDY.replace("base = \"quick\"", "base = \"nowhere\"")), &d.join("o"), &[]);
+    assert!(
+        err.contains("s.toml:14") && err.contains("sweep.bed.size_ratio") && err.contains("size_ratio=0.5"),
+        "{err}"
+    );
+    let (code, _, err) =
+        study(&write_study(&d, &STUDY.replace("base = \"quick\"", "base = \"nowhere\"")), &d.join("o"), &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("study.base") && err.contains("paper-mm"), "{err}");
     let (code, _, err) = study(&write_study(&d, &STUDY.replace("replicas", "replica")), &d.join("o"), &[]);

@@ -9,6 +9,7 @@ use super::{
     default_out_dir, f32_resolution_note, log, setup, startup_report, wet_bed, BackendChoice, BedPlan, RunError,
     RunOptions, RunReport, Setup, Status,
 };
+use crate::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
 use crate::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
 use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
 use crate::gpu::{AdapterChoice, GpuContext};
@@ -190,6 +191,13 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         (None, Some(spr)) => spr.ceil() as u64,
         (None, None) => 100_000,
     };
+    let log_of = |name: &'static str, header: &str| {
+        if opts.resume {
+            CsvLog::resume(name, header, &dir, book.done)
+        } else {
+            CsvLog::new(name, header)
+        }
+    };
     let mut r = Runner {
         sim: Sim { e: &mut engine, gpu, gpu_options },
         plan: bed,
@@ -198,6 +206,12 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         sample_every: sample_every.unwrap_or(u64::MAX),
         state_every: if scene.output.state_every == 0 { u64::MAX } else { scene.output.state_every },
         checkpoint_every,
+        vtk: scene.output.vtk,
+        thermo_every: scene.output.thermo_every.unwrap_or((steps / 100).max(1)).max(1),
+        thermo: log_of("thermo.csv", THERMO_HEADER),
+        granules: log_of("granules.csv", GRANULES_HEADER),
+        started: Instant::now(),
+        done_at_start: book.done,
         dir,
         opts,
         scene_text,
@@ -257,6 +271,14 @@ struct Runner<'a> {
     sample_every: u64,
     state_every: u64,
     checkpoint_every: u64,
+    /// ParaView frames at the state outputs (`output.vtk`)
+    vtk: bool,
+    thermo_every: u64,
+    thermo: CsvLog,
+    granules: CsvLog,
+    /// this session's start, and the measured steps done then (for the rate)
+    started: Instant,
+    done_at_start: u64,
     dir: PathBuf,
     opts: &'a RunOptions,
     scene_text: String,
@@ -405,7 +427,12 @@ impl Runner<'_> {
         self.book.t0 = e.time;
         self.book.liquid_total = e.liquid_total();
         self.book.wetted = true;
-        self.sample(self.book.step0)
+        self.sample(self.book.step0)?;
+        if self.vtk {
+            // The bed as wetted, the first frame of the series.
+            self.state_output(0, "state_0.csv")?;
+        }
+        Ok(())
     }
 
     /// A granule sample: the liquid's bookkeeping, the tracker, granule.csv.
@@ -422,10 +449,42 @@ impl Runner<'_> {
             let s = t.sample(&labels, &e.wet_by_id(), bonds.len());
             let time = step as f64 * e.params.dt - self.book.t0;
             let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
-            g.push(step - self.book.step0, time, omega * time / std::f64::consts::TAU, s);
+            let rotations = omega * time / std::f64::consts::TAU;
+            g.push(step - self.book.step0, time, rotations, s);
             g.write(&self.dir).map_err(|e| RunError::Other(format!("writing granule.csv: {e}")))?;
+            let pop = analytics::population(e, &bonds, &labels, Some(t.choose(&labels)));
+            let row = analytics::granules_row(step - self.book.step0, rotations, &pop);
+            self.granules.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing granules.csv: {e}")))?;
         }
         Ok(())
+    }
+
+    /// A thermo.csv line at `done` measured steps.
+    fn thermo_line(&mut self, done: u64) -> Result<(), RunError> {
+        self.sim.sync();
+        let bonds = self.sim.bonds();
+        let e = &*self.sim.e;
+        let en = e.energy_without_springs();
+        let contacts: i32 = crate::vtk::contact_counts(e).iter().sum::<i32>() / 2;
+        let (bridges, films) = analytics::liquid_split(e, &bonds);
+        let total = self.book.liquid_total;
+        let drift = if total > 0.0 { (bridges + films - total).abs() / total } else { 0.0 };
+        let last = self.book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
+        let builds = self.sim.gpu.as_ref().map(|g| g.builds).unwrap_or(e.list.builds);
+        let secs = self.started.elapsed().as_secs_f64();
+        let rate = e.len() as f64 * (done - self.done_at_start) as f64 / secs.max(1e-9);
+        let left = (self.steps - done) as f64 * e.len() as f64 / rate.max(1e-9);
+        let rotations = self.steps_per_rotation.map(|s| done as f64 / s).unwrap_or(0.0);
+        let row = format!(
+            "{done},{:?},{rotations:?},{:e},{:e},{contacts},{},{},{},{bridges:e},{films:e},{drift:e},{builds},{rate:.4e},{left:.1}",
+            done as f64 * self.dt,
+            en.kinetic,
+            en.rotational,
+            bonds.len(),
+            last.map(|s| s.n_g.to_string()).unwrap_or_default(),
+            last.map(|s| s.free_wet.to_string()).unwrap_or_default(),
+        );
+        self.thermo.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing thermo.csv: {e}")))
     }
 
     fn last_n_g(&self) -> Option<usize> {
@@ -436,6 +495,7 @@ impl Runner<'_> {
     /// checkpoint, stop point.
     fn measure(&mut self) -> Result<(), RunError> {
         let steps = self.steps;
+        (self.started, self.done_at_start) = (Instant::now(), self.book.done);
         let mut prog = Progress::new("running", steps, self.opts.quiet);
         let progress_every = (steps / 200).max(1);
         let base = self.book.settled;
@@ -447,6 +507,7 @@ impl Runner<'_> {
                 next_multiple(done, self.state_every),
                 next_multiple(done, progress_every),
                 next_multiple(done, self.checkpoint_every),
+                next_multiple(done, self.thermo_every),
                 self.stop_bound(done, base),
             ]
             .into_iter()
@@ -470,17 +531,35 @@ impl Runner<'_> {
         Ok(())
     }
 
+    /// A state output at `done` measured steps: the CSV `name`, and with `output.vtk` the
+    /// ParaView frame of that step.
+    fn state_output(&mut self, done: u64, name: &str) -> Result<(), RunError> {
+        self.sim.sync();
+        let bonds = self.sim.bonds();
+        let e = &*self.sim.e;
+        let labels = label_components(e.len(), &bonds);
+        output::write_atomic(&self.dir.join(name), output::state_csv(e, &labels).as_bytes())
+            .map_err(|err| self.io_err(err))?;
+        if self.vtk {
+            let granule = self.book.tracker.as_ref().map(|t| t.choose(&labels));
+            let frame = crate::vtk::Frame { bonds: &bonds, labels: &labels, granule };
+            let (t0, dt) = (self.book.t0, self.dt);
+            crate::vtk::write_frame(&self.dir, e, &frame, done, |s| t0 + s as f64 * dt)
+                .map_err(|m| RunError::Other(format!("error: {m}")))?;
+        }
+        Ok(())
+    }
+
     /// The events at `done` measured steps.
     fn after_chunk(&mut self, done: u64, prog: &mut Progress) -> Result<(), RunError> {
         if done.is_multiple_of(self.sample_every) || done == self.steps {
             self.sample(self.book.step0 + done)?;
         }
         if done.is_multiple_of(self.state_every) && done != self.steps {
-            self.sim.sync();
-            let labels = label_components(self.sim.e.len(), &self.sim.bonds());
-            let csv = output::state_csv(self.sim.e, &labels);
-            output::write_atomic(&self.dir.join(format!("state_{done}.csv")), csv.as_bytes())
-                .map_err(|e| self.io_err(e))?;
+            self.state_output(done, &format!("state_{done}.csv"))?;
+        }
+        if done.is_multiple_of(self.thermo_every) || done == self.steps {
+            self.thermo_line(done)?;
         }
         if done.is_multiple_of(self.checkpoint_every) && done != self.steps {
             self.checkpoint()?;
@@ -490,7 +569,12 @@ impl Runner<'_> {
             .glog
             .as_ref()
             .and_then(|g| g.rows.last())
-            .map(|(_, _, rot, s)| format!("rotations {rot:.2}, N_g {}", s.n_g))
+            .map(|(_, _, rot, s)| {
+                format!(
+                    "rotations {rot:.2}, N_g {} (+{} -{}), bonds {}, free wet {}",
+                    s.n_g, s.accreted, s.eroded, s.bonds, s.free_wet
+                )
+            })
             .unwrap_or_default();
         prog.update(done, &extra);
         self.status(self.last_n_g());
@@ -529,17 +613,14 @@ impl Runner<'_> {
     }
 
     /// The final state, the summary; the checkpoint is removed (the run is complete).
-    fn finish(self) -> Result<RunReport, RunError> {
-        let mut sim = self.sim;
-        sim.sync();
+    fn finish(mut self) -> Result<RunReport, RunError> {
+        self.state_output(self.steps, "state_final.csv")?;
+        let sim = self.sim;
         let bonds = sim.bonds();
-        let labels = label_components(sim.e.len(), &bonds);
         let liquid_final = liquid_in_bonds_and_films(sim.e, &bonds);
         let gpu_builds = sim.gpu.as_ref().map(|g| g.builds);
         let e = &mut *sim.e;
         let io_err = |err: std::io::Error| RunError::Other(format!("writing to {}: {err}", self.dir.display()));
-        output::write_atomic(&self.dir.join("state_final.csv"), output::state_csv(e, &labels).as_bytes())
-            .map_err(io_err)?;
         if gpu_builds.is_some() {
             // The CPU side's lists are stale after a GPU run: rebuild them for the energy
             // (the tangential springs, on the GPU, are not counted then).
@@ -562,6 +643,7 @@ impl Runner<'_> {
             list_pairs: e.list_len(),
             contacts: e.contacts(),
             phase_seconds: e.timings,
+            phase_percent: phase_percent(&e.timings).into_iter().collect(),
             drum: e.drum.as_ref().map(|d| DrumSummary {
                 diameter: d.diameter,
                 length: d.length,
@@ -589,6 +671,15 @@ impl Runner<'_> {
         };
         let text = to_json(&summary);
         output::write_atomic(&self.dir.join("summary.json"), text.as_bytes()).map_err(io_err)?;
+        if let Some(g) = &book.glog {
+            crate::study::plot::granule_png(&g.rows, &self.dir.join("granule.png"))
+                .map_err(|m| RunError::Other(format!("error: plotting granule.png: {m}")))?;
+        }
+        let shares = phase_percent(&e.timings);
+        if !shares.is_empty() {
+            let parts: Vec<String> = shares.iter().map(|(k, p)| format!("{k} {p:.0} %")).collect();
+            log(self.opts.quiet, format!("  time by phase: {}", parts.join(", ")));
+        }
         let _ = std::fs::remove_file(self.dir.join(checkpoint::FILE));
         log(
             self.opts.quiet,
@@ -603,6 +694,20 @@ impl Runner<'_> {
         let summary = serde_json::from_str(&text).expect("our own JSON");
         Ok(RunReport { dir: self.dir, summary })
     }
+}
+
+/// Each phase's share of the CPU engine's stepping time, in percent, largest first (as
+/// LAMMPS's timing breakdown); empty when nothing was timed (a GPU run).
+fn phase_percent(t: &PhaseTimes) -> Vec<(&'static str, f64)> {
+    let parts =
+        [("pairs", t.pairs), ("gather", t.gather), ("drift", t.drift), ("lists", t.neighbor), ("bonds", t.bonds)];
+    let total: f64 = parts.iter().map(|p| p.1).sum();
+    if total <= 0.0 {
+        return Vec::new();
+    }
+    let mut v: Vec<(&'static str, f64)> = parts.iter().map(|&(k, x)| (k, 100.0 * x / total)).collect();
+    v.sort_by(|a, b| b.1.total_cmp(&a.1));
+    v
 }
 
 fn to_json<T: Serialize>(v: &T) -> String {
@@ -626,6 +731,8 @@ struct Summary<'a> {
     list_pairs: usize,
     contacts: usize,
     phase_seconds: PhaseTimes,
+    /// the share of each phase in the CPU engine's stepping time (empty on the GPU)
+    phase_percent: std::collections::BTreeMap<&'static str, f64>,
     drum: Option<DrumSummary>,
     rotations: Option<f64>,
     stability: &'a Margins,

@@ -6,7 +6,7 @@
 
 mod fit;
 pub mod plan;
-mod plot;
+pub mod plot;
 pub mod report;
 
 pub use plan::{load_study, RunSpec, Study};

@@ -13,6 +13,8 @@ type Res = Result<(), String>;
 type Curve = Vec<(f64, f64, f64, f64)>;
 /// What a sample contributes to a series.
 type Field = fn(&Sample) -> f64;
+/// A count of a run's granule sample.
+type Count = fn(&crate::granule::GranuleSample) -> usize;
 
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -113,6 +115,34 @@ pub fn fig5(groups: &[Group], xlabel: &str, path: &Path) -> Res {
                 means.push((x, v.iter().sum::<f64>() / v.len().max(1) as f64));
             }
             line(&mut chart, means, color, name.to_string())?;
+        }
+        legend(&mut chart)?;
+        root.present().map_err(e)
+    })
+}
+
+/// `granule.png` of one run: N_g, N_g+ and N_g- against the measured rotations.
+pub fn granule_png(rows: &[(u64, f64, f64, crate::granule::GranuleSample)], path: &Path) -> Res {
+    let xmax = rows.iter().map(|r| r.2).fold(0.1, f64::max);
+    let ymax = rows.iter().flat_map(|r| [r.3.n_g, r.3.accreted, r.3.eroded]).max().unwrap_or(1) as f64 * 1.1 + 1.0;
+    draw(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (800, 500)).into_drawing_area();
+        root.fill(&WHITE).map_err(e)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("Granule: size N_g, accreted N_g+ and eroded N_g- (cumulative)", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+            .map_err(e)?;
+        chart.configure_mesh().x_desc("N_r (rotations)").y_desc("particles").draw().map_err(e)?;
+        let series: [(&str, Count, RGBAColor); 3] = [
+            ("N_g", |s| s.n_g, BLACK.to_rgba()),
+            ("N_g+ (accreted)", |s| s.accreted, BLUE.to_rgba()),
+            ("N_g- (eroded)", |s| s.eroded, RED.to_rgba()),
+        ];
+        for (name, f, color) in series {
+            line(&mut chart, rows.iter().map(|r| (r.2, f(&r.3) as f64)).collect(), color, name.to_string())?;
         }
         legend(&mut chart)?;
         root.present().map_err(e)

@@ -1,0 +1,138 @@
+//! What a run logs besides its granule (docs/scene.md): the thermo log (`thermo.csv`,
+//! LAMMPS's `thermo` in spirit) and the granule population at each sample
+//! (`granules.csv`). Both are kept in memory and written whole; a resumed run reads its
+//! own file back and drops the rows past its checkpoint, so the file continues exactly.
+
+use crate::cpu::Engine;
+use crate::output;
+use crate::physics;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Liquid (m^3) in bridges (`sum V_b` from the bond counts, MODEL.md 4) and in the films
+/// of wet particles without a bond; bonds as particle ids.
+pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
+    let idx = e.index_of_id();
+    let mut nb = vec![0u32; e.len()];
+    for &(a, b) in bonds {
+        nb[a as usize] += 1;
+        nb[b as usize] += 1;
+    }
+    let l = |id: u32| e.liquid[idx[id as usize]];
+    let bridges = bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
+    let films = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
+    (bridges, films)
+}
+
+/// The population of the wet-particle graph at a sample.
+#[derive(Debug, Clone, Default)]
+pub struct Population {
+    /// component size -> how many (wet particles without a bond are components of 1)
+    pub sizes: BTreeMap<usize, usize>,
+    /// bonds per wet particle, averaged over the wet particles
+    pub coordination: f64,
+    pub liquid_bridges: f64,
+    pub liquid_films: f64,
+    /// radius of gyration of the tracked granule's centres (m)
+    pub granule_rg: f64,
+}
+
+/// The population from the bonds (ids), the component labels (by id) and the tracked
+/// granule (`GranuleTracker::choose`).
+pub fn population(e: &Engine, bonds: &[(u32, u32)], labels: &[i64], granule: Option<i64>) -> Population {
+    let idx = e.index_of_id();
+    let wet = e.wet_by_id();
+    let mut by_label: BTreeMap<i64, usize> = BTreeMap::new();
+    let mut singles = 0;
+    for id in 0..e.len() {
+        if !wet[id] {
+            continue;
+        }
+        match labels[id] {
+            l if l >= 0 => *by_label.entry(l).or_insert(0) += 1,
+            _ => singles += 1,
+        }
+    }
+    let mut sizes: BTreeMap<usize, usize> = BTreeMap::new();
+    for &c in by_label.values() {
+        *sizes.entry(c).or_insert(0) += 1;
+    }
+    if singles > 0 {
+        sizes.insert(1, singles);
+    }
+    let n_wet = wet.iter().filter(|&&w| w).count();
+    let members: Vec<usize> = (0..e.len())
+        .filter(|&id| match granule {
+            Some(g) if g >= 0 => labels[id] == g,
+            Some(g) => id as i64 == -g - 2,
+            None => false,
+        })
+        .map(|id| idx[id])
+        .collect();
+    let centre = members.iter().map(|&i| e.p.pos[i]).sum::<glam::DVec3>() / members.len().max(1) as f64;
+    let rg2 =
+        members.iter().map(|&i| (e.p.pos[i] - centre).length_squared()).sum::<f64>() / members.len().max(1) as f64;
+    let (liquid_bridges, liquid_films) = liquid_split(e, bonds);
+    Population {
+        sizes,
+        coordination: if n_wet > 0 { 2.0 * bonds.len() as f64 / n_wet as f64 } else { 0.0 },
+        liquid_bridges,
+        liquid_films,
+        granule_rg: rg2.sqrt(),
+    }
+}
+
+/// A CSV kept in memory and written whole at each row: `thermo.csv`, `granules.csv`.
+#[derive(Debug, Clone)]
+pub struct CsvLog {
+    name: &'static str,
+    text: String,
+}
+
+impl CsvLog {
+    pub fn new(name: &'static str, header: &str) -> CsvLog {
+        CsvLog { name, text: format!("{header}\n") }
+    }
+
+    /// The log a resumed run continues: its file in `dir`, without the rows whose first
+    /// field (the step) is past `step`; a new one if there is none.
+    pub fn resume(name: &'static str, header: &str, dir: &Path, step: u64) -> CsvLog {
+        let mut log = CsvLog::new(name, header);
+        if let Ok(old) = std::fs::read_to_string(dir.join(name)) {
+            for line in old.lines().skip(1) {
+                if line.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= step) {
+                    log.text.push_str(line);
+                    log.text.push('\n');
+                }
+            }
+        }
+        log
+    }
+
+    pub fn push(&mut self, dir: &Path, row: &str) -> std::io::Result<()> {
+        self.text.push_str(row);
+        self.text.push('\n');
+        output::write_atomic(&dir.join(self.name), self.text.as_bytes())
+    }
+}
+
+pub const THERMO_HEADER: &str = "step,time,rotations,kinetic,rotational,contacts,bonds,n_g,free_wet,liquid_bridges,liquid_films,liquid_drift,list_builds,particle_steps_per_second,seconds_left";
+pub const GRANULES_HEADER: &str =
+    "step,rotations,wet,components,singletons,largest,mean_coordination,liquid_bridges,liquid_films,granule_rg,sizes";
+
+/// A `granules.csv` row: `sizes` lists `size:count` pairs, smallest first.
+pub fn granules_row(step: u64, rotations: f64, p: &Population) -> String {
+    let wet: usize = p.sizes.iter().map(|(s, c)| s * c).sum();
+    let components: usize = p.sizes.iter().filter(|(s, _)| **s > 1).map(|(_, c)| c).sum();
+    let singles = p.sizes.get(&1).copied().unwrap_or(0);
+    let largest = p.sizes.keys().last().copied().unwrap_or(0);
+    let mut sizes = String::new();
+    for (s, c) in &p.sizes {
+        let _ = write!(sizes, "{}{s}:{c}", if sizes.is_empty() { "" } else { " " });
+    }
+    format!(
+        "{step},{rotations:?},{wet},{components},{singles},{largest},{:?},{:e},{:e},{:e},{sizes}",
+        p.coordination, p.liquid_bridges, p.liquid_films, p.granule_rg
+    )
+}
