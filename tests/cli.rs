@@ -321,3 +321,22 @@ fn gpu_run(precision: &str) {
     }
     assert_eq!(std::fs::read_to_string(d.join("state_final.csv")).unwrap().lines().count(), 801);
 }
+
+/// The presets are built into the binary: from a directory without configs/, `check`,
+/// `study --list` and the bench's and stress's scenes still resolve (an installed binary
+/// runs them anywhere).
+#[test]
+fn presets_resolve_outside_the_repository() {
+    let d = tmp("anywhere");
+    for args in
+        [vec!["check", "bench/dry-5k"], vec!["check", "configs/bench/wet-10um-5k.toml"], vec!["check", "paper-mm"]]
+    {
+        let out = wetdem().args(&args).current_dir(&d).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = wetdem().args(["study", "study/quick", "--list"]).current_dir(&d).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 6);
+    let out = wetdem().args(["check", "no-such-preset"]).current_dir(&d).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -108,6 +108,12 @@ fn list_only_report_and_a_resumed_study() {
     }
     let md = std::fs::read_to_string(whole.join("study.md")).unwrap();
     assert!(md.contains("| N_g starts at 30 |") || md.contains("first samples 30 to 30"), "{md}");
+    // A changed study file does not pass the old runs off as its own.
+    let changed = write_study(&d, &STUDY.replace("\"bed.count\" = 400", "\"bed.count\" = 401"));
+    let (code, _, err) = study(&changed, &whole, &["-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("another scene"), "{err}");
+    let file = write_study(&d, STUDY);
     let (code, report, _) = study(&file, &whole, &["--report"]);
     assert_eq!(code, 0);
     assert!(report.contains("The paper's statements"), "{report}");

@@ -132,6 +132,20 @@ impl Display {
     }
 }
 
+/// A folder of the study holds the run this study would run there: a changed study file
+/// (another value, another base) must not pass off an old run as its own.
+fn check_same_scene(dir: &Path, scene: &crate::scene::Scene) -> Result<(), RunError> {
+    let there = load_scene(&dir.join("scene.toml"), &[])?.0;
+    let (a, b) = (toml::to_string(&there), toml::to_string(scene));
+    if a.is_err() || a != b {
+        return Err(RunError::BadInput(format!(
+            "error: {} holds a run of another scene than this study's (the study file changed?): use another --out, or remove that folder",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Run one run of the study in `out/<name>`: afresh, or resumed from its checkpoint.
 fn run_one(
     study: &Study,
@@ -142,15 +156,15 @@ fn run_one(
 ) -> Result<(), RunError> {
     let dir = out.join(&r.name);
     let state = run_state(&dir);
+    let (scene, src) = parse_scene(&study.base_name, &study.base_text, &r.overrides)?;
+    if state != RunState::New {
+        check_same_scene(&dir, &scene)?;
+    }
     if matches!(state, RunState::Finished | RunState::Unstable) {
         return Ok(());
     }
     let resume = state == RunState::Interrupted;
-    let (scene, src) = if resume {
-        load_scene(&dir.join("scene.toml"), &[])?
-    } else {
-        parse_scene(&study.base_name, &study.base_text, &r.overrides)?
-    };
+    let (scene, src) = if resume { load_scene(&dir.join("scene.toml"), &[])? } else { (scene, src) };
     let name = r.name.clone();
     let d = display.clone();
     let run_opts = RunOptions {
@@ -240,10 +254,10 @@ pub fn study(study: &Study, opts: &StudyOptions) -> Result<String, RunError> {
     if let Some(b) = &display.bar {
         b.finish_and_clear();
     }
-    let errors = errors.into_inner().unwrap();
+    let mut errors = errors.into_inner().unwrap();
     let md = report::write(study, &opts.out)?;
-    if let Some(e) = errors.iter().find(|e| !matches!(e, RunError::Interrupted(_))) {
-        return Err(RunError::Other(format!("{e}")));
+    if let Some(k) = errors.iter().position(|e| !matches!(e, RunError::Interrupted(_))) {
+        return Err(errors.swap_remove(k));
     }
     if !errors.is_empty() {
         return Err(RunError::Interrupted(format!(

@@ -158,6 +158,8 @@ struct GroupStats {
     replicas: usize,
     horizon: f64,
     at: [Option<f64>; 3],
+    /// the mean N_g at the horizon
+    end: f64,
     lin: (f64, f64, f64),
     exp: (f64, f64, f64),
     level: Option<f64>,
@@ -198,6 +200,7 @@ fn stats(g: &Group) -> GroupStats {
         replicas: g.runs.len(),
         horizon,
         at: [at(10.0), at(30.0), at(50.0)],
+        end: y.last().copied().unwrap_or(0.0),
         lin: fit::linear(&x, &y),
         exp: fit::exponential(&x, &y, 0.0),
         level: fit::levels_off(&x, &y),
@@ -225,11 +228,11 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
         study.rotations
     );
     let st: Vec<GroupStats> = gs.iter().map(stats).collect();
-    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | linear fit a + b N_r (rms) | exponential A e^(k N_r) (rms) | levels off at | N_g+ | N_g- | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | at the horizon | linear fit a + b N_r (rms) | exponential A e^(k N_r) (rms) | levels off at | N_g+ | N_g- | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} | {:.1} | {:.1} | {:.0} |",
+            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {:.1} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} | {:.1} | {:.1} | {:.0} |",
             g.label,
             g.replicas,
             g.first_n_g.0,
@@ -237,6 +240,8 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
             opt(g.at[0]),
             opt(g.at[1]),
             opt(g.at[2]),
+            g.end,
+            g.horizon,
             g.lin.0,
             g.lin.1,
             g.lin.2,
