@@ -469,7 +469,7 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-// ---- capillary bonds (MODEL.md 4 a-b) ----
+// ---- capillary bonds (docs/model.md 4 a-b) ----
 
 @compute @workgroup_size(WG)
 fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -477,7 +477,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!WET || i >= n_particles()) {
         return;
     }
-    // Each particle's bond count (MODEL.md 4 b) in the same pass: its row is its own, and
+    // Each particle's bond count (docs/model.md 4 b) in the same pass: its row is its own, and
     // both ends of a pair take the same decision.
     if (props[i].y == 0.0) {
         nbonds[i] = 0u;

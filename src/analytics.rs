@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Liquid (m^3) in bridges (`sum V_b` from the bond counts, MODEL.md 4) and in the films
+/// Liquid (m^3) in bridges (`sum V_b` from the bond counts, docs/model.md 4) and in the films
 /// of wet particles without a bond; bonds as particle ids.
 pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
     let idx = e.index_of_id();

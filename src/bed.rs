@@ -1,4 +1,4 @@
-//! Bed generation (MODEL.md 9): size classes of equal total volume, the drum size from
+//! Bed generation (docs/model.md 9): size classes of equal total volume, the drum size from
 //! the fill, a deterministic pour without overlaps, and the choice of wet particles.
 
 use crate::drum::Drum;
@@ -42,7 +42,7 @@ pub fn solid_volume(diameters: &[f64], counts: &[usize]) -> f64 {
     diameters.iter().zip(counts).map(|(d, &n)| n as f64 * physics::sphere_volume(0.5 * d)).sum()
 }
 
-/// MODEL.md 9 choice: bed volume = solid volume / 0.6.
+/// docs/model.md 9 choice: bed volume = solid volume / 0.6.
 pub const BED_SOLID_FRACTION: f64 = 0.6;
 
 /// Drum diameter (m) for a fill: bed volume / drum volume = fill, with the drum's
@@ -249,7 +249,7 @@ pub struct Wetting<'a> {
     pub theta: f64,
 }
 
-/// MODEL.md 9: the seed granule near the centre top of the bed, and `free_wet` others
+/// docs/model.md 9: the seed granule near the centre top of the bed, and `free_wet` others
 /// chosen at random. The centre top is taken (choice) at the bed's mean x, y = 0, and the
 /// height of the bed's surface there: the 90th percentile of the particle tops within
 /// one largest diameter of that x (robust to particles in flight above the surface).
@@ -368,7 +368,7 @@ mod tests {
 
     #[test]
     fn drum_size_matches_model_md() {
-        // MODEL.md 9: about 30 d_min at alpha = 1 (5000 particles, 20 % fill, L = D).
+        // docs/model.md 9: about 30 d_min at alpha = 1 (5000 particles, 20 % fill, L = D).
         let d = class_diameters(1e-5, 1.0, 1);
         let s = solid_volume(&d, &[5000]);
         let dd = diameter_for_fill(s, 0.2, None);

@@ -1,4 +1,4 @@
-//! `wetdem bench`: run time against error (docs/benchmarks.md).
+//! `wetdem bench`: run time against error (BENCHMARKS.md, docs/bench-full.md).
 //!
 //! Each benchmark scene is poured, settled and wetted once (as `wetdem run` does); every
 //! variant (backend, dt, viscous treatment, skin, re-sort interval) then starts from that
@@ -165,7 +165,7 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
 }
 
 impl Prepared {
-    /// Set `t_col`, the collision time of the smallest pair (MODEL.md 6).
+    /// Set `t_col`, the collision time of the smallest pair (docs/model.md 6).
     fn with_collision_time(mut self) -> Prepared {
         self.t_col = self.margins(1.0, self.scene.time.viscous).collision_time;
         self
@@ -209,7 +209,7 @@ impl Prepared {
         e
     }
 
-    /// MODEL.md 6's margins of this bed at `dt` (all particles counted wet when any is,
+    /// docs/model.md 6's margins of this bed at `dt` (all particles counted wet when any is,
     /// as the start-up check does for a bed that will be wetted).
     pub fn margins(&self, dt: f64, viscous: Viscous) -> stability::Margins {
         let all_wet = vec![true; self.p.len()];
@@ -220,7 +220,7 @@ impl Prepared {
         stability::margins(&input, dt)
     }
 
-    /// Whether MODEL.md 6's start-up check would refuse the variant's dt, and why.
+    /// Whether docs/model.md 6's start-up check would refuse the variant's dt, and why.
     fn refusal(&self, v: &Variant) -> Option<String> {
         let margins = self.margins(self.t_col / v.steps_per_collision as f64, v.viscous);
         stability::refusal(&margins, v.viscous)

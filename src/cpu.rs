@@ -2,8 +2,8 @@
 //! particle (no atomics, fixed summation order), so the result is the same bits with
 //! any number of threads.
 //!
-//! One step (MODEL.md 7): half kick with the previous forces, drift, rebuild the list if
-//! some particle moved half the skin, bond update and liquid counts (MODEL.md 4 a-c),
+//! One step (docs/model.md 7): half kick with the previous forces, drift, rebuild the list if
+//! some particle moved half the skin, bond update and liquid counts (docs/model.md 4 a-c),
 //! pair forces per slot, then per particle: wall forces, gather, gravity, half kick.
 //!
 //! The phases are kernels over a range of particles (or of their list rows); `run`
@@ -109,7 +109,7 @@ struct Slot {
     xi: DVec3,
     vb: f64,
     meff: f64,
-    /// effective normal / tangential dashpots without lubrication (MODEL.md 6)
+    /// effective normal / tangential dashpots without lubrication (docs/model.md 6)
     gn: f64,
     gt: f64,
     /// for wet pairs: `sqrt(R_i R_j)`, and the rupture distance and decay length of
@@ -279,7 +279,7 @@ pub struct Engine {
     out: Vec<SlotOut>,
     force: Vec<DVec3>,
     torque: Vec<DVec3>,
-    /// bonds per particle after the last update (MODEL.md 4 b)
+    /// bonds per particle after the last update (docs/model.md 4 b)
     pub nbonds: Vec<u32>,
     wall_hist: Vec<WallHistory>,
     pub time: f64,
@@ -288,7 +288,7 @@ pub struct Engine {
     any_wet: bool,
     /// bonds or springs that a rebuild could not carry over (must stay 0)
     pub lost_history: u64,
-    /// `w` of MODEL.md 1: liquid volume / wet particle volume
+    /// `w` of docs/model.md 1: liquid volume / wet particle volume
     pub liquid_content: f64,
     /// wall-clock seconds spent in each phase of `step`
     pub timings: PhaseTimes,
@@ -331,9 +331,9 @@ type DriftReport = (u64, f64);
 pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
 
 impl Engine {
-    /// Build the engine; wet pairs in contact are bonded (MODEL.md 4, t = 0) and the
+    /// Build the engine; wet pairs in contact are bonded (docs/model.md 4, t = 0) and the
     /// forces of the initial state are computed.
-    /// `density` in kg/m^3, `liquid_content` the `w` of MODEL.md 1, `skin` in m.
+    /// `density` in kg/m^3, `liquid_content` the `w` of docs/model.md 1, `skin` in m.
     pub fn new(
         p: Particles,
         params: Params,
@@ -391,7 +391,7 @@ impl Engine {
         self.refresh_wet();
     }
 
-    /// Effective mass and dashpots of a pair, computed from the masses (MODEL.md 6).
+    /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6).
     fn pair_constants(&self, i: usize, j: usize) -> (f64, f64, f64) {
         let prm = &self.params;
         let meff = physics::effective_mass(self.mass[i], self.mass[j]);
@@ -414,7 +414,7 @@ impl Engine {
             .collect();
         self.any_wet = self.p.wet.iter().filter(|&&w| w).count() >= 2;
         self.rebuild_serial();
-        // MODEL.md 4: at t = 0 (and when wet particles are assigned) every wet pair in
+        // docs/model.md 4: at t = 0 (and when wet particles are assigned) every wet pair in
         // contact is bonded.
         let n = self.len();
         let v = self.view();
@@ -736,7 +736,7 @@ impl Engine {
     // ---- Phase kernels. Each works on its own range and reads shared arrays through
     // the view; callers uphold the barrier protocol of `View`. ----
 
-    /// Half kick with the stored forces, then drift; stability checks (MODEL.md 7).
+    /// Half kick with the stored forces, then drift; stability checks (docs/model.md 7).
     unsafe fn drift(&self, v: View, r: Range<usize>) -> DriftReport {
         let dt = self.params.dt;
         let half = 0.5 * dt;
@@ -766,7 +766,7 @@ impl Engine {
         report
     }
 
-    /// MODEL.md 4 (a): form bonds at contact, break them beyond the rupture distance of
+    /// docs/model.md 4 (a): form bonds at contact, break them beyond the rupture distance of
     /// their previous liquid; rows `r`.
     unsafe fn bond_rows(&self, v: View, r: Range<usize>) {
         let pos = v.pos.all();
@@ -801,7 +801,7 @@ impl Engine {
         }
     }
 
-    /// MODEL.md 4 (b): bonds per particle, particles `r`.
+    /// docs/model.md 4 (b): bonds per particle, particles `r`.
     unsafe fn count_bonds(&self, v: View, r: Range<usize>) {
         let flags = v.flags.all();
         let nb = v.nbonds.part(r.clone());
@@ -823,7 +823,7 @@ impl Engine {
         }
     }
 
-    /// Pair forces of rows `r` into their slots (MODEL.md 3-6), bond liquid (MODEL.md 4 c).
+    /// Pair forces of rows `r` into their slots (docs/model.md 3-6), bond liquid (docs/model.md 4 c).
     unsafe fn pair_rows(&self, v: View, r: Range<usize>) {
         let prm = &self.params;
         let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
@@ -848,7 +848,7 @@ impl Engine {
                 let bonded = *fl & BOND != 0;
                 let d2 = (pos[j] - ri).length_squared();
                 if d2 >= rsum * rsum && !bonded {
-                    // Apart and unbonded: the spring is deleted (MODEL.md 3); a spring is
+                    // Apart and unbonded: the spring is deleted (docs/model.md 3); a spring is
                     // non-zero only after a contact. Most listed pairs are apart and
                     // stay so: they touch only their flags.
                     if *fl & CONTACT != 0 {
@@ -874,7 +874,7 @@ impl Engine {
                 };
                 if kin.delta < 0.0 {
                     // Dashpot and lubrication act together on the same relative speed, so
-                    // the exponential treatment applies to their sum (MODEL.md 6).
+                    // the exponential treatment applies to their sum (docs/model.md 6).
                     let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
                         let c = prm.gamma_n + c_lub;
                         let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
@@ -1078,7 +1078,7 @@ impl Engine {
 
     /// Liquid the engine itself holds: the `V_b` each bond had in the last force pass plus
     /// the films of particles the engine counts as unbonded (m^3). Equals `sum L_i` up to
-    /// round-off (MODEL.md 4); the conservation tests check this engine state, where
+    /// round-off (docs/model.md 4); the conservation tests check this engine state, where
     /// `liquid_in_bonds_and_films` recomputes it from a bond list for either engine.
     pub fn liquid_held(&self) -> f64 {
         let bonds: f64 = self.bond_volumes().iter().map(|b| b.1).sum();
@@ -1184,7 +1184,7 @@ impl Engine {
 }
 
 /// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
-/// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
+/// plus the liquid of wet particles without a bond (docs/model.md 4), for either engine.
 pub fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
     let idx = e.index_of_id();
     let mut nb = vec![0u32; e.len()];
@@ -1342,7 +1342,7 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
     team.barrier.wait();
 }
 
-/// MODEL.md 8: the contact laws of section 3 against every wall the sphere overlaps,
+/// docs/model.md 8: the contact laws of section 3 against every wall the sphere overlaps,
 /// with the wall's velocity `Omega x r` at the contact point and `m_eff = m_i`.
 #[allow(clippy::too_many_arguments)]
 #[inline]

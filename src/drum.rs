@@ -1,4 +1,4 @@
-//! The faceted rotating drum of MODEL.md 8: `N_f` planar facets whose edges lie on the
+//! The faceted rotating drum of docs/model.md 8: `N_f` planar facets whose edges lie on the
 //! circle of diameter `D` (the first edge at angle 0 from +x at t = 0), closed by end
 //! planes at `y = +-L/2`, all turning about +y at `omega`.
 //!

@@ -1,4 +1,4 @@
-//! Granule labelling (MODEL.md 9): connected components of the wet-particle graph (the
+//! Granule labelling (docs/model.md 9): connected components of the wet-particle graph (the
 //! bonds), the tracked granule, and the accretion / erosion bookkeeping.
 
 /// Union-find with path halving and union by size.

@@ -1,4 +1,4 @@
-//! The long-horizon accuracy check (MODEL.md 6, revised; docs/stability.md section 4):
+//! The long-horizon accuracy check (docs/model.md 6, revised; docs/stability.md section 4):
 //! a prepared wet bed run for >= 2000 collision times at several dts, its kinetic energy
 //! and bond count traced against the same bed at `t_col/50`, with the chaos spread (the
 //! reference from positions nudged by 1e-9 `d_min`) as the yardstick. A dt is accurate

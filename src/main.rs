@@ -1,5 +1,5 @@
-//! The `wetdem` command line (docs/scene.md): `run`, `info`; no subcommand runs the
-//! built-in quick scene.
+//! The `wetdem` command line (docs/scene.md): `run` (and `run --resume`), `check`,
+//! `study`, `info`, `bench`, `stress`; no subcommand runs the built-in quick scene.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;

@@ -1,15 +1,15 @@
-//! The force laws of `docs/model.md` (the project's copy of MODEL.md), as pure functions.
+//! The force laws of `docs/model.md`, as pure functions.
 //!
 //! Every engine (the CPU reference here, the WGSL kernels later) and every closed-form
 //! test calls these and nothing else, so the law lives in one place per language.
-//! Sign convention (MODEL.md 2): a scalar normal force `F > 0` is repulsive; the force on
+//! Sign convention (docs/model.md 2): a scalar normal force `F > 0` is repulsive; the force on
 //! particle i is `-F n`, on j `+F n`, with `n` pointing from i to j.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// How the normal dashpot, lubrication and tangential dashpot are integrated (MODEL.md 6).
+/// How the normal dashpot, lubrication and tangential dashpot are integrated (docs/model.md 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Viscous {
@@ -19,7 +19,7 @@ pub enum Viscous {
     Explicit,
 }
 
-/// Geometry and kinematics of a pair (MODEL.md 2).
+/// Geometry and kinematics of a pair (docs/model.md 2).
 #[derive(Debug, Clone, Copy)]
 pub struct PairKinematics {
     /// Unit vector from i to j.
@@ -32,7 +32,7 @@ pub struct PairKinematics {
     pub ut: DVec3,
 }
 
-/// MODEL.md 2: pair kinematics from the states of i and j. Symmetric by construction:
+/// docs/model.md 2: pair kinematics from the states of i and j. Symmetric by construction:
 /// swapping i and j negates `n`, `ut` exactly (IEEE negation is exact), which keeps
 /// the action-reaction pair exact when each side is computed separately.
 #[inline(always)]
@@ -57,13 +57,13 @@ pub fn pair_kinematics(
     PairKinematics { n, delta, vn, ut }
 }
 
-/// MODEL.md 2: effective mass `m_i m_j / (m_i + m_j)` (kg); symmetric in i, j.
+/// docs/model.md 2: effective mass `m_i m_j / (m_i + m_j)` (kg); symmetric in i, j.
 #[inline(always)]
 pub fn effective_mass(mi: f64, mj: f64) -> f64 {
     mi * mj / (mi + mj)
 }
 
-/// MODEL.md 6: the damping coefficient actually applied (N s/m) for a physical
+/// docs/model.md 6: the damping coefficient actually applied (N s/m) for a physical
 /// coefficient `c` on a pair of effective mass `m` with time step `dt`.
 /// Exponential: `(m/dt)(1 - exp(-c dt/m))`, equal to `c` to first order in `c dt/m`.
 #[inline(always)]
@@ -81,7 +81,7 @@ pub fn effective_damping(c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
     }
 }
 
-/// Paper eq. (2), MODEL.md 3: normal contact force (N, > 0 repulsive) for overlap
+/// Paper eq. (2), docs/model.md 3: normal contact force (N, > 0 repulsive) for overlap
 /// `-delta` and approach speed `vn`: `kn (-delta) + gamma_n vn`. `clamp` (the
 /// `clamp_normal` option) forbids an attractive dashpot pull at separation.
 #[inline(always)]
@@ -94,7 +94,7 @@ pub fn normal_contact_force(kn: f64, gamma_n: f64, delta: f64, vn: f64, clamp: b
     }
 }
 
-/// Paper eq. (3), MODEL.md 3: the tangential spring-dashpot with Coulomb limit.
+/// Paper eq. (3), docs/model.md 3: the tangential spring-dashpot with Coulomb limit.
 /// `xi` is the spring of the previous step; returns `(Ft, xi_new)` where `Ft` is the
 /// force on i (on j: `-Ft`). `fn_contact` is the section-3 normal force only. After a
 /// slip the spring never holds more than the limit: `kt |xi_new| <= mu max(F_n, 0)`.
@@ -128,7 +128,7 @@ pub fn tangential_force(
         }
         // The slip reset, then the clip: where the dashpot dominates the trial force the
         // reset alone can stretch the spring past what the Coulomb limit lets it hold,
-        // creating elastic energy no force did work for (MODEL.md 3, revised).
+        // creating elastic energy no force did work for (docs/model.md 3, revised).
         let mut s_slip = -(ft + gamma_t * ut) / kt;
         let cap = limit / kt;
         let l2 = s_slip.length_squared();
@@ -141,27 +141,27 @@ pub fn tangential_force(
     }
 }
 
-/// MODEL.md 4: `kappa = 2 pi gamma_s cos(theta)` (N/m).
+/// docs/model.md 4: `kappa = 2 pi gamma_s cos(theta)` (N/m).
 #[inline]
 pub fn capillary_kappa(surface_tension: f64, contact_angle: f64) -> f64 {
     2.0 * PI * surface_tension * contact_angle.cos()
 }
 
-/// Paper eq. (7), MODEL.md 4: rupture distance `(1 + theta/2) V_b^(1/3)` (m),
+/// Paper eq. (7), docs/model.md 4: rupture distance `(1 + theta/2) V_b^(1/3)` (m),
 /// theta in radians.
 #[inline(always)]
 pub fn rupture_distance(contact_angle: f64, vb: f64) -> f64 {
     (1.0 + 0.5 * contact_angle) * vb.cbrt()
 }
 
-/// Paper eq. (6), MODEL.md 4: decay length `lambda = c r^(-1/2) sqrt(V_b / Rh)` (m),
+/// Paper eq. (6), docs/model.md 4: decay length `lambda = c r^(-1/2) sqrt(V_b / Rh)` (m),
 /// `r = max(R_i/R_j, R_j/R_i)`, `Rh` the harmonic radius.
 #[inline(always)]
 pub fn capillary_lambda(lambda_c: f64, ratio: f64, vb: f64, rh: f64) -> f64 {
     lambda_c * (vb / (ratio * rh)).sqrt()
 }
 
-/// Paper eqs. (4)-(5), MODEL.md 4: capillary normal force (N, negative = attractive)
+/// Paper eqs. (4)-(5), docs/model.md 4: capillary normal force (N, negative = attractive)
 /// at gap `delta` for a bond with decay length `lambda` and rupture distance `d_rupt`.
 #[inline(always)]
 pub fn capillary_force(kappa: f64, rg: f64, delta: f64, lambda: f64, d_rupt: f64) -> f64 {
@@ -180,20 +180,20 @@ pub fn capillary_work(kappa: f64, rg: f64, lambda: f64, d_rupt: f64) -> f64 {
     kappa * rg * lambda * (-(-d_rupt / lambda).exp_m1())
 }
 
-/// Paper eqs. (8)-(10), MODEL.md 5: the lubrication coefficient `c_lub = F_v / v_n`
+/// Paper eqs. (8)-(10), docs/model.md 5: the lubrication coefficient `c_lub = F_v / v_n`
 /// (N s/m) at gap `delta`, with the asperity cut-off `delta0`.
 #[inline(always)]
 pub fn lubrication_coefficient(rg: f64, viscosity: f64, delta: f64, delta0: f64) -> f64 {
     1.5 * PI * rg * rg * viscosity / (delta.max(0.0) + delta0)
 }
 
-/// MODEL.md 4: the liquid of a bond, `L_i/n_i + L_j/n_j` (m^3).
+/// docs/model.md 4: the liquid of a bond, `L_i/n_i + L_j/n_j` (m^3).
 #[inline(always)]
 pub fn bond_volume(li: f64, ni: u32, lj: f64, nj: u32) -> f64 {
     li / ni as f64 + lj / nj as f64
 }
 
-/// Static radii of a pair (MODEL.md 2): geometric mean, harmonic mean and ratio >= 1.
+/// Static radii of a pair (docs/model.md 2): geometric mean, harmonic mean and ratio >= 1.
 #[derive(Debug, Clone, Copy)]
 pub struct PairRadii {
     pub rg: f64,
@@ -213,7 +213,7 @@ pub fn restitution(zeta: f64) -> f64 {
     (-zeta * PI / (1.0 - zeta * zeta).sqrt()).exp()
 }
 
-/// Undamped collision time `pi sqrt(m_eff / kn)` (s), MODEL.md 6.
+/// Undamped collision time `pi sqrt(m_eff / kn)` (s), docs/model.md 6.
 pub fn collision_time(m_eff: f64, kn: f64) -> f64 {
     PI * (m_eff / kn).sqrt()
 }

@@ -15,6 +15,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("study/quick", include_str!("../configs/study/quick.toml")),
     ("study/paper-mm", include_str!("../configs/study/paper-mm.toml")),
     ("study/paper-table1", include_str!("../configs/study/paper-table1.toml")),
+    ("study/paper-table1-small", include_str!("../configs/study/paper-table1-small.toml")),
 ];
 
 /// A preset's text by name (with or without `configs/` and `.toml`).

@@ -121,7 +121,7 @@ pub struct Material {
     pub gamma_t: f64,
     /// Coulomb coefficient (dimensionless)
     pub friction: f64,
-    /// clamp the contact normal force at >= 0 (MODEL.md 3 choice)
+    /// clamp the contact normal force at >= 0 (docs/model.md 3 choice)
     pub clamp_normal: bool,
 }
 
@@ -747,7 +747,7 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
         format!("must be in 8..=64 (neighbour slots a particle on the GPU), got {}", s.numerics.gpu_slots)
     })?;
     check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
-        "must be at least 1 (MODEL.md 9 asks for 10 or more)".into()
+        "must be at least 1 (docs/model.md 9 asks for 10 or more)".into()
     })?;
     if let Some(g) = s.output.granule_every {
         check(g >= 1, src, "output.granule_every", || "must be at least 1 step".into())?;

@@ -1,4 +1,4 @@
-//! Start-up stability report and refusal (MODEL.md 6).
+//! Start-up stability report and refusal (docs/model.md 6).
 //!
 //! The limits of an explicit update of a pair of effective mass `m`: spring
 //! `dt < 2 sqrt(m/kn)`, dashpot `dt < 2 m/gamma_n`, lubrication `dt < 2 m/c_lub`.
@@ -6,7 +6,7 @@
 //! smallest particles. `m_eff / c_lub ~ Ri^2 Rj^2/(Ri^3 + Rj^3)` is not monotonic in the
 //! radii, but its minimum over a box of radii lies at a corner, so the lubrication limit
 //! is the minimum over the pairs of the smallest and largest wet radius (for one size
-//! it is exactly MODEL.md's `2 m_eff,min / c_lub,max`).
+//! it is exactly docs/model.md's `2 m_eff,min / c_lub,max`).
 
 use crate::physics::{self, Viscous};
 use crate::scene::{Liquid, Material};
@@ -50,12 +50,12 @@ pub struct Margins {
 /// the half-step velocity. One step maps (x, v_half) by [[1, h], [-h w^2, 1 - h c/m -
 /// h^2 w^2]]: determinant 1 - h c/m, trace 2 - h c/m - h^2 w^2, so (Jury) it is stable iff
 /// 0 < h c/m < 2 and `(w h)^2 + 2 h c/m < 4`. The spring limit (w h < 2) and the dashpot
-/// limit (h c/m < 2) of MODEL.md 6 are each necessary, not sufficient: measured, the dry
+/// limit (h c/m < 2) of docs/model.md 6 are each necessary, not sufficient: measured, the dry
 /// drum at dt = 1e-7 s with the explicit tangential dashpot (index 4.2) pumps energy into
 /// the particles' spins, while the exponential one (index 2.7) settles.
 /// The tangential index from which a dt is refused: below the one-contact bound 4,
 /// since a particle held by several contacts has stiffer modes (measured before the slip
-/// clip of MODEL.md 3: beds blew up from 3.73; docs/stability.md).
+/// clip of docs/model.md 3: beds blew up from 3.73; docs/stability.md).
 pub const INDEX_LIMIT: f64 = 3.5;
 /// The normal index from which a dt is refused. Re-measured with the slip clip
 /// (docs/stability.md, 2026-12-15): the tangential spring no longer fails first; beds
@@ -165,7 +165,7 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     if steps_per_collision < 10.0 {
         warnings.push(format!(
             "a collision of the smallest pair spans only {steps_per_collision:.2} steps (t_col = {collision_time:.3e} s, dt = {dt:.3e} s); \
-             fewer than 10 steps per collision misrepresents the contact (MODEL.md 6): dt <= {:.3e} s gives 20",
+             fewer than 10 steps per collision misrepresents the contact (docs/model.md 6): dt <= {:.3e} s gives 20",
             collision_time / 20.0
         ));
     }
@@ -200,7 +200,7 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
     };
     if m.dt > m.spring_limit {
         return Some(format!(
-            "time.dt = {:.3e} s exceeds the spring stability limit 2 sqrt(m_eff,min/kn) = {:.3e} s (MODEL.md 6); {}; \
+            "time.dt = {:.3e} s exceeds the spring stability limit 2 sqrt(m_eff,min/kn) = {:.3e} s (docs/model.md 6); {}; \
              time.allow_unstable = true runs it anyway",
             m.dt,
             m.spring_limit,
@@ -216,7 +216,7 @@ pub fn refusal(m: &Margins, viscous: Viscous) -> Option<String> {
             if let Some(lim) = lim {
                 if m.dt > lim {
                     return Some(format!(
-                        "time.dt = {:.3e} s exceeds the {name} = {lim:.3e} s of the explicit viscous update (MODEL.md 6): \
+                        "time.dt = {:.3e} s exceeds the {name} = {lim:.3e} s of the explicit viscous update (docs/model.md 6): \
                          the dashpot would reverse relative velocities and pump energy in; {}, or time.viscous = \"exponential\"; \
                          time.allow_unstable = true runs it anyway",
                         m.dt,

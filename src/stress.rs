@@ -2,7 +2,7 @@
 //!
 //! Three parts. A dt sweep runs prepared beds at dt = t_col / n for each viscous
 //! treatment, past the start-up refusal (the engine is built directly), and records
-//! where each actually goes unstable against what MODEL.md 6 predicts and the refusal
+//! where each actually goes unstable against what docs/model.md 6 predicts and the refusal
 //! allows. Extremes run whole scenes through `wetdem run`'s own path and classify the
 //! result: ran (finite, inside the drum), refused (exit 2) or stopped as unstable
 //! (exit 3), never NaN with exit 0. A soak runs a small wet drum for many steps and
@@ -73,7 +73,7 @@ fn kinetic(e: &Engine) -> f64 {
 }
 
 /// A run counts as blown up when its peak energy exceeds the reference's by this factor
-/// (a stable run at coarse dt differs from the fine one by percents, MODEL.md 6's table;
+/// (a stable run at coarse dt differs from the fine one by percents, docs/model.md 6's table;
 /// an unstable mode grows without bound).
 pub const BLOW_UP: f64 = 10.0;
 

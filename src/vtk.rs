@@ -132,7 +132,7 @@ pub fn particles(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
 }
 
 /// `bridges_<step>.vtp`: a line per bond between its particles' centres, with the bridge
-/// volume (MODEL.md 4, from the bond counts), the gap and the capillary force (N, > 0
+/// volume (docs/model.md 4, from the bond counts), the gap and the capillary force (N, > 0
 /// attractive here, for colouring).
 pub fn bridges(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
     let idx = e.index_of_id();

@@ -149,7 +149,7 @@ fn bad_set_overrides_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown field `cuont`"));
 }
 
-/// MODEL.md 6 and docs/stability.md: Table 1's dt = 1e-7 s is refused (explicit: the
+/// docs/model.md 6 and docs/stability.md: Table 1's dt = 1e-7 s is refused (explicit: the
 /// dashpot limit; exponential: the tangential index 5.06 >= 4), each naming a dt that
 /// passes; the preset's t_col/10 is refused with explicit dashpots by the combined
 /// dashpot + lubrication limit of wet contacts, and runs with exponential ones.

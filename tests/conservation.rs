@@ -25,7 +25,7 @@ fn momentum_is_conserved_in_a_free_cluster() {
     assert!(!e.bonds().is_empty());
 }
 
-/// MODEL.md 4: bond liquid `L_i/n_i + L_j/n_j` summed over bonds, plus the films of
+/// docs/model.md 4: bond liquid `L_i/n_i + L_j/n_j` summed over bonds, plus the films of
 /// unbonded wet particles, is `sum L_i` at every step while bonds form and break.
 /// Each V_b is two divisions and an add; the sum over ~100 terms: relative 1e-13.
 #[test]

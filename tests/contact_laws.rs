@@ -1,4 +1,4 @@
-//! Closed-form checks of the contact laws (MODEL.md 3, paper eqs. 2-3).
+//! Closed-form checks of the contact laws (docs/model.md 3, paper eqs. 2-3).
 mod common;
 
 use common::*;
@@ -34,7 +34,7 @@ fn restitution_matches_the_damped_oscillator() {
 /// at 5/7 of its initial speed: friction acts at the contact point, so the angular
 /// momentum about the contact line, `m v R + I w`, is conserved whatever the tangential
 /// law; rolling (`v = w R`) then gives `v = m v0 R / (m R + I/R) = 5/7 v0`.
-/// The lever arm uses R rather than R - overlap (MODEL.md 3), a relative error of
+/// The lever arm uses R rather than R - overlap (docs/model.md 3), a relative error of
 /// overlap/R ~ 1e-4 here; 0.2 % bounds it with the spring's residual oscillation.
 #[test]
 fn sliding_sphere_ends_rolling_at_five_sevenths() {
@@ -70,7 +70,7 @@ fn rebuilds_do_not_change_a_sliding_contact() {
     assert_eq!((a.0, a.1, a.2), (b.0, b.1, b.2));
 }
 
-/// MODEL.md 3 (revised): after a slip the spring stores at most the Coulomb limit,
+/// docs/model.md 3 (revised): after a slip the spring stores at most the Coulomb limit,
 /// `kt |xi| <= mu F_n`, so its elastic energy never exceeds `(mu F_n)^2 / (2 kt)`.
 /// Sliding contacts whose dashpot dominates the trial force (`gamma_t |u_t|` up to 50x
 /// `mu F_n`, as Table 1's `gamma_t dt/m_t ~ 1` gives at 10 um) are stepped 200 times with

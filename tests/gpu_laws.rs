@@ -128,7 +128,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         // rounding of the switch, where either answer is right.
         let trial = (-kt * xi - gt * kin.ut).length();
         let limit = mu * fnc.max(0.0);
-        // The slip clip (MODEL.md 3): cases where the reset alone would stretch the spring
+        // The slip clip (docs/model.md 3): cases where the reset alone would stretch the spring
         // past the Coulomb limit, so the probe holds the WGSL clip to the Rust one.
         let s = back(c.xi) + kin.ut * dt;
         let trial_now = -kt * (s - s.dot(kin.n) * kin.n).normalize_or_zero() * s.length() - gt * kin.ut;

@@ -1,4 +1,4 @@
-//! Closed-form checks of the capillary bond and lubrication (MODEL.md 4-5, paper eqs. 4-10).
+//! Closed-form checks of the capillary bond and lubrication (docs/model.md 4-5, paper eqs. 4-10).
 mod common;
 
 use common::*;
@@ -39,7 +39,7 @@ fn bond_work_and_rupture_distance() {
     assert!(err < 5e-4);
 }
 
-/// MODEL.md 4: a wet particle with n bonds gives L/n to each, so when a third wet particle
+/// docs/model.md 4: a wet particle with n bonds gives L/n to each, so when a third wet particle
 /// touches B of a bonded pair A-B, `V_AB` drops from `L_A + L_B` to `L_A + L_B/2` and the new
 /// bond gets `L_B/2 + L_C`. Exact up to one rounding of the sums (relative 1e-15).
 #[test]

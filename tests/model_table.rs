@@ -1,4 +1,4 @@
-//! MODEL.md section 6's table: the rebound/approach ratio of a head-on 0.01 m/s collision
+//! docs/model.md section 6's table: the rebound/approach ratio of a head-on 0.01 m/s collision
 //! of two 10 um Table 1 spheres (overdamped, zeta = 2.6: the exact answer is 0) for the
 //! explicit and exponential dashpots at several steps per collision.
 mod common;
@@ -24,7 +24,7 @@ fn explicit_and_exponential_dashpots_match_model_md() {
     for (spc, explicit, exponential) in table {
         let (a, b) = (rebound(spc, Viscous::Explicit), rebound(spc, Viscous::Exponential));
         println!("{spc} steps per collision: explicit {a:.3}, exponential {b:.3}");
-        // MODEL.md quotes two decimals.
+        // docs/model.md quotes two decimals.
         assert!((a.max(0.0) - explicit).abs() < 0.01, "explicit at {spc}: {a} vs {explicit}");
         assert!((b.max(0.0) - exponential).abs() < 0.01, "exponential at {spc}: {b} vs {exponential}");
     }

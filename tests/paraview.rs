@@ -144,7 +144,7 @@ fn paraview_opens_and_renders_the_series() {
 }
 
 /// thermo.csv and granules.csv against the run's bookkeeping: the liquid in bridges plus
-/// films is the total liquid at every line (MODEL.md 4; ~1000 terms of one sign round to
+/// films is the total liquid at every line (docs/model.md 4; ~1000 terms of one sign round to
 /// ~1e-13 relative, so 1e-12), the drift column says so too; every granules.csv row
 /// accounts for every wet particle, its largest component holds at least the granule's
 /// N_g of the same sample; granule.png exists.

@@ -1,4 +1,4 @@
-//! The slip clip of MODEL.md 3 (revised) at the engine level: the dry 5000-particle drum
+//! The slip clip of docs/model.md 3 (revised) at the engine level: the dry 5000-particle drum
 //! of the LIGGGHTS comparison (configs/bench/dry-5k.toml) at Table 1's dt = 1e-7 s, where
 //! the slip reset without the clip turned the settled bed into a gas of spinning
 //! particles (measured before the clip, same state, 20 000 steps: 24 pair contacts and

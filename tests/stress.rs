@@ -15,7 +15,7 @@ fn repo(p: &str) -> std::path::PathBuf {
 /// Velocity Verlet on a packed bed: every dt the start-up check lets through runs 150
 /// collision times without NaN, escape or a tenfold energy peak, for both viscous
 /// treatments; and the check is not vacuous: some refused dt does blow up (t_col/1.6,
-/// where MODEL.md 6's spring limit alone would allow it, is measured unstable).
+/// where docs/model.md 6's spring limit alone would allow it, is measured unstable).
 #[test]
 fn refusal_is_on_the_safe_side_of_the_measured_boundary() {
     let sets = ["bed.count=300", "bed.granule=20", "bed.free_wet=40", "bed.settle_rotations=0.2"].map(String::from);

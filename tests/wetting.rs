@@ -1,4 +1,4 @@
-//! Wetting a settled bed (MODEL.md 9, docs/model.md "Bonds at wetting"): the seed is one
+//! Wetting a settled bed (docs/model.md 9, docs/model.md "Bonds at wetting"): the seed is one
 //! granule (`N_g` = 100, nothing eroded at the first sample) in every shipped preset and
 //! every size ratio 1..5, the liquid in bonds and films equals `sum L_i` to round-off,
 //! and every wet particle, seed or free, is bonded by the same rule.

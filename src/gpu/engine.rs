@@ -2,7 +2,7 @@
 //! engine's state (the bed is poured, settled and wetted by the same code as on the CPU).
 //!
 //! Data stays on the device; many steps go in one submission (the rebuild is decided on
-//! the device and dispatched indirectly), and the host reads back a 56-byte control
+//! the device and dispatched indirectly), and the host reads back a 64-byte control (16 u32)
 //! block per submission, particle states only when asked.
 
 use super::{GpuContext, GpuError};
@@ -418,7 +418,7 @@ impl GpuEngine {
         let new_nbr_b = zeros("new_nbr", 4 * (n * ku) as u64);
         let new_hist_b = zeros("new_hist", 4 * rs * (n * ku) as u64);
         // The drum's turn table: the phases are written at each submission, the facets'
-        // own angles (MODEL.md: facet k's centre at (k + 1/2) times the facet angle) once.
+        // own angles (docs/model.md: facet k's centre at (k + 1/2) times the facet angle) once.
         let nf = drum.map(|d| d.facets as usize).unwrap_or(0);
         let mut turn = vec![[0.0f64; 2]; TURN_FACETS + nf];
         if let Some(d) = drum {

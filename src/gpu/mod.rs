@@ -1,6 +1,7 @@
-//! The GPU engine (issue 3): WGSL kernels through wgpu. So far: the context (adapter
-//! choice, device, `wetdem info`) and the force laws in WGSL (`shaders/laws.wgsl`) with a
-//! probe kernel that evaluates them for the equality test against `physics`.
+//! The GPU engine (docs/gpu.md): WGSL kernels through wgpu. `context` (adapter choice,
+//! device, `wetdem info`), `engine` (the step's kernels, held to the CPU engine by the
+//! tests) and `laws` (the probe kernel that evaluates shaders/laws.wgsl for the equality
+//! test against `physics`).
 
 pub mod context;
 pub mod engine;

@@ -362,7 +362,7 @@ impl Runner<'_> {
         }
     }
 
-    /// Settle the dry bed (MODEL.md 9), from where a checkpoint left it.
+    /// Settle the dry bed (docs/model.md 9), from where a checkpoint left it.
     fn settle(&mut self) -> Result<(), RunError> {
         let total = self.settle_steps();
         if self.book.wetted || self.book.settled >= total {

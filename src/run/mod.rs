@@ -16,16 +16,20 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// How a run failed, with its exit code (docs/scene.md).
-#[derive(Debug)]
+/// How a run failed, with its exit code (docs/scene.md); each carries its whole message.
+#[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// exit 2
+    #[error("{0}")]
     BadInput(String),
     /// exit 3
+    #[error("{0}")]
     Unstable(String),
     /// exit 1
+    #[error("{0}")]
     Other(String),
     /// exit 130: stopped by SIGINT/SIGTERM (or a test's stop) after writing a checkpoint
+    #[error("{0}")]
     Interrupted(String),
 }
 
@@ -36,16 +40,6 @@ impl RunError {
             RunError::Unstable(_) => 3,
             RunError::Other(_) => 1,
             RunError::Interrupted(_) => 130,
-        }
-    }
-}
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RunError::BadInput(m) | RunError::Unstable(m) | RunError::Other(m) | RunError::Interrupted(m) => {
-                f.write_str(m)
-            }
         }
     }
 }

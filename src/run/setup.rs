@@ -1,6 +1,6 @@
 //! From a validated scene to an engine: the drum and the bed, the particles, the time
 //! plan and the stability checks (`setup`); the start-up report; wetting the settled
-//! bed (MODEL.md 9).
+//! bed (docs/model.md 9).
 
 use crate::bed;
 use crate::cpu::{Engine, Params, Particles};
@@ -206,7 +206,7 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
 }
 
 /// The start-up report: particles, drum, Omega, steps per rotation, stability margins
-/// and warnings (MODEL.md 6).
+/// and warnings (docs/model.md 6).
 pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
     let e = &st.engine;
     let mut v = vec![format!(
@@ -263,7 +263,7 @@ pub fn f32_resolution_note(e: &Engine) -> Option<String> {
     })
 }
 
-/// Wet a settled bed (MODEL.md 9): the seed granule and the free wet particles; returns
+/// Wet a settled bed (docs/model.md 9): the seed granule and the free wet particles; returns
 /// the seed's particle ids and the centre-top point, or None for a dry bed. The lists,
 /// bonds and forces are rebuilt either way.
 pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {

@@ -3,7 +3,7 @@
 //! `fig5.png` (N_g+ and N_g- at the horizon against the first swept key), and
 //! `study.md`: per swept value N_g at 10, 30 and 50 rotations, the fits, where growth
 //! levels off, the counts at the horizon and their slopes, and the paper's statements
-//! (MODEL.md 10) marked reproduced or not with the number that decides it.
+//! (docs/model.md 10) marked reproduced or not with the number that decides it.
 
 use super::fit;
 use super::plan::{value_text, RunSpec, Study};
@@ -274,10 +274,10 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
     s
 }
 
-/// The paper's statements (MODEL.md 10) against this study, where it can decide them.
+/// The paper's statements (docs/model.md 10) against this study, where it can decide them.
 fn statements(study: &Study, st: &[GroupStats]) -> String {
     let mut s = String::from(
-        "\n## The paper's statements (MODEL.md 10)\n\n| statement | here | reproduced |\n| --- | --- | --- |\n",
+        "\n## The paper's statements (docs/model.md 10)\n\n| statement | here | reproduced |\n| --- | --- | --- |\n",
     );
     let mut row = |what: &str, here: String, ok: Option<bool>| {
         let verdict = match ok {

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write a closed faceted drum (MODEL.md 8) as an ASCII STL: `facets` planar facets whose
+"""Write a closed faceted drum (docs/model.md 8) as an ASCII STL: `facets` planar facets whose
 edges lie on the circle of diameter D about the y axis (the first edge at angle 0 from +x,
 angles towards -z), and two end caps at y = +-L/2 as fans of triangles.
 Usage: drum_stl.py D L facets > drum.stl"""

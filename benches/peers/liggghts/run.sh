@@ -6,7 +6,7 @@
 # the ratio. Usage: run.sh [--wet] [N...]   (default: 5000 50000; with --wet: 5000)
 #
 # --wet: every particle wet on both sides, LIGGGHTS with cohesion easo/capillary/viscous
-# (pair.wet says how its model differs), wetdem with MODEL.md's bridges (bed.granule +
+# (pair.wet says how its model differs), wetdem with docs/model.md's bridges (bed.granule +
 # bed.free_wet = N, liquid_content 0.09); both codes settle dry and wet the bed for the
 # timed 5000 steps.
 #
