@@ -253,11 +253,12 @@ pub struct Wetting<'a> {
 /// chosen at random. The centre top is taken (choice) at the bed's mean x, y = 0, and the
 /// height of the bed's surface there: the 90th percentile of the particle tops within
 /// one largest diameter of that x (robust to particles in flight above the surface).
-/// The seed (choice, docs/model.md) is the paper's probe made one agglomerate: it grows
-/// from the particle nearest that point, each time taking the nearest particle within
-/// `max_reach` of a member, and members that the bonds of `wetting_bonds` would leave
-/// apart from the nearest particle's component are dropped (and the growth goes on), so
-/// the seed is one granule at wetting. The free wet particles are drawn from the
+/// The seed (choice, docs/model.md) is the paper's probe made one agglomerate
+/// (`grow_seed`): it grows from the particle nearest that point (or, where that growth
+/// stalls in a loose surface, the next nearest), each time taking the nearest particle
+/// within `max_reach` of a member, and members that the bonds of `wetting_bonds` would
+/// leave apart from the first particle's component are dropped (and the growth goes on),
+/// so the seed is one granule at wetting. The free wet particles are drawn from the
 /// particles farther than `max_reach` from every seed particle, so the granule starts as
 /// the seed alone (`N_g = granule`).
 /// Returns (seed, free) as particle indices, both sorted, and the point.
@@ -316,26 +317,54 @@ pub fn choose_wet(
     (seed_set, free, point)
 }
 
-/// Grow a seed of `size` from `order[0]` through `order` (nearest first): each time the
-/// first candidate `within` reach of a member joins; when the seed is full, `connected`
-/// returns the members that hold together, and the growth goes on without the others
-/// (they are not tried again). Ends with fewer members only when no candidate is left.
+/// Grow a seed of `size` through `order` (nearest the point first): from the nearest
+/// particle, each time the first candidate `within` reach of a member joins; when the
+/// seed is full, `connected` returns the members that hold together with the first, and
+/// the growth goes on without the others (they are not tried again). A growth that stalls
+/// short of `size` (it started on a particle in flight above the surface, or on a loose
+/// cluster) is left, its particles with it, and the next nearest particle starts again;
+/// the largest growth is returned only when none reaches `size`.
 fn grow_seed(
     order: &[u32],
     size: usize,
     within: &impl Fn(usize, usize) -> bool,
     connected: impl Fn(&[u32]) -> Vec<u32>,
 ) -> Vec<u32> {
-    let mut members: Vec<u32> = Vec::new();
-    let mut tried = vec![false; order.len()];
+    let mut used = vec![false; order.len()];
+    let mut best: Vec<u32> = Vec::new();
+    for start in 0..order.len() {
+        if used[start] {
+            continue;
+        }
+        let members = grow_from(order, start, size, within, &connected, &mut used);
+        if members.len() >= size {
+            return members;
+        }
+        if members.len() > best.len() {
+            best = members;
+        }
+    }
+    best
+}
+
+/// One growth of `grow_seed` from `order[start]`, marking what it takes in `used`.
+fn grow_from(
+    order: &[u32],
+    start: usize,
+    size: usize,
+    within: &impl Fn(usize, usize) -> bool,
+    connected: &impl Fn(&[u32]) -> Vec<u32>,
+    used: &mut [bool],
+) -> Vec<u32> {
+    used[start] = true;
+    let mut members = vec![order[start]];
     loop {
         while members.len() < size {
-            let next = (0..order.len()).find(|&k| {
-                !tried[k] && (members.is_empty() || members.iter().any(|&m| within(m as usize, order[k] as usize)))
-            });
+            let next =
+                (0..order.len()).find(|&k| !used[k] && members.iter().any(|&m| within(m as usize, order[k] as usize)));
             match next {
                 Some(k) => {
-                    tried[k] = true;
+                    used[k] = true;
                     members.push(order[k]);
                 }
                 None => return members,
@@ -377,6 +406,31 @@ mod tests {
         let s = solid_volume(&d, &class_counts(5000, &d));
         let dd = diameter_for_fill(s, 0.2, None);
         assert!((dd / 1e-5 - 43.0).abs() < 1.5, "{}", dd / 1e-5);
+    }
+
+    /// A particle in flight above the surface is nearest the centre top: the seed's
+    /// growth from it stalls, so the seed grows from the next nearest, in the bed, and
+    /// holds together; free wet particles keep out of its reach.
+    #[test]
+    fn seed_growth_restarts_below_a_particle_in_flight() {
+        let r = 5e-4;
+        // A row of 12 touching spheres along x at z = 0, and one sphere 10 diameters above
+        // its middle (the "top" the choice aims at is near it).
+        let mut pos: Vec<DVec3> = (0..12).map(|k| DVec3::new(2.0 * r * (k as f64 - 5.5), 0.0, 0.0)).collect();
+        pos.push(DVec3::new(0.0, 0.0, 20.0 * r));
+        let radius = vec![r; pos.len()];
+        let liquid: Vec<f64> = radius.iter().map(|&x| 0.09 * physics::sphere_volume(x)).collect();
+        let wetting = Wetting { liquid: &liquid, theta: std::f64::consts::FRAC_PI_6 };
+        let (seed, free, _) = choose_wet(&pos, &radius, 5, 3, 1, &wetting);
+        assert_eq!(seed.len(), 5);
+        assert!(!seed.contains(&12), "the particle in flight joined the seed: {seed:?}");
+        let bonds = wetting_bonds(&pos, &radius, &liquid, &seed, wetting.theta);
+        let labels = crate::granule::label_components(pos.len(), &bonds);
+        assert!(seed.iter().all(|&i| labels[i as usize] == labels[seed[0] as usize] && labels[i as usize] >= 0));
+        for &f in &free {
+            assert!(seed.iter().all(|&s| (pos[f as usize] - pos[s as usize]).length() - 2.0 * r
+                > max_reach(wetting.theta, liquid[0], liquid[0])));
+        }
     }
 
     #[test]
