@@ -287,6 +287,10 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
         };
         writeln!(s, "| {what} | {here} | {verdict} |").unwrap();
     };
+    if st.is_empty() {
+        row("all of them", "no run has finished yet".into(), None);
+        return s;
+    }
     let alpha = study.sweep.first().is_some_and(|(k, _)| k == "bed.size_ratio");
     let first: Vec<f64> = st.iter().flat_map(|g| [g.first_n_g.0, g.first_n_g.1]).collect();
     let starts = first.iter().all(|&v| v == 100.0);
