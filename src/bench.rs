@@ -9,7 +9,8 @@
 
 use crate::cpu::{Engine, Params, Particles};
 use crate::drum::Drum;
-use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
+use crate::engine::{Simulation, Stop};
+use crate::gpu::engine::{GpuEngine, GpuOptions};
 use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output;
@@ -244,24 +245,18 @@ pub fn run_variant(
     let mut e = pr.engine(v, threads);
     let n = e.len();
     let mut out = Outcome { particles: n, refused: pr.refusal(v), ..Default::default() };
-    let mut gpu = match v.backend {
+    let gpu_ctx = match v.backend {
         Backend::CpuF64 => None,
-        Backend::GpuF32 | Backend::GpuF64 => {
-            let c = ctx.take().ok_or("no GPU adapter")?;
-            let opt = GpuOptions {
-                slots: v.slots,
-                workgroup: v.workgroup,
-                f64: v.backend == Backend::GpuF64,
-                ..Default::default()
-            };
-            Some(GpuEngine::with_options(c, &e, &opt).map_err(|e| e.to_string())?)
-        }
+        Backend::GpuF32 | Backend::GpuF64 => Some(ctx.take().ok_or("no GPU adapter")?),
     };
+    let opt =
+        GpuOptions { slots: v.slots, workgroup: v.workgroup, f64: v.backend == Backend::GpuF64, ..Default::default() };
     let mut tracker = pr.seed.as_ref().map(|s| GranuleTracker::new(n, s));
     let wet = e.wet_by_id();
+    let mut sim = Simulation::new(&mut e, gpu_ctx, opt).map_err(|e| e.to_string())?;
     let spc = v.steps_per_collision;
     let mut done_tc = 0;
-    let (k0, g0) = energies(&e);
+    let (k0, g0) = energies(sim.cpu);
     out.kinetic.push(k0);
     out.mech.0 = k0 + g0;
     while done_tc < h.long {
@@ -269,17 +264,14 @@ pub fn run_variant(
         let next = if done_tc < h.short { h.short.min(h.every) } else { (done_tc / h.every + 1) * h.every };
         let next = next.min(h.long);
         let t = Instant::now();
-        let r = match &mut gpu {
-            Some(g) => g.run((next - done_tc) * spc),
-            None => e.run((next - done_tc) * spc).map_err(GpuStop::Unstable),
-        };
+        let r = sim.run((next - done_tc) * spc);
         out.wall_seconds += t.elapsed().as_secs_f64();
         match r {
-            Err(GpuStop::Unstable(i)) => {
+            Err(Stop::Unstable(i)) => {
                 out.unstable = Some(i.to_string());
                 break;
             }
-            Err(GpuStop::Capacity(m)) => {
+            Err(Stop::Capacity(m)) => {
                 out.capacity = Some(m);
                 break;
             }
@@ -287,33 +279,25 @@ pub fn run_variant(
         }
         out.steps += (next - done_tc) * spc;
         done_tc = next;
-        if let Some(g) = &gpu {
-            g.download(&mut e);
-        }
+        sim.sync();
         if done_tc == h.short {
-            let idx = e.index_of_id();
-            out.pos_short = idx.iter().map(|&i| e.p.pos[i]).collect();
+            let idx = sim.cpu.index_of_id();
+            out.pos_short = idx.iter().map(|&i| sim.cpu.p.pos[i]).collect();
         }
         if done_tc % h.every == 0 || done_tc == h.long {
-            let (k, g) = energies(&e);
+            let (k, g) = energies(sim.cpu);
             out.kinetic.push(k);
             out.mech.1 = k + g;
-            let bonds = match &gpu {
-                Some(g) => g.bonds(),
-                None => e.bonds(),
-            };
+            let bonds = sim.bonds();
             out.bonds = bonds.len();
             if let Some(t) = &mut tracker {
                 out.n_g = Some(t.sample(&label_components(n, &bonds), &wet, bonds.len()).n_g);
             }
         }
     }
-    out.builds = match &gpu {
-        Some(g) => g.builds,
-        None => e.list.builds,
-    };
-    if let Some(g) = gpu {
-        *ctx = Some(g.ctx);
+    out.builds = sim.builds();
+    if let Some(c) = sim.into_context() {
+        *ctx = Some(c);
     }
     Ok(out)
 }

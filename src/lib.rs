@@ -8,6 +8,7 @@ pub mod bench;
 
 pub mod cpu;
 pub mod drum;
+pub mod engine;
 pub mod gpu;
 pub mod granule;
 pub mod horizon;

@@ -8,6 +8,7 @@
 use super::{GpuContext, GpuError};
 use crate::cpu::{Engine, Instability};
 use crate::drum::Drum;
+use crate::engine::Stop;
 use bytemuck::Pod;
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -171,24 +172,6 @@ struct Buffers {
     cell_items: wgpu::Buffer,
     /// buffers only the kernels touch, kept alive with the bind group
     _device_only: Vec<wgpu::Buffer>,
-}
-
-/// Why a GPU run stopped.
-#[derive(Debug, Clone)]
-pub enum GpuStop {
-    /// the physics went unstable (exit code 3)
-    Unstable(Instability),
-    /// a list ran out of slots (a capacity limit, not physics)
-    Capacity(String),
-}
-
-impl std::fmt::Display for GpuStop {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            GpuStop::Unstable(i) => write!(f, "{i}"),
-            GpuStop::Capacity(m) => f.write_str(m),
-        }
-    }
 }
 
 /// How a kernel's workgroups are counted: fixed, or from the indirect arguments.
@@ -637,7 +620,7 @@ impl GpuEngine {
 
     /// Run `n` steps, in submissions of up to 200; stops at the end of the submission in
     /// which a particle went unstable.
-    pub fn run(&mut self, steps: u64) -> Result<(), GpuStop> {
+    pub fn run(&mut self, steps: u64) -> Result<(), Stop> {
         let mut done = 0;
         while done < steps {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
@@ -671,7 +654,7 @@ impl GpuEngine {
                 v
             };
             if ctrl[2] != 0 {
-                return Err(GpuStop::Capacity(format!(
+                return Err(Stop::Capacity(format!(
                     "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
                     ctrl[2],
                     self.k,
@@ -689,7 +672,7 @@ impl GpuEngine {
                 };
                 // The submission ran to its end; the step is that of its last.
                 self.step += m;
-                return Err(GpuStop::Unstable(Instability {
+                return Err(Stop::Unstable(Instability {
                     step: self.step,
                     time: self.step as f64 * self.dt,
                     particle: self.ids[self.order()[i] as usize],

@@ -11,7 +11,8 @@ use super::{
 };
 use crate::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
 use crate::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
-use crate::gpu::engine::{GpuEngine, GpuOptions, GpuStop};
+use crate::engine::{Simulation, Stop};
+use crate::gpu::engine::GpuOptions;
 use crate::gpu::{AdapterChoice, GpuContext};
 use crate::granule::{label_components, GranuleTracker};
 use crate::output::{self, GranuleLog};
@@ -21,50 +22,6 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
-
-/// The engine that steps: the CPU engine itself, or the GPU engine started from it
-/// (the CPU engine then holds the particles' constants and, after `sync`, the state).
-struct Sim<'a> {
-    e: &'a mut Engine,
-    gpu: Option<GpuEngine>,
-    /// how the GPU engine is built (again after wetting)
-    gpu_options: GpuOptions,
-}
-
-impl Sim<'_> {
-    fn run(&mut self, n: u64) -> Result<(), GpuStop> {
-        match &mut self.gpu {
-            Some(g) => g.run(n),
-            None => self.e.run(n).map_err(GpuStop::Unstable),
-        }
-    }
-
-    /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
-    fn sync(&mut self) {
-        if let Some(g) = &self.gpu {
-            g.download(self.e);
-        }
-    }
-
-    fn bonds(&self) -> Vec<(u32, u32)> {
-        match &self.gpu {
-            Some(g) => g.bonds(),
-            None => self.e.bonds(),
-        }
-    }
-
-    /// Restart the GPU engine from the CPU engine's state (after wetting on the CPU).
-    fn restart_gpu(&mut self) -> Result<(), RunError> {
-        if let Some(g) = self.gpu.take() {
-            let ctx = g.ctx;
-            self.gpu = Some(
-                GpuEngine::with_options(ctx, self.e, &self.gpu_options)
-                    .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
-            );
-        }
-        Ok(())
-    }
-}
 
 /// How the summary names the engine that ran.
 #[derive(Debug, Clone, Serialize)]
@@ -177,13 +134,6 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         f64: scene.numerics.gpu_precision == GpuPrecision::F64,
         ..Default::default()
     };
-    let gpu = match ctx {
-        Some(c) => Some(
-            GpuEngine::with_options(c, &st.engine, &gpu_options)
-                .map_err(|e| RunError::BadInput(format!("error: {e}")))?,
-        ),
-        None => None,
-    };
     let Setup { mut engine, margins, dt, steps, steps_per_rotation, sample_every, bed, .. } = st;
     let checkpoint_every = match (scene.output.checkpoint_every, steps_per_rotation) {
         (Some(0), _) => u64::MAX,
@@ -199,7 +149,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         }
     };
     let mut r = Runner {
-        sim: Sim { e: &mut engine, gpu, gpu_options },
+        sim: Simulation::new(&mut engine, ctx, gpu_options).map_err(|e| RunError::BadInput(format!("error: {e}")))?,
         plan: bed,
         steps,
         steps_per_rotation,
@@ -264,7 +214,7 @@ fn report_start(
 /// One run in progress: the engine, its plan, and what it has done (`RunBook`, which a
 /// checkpoint holds).
 struct Runner<'a> {
-    sim: Sim<'a>,
+    sim: Simulation<'a>,
     plan: Option<BedPlan>,
     steps: u64,
     steps_per_rotation: Option<f64>,
@@ -323,21 +273,21 @@ impl Runner<'_> {
     }
 
     fn checkpoint(&self) -> Result<(), RunError> {
-        if self.sim.gpu.is_some() {
+        if self.sim.is_gpu() {
             return Ok(()); // GPU runs keep no checkpoint (docs/scene.md)
         }
         let ck = Checkpoint {
             scene: self.scene_text.clone(),
             dt: self.dt,
             book: self.book.clone(),
-            engine: self.sim.e.snapshot(),
+            engine: self.sim.cpu.snapshot(),
         };
         checkpoint::save(&self.dir, &ck).map_err(|m| RunError::Other(format!("error: {m}")))
     }
 
     /// Stop on request: write the checkpoint and say how to continue (exit 130).
     fn interrupt(&mut self) -> RunError {
-        if self.sim.gpu.is_some() {
+        if self.sim.is_gpu() {
             return RunError::Interrupted(format!(
                 "interrupted at step {} (GPU runs keep no checkpoint; what was written is in {})",
                 self.total_done(),
@@ -406,23 +356,23 @@ impl Runner<'_> {
         if self.book.wetted {
             return Ok(());
         }
-        let n = self.sim.e.len();
+        let n = self.sim.cpu.len();
         if let Some(plan) = self.plan.clone() {
             // The GPU restarts from the CPU's lists and forces (springs of the settled bed
             // start again at zero).
-            if let Some((seed, point)) = wet_bed(self.sim.e, &plan) {
+            if let Some((seed, point)) = wet_bed(self.sim.cpu, &plan) {
                 self.book.tracker = Some(GranuleTracker::new(n, &seed));
                 self.book.glog = Some(GranuleLog::new());
                 self.book.seed_point = Some(point.to_array());
-                let bonds = self.sim.e.bonds().len();
+                let bonds = self.sim.cpu.bonds().len();
                 log(
                     self.opts.quiet,
                     format!("  wetted {} seed + {} free particles; {bonds} bonds", seed.len(), plan.free_wet),
                 );
             }
-            self.sim.restart_gpu()?;
+            self.sim.restart_gpu().map_err(|e| RunError::BadInput(format!("error: {e}")))?;
         }
-        let e = &*self.sim.e;
+        let e = &*self.sim.cpu;
         self.book.step0 = e.step;
         self.book.t0 = e.time;
         self.book.liquid_total = e.liquid_total();
@@ -438,7 +388,7 @@ impl Runner<'_> {
     /// A granule sample: the liquid's bookkeeping, the tracker, granule.csv.
     fn sample(&mut self, step: u64) -> Result<(), RunError> {
         let bonds = self.sim.bonds();
-        let e = &*self.sim.e;
+        let e = &*self.sim.cpu;
         let total = self.book.liquid_total;
         if total > 0.0 {
             let drift = (liquid_in_bonds_and_films(e, &bonds) - total).abs() / total;
@@ -463,14 +413,14 @@ impl Runner<'_> {
     fn thermo_line(&mut self, done: u64) -> Result<(), RunError> {
         self.sim.sync();
         let bonds = self.sim.bonds();
-        let e = &*self.sim.e;
+        let e = &*self.sim.cpu;
         let en = e.energy_without_springs();
         let contacts: i32 = crate::vtk::contact_counts(e).iter().sum::<i32>() / 2;
         let (bridges, films) = analytics::liquid_split(e, &bonds);
         let total = self.book.liquid_total;
         let drift = if total > 0.0 { (bridges + films - total).abs() / total } else { 0.0 };
         let last = self.book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
-        let builds = self.sim.gpu.as_ref().map(|g| g.builds).unwrap_or(e.list.builds);
+        let builds = self.sim.builds();
         let secs = self.started.elapsed().as_secs_f64();
         let rate = e.len() as f64 * (done - self.done_at_start) as f64 / secs.max(1e-9);
         let left = (self.steps - done) as f64 * e.len() as f64 / rate.max(1e-9);
@@ -536,7 +486,7 @@ impl Runner<'_> {
     fn state_output(&mut self, done: u64, name: &str) -> Result<(), RunError> {
         self.sim.sync();
         let bonds = self.sim.bonds();
-        let e = &*self.sim.e;
+        let e = &*self.sim.cpu;
         let labels = label_components(e.len(), &bonds);
         output::write_atomic(&self.dir.join(name), output::state_csv(e, &labels).as_bytes())
             .map_err(|err| self.io_err(err))?;
@@ -583,18 +533,18 @@ impl Runner<'_> {
 
     /// An unstable stop (exit 3): the state there, granule.csv and a summary saying
     /// where and when; the last periodic checkpoint is kept as it was.
-    fn unstable(&mut self, stop: &GpuStop) -> RunError {
+    fn unstable(&mut self, stop: &Stop) -> RunError {
         let inst = match stop {
-            GpuStop::Unstable(i) => i.clone(),
-            GpuStop::Capacity(m) => return RunError::Other(format!("error: {m}")),
+            Stop::Unstable(i) => i.clone(),
+            Stop::Capacity(m) => return RunError::Other(format!("error: {m}")),
         };
         self.sim.sync();
-        let labels = label_components(self.sim.e.len(), &self.sim.bonds());
+        let labels = label_components(self.sim.cpu.len(), &self.sim.bonds());
         let main_step = inst.step.saturating_sub(self.book.step0);
         let dir = &self.dir;
         let _ = output::write_atomic(
             &dir.join(format!("state_{main_step}.csv")),
-            output::state_csv(self.sim.e, &labels).as_bytes(),
+            output::state_csv(self.sim.cpu, &labels).as_bytes(),
         );
         if let Some(g) = &self.book.glog {
             let _ = g.write(dir);
@@ -617,9 +567,9 @@ impl Runner<'_> {
         self.state_output(self.steps, "state_final.csv")?;
         let sim = self.sim;
         let bonds = sim.bonds();
-        let liquid_final = liquid_in_bonds_and_films(sim.e, &bonds);
-        let gpu_builds = sim.gpu.as_ref().map(|g| g.builds);
-        let e = &mut *sim.e;
+        let liquid_final = liquid_in_bonds_and_films(sim.cpu, &bonds);
+        let gpu_builds = sim.is_gpu().then(|| sim.builds());
+        let e = &mut *sim.cpu;
         let io_err = |err: std::io::Error| RunError::Other(format!("writing to {}: {err}", self.dir.display()));
         if gpu_builds.is_some() {
             // The CPU side's lists are stale after a GPU run: rebuild them for the energy

@@ -1,0 +1,93 @@
+//! One interface over the two engines. `Simulation` steps the CPU engine itself, or the
+//! GPU engine started from it (the CPU engine then holds the particles' constants and,
+//! after `sync`, the state), and reports why a run of steps stopped with one neutral
+//! `Stop`. The run and the bench drive it and never branch on the backend.
+
+use crate::cpu::{Engine, Instability};
+use crate::gpu::engine::{GpuEngine, GpuOptions};
+use crate::gpu::{GpuContext, GpuError};
+
+/// Why a run of steps stopped, on either engine.
+#[derive(Debug, Clone)]
+pub enum Stop {
+    /// the physics went unstable (exit code 3)
+    Unstable(Instability),
+    /// a GPU list ran out of slots (a capacity limit, not physics)
+    Capacity(String),
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stop::Unstable(i) => write!(f, "{i}"),
+            Stop::Capacity(m) => f.write_str(m),
+        }
+    }
+}
+
+/// The engine that steps a run.
+pub struct Simulation<'a> {
+    pub cpu: &'a mut Engine,
+    gpu: Option<GpuEngine>,
+    /// how the GPU engine is built (again after wetting)
+    gpu_options: GpuOptions,
+}
+
+impl<'a> Simulation<'a> {
+    /// The CPU engine alone, or (with a context) the GPU engine started from its state.
+    pub fn new(cpu: &'a mut Engine, ctx: Option<GpuContext>, gpu_options: GpuOptions) -> Result<Self, GpuError> {
+        let gpu = match ctx {
+            Some(c) => Some(GpuEngine::with_options(c, cpu, &gpu_options)?),
+            None => None,
+        };
+        Ok(Simulation { cpu, gpu, gpu_options })
+    }
+
+    pub fn is_gpu(&self) -> bool {
+        self.gpu.is_some()
+    }
+
+    /// `n` steps, stopping at the first instability.
+    pub fn run(&mut self, n: u64) -> Result<(), Stop> {
+        match &mut self.gpu {
+            Some(g) => g.run(n),
+            None => self.cpu.run(n).map_err(Stop::Unstable),
+        }
+    }
+
+    /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
+    pub fn sync(&mut self) {
+        if let Some(g) = &self.gpu {
+            g.download(self.cpu);
+        }
+    }
+
+    /// The bonds as particle-id pairs (smaller first), sorted.
+    pub fn bonds(&self) -> Vec<(u32, u32)> {
+        match &self.gpu {
+            Some(g) => g.bonds(),
+            None => self.cpu.bonds(),
+        }
+    }
+
+    /// Neighbour-list builds so far.
+    pub fn builds(&self) -> u64 {
+        match &self.gpu {
+            Some(g) => g.builds,
+            None => self.cpu.list.builds,
+        }
+    }
+
+    /// Restart the GPU engine from the CPU engine's state (after wetting on the CPU).
+    pub fn restart_gpu(&mut self) -> Result<(), GpuError> {
+        if let Some(g) = self.gpu.take() {
+            self.gpu = Some(GpuEngine::with_options(g.ctx, self.cpu, &self.gpu_options)?);
+        }
+        Ok(())
+    }
+
+    /// The GPU context back, for the next run.
+    pub fn into_context(self) -> Option<GpuContext> {
+        self.gpu.map(|g| g.ctx)
+    }
+}
