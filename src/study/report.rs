@@ -345,11 +345,12 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
             let y: Vec<f64> = by_alpha.iter().map(|p| f(p.1)).collect();
             let (_, b, _) = fit::linear(&x, &y);
             let r2 = fit::r_squared(&x, &y);
-            row(
-                &format!("{name} at the horizon increases about linearly with alpha"),
-                format!("slope {b:.2} per unit alpha, R^2 {r2:.2}"),
-                Some(b > 0.0 && r2 >= 0.8),
-            );
+            let what = format!("{name} after 50 rotations increases about linearly with alpha");
+            if horizon < 50.0 - 1e-6 {
+                row(&what, format!("horizon {horizon:.1} rotations (slope there {b:.2} per unit alpha)"), None);
+            } else {
+                row(&what, format!("slope {b:.2} per unit alpha, R^2 {r2:.2}"), Some(b > 0.0 && r2 >= 0.8));
+            }
         }
     }
     let levels: Vec<f64> = st.iter().filter_map(|g| g.level).collect();
