@@ -16,6 +16,8 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("study/paper-mm", include_str!("../configs/study/paper-mm.toml")),
     ("study/paper-table1", include_str!("../configs/study/paper-table1.toml")),
     ("study/paper-table1-small", include_str!("../configs/study/paper-table1-small.toml")),
+    ("study/damping-mm", include_str!("../configs/study/damping-mm.toml")),
+    ("study/surface-tension-mm", include_str!("../configs/study/surface-tension-mm.toml")),
 ];
 
 /// A preset's text by name (with or without `configs/` and `.toml`).
