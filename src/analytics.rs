@@ -3,27 +3,11 @@
 //! (`granules.csv`). Both are kept in memory and written whole; a resumed run reads its
 //! own file back and drops the rows past its checkpoint, so the file continues exactly.
 
-use crate::cpu::Engine;
+use crate::cpu::{liquid_split, Engine};
 use crate::output;
-use crate::physics;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// Liquid (m^3) in bridges (`sum V_b` from the bond counts, docs/model.md 4) and in the films
-/// of wet particles without a bond; bonds as particle ids.
-pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
-    let idx = e.index_of_id();
-    let mut nb = vec![0u32; e.len()];
-    for &(a, b) in bonds {
-        nb[a as usize] += 1;
-        nb[b as usize] += 1;
-    }
-    let l = |id: u32| e.liquid[idx[id as usize]];
-    let bridges = bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
-    let films = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
-    (bridges, films)
-}
 
 /// The population of the wet-particle graph at a sample.
 #[derive(Debug, Clone, Default)]

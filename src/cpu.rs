@@ -1184,8 +1184,15 @@ impl Engine {
 }
 
 /// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
-/// plus the liquid of wet particles without a bond (docs/model.md 4), for either engine.
+/// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
 pub fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
+    let (bridges, films) = liquid_split(e, bonds);
+    bridges + films
+}
+
+/// The two parts of `liquid_in_bonds_and_films` (m^3): in bridges (`sum V_b` from the
+/// bond counts) and in the films of wet particles without a bond.
+pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
     let idx = e.index_of_id();
     let mut nb = vec![0u32; e.len()];
     for &(a, b) in bonds {
@@ -1193,10 +1200,9 @@ pub fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
         nb[b as usize] += 1;
     }
     let l = |id: u32| e.liquid[idx[id as usize]];
-    let in_bonds: f64 =
-        bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
-    let films: f64 = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
-    in_bonds + films
+    let bridges = bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
+    let films = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
+    (bridges, films)
 }
 
 /// The engine as the team sees it.

@@ -160,6 +160,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         thermo_every: scene.output.thermo_every.unwrap_or((steps / 100).max(1)).max(1),
         thermo: log_of("thermo.csv", THERMO_HEADER),
         granules: log_of("granules.csv", GRANULES_HEADER),
+        bonds_at: None,
         started: Instant::now(),
         done_at_start: book.done,
         dir,
@@ -226,6 +227,8 @@ struct Runner<'a> {
     thermo_every: u64,
     thermo: CsvLog,
     granules: CsvLog,
+    /// the bonds of `bonds()` and the (steps done, wetted) they belong to
+    bonds_at: Option<(BondsKey, Vec<(u32, u32)>)>,
     /// this session's start, and the measured steps done then (for the rate)
     started: Instant,
     done_at_start: u64,
@@ -237,6 +240,9 @@ struct Runner<'a> {
     book: RunBook,
     label: EngineLabel,
 }
+
+/// When a bond list was read: (steps done in all, wetted).
+type BondsKey = (u64, bool);
 
 /// The first multiple of `every` after `done`.
 fn next_multiple(done: u64, every: u64) -> u64 {
@@ -250,6 +256,20 @@ impl Runner<'_> {
 
     fn io_err(&self, e: std::io::Error) -> RunError {
         RunError::Other(format!("writing to {}: {e}", self.dir.display()))
+    }
+
+    /// The bonds now (particle ids), read once per point of the run: a sample, a thermo
+    /// line and a state output at the same step share one readback on the GPU.
+    fn bonds(&mut self) -> Vec<(u32, u32)> {
+        let at = (self.total_done(), self.book.wetted);
+        match &self.bonds_at {
+            Some((k, b)) if *k == at => b.clone(),
+            _ => {
+                let b = self.sim.bonds();
+                self.bonds_at = Some((at, b.clone()));
+                b
+            }
+        }
     }
 
     /// Steps done in all, settling included.
@@ -387,7 +407,7 @@ impl Runner<'_> {
 
     /// A granule sample: the liquid's bookkeeping, the tracker, granule.csv.
     fn sample(&mut self, step: u64) -> Result<(), RunError> {
-        let bonds = self.sim.bonds();
+        let bonds = self.bonds();
         let e = &*self.sim.cpu;
         let total = self.book.liquid_total;
         if total > 0.0 {
@@ -412,11 +432,11 @@ impl Runner<'_> {
     /// A thermo.csv line at `done` measured steps.
     fn thermo_line(&mut self, done: u64) -> Result<(), RunError> {
         self.sim.sync();
-        let bonds = self.sim.bonds();
+        let bonds = self.bonds();
         let e = &*self.sim.cpu;
         let en = e.energy_without_springs();
         let contacts: i32 = crate::vtk::contact_counts(e).iter().sum::<i32>() / 2;
-        let (bridges, films) = analytics::liquid_split(e, &bonds);
+        let (bridges, films) = crate::cpu::liquid_split(e, &bonds);
         let total = self.book.liquid_total;
         let drift = if total > 0.0 { (bridges + films - total).abs() / total } else { 0.0 };
         let last = self.book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
@@ -485,7 +505,7 @@ impl Runner<'_> {
     /// ParaView frame of that step.
     fn state_output(&mut self, done: u64, name: &str) -> Result<(), RunError> {
         self.sim.sync();
-        let bonds = self.sim.bonds();
+        let bonds = self.bonds();
         let e = &*self.sim.cpu;
         let labels = label_components(e.len(), &bonds);
         output::write_atomic(&self.dir.join(name), output::state_csv(e, &labels).as_bytes())
@@ -565,8 +585,8 @@ impl Runner<'_> {
     /// The final state, the summary; the checkpoint is removed (the run is complete).
     fn finish(mut self) -> Result<RunReport, RunError> {
         self.state_output(self.steps, "state_final.csv")?;
+        let bonds = self.bonds();
         let sim = self.sim;
-        let bonds = sim.bonds();
         let liquid_final = liquid_in_bonds_and_films(sim.cpu, &bonds);
         let gpu_builds = sim.is_gpu().then(|| sim.builds());
         let e = &mut *sim.cpu;
