@@ -107,7 +107,8 @@ fn list_only_report_and_a_resumed_study() {
         assert!((rot - 2.0).abs() < 1e-3, "{run} ends at {rot} rotations");
     }
     let md = std::fs::read_to_string(whole.join("study.md")).unwrap();
-    assert!(md.contains("| N_g starts at 30 |") || md.contains("first samples 30 to 30"), "{md}");
+    // The seed of this study is 30 particles: each run starts there, and the report says so.
+    assert!(md.contains("| N_g starts at the seed's size (100 in the paper) | first samples 30 to 30, each its run's bed.granule: true | yes |"), "{md}");
     // A changed study file does not pass the old runs off as its own.
     let changed = write_study(&d, &STUDY.replace("\"bed.count\" = 400", "\"bed.count\" = 401"));
     let (code, _, err) = study(&changed, &whole, &["-q"]);

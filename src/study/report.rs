@@ -32,6 +32,8 @@ pub struct RunResult {
     pub samples: Vec<Sample>,
     pub wall_seconds: f64,
     pub unstable: bool,
+    /// `bed.granule` of the run's scene: what its first sample's N_g must be
+    pub seed_size: Option<f64>,
 }
 
 /// The runs of a group: the same swept values, the replicas.
@@ -75,6 +77,11 @@ pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
             wall_seconds: summary["wall_seconds"].as_f64().unwrap_or(0.0)
                 + summary["settle_seconds"].as_f64().unwrap_or(0.0),
             unstable: state == RunState::Unstable,
+            seed_size: std::fs::read_to_string(dir.join("scene.toml"))
+                .ok()
+                .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+                .and_then(|t| t.get("bed")?.get("granule")?.as_integer())
+                .map(|g| g as f64),
         });
     }
     v
@@ -169,6 +176,8 @@ struct GroupStats {
     erosion_linear: usize,
     accretion_exponential: usize,
     first_n_g: (f64, f64),
+    /// every replica's first sample is its seed's size
+    starts_at_seed: bool,
     wall: f64,
 }
 
@@ -209,6 +218,7 @@ fn stats(g: &Group) -> GroupStats {
         erosion_linear,
         accretion_exponential,
         first_n_g: firsts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v))),
+        starts_at_seed: g.runs.iter().all(|r| r.samples.first().map(|x| x.n_g) == r.seed_size && r.seed_size.is_some()),
         wall: g.runs.iter().map(|r| r.wall_seconds).sum::<f64>() / g.runs.len() as f64,
     }
 }
@@ -293,15 +303,15 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
     }
     let alpha = study.sweep.first().is_some_and(|(k, _)| k == "bed.size_ratio");
     let first: Vec<f64> = st.iter().flat_map(|g| [g.first_n_g.0, g.first_n_g.1]).collect();
-    let starts = first.iter().all(|&v| v == 100.0);
     row(
-        "N_g starts at 100",
+        "N_g starts at the seed's size (100 in the paper)",
         format!(
-            "first samples {:.0} to {:.0}",
+            "first samples {:.0} to {:.0}, each its run's bed.granule: {}",
             first.iter().cloned().fold(f64::INFINITY, f64::min),
-            first.iter().cloned().fold(0.0, f64::max)
+            first.iter().cloned().fold(0.0, f64::max),
+            st.iter().all(|g| g.starts_at_seed)
         ),
-        (!first.is_empty()).then_some(starts),
+        Some(st.iter().all(|g| g.starts_at_seed)),
     );
     let horizon = st.iter().map(|g| g.horizon).fold(0.0, f64::max);
     let at50: Vec<f64> = st.iter().filter_map(|g| g.at[2]).collect();
