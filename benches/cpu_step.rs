@@ -9,8 +9,8 @@
 //! + gather + gravity + second half kick; and the granule labelling of one sample.
 
 use std::time::Instant;
-use wetdem::granule::label_components;
-use wetdem::scene;
+use wetdem::experiment::granule::label_components;
+use wetdem::experiment::scene;
 
 fn main() {
     let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
@@ -27,14 +27,14 @@ fn main() {
         }
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let (sc, src) = scene::load_scene(std::path::Path::new(path), &sets).expect("benchmark scene");
-        let mut st = wetdem::run::setup(&sc, &src).expect("setup");
+        let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
         e.threads = 2;
         e.reorder_every = sc.numerics.reorder_every;
         let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
         e.run(settle).expect("settle");
         if let Some(b) = &st.bed {
-            wetdem::run::wet_bed(e, b);
+            wetdem::experiment::run::wet_bed(e, b);
         }
         e.run(500).expect("warm-up");
         for threads in [1, 2] {

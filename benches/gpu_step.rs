@@ -15,9 +15,9 @@
 //! the same number of steps, per size.
 
 use std::time::Instant;
-use wetdem::gpu::engine::{GpuEngine, GpuOptions};
-use wetdem::gpu::{AdapterChoice, GpuContext};
-use wetdem::scene;
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::engine::gpu::{AdapterChoice, GpuContext};
+use wetdem::experiment::scene;
 
 fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
@@ -51,7 +51,7 @@ fn main() {
             .replace("diameter = 4.368e-4\nlength = 1.456e-4", "")
             .replace("classes = 1", "classes = 1\nfill = 0.2");
         let (sc, src) = scene::parse_scene("bench", &text, &sets).expect("scene");
-        let mut st = wetdem::run::setup(&sc, &src).expect("setup");
+        let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
         e.threads = 2;
         e.reorder_every = reorder;
@@ -125,7 +125,7 @@ fn main() {
 }
 
 fn adapter_name() -> String {
-    wetdem::gpu::context::choose_adapter(&AdapterChoice { allow_software: true, ..Default::default() })
+    wetdem::engine::gpu::context::choose_adapter(&AdapterChoice { allow_software: true, ..Default::default() })
         .map(|a| a.get_info().name)
         .unwrap_or_else(|e| e.to_string())
 }

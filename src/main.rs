@@ -4,8 +4,8 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use wetdem::run::{execute, RunError, RunOptions};
-use wetdem::scene;
+use wetdem::experiment::run::{execute, RunError, RunOptions};
+use wetdem::experiment::scene;
 
 #[derive(Parser)]
 #[command(name = "wetdem", version, about = "DEM of wet granular media in a rotating drum")]
@@ -43,7 +43,12 @@ impl SweepArgs {
             0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
             t => t,
         };
-        (self.out.clone().unwrap_or_else(|| wetdem::output::fresh_dir(std::path::Path::new(default_dir))), threads)
+        (
+            self.out
+                .clone()
+                .unwrap_or_else(|| wetdem::experiment::output::fresh_dir(std::path::Path::new(default_dir))),
+            threads,
+        )
     }
 }
 
@@ -165,20 +170,20 @@ fn main() -> ExitCode {
     match command {
         Command::Stress { quick, horizon, sweep } => {
             let (out, threads) = sweep.resolve("runs/stress");
-            let opts = wetdem::stress::StressOptions {
+            let opts = wetdem::tools::stress::StressOptions {
                 quick,
                 horizon_only: horizon,
                 out: out.clone(),
                 force: sweep.force,
                 threads,
             };
-            finish(wetdem::stress::stress(&opts).map(|md| println!("{md}")), &out)
+            finish(wetdem::tools::stress::stress(&opts).map(|md| println!("{md}")), &out)
         }
 
         Command::Bench { scenes, quick, sweep, no_gpu, adapter } => {
             let scenes = if scenes.is_empty() {
                 // The benchmark scenes built into the binary (configs/bench/*.toml).
-                wetdem::presets::PRESETS
+                wetdem::experiment::presets::PRESETS
                     .iter()
                     .filter_map(|(k, _)| {
                         k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml")))
@@ -188,7 +193,7 @@ fn main() -> ExitCode {
                 scenes
             };
             let (out, threads) = sweep.resolve("runs/bench");
-            let opts = wetdem::bench::BenchOptions {
+            let opts = wetdem::tools::bench::BenchOptions {
                 quick,
                 scenes,
                 out: out.clone(),
@@ -196,7 +201,7 @@ fn main() -> ExitCode {
                 threads,
                 gpu: (!no_gpu).then_some(adapter),
             };
-            finish(wetdem::bench::bench(&opts).map(|_| ()), &out)
+            finish(wetdem::tools::bench::bench(&opts).map(|_| ()), &out)
         }
 
         Command::Study { study, out, list, only, report, jobs, threads, backend, quiet } => {
@@ -206,9 +211,9 @@ fn main() -> ExitCode {
         Command::Info => {
             let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
             println!("CPU engine: {threads} threads (f64)");
-            let adapters = wetdem::gpu::context::list_adapters();
+            let adapters = wetdem::engine::gpu::context::list_adapters();
             if adapters.is_empty() {
-                println!("GPU adapters: none. {}", wetdem::gpu::context::INSTALL_HINT);
+                println!("GPU adapters: none. {}", wetdem::engine::gpu::context::INSTALL_HINT);
             } else {
                 println!("GPU adapters:");
                 for a in &adapters {
@@ -217,12 +222,12 @@ fn main() -> ExitCode {
                     }
                 }
             }
-            let gpu = wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() };
-            match wetdem::gpu::context::choose_adapter(&gpu) {
+            let gpu = wetdem::engine::gpu::AdapterChoice { allow_software: true, ..Default::default() };
+            match wetdem::engine::gpu::context::choose_adapter(&gpu) {
                 Ok(a) => println!("--backend gpu would use: {}", a.get_info().name),
                 Err(e) => println!("--backend gpu: {e}"),
             }
-            match wetdem::gpu::context::choose_adapter(&Default::default()) {
+            match wetdem::engine::gpu::context::choose_adapter(&Default::default()) {
                 Ok(a) => println!("--backend auto would use the GPU engine on {}", a.get_info().name),
                 Err(_) => {
                     println!("--backend auto would use the CPU engine (no hardware GPU; it beats a software adapter)")
@@ -236,10 +241,10 @@ fn main() -> ExitCode {
                 Ok(v) => v,
                 Err(code) => return code,
             };
-            match wetdem::run::setup(&sc, &src) {
+            match wetdem::experiment::run::setup(&sc, &src) {
                 Ok(st) => {
                     println!("{}: ok", src.name);
-                    for l in wetdem::run::startup_report(
+                    for l in wetdem::experiment::run::startup_report(
                         &st,
                         std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
                     ) {
@@ -255,9 +260,9 @@ fn main() -> ExitCode {
         }
         Command::Run { scene, backend, out, sets, force, threads, adapter, quiet, resume } => {
             let backend = match backend {
-                Backend::Auto if adapter.is_none() => wetdem::run::BackendChoice::Auto,
-                Backend::Cpu => wetdem::run::BackendChoice::Cpu,
-                Backend::Auto | Backend::Gpu => wetdem::run::BackendChoice::Gpu { adapter },
+                Backend::Auto if adapter.is_none() => wetdem::experiment::run::BackendChoice::Auto,
+                Backend::Cpu => wetdem::experiment::run::BackendChoice::Cpu,
+                Backend::Auto | Backend::Gpu => wetdem::experiment::run::BackendChoice::Gpu { adapter },
             };
             let (scene, out) = match &resume {
                 Some(dir) => (Some(dir.join("scene.toml")), Some(dir.clone())),
@@ -308,32 +313,40 @@ fn cmd_study(
     backend: Backend,
     quiet: bool,
 ) -> ExitCode {
-    let study = match wetdem::study::load_study(path) {
+    let study = match wetdem::experiment::study::load_study(path) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
-    let out = out.unwrap_or_else(|| wetdem::study::default_out(&study));
+    let out = out.unwrap_or_else(|| wetdem::experiment::study::default_out(&study));
     if list {
-        print!("{}", wetdem::study::list(&study, &out));
+        print!("{}", wetdem::experiment::study::list(&study, &out));
         return ExitCode::SUCCESS;
     }
     if report {
-        return finish(wetdem::study::report::write(&study, &out).map(|md| println!("{md}")), &out);
+        return finish(wetdem::experiment::study::report::write(&study, &out).map(|md| println!("{md}")), &out);
     }
     let stop = match stop_on_signals() {
         Ok(f) => f,
         Err(code) => return code,
     };
     let backend = match backend {
-        Backend::Auto => wetdem::run::BackendChoice::Auto,
-        Backend::Cpu => wetdem::run::BackendChoice::Cpu,
-        Backend::Gpu => wetdem::run::BackendChoice::Gpu { adapter: None },
+        Backend::Auto => wetdem::experiment::run::BackendChoice::Auto,
+        Backend::Cpu => wetdem::experiment::run::BackendChoice::Cpu,
+        Backend::Gpu => wetdem::experiment::run::BackendChoice::Gpu { adapter: None },
     };
-    let opts = wetdem::study::StudyOptions { out: out.clone(), jobs, only, threads, backend, quiet, stop: Some(stop) };
-    finish(wetdem::study::study(&study, &opts).map(|md| println!("{md}")), &out)
+    let opts = wetdem::experiment::study::StudyOptions {
+        out: out.clone(),
+        jobs,
+        only,
+        threads,
+        backend,
+        quiet,
+        stop: Some(stop),
+    };
+    finish(wetdem::experiment::study::study(&study, &opts).map(|md| println!("{md}")), &out)
 }
 
 /// SIGINT and SIGTERM raise a flag instead of ending the process: a run finishes its

@@ -4,8 +4,8 @@
 //! another scene or format is refused with exit 2, never used.
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use wetdem::run::{execute, BackendChoice, RunError, RunOptions};
-use wetdem::scene::{load_scene, parse_scene, QUICK_SCENE};
+use wetdem::experiment::run::{execute, BackendChoice, RunError, RunOptions};
+use wetdem::experiment::scene::{load_scene, parse_scene, QUICK_SCENE};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("wetdem-ck-{}-{name}", std::process::id()));

@@ -64,8 +64,8 @@ const CLUSTER: &str = "gravity = [0.0, 0.0, 0.0]\n[time]\ndt = \"auto\"\nsteps =
 /// with the requested root-mean-square speed and no net momentum.
 #[test]
 fn a_cluster_scene_runs() {
-    let (sc, src) = wetdem::scene::parse_scene("cluster", CLUSTER, &[]).unwrap();
-    let st = wetdem::run::setup(&sc, &src).unwrap();
+    let (sc, src) = wetdem::experiment::scene::parse_scene("cluster", CLUSTER, &[]).unwrap();
+    let st = wetdem::experiment::run::setup(&sc, &src).unwrap();
     let p = &st.engine.p;
     assert_eq!(p.len(), 50);
     assert!(p.wet.iter().all(|&w| w));

@@ -3,8 +3,8 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::drum::Drum;
-use wetdem::physics::{self, Viscous};
+use wetdem::model::drum::Drum;
+use wetdem::model::laws::{self, Viscous};
 
 /// Newton's third law: every pair force is applied as an exact opposite pair, and
 /// there is no external force without gravity and walls, so the total momentum of a
@@ -34,7 +34,7 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
     for v in &mut p.vel {
         *v *= 30.0; // fast enough to break bonds on impact
     }
-    let prm = params(physics::collision_time(0.5 * physics::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    let prm = params(laws::collision_time(0.5 * laws::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
     let mut e = engine(p, prm, None);
     let total = e.liquid_total();
     let (mut formed, mut broken) = (0, 0);
@@ -61,7 +61,7 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
 #[test]
 fn energy_has_no_drift_and_second_order_fluctuation() {
     let r = 5e-4;
-    let tcol = physics::collision_time(0.5 * physics::sphere_mass(DENSITY, r), 100.0);
+    let tcol = laws::collision_time(0.5 * laws::sphere_mass(DENSITY, r), 100.0);
     let make = |dt: f64| {
         let drum = Drum::new(0.012, 0.006, 24, 0.0);
         let p = in_drum(&drum, 40, r, 1.3, 0, 3, 0.05);

@@ -3,9 +3,9 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::cpu::Particles;
+use wetdem::engine::cpu::Particles;
 
-use wetdem::physics::Viscous;
+use wetdem::model::laws::Viscous;
 
 /// Head-on collision of two equal spheres with a linear spring-dashpot: the pair is a
 /// damped oscillator `m_eff x'' + gamma_n x' + kn x = 0` while in contact, so the
@@ -60,7 +60,7 @@ fn rebuilds_do_not_change_a_sliding_contact() {
         p.push(DVec3::new(2.0 * r - 2e-6, 0.0, 0.0), DVec3::new(0.0, -0.02, 0.0), DVec3::new(0.0, 0.0, 30.0), r, false);
         let mut prm = params(1e-6);
         prm.gamma_n = 0.0;
-        let mut e = wetdem::cpu::Engine::new(p, prm, None, DENSITY, 0.09, skin);
+        let mut e = wetdem::engine::cpu::Engine::new(p, prm, None, DENSITY, 0.09, skin);
         e.run(2000).unwrap();
         (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), e.list.builds)
     };
@@ -80,7 +80,7 @@ fn rebuilds_do_not_change_a_sliding_contact() {
 /// rounding of one rescale: 1e-12 relative.
 #[test]
 fn slip_never_stores_more_than_the_coulomb_limit() {
-    use wetdem::physics::tangential_force;
+    use wetdem::model::laws::tangential_force;
     let mut rng = Rng(7);
     let (mut slips, mut stretched) = (0, 0);
     for _ in 0..200 {

@@ -2,11 +2,11 @@
 mod common;
 
 use common::*;
-use wetdem::gpu::engine::{GpuEngine, GpuOptions};
-use wetdem::physics::Viscous;
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::model::laws::Viscous;
 
 /// Largest position difference between two engines' states (m).
-fn worst(a: &wetdem::cpu::Engine, b: &wetdem::cpu::Engine) -> f64 {
+fn worst(a: &wetdem::engine::cpu::Engine, b: &wetdem::engine::cpu::Engine) -> f64 {
     (0..a.len()).map(|i| (a.p.pos[i] - b.p.pos[i]).length()).fold(0.0, f64::max)
 }
 
@@ -164,13 +164,13 @@ fn the_gpu_is_deterministic() {
 /// more: the means are the statistic, not the samples).
 #[test]
 fn the_gpu_agrees_with_the_cpu_statistically() {
-    use wetdem::granule::{label_components, GranuleTracker};
+    use wetdem::experiment::granule::{label_components, GranuleTracker};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let sets = ["bed.count=400", "bed.granule=40", "bed.free_wet=80", "bed.settle_rotations=0.2"].map(String::from);
-    let pr = wetdem::bench::prepare_overridden(&root.join("configs/quick.toml"), &sets, 2).unwrap();
+    let pr = wetdem::tools::bench::prepare_overridden(&root.join("configs/quick.toml"), &sets, 2).unwrap();
     let dt = pr.t_col / 20.0;
     let (samples, every) = (10u64, 2000u64);
-    let observe = |e: &wetdem::cpu::Engine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
+    let observe = |e: &wetdem::engine::cpu::Engine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
         let en = e.energy_without_springs();
         let ke = en.kinetic + en.rotational;
         let n_g = t.sample(&label_components(e.len(), bonds), &e.wet_by_id(), bonds.len()).n_g;

@@ -6,8 +6,8 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::cpu::{Engine, Particles};
-use wetdem::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::engine::cpu::{Engine, Particles};
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
 
 fn f32_exact(v: DVec3) -> DVec3 {
     v.as_vec3().as_dvec3()

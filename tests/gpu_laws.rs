@@ -5,9 +5,9 @@ mod common;
 
 use common::{gpu_context, gpu_context_f64, Rng};
 use glam::DVec3;
-use wetdem::gpu::laws::{probe, ProbeCase};
-use wetdem::gpu::GpuContext;
-use wetdem::physics::{self, Viscous};
+use wetdem::engine::gpu::probe::{probe, ProbeCase};
+use wetdem::engine::gpu::GpuContext;
+use wetdem::model::laws::{self, Viscous};
 
 fn back(v: [f64; 4]) -> DVec3 {
     DVec3::new(v[0], v[1], v[2])
@@ -42,14 +42,14 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         let scale = if k % 2 == 0 { 1e-5 } else { 1e-3 };
         let ri_ = scale * rng.range(0.5, 2.5);
         let rj_ = scale * rng.range(0.5, 2.5);
-        let vb = 0.09 * physics::sphere_volume(ri_) + 0.09 * physics::sphere_volume(rj_);
-        let dr = physics::rupture_distance(std::f64::consts::FRAC_PI_6, vb);
+        let vb = 0.09 * laws::sphere_volume(ri_) + 0.09 * laws::sphere_volume(rj_);
+        let dr = laws::rupture_distance(std::f64::consts::FRAC_PI_6, vb);
         let gap = if k % 3 == 0 { rng.range(-0.05 * scale, 0.0) } else { rng.range(-0.05 * scale, 1.3 * dr) };
 
         let dir = rng.vec(1.0).normalize();
         let ri = rng.vec(10.0 * scale);
         let rj = ri + dir * (ri_ + rj_ + gap);
-        let m = |r: f64| physics::sphere_mass(3500.0, r);
+        let m = |r: f64| laws::sphere_mass(3500.0, r);
         cases.push(ProbeCase {
             ri: v4(ri),
             rj: v4(rj),
@@ -77,17 +77,17 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         let (kn, kt, gamma_n, gamma_t) = (f(c.b[0]), f(c.b[1]), f(c.b[2]), f(c.b[3]));
         let (mu, dt, kappa, theta) = (f(c.c[0]), f(c.c[1]), f(c.c[2]), f(c.c[3]));
         let (vb, lambda_c, eta, delta0) = (f(c.d[0]), f(c.d[1]), f(c.d[2]), f(c.d[3]));
-        let kin = physics::pair_kinematics(ri, rj, back(c.vi), back(c.vj), back(c.wi), back(c.wj), radius_i, radius_j);
-        let meff = physics::effective_mass(mi, mj);
-        let gn = physics::effective_damping(gamma_n, meff, dt, Viscous::Exponential);
-        let fnc = physics::normal_contact_force(kn, gn, kin.delta, kin.vn, false);
-        let gt = physics::effective_damping(gamma_t, 2.0 / 7.0 * meff, dt, Viscous::Exponential);
-        let (ft, xi) = physics::tangential_force(back(c.xi), kin.ut, kin.n, dt, kt, gt, mu, fnc);
-        let pr = physics::pair_radii(radius_i, radius_j);
-        let d_rupt = physics::rupture_distance(theta, vb);
-        let lambda = physics::capillary_lambda(lambda_c, pr.ratio, vb, pr.rh);
-        let fc = physics::capillary_force(kappa, pr.rg, kin.delta, lambda, d_rupt);
-        let lub = physics::lubrication_coefficient(pr.rg, eta, kin.delta, delta0);
+        let kin = laws::pair_kinematics(ri, rj, back(c.vi), back(c.vj), back(c.wi), back(c.wj), radius_i, radius_j);
+        let meff = laws::effective_mass(mi, mj);
+        let gn = laws::effective_damping(gamma_n, meff, dt, Viscous::Exponential);
+        let fnc = laws::normal_contact_force(kn, gn, kin.delta, kin.vn, false);
+        let gt = laws::effective_damping(gamma_t, 2.0 / 7.0 * meff, dt, Viscous::Exponential);
+        let (ft, xi) = laws::tangential_force(back(c.xi), kin.ut, kin.n, dt, kt, gt, mu, fnc);
+        let pr = laws::pair_radii(radius_i, radius_j);
+        let d_rupt = laws::rupture_distance(theta, vb);
+        let lambda = laws::capillary_lambda(lambda_c, pr.ratio, vb, pr.rh);
+        let fc = laws::capillary_force(kappa, pr.rg, kin.delta, lambda, d_rupt);
+        let lub = laws::lubrication_coefficient(pr.rg, eta, kin.delta, delta0);
         let dist = (rj - ri).length();
         let mut check = |name: &str, gpu: f64, cpu: f64, scale: f64| {
             let e = (gpu - cpu).abs() / scale;
@@ -106,8 +106,8 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
         check("damping (exponential)", f(g.e[1]), gn, gamma_n.max(1e-30));
         check("d_rupt", f(g.e[2]), d_rupt, d_rupt);
         check("lambda", f(g.e[3]), lambda, lambda);
-        check("bond volume (1, 1)", f(g.f[1]), physics::bond_volume(vb / 2.0, 1, vb / 2.0, 1), vb);
-        check("bond volume (2, 2)", f(g.f[2]), physics::bond_volume(vb, 2, vb, 2), vb);
+        check("bond volume (1, 1)", f(g.f[1]), laws::bond_volume(vb / 2.0, 1, vb / 2.0, 1), vb);
+        check("bond volume (2, 2)", f(g.f[2]), laws::bond_volume(vb, 2, vb, 2), vb);
         // c_lub ~ 1/(delta + delta0): the gap's rounding (a few eps of the centre
         // distance) is amplified by dist/(delta + delta0) near contact.
         let amplification = 4.0 * eps * dist / (kin.delta.max(0.0) + delta0);

@@ -3,10 +3,10 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::physics;
+use wetdem::model::laws;
 
 fn volume(r: f64) -> f64 {
-    0.09 * physics::sphere_volume(r)
+    0.09 * laws::sphere_volume(r)
 }
 
 /// A bonded pair pulled apart from contact loses exactly the bond's work,
@@ -107,8 +107,8 @@ fn a_bond_survives_rebuilds_until_rupture() {
     let v = 0.005;
     let p = pair(r, 0.0, -v, true);
     // Skin of 2 um: a rebuild every ~200 steps over the ~58000 steps to rupture.
-    let mut e = wetdem::cpu::Engine::new(p, prm.clone(), None, DENSITY, 0.09, 2e-6);
-    let d_rupt = physics::rupture_distance(prm.theta, 2.0 * volume(r));
+    let mut e = wetdem::engine::cpu::Engine::new(p, prm.clone(), None, DENSITY, 0.09, 2e-6);
+    let d_rupt = laws::rupture_distance(prm.theta, 2.0 * volume(r));
     let mut gap = 0.0;
     while !e.bonds().is_empty() {
         e.step().unwrap();

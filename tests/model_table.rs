@@ -4,16 +4,16 @@
 mod common;
 
 use common::*;
-use wetdem::physics::{self, Viscous};
+use wetdem::model::laws::{self, Viscous};
 
 fn rebound(steps_per_collision: f64, viscous: Viscous) -> f64 {
     let r = 5e-6;
-    let m = physics::sphere_mass(DENSITY, r);
-    let tcol = physics::collision_time(0.5 * m, 100.0);
+    let m = laws::sphere_mass(DENSITY, r);
+    let tcol = laws::collision_time(0.5 * m, 100.0);
     let mut prm = params(tcol / steps_per_collision);
     prm.viscous = viscous;
     prm.viscosity = 0.0;
-    let mut e = wetdem::cpu::Engine::new(pair(r, 0.0, 0.005, false), prm, None, DENSITY, 0.09, 1e-6);
+    let mut e = wetdem::engine::cpu::Engine::new(pair(r, 0.0, 0.005, false), prm, None, DENSITY, 0.09, 1e-6);
     e.run(2000).unwrap();
     (e.p.vel[1].x - e.p.vel[0].x) / 0.01 // > 0: separating
 }

@@ -3,7 +3,7 @@ mod common;
 
 use common::Rng;
 use glam::DVec3;
-use wetdem::neighbor::{brute_force_pairs, NeighborList, SearchInput};
+use wetdem::engine::cpu::neighbor::{brute_force_pairs, NeighborList, SearchInput};
 
 fn config(n: usize, ratio: f64, clustered: bool, seed: u64) -> (Vec<DVec3>, Vec<f64>) {
     let mut rng = Rng(seed);

@@ -9,8 +9,8 @@
 //! (energy) to each side, so the chaos of one bed does not decide the outcome.
 
 use std::path::Path;
-use wetdem::bench::prepare_overridden;
-use wetdem::physics::Viscous;
+use wetdem::model::laws::Viscous;
+use wetdem::tools::bench::prepare_overridden;
 
 #[test]
 fn settled_dry_drum_stays_a_bed_at_table1_dt() {

@@ -4,9 +4,9 @@
 //! keeps its liquid over a long run.
 
 use std::path::Path;
-use wetdem::bench::prepare_overridden;
-use wetdem::physics::Viscous;
-use wetdem::stress::{dt_sweep, extreme_scenes, run_extreme, soak, unsafe_rows};
+use wetdem::model::laws::Viscous;
+use wetdem::tools::bench::prepare_overridden;
+use wetdem::tools::stress::{dt_sweep, extreme_scenes, run_extreme, soak, unsafe_rows};
 
 fn repo(p: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)

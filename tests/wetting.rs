@@ -4,11 +4,11 @@
 //! and every wet particle, seed or free, is bonded by the same rule.
 
 use std::path::Path;
-use wetdem::bed::{max_reach, wetting_bonds};
-use wetdem::bench::prepare_overridden;
-use wetdem::cpu::liquid_in_bonds_and_films;
-use wetdem::granule::{label_components, GranuleTracker};
-use wetdem::physics;
+use wetdem::engine::cpu::liquid_in_bonds_and_films;
+use wetdem::experiment::bed::{max_reach, wetting_bonds};
+use wetdem::experiment::granule::{label_components, GranuleTracker};
+use wetdem::model::laws;
+use wetdem::tools::bench::prepare_overridden;
 
 /// Beds of 1000 particles (the presets' physics, drum and fill; 100 seed + 200 free wet as
 /// in the presets), settled for a fifth of a rotation: long enough for the poured
@@ -65,7 +65,7 @@ fn check(preset: &str, alpha: f64) {
     for ((a, b), vb) in e.bond_volumes() {
         let (i, j) = (idx[a as usize], idx[b as usize]);
         let gap = (e.p.pos[j] - e.p.pos[i]).length() - e.p.radius[i] - e.p.radius[j];
-        assert!(gap <= physics::rupture_distance(theta, vb), "bond {a}-{b} beyond its rupture distance");
+        assert!(gap <= laws::rupture_distance(theta, vb), "bond {a}-{b} beyond its rupture distance");
     }
 }
 

@@ -2,10 +2,10 @@
 #![allow(dead_code)]
 
 use glam::DVec3;
-use wetdem::cpu::{Engine, Params, Particles};
-use wetdem::drum::Drum;
-use wetdem::physics::Viscous;
-use wetdem::scene::{Liquid, Material};
+use wetdem::engine::cpu::{Engine, Params, Particles};
+use wetdem::experiment::scene::{Liquid, Material};
+use wetdem::model::drum::Drum;
+use wetdem::model::laws::Viscous;
 
 pub const DENSITY: f64 = 3500.0;
 
@@ -97,15 +97,21 @@ fn fill(
 
 /// A GPU device on any adapter (lavapipe in CI); without one the test fails saying how
 /// to install one.
-pub fn gpu_context() -> wetdem::gpu::GpuContext {
-    wetdem::gpu::GpuContext::new(&wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() }, false)
-        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+pub fn gpu_context() -> wetdem::engine::gpu::GpuContext {
+    wetdem::engine::gpu::GpuContext::new(
+        &wetdem::engine::gpu::AdapterChoice { allow_software: true, ..Default::default() },
+        false,
+    )
+    .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
 
 /// `gpu_context` with SHADER_F64 (lavapipe has it), for the f64 kernels.
-pub fn gpu_context_f64() -> wetdem::gpu::GpuContext {
-    wetdem::gpu::GpuContext::new(&wetdem::gpu::AdapterChoice { allow_software: true, ..Default::default() }, true)
-        .unwrap_or_else(|e| panic!("the f64 GPU tests need an adapter with SHADER_F64 (lavapipe has it): {e}"))
+pub fn gpu_context_f64() -> wetdem::engine::gpu::GpuContext {
+    wetdem::engine::gpu::GpuContext::new(
+        &wetdem::engine::gpu::AdapterChoice { allow_software: true, ..Default::default() },
+        true,
+    )
+    .unwrap_or_else(|e| panic!("the f64 GPU tests need an adapter with SHADER_F64 (lavapipe has it): {e}"))
 }
 
 // ---- Closed-form scenarios, shared by the CPU tests and their GPU twins ----
@@ -117,15 +123,15 @@ pub const R: f64 = 5e-4;
 /// 1000 steps per collision. Returns the engine, the steps to run until well after the
 /// separation, and the closed-form restitution.
 pub fn head_on(zeta: f64, viscous: Viscous) -> (Engine, u64, f64) {
-    let meff = 0.5 * wetdem::physics::sphere_mass(DENSITY, R);
+    let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, R);
     let kn = 100.0;
-    let dt = wetdem::physics::collision_time(meff, kn) / 1000.0;
+    let dt = wetdem::model::laws::collision_time(meff, kn) / 1000.0;
     let mut prm = params(dt);
     prm.gamma_n = 2.0 * zeta * (meff * kn).sqrt();
     prm.friction = 0.0;
     prm.viscous = viscous;
     let steps = (1e-7 / (2.0 * HEAD_ON_SPEED) / dt) as u64 + 3000;
-    (engine(pair(R, 1e-7, HEAD_ON_SPEED, false), prm, None), steps, wetdem::physics::restitution(zeta))
+    (engine(pair(R, 1e-7, HEAD_ON_SPEED, false), prm, None), steps, wetdem::model::laws::restitution(zeta))
 }
 
 pub const HEAD_ON_SPEED: f64 = 0.01;
@@ -142,11 +148,11 @@ pub fn bond_pull() -> (Engine, f64, f64) {
     let mut prm = params(1.5e-7);
     prm.gamma_n = 0.0;
     prm.viscosity = 0.0;
-    let vb = 2.0 * 0.09 * wetdem::physics::sphere_volume(R);
-    let d_rupt = wetdem::physics::rupture_distance(prm.theta, vb);
-    let pr = wetdem::physics::pair_radii(R, R);
-    let lambda = wetdem::physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-    let work = wetdem::physics::capillary_work(prm.kappa, pr.rg, lambda, d_rupt);
+    let vb = 2.0 * 0.09 * wetdem::model::laws::sphere_volume(R);
+    let d_rupt = wetdem::model::laws::rupture_distance(prm.theta, vb);
+    let pr = wetdem::model::laws::pair_radii(R, R);
+    let lambda = wetdem::model::laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+    let work = wetdem::model::laws::capillary_work(prm.kappa, pr.rg, lambda, d_rupt);
     (engine(pair(R, 0.0, -0.3, true), prm, None), work, d_rupt)
 }
 
@@ -159,9 +165,9 @@ pub fn lubricated_pair(dt: f64) -> (Engine, f64, f64) {
     prm.gamma_n = 0.0;
     prm.viscous = Viscous::Explicit;
     let v = 0.05;
-    let meff = 0.5 * wetdem::physics::sphere_mass(DENSITY, R);
+    let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, R);
     let c = 1.5 * std::f64::consts::PI * R * R * prm.viscosity;
-    let d_rupt = wetdem::physics::rupture_distance(prm.theta, 2.0 * 0.09 * wetdem::physics::sphere_volume(R));
+    let d_rupt = wetdem::model::laws::rupture_distance(prm.theta, 2.0 * 0.09 * wetdem::model::laws::sphere_volume(R));
     let slowdown = c / meff * ((d_rupt + prm.delta0) / prm.delta0).ln();
     (engine(pair(R, 0.0, -v, true), prm.clone(), None), 2.0 * v, slowdown)
 }
@@ -174,8 +180,8 @@ pub fn sliding_sphere() -> (Engine, u64, f64, DVec3) {
     let drum = Drum::new(0.1, 0.2, 4, 0.0);
     let a = 0.5 * drum.facet_angle;
     let o = DVec3::new(a.cos(), 0.0, -a.sin());
-    let m = wetdem::physics::sphere_mass(DENSITY, R);
-    let mut prm = params(wetdem::physics::collision_time(m, 100.0) / 50.0);
+    let m = wetdem::model::laws::sphere_mass(DENSITY, R);
+    let mut prm = params(wetdem::model::laws::collision_time(m, 100.0) / 50.0);
     prm.gravity = 9.81 * o;
     prm.friction = 0.3;
     prm.gamma_t = 0.5 * 2.0 * (2.0 / 7.0 * m * prm.kt).sqrt();
@@ -191,7 +197,8 @@ pub fn sliding_sphere() -> (Engine, u64, f64, DVec3) {
 /// dashpots at 30 steps per collision.
 pub fn colliding_cluster() -> Engine {
     let p = cluster(60, R, 2.0, 2, 11);
-    let mut prm = params(wetdem::physics::collision_time(0.5 * wetdem::physics::sphere_mass(DENSITY, R), 100.0) / 30.0);
+    let mut prm =
+        params(wetdem::model::laws::collision_time(0.5 * wetdem::model::laws::sphere_mass(DENSITY, R), 100.0) / 30.0);
     prm.viscous = Viscous::Exponential;
     engine(p, prm, None)
 }

@@ -1,9 +1,9 @@
 //! Bed generation (docs/model.md 9): size classes of equal total volume, the drum size from
 //! the fill, a deterministic pour without overlaps, and the choice of wet particles.
 
-use crate::drum::Drum;
-use crate::neighbor::{CellGrid, SearchInput};
-use crate::physics;
+use crate::engine::cpu::neighbor::{CellGrid, SearchInput};
+use crate::model::drum::Drum;
+use crate::model::laws;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -39,7 +39,7 @@ pub fn class_counts(count: usize, diameters: &[f64]) -> Vec<usize> {
 
 /// Solid volume (m^3) of the bed.
 pub fn solid_volume(diameters: &[f64], counts: &[usize]) -> f64 {
-    diameters.iter().zip(counts).map(|(d, &n)| n as f64 * physics::sphere_volume(0.5 * d)).sum()
+    diameters.iter().zip(counts).map(|(d, &n)| n as f64 * laws::sphere_volume(0.5 * d)).sum()
 }
 
 /// docs/model.md 9 choice: bed volume = solid volume / 0.6.
@@ -196,7 +196,7 @@ pub fn wetting_bonds(pos: &[DVec3], radius: &[f64], liquid: &[f64], members: &[u
     if members.len() < 2 || lmax <= 0.0 {
         return Vec::new();
     }
-    let input = SearchInput { pos: &p, radius: &r, skin: physics::rupture_distance(theta, 2.0 * lmax) };
+    let input = SearchInput { pos: &p, radius: &r, skin: laws::rupture_distance(theta, 2.0 * lmax) };
     let grid = CellGrid::new(&input);
     let gap = |a: usize, b: usize| (p[b] - p[a]).length() - r[a] - r[b];
     let mut pairs: Vec<(usize, usize)> = Vec::new();
@@ -205,7 +205,7 @@ pub fn wetting_bonds(pos: &[DVec3], radius: &[f64], liquid: &[f64], members: &[u
         row.clear();
         grid.row(&input, a, &mut row);
         for &b in &row {
-            if gap(a, b as usize) <= physics::rupture_distance(theta, l[a] + l[b as usize]) {
+            if gap(a, b as usize) <= laws::rupture_distance(theta, l[a] + l[b as usize]) {
                 pairs.push((a, b as usize));
             }
         }
@@ -217,7 +217,7 @@ pub fn wetting_bonds(pos: &[DVec3], radius: &[f64], liquid: &[f64], members: &[u
             nb[b] += 1;
         }
         let holds = |&&(a, b): &&(usize, usize)| {
-            gap(a, b) <= physics::rupture_distance(theta, physics::bond_volume(l[a], nb[a], l[b], nb[b]))
+            gap(a, b) <= laws::rupture_distance(theta, laws::bond_volume(l[a], nb[a], l[b], nb[b]))
         };
         let kept: Vec<(usize, usize)> = pairs.iter().filter(holds).copied().collect();
         if kept.len() == pairs.len() {
@@ -239,7 +239,7 @@ pub fn wetting_bonds(pos: &[DVec3], radius: &[f64], liquid: &[f64], members: &[u
 /// The largest gap (m) at which a pair could hold a bridge at wetting: the rupture
 /// distance of a bridge of both ends' whole liquid.
 pub fn max_reach(theta: f64, liquid_i: f64, liquid_j: f64) -> f64 {
-    physics::rupture_distance(theta, liquid_i + liquid_j)
+    laws::rupture_distance(theta, liquid_i + liquid_j)
 }
 
 /// What `choose_wet` needs of the liquid: each particle's liquid if it were wet (m^3)
@@ -296,7 +296,7 @@ pub fn choose_wet(
     };
     let seed_set = grow_seed(&idx, granule, &within, |members| {
         let bonds = wetting_bonds(pos, radius, liquid, members, theta);
-        let labels = crate::granule::label_components(n, &bonds);
+        let labels = crate::experiment::granule::label_components(n, &bonds);
         let root = labels[members[0] as usize];
         members.iter().copied().filter(|&m| m == members[0] || (root >= 0 && labels[m as usize] == root)).collect()
     });
@@ -419,13 +419,13 @@ mod tests {
         let mut pos: Vec<DVec3> = (0..12).map(|k| DVec3::new(2.0 * r * (k as f64 - 5.5), 0.0, 0.0)).collect();
         pos.push(DVec3::new(0.0, 0.0, 20.0 * r));
         let radius = vec![r; pos.len()];
-        let liquid: Vec<f64> = radius.iter().map(|&x| 0.09 * physics::sphere_volume(x)).collect();
+        let liquid: Vec<f64> = radius.iter().map(|&x| 0.09 * laws::sphere_volume(x)).collect();
         let wetting = Wetting { liquid: &liquid, theta: std::f64::consts::FRAC_PI_6 };
         let (seed, free, _) = choose_wet(&pos, &radius, 5, 3, 1, &wetting);
         assert_eq!(seed.len(), 5);
         assert!(!seed.contains(&12), "the particle in flight joined the seed: {seed:?}");
         let bonds = wetting_bonds(&pos, &radius, &liquid, &seed, wetting.theta);
-        let labels = crate::granule::label_components(pos.len(), &bonds);
+        let labels = crate::experiment::granule::label_components(pos.len(), &bonds);
         assert!(seed.iter().all(|&i| labels[i as usize] == labels[seed[0] as usize] && labels[i as usize] >= 0));
         for &f in &free {
             assert!(seed.iter().all(|&s| (pos[f as usize] - pos[s as usize]).length() - 2.0 * r

@@ -6,11 +6,11 @@
 //! ParaView the simulated times (written here: a few lines of XML that vtkio does not
 //! cover).
 
-use crate::cpu::Engine;
-use crate::drum::Drum;
-use crate::neighbor::{CellGrid, SearchInput};
-use crate::output;
-use crate::physics;
+use crate::engine::cpu::neighbor::{CellGrid, SearchInput};
+use crate::engine::cpu::Engine;
+use crate::experiment::output;
+use crate::model::drum::Drum;
+use crate::model::laws;
 use std::path::Path;
 use vtkio::model::{Attribute, Attributes, ByteOrder, DataSet, IOBuffer, PolyDataPiece, Version, VertexNumbers, Vtk};
 use vtkio::xml::Compressor;
@@ -142,16 +142,16 @@ pub fn bridges(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
     for &(a, b) in f.bonds {
         let (i, j) = (idx[a as usize], idx[b as usize]);
         let (ri, rj) = (e.p.radius[i], e.p.radius[j]);
-        let vb = physics::bond_volume(e.liquid[i], nb[i], e.liquid[j], nb[j]);
+        let vb = laws::bond_volume(e.liquid[i], nb[i], e.liquid[j], nb[j]);
         let delta = (e.p.pos[j] - e.p.pos[i]).length() - ri - rj;
-        let pr = physics::pair_radii(ri, rj);
-        let lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-        let d_rupt = physics::rupture_distance(prm.theta, vb);
+        let pr = laws::pair_radii(ri, rj);
+        let lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+        let d_rupt = laws::rupture_distance(prm.theta, vb);
         points.extend(e.p.pos[i].as_vec3().to_array());
         points.extend(e.p.pos[j].as_vec3().to_array());
         volume.push(vb);
         gap.push(delta);
-        force.push(-physics::capillary_force(prm.kappa, pr.rg, delta, lambda, d_rupt));
+        force.push(-laws::capillary_force(prm.kappa, pr.rg, delta, lambda, d_rupt));
     }
     let lines = cells((0..f.bonds.len() as u64).map(|k| vec![2 * k, 2 * k + 1]));
     let mut data = Attributes::new();

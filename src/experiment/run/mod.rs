@@ -11,7 +11,7 @@ mod setup;
 pub use execute::execute;
 pub use setup::*;
 
-use crate::scene::SceneError;
+use crate::experiment::scene::SceneError;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;

@@ -9,15 +9,15 @@ use super::{
     default_out_dir, f32_resolution_note, log, setup, startup_report, wet_bed, BackendChoice, BedPlan, RunError,
     RunOptions, RunReport, Setup, Status,
 };
-use crate::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
-use crate::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
+use crate::engine::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
+use crate::engine::gpu::engine::GpuOptions;
+use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::{Simulation, Stop};
-use crate::gpu::engine::GpuOptions;
-use crate::gpu::{AdapterChoice, GpuContext};
-use crate::granule::{label_components, GranuleTracker};
-use crate::output::{self, GranuleLog};
-use crate::scene::{GpuPrecision, Scene, Source};
-use crate::stability::Margins;
+use crate::experiment::granule::{label_components, GranuleTracker};
+use crate::experiment::output::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
+use crate::experiment::output::{self, GranuleLog};
+use crate::experiment::scene::{GpuPrecision, Scene, Source};
+use crate::model::stability::Margins;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
@@ -435,8 +435,8 @@ impl Runner<'_> {
         let bonds = self.bonds();
         let e = &*self.sim.cpu;
         let en = e.energy_without_springs();
-        let contacts: i32 = crate::vtk::contact_counts(e).iter().sum::<i32>() / 2;
-        let (bridges, films) = crate::cpu::liquid_split(e, &bonds);
+        let contacts: i32 = crate::experiment::output::vtk::contact_counts(e).iter().sum::<i32>() / 2;
+        let (bridges, films) = crate::engine::cpu::liquid_split(e, &bonds);
         let total = self.book.liquid_total;
         let drift = if total > 0.0 { (bridges + films - total).abs() / total } else { 0.0 };
         let last = self.book.glog.as_ref().and_then(|g| g.rows.last()).map(|r| r.3);
@@ -512,9 +512,9 @@ impl Runner<'_> {
             .map_err(|err| self.io_err(err))?;
         if self.vtk {
             let granule = self.book.tracker.as_ref().map(|t| t.choose(&labels));
-            let frame = crate::vtk::Frame { bonds: &bonds, labels: &labels, granule };
+            let frame = crate::experiment::output::vtk::Frame { bonds: &bonds, labels: &labels, granule };
             let (t0, dt) = (self.book.t0, self.dt);
-            crate::vtk::write_frame(&self.dir, e, &frame, done, |s| t0 + s as f64 * dt)
+            crate::experiment::output::vtk::write_frame(&self.dir, e, &frame, done, |s| t0 + s as f64 * dt)
                 .map_err(|m| RunError::Other(format!("error: {m}")))?;
         }
         Ok(())
@@ -642,7 +642,7 @@ impl Runner<'_> {
         let text = to_json(&summary);
         output::write_atomic(&self.dir.join("summary.json"), text.as_bytes()).map_err(io_err)?;
         if let Some(g) = &book.glog {
-            crate::study::plot::granule_png(&g.rows, &self.dir.join("granule.png"))
+            crate::experiment::study::plot::granule_png(&g.rows, &self.dir.join("granule.png"))
                 .map_err(|m| RunError::Other(format!("error: plotting granule.png: {m}")))?;
         }
         let shares = phase_percent(&e.timings);
@@ -744,5 +744,5 @@ struct UnstableSummary<'a> {
     #[serde(flatten)]
     engine: EngineLabel,
     exit: &'static str,
-    unstable: &'a crate::cpu::Instability,
+    unstable: &'a crate::engine::cpu::Instability,
 }

@@ -5,8 +5,8 @@
 //! over the horizon when the late-time kinetic energy and the final bond count differ
 //! from the reference's by no more than three times the chaos spread or the floors below.
 
-use crate::bench::Prepared;
-use crate::physics::Viscous;
+use crate::model::laws::Viscous;
+use crate::tools::bench::Prepared;
 use std::fmt::Write as _;
 
 /// Relative floors of the accuracy verdict: the chaos spread of short traces can be

@@ -2,13 +2,13 @@
 //! plan and the stability checks (`setup`); the start-up report; wetting the settled
 //! bed (docs/model.md 9).
 
-use crate::bed;
-use crate::cpu::{Engine, Params, Particles};
-use crate::drum::Drum;
-use crate::output;
-use crate::physics;
-use crate::scene::{Dt, Scene, SceneError, Source};
-use crate::stability::{self, Margins, StabilityInput};
+use crate::engine::cpu::{Engine, Params, Particles};
+use crate::experiment::bed;
+use crate::experiment::output;
+use crate::experiment::scene::{Dt, Scene, SceneError, Source};
+use crate::model::drum::Drum;
+use crate::model::laws;
+use crate::model::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
@@ -269,7 +269,7 @@ pub fn f32_resolution_note(e: &Engine) -> Option<String> {
 pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
     let wetted = (plan.granule > 0).then(|| {
         let w = e.liquid_content;
-        let liquid: Vec<f64> = e.p.radius.iter().map(|&r| w * physics::sphere_volume(r)).collect();
+        let liquid: Vec<f64> = e.p.radius.iter().map(|&r| w * laws::sphere_volume(r)).collect();
         let wetting = bed::Wetting { liquid: &liquid, theta: e.params.theta };
         let (seed, free, point) =
             bed::choose_wet(&e.p.pos, &e.p.radius, plan.granule, plan.free_wet, plan.seed, &wetting);
@@ -295,7 +295,7 @@ pub fn default_out_dir(scene_name: &str) -> PathBuf {
 /// The particles of a `[cluster]`: placed at random in a ball, the wet ones a random
 /// subset, velocities uniform per component with the given root-mean-square speed and
 /// no net momentum.
-fn cluster_particles(c: &crate::scene::ClusterSpec, particles: &mut Particles) -> Result<(), String> {
+fn cluster_particles(c: &crate::experiment::scene::ClusterSpec, particles: &mut Particles) -> Result<(), String> {
     use rand::{seq::SliceRandom, Rng, SeedableRng};
     let dia = bed::class_diameters(c.d_min, c.size_ratio, c.classes);
     let counts = bed::class_counts(c.count, &dia);

@@ -3,9 +3,9 @@
 //! after `sync`, the state), and reports why a run of steps stopped with one neutral
 //! `Stop`. The run and the bench drive it and never branch on the backend.
 
-use crate::cpu::{Engine, Instability};
-use crate::gpu::engine::{GpuEngine, GpuOptions};
-use crate::gpu::{GpuContext, GpuError};
+use crate::engine::cpu::{Engine, Instability};
+use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
+use crate::engine::gpu::{GpuContext, GpuError};
 
 /// Why a run of steps stopped, on either engine.
 #[derive(Debug, Clone)]
@@ -91,3 +91,6 @@ impl<'a> Simulation<'a> {
         self.gpu.map(|g| g.ctx)
     }
 }
+
+pub mod cpu;
+pub mod gpu;

@@ -6,9 +6,9 @@
 //! block per submission, particle states only when asked.
 
 use super::{GpuContext, GpuError};
-use crate::cpu::{Engine, Instability};
-use crate::drum::Drum;
+use crate::engine::cpu::{Engine, Instability};
 use crate::engine::Stop;
+use crate::model::drum::Drum;
 use bytemuck::Pod;
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -17,15 +17,15 @@ use wgpu::util::DeviceExt;
 /// The step kernels in f32: the prelude that makes `real` f32, the laws' library, the
 /// phases (static text, no templating).
 pub const STEP_SOURCE_F32: &str = concat!(
-    include_str!("../../shaders/real_f32.wgsl"),
-    include_str!("../../shaders/laws.wgsl"),
-    include_str!("../../shaders/step.wgsl")
+    include_str!("../../../shaders/real_f32.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/step.wgsl")
 );
 /// The same kernels in f64 (adapters with SHADER_F64).
 pub const STEP_SOURCE_F64: &str = concat!(
-    include_str!("../../shaders/real_f64.wgsl"),
-    include_str!("../../shaders/laws.wgsl"),
-    include_str!("../../shaders/step.wgsl")
+    include_str!("../../../shaders/real_f64.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/step.wgsl")
 );
 
 /// Most steps recorded in one submission.
@@ -529,7 +529,7 @@ impl GpuEngine {
             ("K", k as f64),
             ("WG", wg as f64),
             ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
-            ("EXPONENTIAL", (prm.viscous == crate::physics::Viscous::Exponential) as u32 as f64),
+            ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
             ("REORDER_EVERY", e.reorder_every.min(u32::MAX as u64) as f64),
         ];
         let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {

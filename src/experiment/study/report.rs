@@ -9,8 +9,8 @@ use super::fit;
 use super::plan::{value_text, RunSpec, Study};
 use super::plot;
 use super::{run_state, RunState};
-use crate::output;
-use crate::run::RunError;
+use crate::experiment::output;
+use crate::experiment::run::RunError;
 use std::fmt::Write as _;
 use std::path::Path;
 

@@ -3,8 +3,8 @@
 //! (`granules.csv`). Both are kept in memory and written whole; a resumed run reads its
 //! own file back and drops the rows past its checkpoint, so the file continues exactly.
 
-use crate::cpu::{liquid_split, Engine};
-use crate::output;
+use crate::engine::cpu::{liquid_split, Engine};
+use crate::experiment::output;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;

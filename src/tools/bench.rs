@@ -7,17 +7,17 @@
 //! copies of it started from positions nudged by 1e-9 `d_min` give the chaos floor: an
 //! error below the floor cannot be told apart from the bed's own sensitivity.
 
-use crate::cpu::{Engine, Params, Particles};
-use crate::drum::Drum;
+use crate::engine::cpu::{Engine, Params, Particles};
+use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
+use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::{Simulation, Stop};
-use crate::gpu::engine::{GpuEngine, GpuOptions};
-use crate::gpu::{AdapterChoice, GpuContext};
-use crate::granule::{label_components, GranuleTracker};
-use crate::output;
-use crate::physics::{self, Viscous};
-use crate::run::{setup, wet_bed, RunError};
-use crate::scene::{load_scene_or_preset, Scene};
-use crate::stability::{self, StabilityInput};
+use crate::experiment::granule::{label_components, GranuleTracker};
+use crate::experiment::output;
+use crate::experiment::run::{setup, wet_bed, RunError};
+use crate::experiment::scene::{load_scene_or_preset, Scene};
+use crate::model::drum::Drum;
+use crate::model::laws::{self, Viscous};
+use crate::model::stability::{self, StabilityInput};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use std::fmt::Write as _;
@@ -445,7 +445,7 @@ pub fn restitution_error(pr: &Prepared, v: &Variant) -> Option<f64> {
     let s = &pr.scene;
     let m = &s.material;
     let r = 0.5 * pr.d_min;
-    let mass = physics::sphere_mass(m.density, r);
+    let mass = laws::sphere_mass(m.density, r);
     let meff = 0.5 * mass;
     let w0 = (m.kn / meff).sqrt();
     let zeta = m.gamma_n / (2.0 * (m.kn * meff).sqrt());

@@ -14,7 +14,7 @@ type Curve = Vec<(f64, f64, f64, f64)>;
 /// What a sample contributes to a series.
 type Field = fn(&Sample) -> f64;
 /// A count of a run's granule sample.
-type Count = fn(&crate::granule::GranuleSample) -> usize;
+type Count = fn(&crate::experiment::granule::GranuleSample) -> usize;
 
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -122,7 +122,7 @@ pub fn fig5(groups: &[Group], xlabel: &str, path: &Path) -> Res {
 }
 
 /// `granule.png` of one run: N_g, N_g+ and N_g- against the measured rotations.
-pub fn granule_png(rows: &[(u64, f64, f64, crate::granule::GranuleSample)], path: &Path) -> Res {
+pub fn granule_png(rows: &[(u64, f64, f64, crate::experiment::granule::GranuleSample)], path: &Path) -> Res {
     let xmax = rows.iter().map(|r| r.2).fold(0.1, f64::max);
     let ymax = rows.iter().flat_map(|r| [r.3.n_g, r.3.accreted, r.3.eroded]).max().unwrap_or(1) as f64 * 1.1 + 1.0;
     draw(path, |tmp| {

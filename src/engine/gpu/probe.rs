@@ -7,15 +7,15 @@ use wgpu::util::DeviceExt;
 
 /// The f32 prelude, the laws' library and the probe kernel (static text: no templating).
 pub const PROBE_SOURCE_F32: &str = concat!(
-    include_str!("../../shaders/real_f32.wgsl"),
-    include_str!("../../shaders/laws.wgsl"),
-    include_str!("../../shaders/laws_probe.wgsl")
+    include_str!("../../../shaders/real_f32.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/laws_probe.wgsl")
 );
 /// The same in f64.
 pub const PROBE_SOURCE_F64: &str = concat!(
-    include_str!("../../shaders/real_f64.wgsl"),
-    include_str!("../../shaders/laws.wgsl"),
-    include_str!("../../shaders/laws_probe.wgsl")
+    include_str!("../../../shaders/real_f64.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/laws_probe.wgsl")
 );
 
 /// One set of inputs; layout of `Case` in laws_probe.wgsl (in the kernels' precision on

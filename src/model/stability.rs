@@ -8,8 +8,8 @@
 //! is the minimum over the pairs of the smallest and largest wet radius (for one size
 //! it is exactly docs/model.md's `2 m_eff,min / c_lub,max`).
 
-use crate::physics::{self, Viscous};
-use crate::scene::{Liquid, Material};
+use crate::experiment::scene::{Liquid, Material};
+use crate::model::laws::{self, Viscous};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]
@@ -64,7 +64,7 @@ pub const INDEX_LIMIT: f64 = 3.5;
 pub const NORMAL_INDEX_LIMIT: f64 = 3.0;
 
 pub fn oscillator_index(k: f64, c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
-    let c = physics::effective_damping(c, m, dt, viscous);
+    let c = laws::effective_damping(c, m, dt, viscous);
     (k / m) * dt * dt + 2.0 * c * dt / m
 }
 
@@ -124,17 +124,17 @@ fn min_max(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 /// The smallest collision time of the scene (s): the two smallest particles.
 pub fn smallest_collision_time(s: &StabilityInput) -> f64 {
     let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
-    let m = physics::sphere_mass(s.density, rmin);
+    let m = laws::sphere_mass(s.density, rmin);
     if s.radius.len() >= 2 {
-        physics::collision_time(0.5 * m, s.kn)
+        laws::collision_time(0.5 * m, s.kn)
     } else {
-        physics::collision_time(m, s.kn)
+        laws::collision_time(m, s.kn)
     }
 }
 
 pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
-    let m_min = physics::sphere_mass(s.density, rmin);
+    let m_min = laws::sphere_mass(s.density, rmin);
     let meff_min = if s.radius.len() >= 2 { 0.5 * m_min } else { m_min };
     let spring_limit = 2.0 * (meff_min / s.kn).sqrt();
     let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
@@ -143,9 +143,8 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let wet_limit = |extra: f64| match wet_radii {
         Some((a, b)) if n_wet >= 2 && s.viscosity > 0.0 => {
             let lim = |ri: f64, rj: f64| {
-                let meff =
-                    physics::effective_mass(physics::sphere_mass(s.density, ri), physics::sphere_mass(s.density, rj));
-                2.0 * meff / (extra + physics::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0))
+                let meff = laws::effective_mass(laws::sphere_mass(s.density, ri), laws::sphere_mass(s.density, rj));
+                2.0 * meff / (extra + laws::lubrication_coefficient((ri * rj).sqrt(), s.viscosity, 0.0, s.delta0))
             };
             Some(lim(a, a).min(lim(a, b)).min(lim(b, b)))
         }
@@ -153,8 +152,8 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     };
     let lubrication_limit = wet_limit(0.0);
     let wet_contact_limit = wet_limit(s.gamma_n).filter(|_| s.gamma_n > 0.0);
-    let collision_time = physics::collision_time(meff_min, s.kn);
-    let wall_collision_time = s.has_drum.then(|| physics::collision_time(m_min, s.kn));
+    let collision_time = laws::collision_time(meff_min, s.kn);
+    let wall_collision_time = s.has_drum.then(|| laws::collision_time(m_min, s.kn));
     let steps_per_collision = collision_time / dt;
     let steps_per_wall_collision = wall_collision_time.map(|t| t / dt);
     let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);

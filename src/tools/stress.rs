@@ -8,13 +8,13 @@
 //! (exit 3), never NaN with exit 0. A soak runs a small wet drum for many steps and
 //! watches the liquid, the energy and the memory.
 
-use crate::bench::{prepare_overridden, Prepared};
-use crate::cpu::Engine;
-use crate::output;
-use crate::physics::Viscous;
-use crate::run::{execute, BackendChoice, RunError, RunOptions};
-use crate::scene::{parse_scene, Dt};
-use crate::stability;
+use crate::engine::cpu::Engine;
+use crate::experiment::output;
+use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions};
+use crate::experiment::scene::{parse_scene, Dt};
+use crate::model::laws::Viscous;
+use crate::model::stability;
+use crate::tools::bench::{prepare_overridden, Prepared};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -267,7 +267,7 @@ pub fn soak(pr: &Prepared, steps: u64, samples: u64, threads: usize) -> Result<V
         e.run(k).map_err(|i| i.to_string())?;
         done += k;
         let bonds = e.bonds();
-        let held = crate::cpu::liquid_in_bonds_and_films(&e, &bonds);
+        let held = crate::engine::cpu::liquid_in_bonds_and_films(&e, &bonds);
         out.push(SoakSample {
             step: done,
             liquid_drift: if total > 0.0 { (held - total).abs() / total } else { 0.0 },
@@ -617,7 +617,7 @@ fn horizon_part(opts: &StressOptions) -> Result<String, RunError> {
         let mut pr = prepare_overridden(Path::new(file), &sets, opts.threads)?;
         pr.name = name.into();
         eprintln!("stress: long horizon of {name} prepared in {:.1} s", pr.prepare_seconds);
-        rows.extend(crate::horizon::long_horizon(&pr, Viscous::Exponential, &ns, tcols, opts.threads));
+        rows.extend(crate::tools::horizon::long_horizon(&pr, Viscous::Exponential, &ns, tcols, opts.threads));
     }
     let mut csv = String::from("scene,steps_per_collision,sample,kinetic,bonds\n");
     for r in &rows {
@@ -629,6 +629,6 @@ fn horizon_part(opts: &StressOptions) -> Result<String, RunError> {
         .map_err(|e| RunError::Other(format!("writing horizon.csv: {e}")))?;
     Ok(format!(
         "\n## Long horizon: {tcols} t_col of each wet bed against t_col/50 (exponential dashpots)\n\n{}",
-        crate::horizon::horizon_table(&rows, tcols)
+        crate::tools::horizon::horizon_table(&rows, tcols)
     ))
 }

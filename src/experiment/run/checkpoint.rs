@@ -11,9 +11,9 @@
 //! postcard (serde): the version is read first so that a checkpoint of another layout is
 //! refused with a message rather than misread.
 
-use crate::cpu::EngineState;
-use crate::granule::GranuleTracker;
-use crate::output::{self, GranuleLog};
+use crate::engine::cpu::EngineState;
+use crate::experiment::granule::GranuleTracker;
+use crate::experiment::output::{self, GranuleLog};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -12,11 +12,14 @@
 //! `drift | rebuild? | bonds | counts | pairs | gather` (the bond phases only with wet
 //! particles; gather to the next drift needs none, as both touch only own particles).
 
-use crate::drum::{Drum, DrumPose, WallContact};
-use crate::neighbor::{CellGrid, NeighborList, SearchInput};
-use crate::physics::{self, Viscous};
-use crate::scene::{Liquid, Material};
-use crate::team::{balanced_bounds, Raw, SpinBarrier};
+pub mod neighbor;
+pub mod team;
+
+use crate::engine::cpu::neighbor::{CellGrid, NeighborList, SearchInput};
+use crate::engine::cpu::team::{balanced_bounds, Raw, SpinBarrier};
+use crate::experiment::scene::{Liquid, Material};
+use crate::model::drum::{Drum, DrumPose, WallContact};
+use crate::model::laws::{self, Viscous};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -57,7 +60,7 @@ impl Params {
             gamma_t: m.gamma_t,
             friction: m.friction,
             clamp_normal: m.clamp_normal,
-            kappa: physics::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
+            kappa: laws::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
             theta: l.contact_angle_deg.to_radians(),
             viscosity: l.viscosity,
             delta0: l.asperity * d_min,
@@ -381,12 +384,12 @@ impl Engine {
     fn set_density(&mut self, density: f64) {
         let dt = self.params.dt;
         let v = self.params.viscous;
-        self.mass = self.p.radius.iter().map(|&r| physics::sphere_mass(density, r)).collect();
+        self.mass = self.p.radius.iter().map(|&r| laws::sphere_mass(density, r)).collect();
         self.inv_mass = self.mass.iter().map(|m| 1.0 / m).collect();
         self.inv_inertia = self.mass.iter().zip(&self.p.radius).map(|(m, r)| 1.0 / (0.4 * m * r * r)).collect();
-        self.wall_gn = self.mass.iter().map(|&m| physics::effective_damping(self.params.gamma_n, m, dt, v)).collect();
+        self.wall_gn = self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_n, m, dt, v)).collect();
         self.wall_gt =
-            self.mass.iter().map(|&m| physics::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v)).collect();
+            self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v)).collect();
         self.pair_table = PairTable::new(self);
         self.refresh_wet();
     }
@@ -394,11 +397,11 @@ impl Engine {
     /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6).
     fn pair_constants(&self, i: usize, j: usize) -> (f64, f64, f64) {
         let prm = &self.params;
-        let meff = physics::effective_mass(self.mass[i], self.mass[j]);
+        let meff = laws::effective_mass(self.mass[i], self.mass[j]);
         (
             meff,
-            physics::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
-            physics::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
+            laws::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
+            laws::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
         )
     }
 
@@ -410,7 +413,7 @@ impl Engine {
             .radius
             .iter()
             .zip(&self.p.wet)
-            .map(|(&r, &wet)| if wet { w * physics::sphere_volume(r) } else { 0.0 })
+            .map(|(&r, &wet)| if wet { w * laws::sphere_volume(r) } else { 0.0 })
             .collect();
         self.any_wet = self.p.wet.iter().filter(|&&w| w).count() >= 2;
         self.rebuild_serial();
@@ -447,7 +450,7 @@ impl Engine {
             return Vec::new();
         }
         let wet: Vec<u32> = (0..self.len() as u32).filter(|&i| self.p.wet[i as usize]).collect();
-        crate::bed::wetting_bonds(&self.p.pos, &self.p.radius, &self.liquid, &wet, self.params.theta)
+        crate::experiment::bed::wetting_bonds(&self.p.pos, &self.p.radius, &self.liquid, &wet, self.params.theta)
     }
 
     /// Add `pairs` (i < j) to the current list as bonds; the list is the same build grown
@@ -625,7 +628,7 @@ impl Engine {
                 let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
 
                 if wetpair {
-                    slot.rg = physics::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+                    slot.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
                 }
                 let m = map[s];
                 if m != u32::MAX {
@@ -863,12 +866,12 @@ impl Engine {
                 let s = &mut slots[k - base];
                 let o = &mut outs[k - base];
                 *fl &= !OUT_ZERO;
-                let kin = physics::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
+                let kin = laws::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
                 let mut f_normal = 0.0;
                 let mut ft = DVec3::ZERO;
                 let mut c_lub_eff = 0.0;
                 let c_lub = if bonded && prm.viscosity > 0.0 {
-                    physics::lubrication_coefficient(s.rg, prm.viscosity, kin.delta, prm.delta0)
+                    laws::lubrication_coefficient(s.rg, prm.viscosity, kin.delta, prm.delta0)
                 } else {
                     0.0
                 };
@@ -877,16 +880,15 @@ impl Engine {
                     // the exponential treatment applies to their sum (docs/model.md 6).
                     let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
                         let c = prm.gamma_n + c_lub;
-                        let ce = physics::effective_damping(c, s.meff, prm.dt, prm.viscous);
+                        let ce = laws::effective_damping(c, s.meff, prm.dt, prm.viscous);
                         c_lub_eff = ce * c_lub / c;
                         ce * prm.gamma_n / c
                     } else {
                         c_lub_eff = c_lub;
                         s.gn
                     };
-                    let fnc = physics::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
-                    let (f, xi) =
-                        physics::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
+                    let fnc = laws::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
+                    let (f, xi) = laws::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
                     ft = f;
                     s.xi = xi;
                     *fl |= CONTACT;
@@ -895,18 +897,18 @@ impl Engine {
                     *fl &= !CONTACT;
                     s.xi = DVec3::ZERO;
                     if c_lub > 0.0 {
-                        c_lub_eff = physics::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
+                        c_lub_eff = laws::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
                     }
                 }
                 if bonded {
-                    let vb = physics::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+                    let vb = laws::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
                     if vb != s.vb || s.d_rupt == 0.0 {
-                        let pr = physics::pair_radii(rad_i, radius[j]);
+                        let pr = laws::pair_radii(rad_i, radius[j]);
                         s.vb = vb;
-                        s.d_rupt = physics::rupture_distance(prm.theta, vb);
-                        s.lambda = physics::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                        s.d_rupt = laws::rupture_distance(prm.theta, vb);
+                        s.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
                     }
-                    f_normal += physics::capillary_force(prm.kappa, s.rg, kin.delta, s.lambda, s.d_rupt);
+                    f_normal += laws::capillary_force(prm.kappa, s.rg, kin.delta, s.lambda, s.d_rupt);
                     f_normal += c_lub_eff * kin.vn;
                 }
                 o.f = -f_normal * kin.n + ft;
@@ -1200,7 +1202,7 @@ pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
         nb[b as usize] += 1;
     }
     let l = |id: u32| e.liquid[idx[id as usize]];
-    let bridges = bonds.iter().map(|&(a, b)| physics::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
+    let bridges = bonds.iter().map(|&(a, b)| laws::bond_volume(l(a), nb[a as usize], l(b), nb[b as usize])).sum();
     let films = (0..e.len() as u32).filter(|&id| nb[id as usize] == 0).map(l).sum();
     (bridges, films)
 }
@@ -1380,9 +1382,9 @@ fn wall_forces(
         let u = (v + w.cross(lever)) - d.wall_velocity(r + lever);
         let vn = u.dot(wc.n);
         let ut = u - vn * wc.n;
-        let fnc = physics::normal_contact_force(prm.kn, gn, wc.delta, vn, prm.clamp_normal);
+        let fnc = laws::normal_contact_force(prm.kn, gn, wc.delta, vn, prm.clamp_normal);
         let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wc.wall).map(|q| hist.xi[q]).unwrap_or(DVec3::ZERO);
-        let (ft, xi) = physics::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
+        let (ft, xi) = laws::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
         let q = next.n as usize;
         next.wall[q] = wc.wall;
         next.xi[q] = xi;

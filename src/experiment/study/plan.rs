@@ -2,8 +2,8 @@
 //! values times the replicas, each an ordinary scene (the base with `--set`-style
 //! overrides), validated before anything runs.
 
-use crate::presets;
-use crate::scene::{parse_scene, SceneError};
+use crate::experiment::presets;
+use crate::experiment::scene::{parse_scene, SceneError};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 

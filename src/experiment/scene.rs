@@ -2,7 +2,7 @@
 //! the key, its line and what would be valid. `--set key.path=value` overrides apply to
 //! the parsed tree before it is typed, so they are checked exactly like the file.
 
-use crate::physics::Viscous;
+use crate::model::laws::Viscous;
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
@@ -580,7 +580,7 @@ pub fn load_scene(path: &Path, overrides: &[String]) -> Result<(Scene, Source), 
 /// presets from any directory.
 pub fn load_scene_or_preset(path: &Path, overrides: &[String]) -> Result<(Scene, Source), SceneError> {
     if !path.exists() {
-        if let Some(text) = crate::presets::preset(&path.to_string_lossy()) {
+        if let Some(text) = crate::experiment::presets::preset(&path.to_string_lossy()) {
             return parse_scene(&path.display().to_string(), text, overrides);
         }
     }
@@ -588,7 +588,7 @@ pub fn load_scene_or_preset(path: &Path, overrides: &[String]) -> Result<(Scene,
 }
 
 /// The built-in default scene (`configs/quick.toml`).
-pub const QUICK_SCENE: &str = include_str!("../configs/quick.toml");
+pub const QUICK_SCENE: &str = include_str!("../../configs/quick.toml");
 
 fn check(cond: bool, src: &Source, key: &str, msg: impl FnOnce() -> String) -> Result<(), SceneError> {
     if cond {

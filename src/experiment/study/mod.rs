@@ -11,8 +11,8 @@ pub mod report;
 
 pub use plan::{load_study, RunSpec, Study};
 
-use crate::run::{execute, BackendChoice, RunError, RunOptions, Status};
-use crate::scene::{load_scene, parse_scene};
+use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions, Status};
+use crate::experiment::scene::{load_scene, parse_scene};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -54,7 +54,7 @@ pub fn run_state(dir: &Path) -> RunState {
     match exit.as_deref() {
         Some("ok") => RunState::Finished,
         Some("unstable") => RunState::Unstable,
-        _ if dir.join(crate::run::checkpoint::FILE).is_file() => RunState::Interrupted,
+        _ if dir.join(crate::experiment::run::checkpoint::FILE).is_file() => RunState::Interrupted,
         _ => RunState::New,
     }
 }
@@ -134,7 +134,7 @@ impl Display {
 
 /// A folder of the study holds the run this study would run there: a changed study file
 /// (another value, another base) must not pass off an old run as its own.
-fn check_same_scene(dir: &Path, scene: &crate::scene::Scene) -> Result<(), RunError> {
+fn check_same_scene(dir: &Path, scene: &crate::experiment::scene::Scene) -> Result<(), RunError> {
     let there = load_scene(&dir.join("scene.toml"), &[])?.0;
     let (a, b) = (toml::to_string(&there), toml::to_string(scene));
     if a.is_err() || a != b {

@@ -2,8 +2,11 @@
 //! written whole through a temporary file and a rename, so a reader never sees half a
 //! file and a crash never leaves one.
 
-use crate::cpu::Engine;
-use crate::granule::GranuleSample;
+pub mod analytics;
+pub mod vtk;
+
+use crate::engine::cpu::Engine;
+use crate::experiment::granule::GranuleSample;
 use std::fmt::Write as _;
 use std::io;
 use std::path::{Path, PathBuf};
