@@ -117,3 +117,91 @@ fn lubrication_coefficient(rg: real, viscosity: real, delta: real, delta0: real)
 fn bond_volume(li: real, ni: u32, lj: real, nj: u32) -> real {
     return li / real(ni) + lj / real(nj);
 }
+
+// ---- the laws combined (src/model/laws.rs: LawParams, PairConstants, Bridge, contact_force,
+// pair_force), held equal by the same probe ----
+
+struct LawParams {
+    kn: real,
+    kt: real,
+    gamma_n: real,
+    mu: real,
+    // 2 pi gamma_s cos(theta)
+    kappa: real,
+    viscosity: real,
+    delta0: real,
+    dt: real,
+    exponential: bool,
+    clamp_normal: bool,
+}
+
+struct PairConstants {
+    meff: real,
+    gn: real,
+    gt: real,
+    rg: real,
+}
+
+struct Bridge {
+    d_rupt: real,
+    lambda: real,
+}
+
+struct Contact {
+    fnc: real,
+    ft: vec3<real>,
+    xi: vec3<real>,
+}
+
+// docs/model.md 3 for one contact, between two particles or a particle and a wall.
+fn contact_force(law: LawParams, n: vec3<real>, delta: real, ut: vec3<real>, vn: real, gn: real, gt: real,
+                 xi: vec3<real>) -> Contact {
+    let fnc = normal_contact_force(law.kn, gn, delta, vn, law.clamp_normal);
+    let t = tangential_force(xi, ut, n, law.dt, law.kt, gt, law.mu, fnc);
+    return Contact(fnc, t.ft, t.xi);
+}
+
+struct PairForce {
+    f_normal: real,
+    ft: vec3<real>,
+    xi: vec3<real>,
+    contact: bool,
+}
+
+// docs/model.md 3-6 combined for a listed pair (`bonded`: it holds a bridge): the contact
+// while the spheres overlap; with a bridge the capillary force and the lubrication, whose
+// exponential saturation applies to its sum with the dashpot (section 6).
+fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: bool, bridge: Bridge,
+              xi: vec3<real>) -> PairForce {
+    var c_lub: real = 0.0;
+    if (bonded && law.viscosity > 0.0) {
+        c_lub = lubrication_coefficient(c.rg, law.viscosity, kin.delta, law.delta0);
+    }
+    var f_normal: real = 0.0;
+    var c_lub_eff: real = 0.0;
+    var out = PairForce(0.0, vec3<real>(0.0), vec3<real>(0.0), false);
+    if (kin.delta < 0.0) {
+        var gn = c.gn;
+        if (c_lub > 0.0 && law.exponential) {
+            let sum = law.gamma_n + c_lub;
+            let ce = effective_damping(sum, c.meff, law.dt, true);
+            c_lub_eff = ce * c_lub / sum;
+            gn = ce * law.gamma_n / sum;
+        } else {
+            c_lub_eff = c_lub;
+        }
+        let k = contact_force(law, kin.n, kin.delta, kin.ut, kin.vn, gn, c.gt, xi);
+        out.ft = k.ft;
+        out.xi = k.xi;
+        out.contact = true;
+        f_normal += k.fnc;
+    } else if (c_lub > 0.0) {
+        c_lub_eff = effective_damping(c_lub, c.meff, law.dt, law.exponential);
+    }
+    if (bonded) {
+        f_normal += capillary_force(law.kappa, c.rg, kin.delta, bridge.lambda, bridge.d_rupt);
+        f_normal += c_lub_eff * kin.vn;
+    }
+    out.f_normal = f_normal;
+    return out;
+}

@@ -12,6 +12,8 @@ struct Case {
     c: vec4<real>,
     // vb, lambda_c, viscosity, delta0
     d: vec4<real>,
+    // the combined law's switches (1 or 0): bonded, exponential, clamp_normal, unused
+    flags: vec4<real>,
 }
 
 struct Result {
@@ -21,6 +23,8 @@ struct Result {
     xi: vec4<real>,     // new spring, capillary force
     e: vec4<real>,      // effective damping (explicit, exponential), rupture distance, lambda
     f: vec4<real>,      // lubrication coefficient, bond volume (1 and 2 bonds), effective mass
+    g: vec4<real>,      // pair_force: tangential force, normal force
+    h: vec4<real>,      // pair_force: new spring, contact (1 or 0)
 }
 
 @group(0) @binding(0) var<storage, read> cases: array<Case>;
@@ -48,6 +52,7 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     let lambda = capillary_lambda(c.d.y, rmax / rmin, vb, rh);
     let fc = capillary_force(c.c.z, rg, kin.delta, lambda, d_rupt);
     let lub = lubrication_coefficient(rg, c.d.z, kin.delta, c.d.w);
+    let pf = pair_force_case(c, kin, meff, rg, Bridge(d_rupt, lambda));
     results[k] = Result(
         vec4<real>(kin.n, kin.delta),
         vec4<real>(kin.ut, kin.vn),
@@ -55,5 +60,56 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
         vec4<real>(t.xi, fc),
         vec4<real>(effective_damping(c.b.z, meff, c.c.y, false), gn, d_rupt, lambda),
         vec4<real>(lub, bond_volume(vb * 0.5, 1u, vb * 0.5, 1u), bond_volume(vb, 2u, vb, 2u), meff),
+        vec4<real>(pf.ft, pf.f_normal),
+        vec4<real>(pf.xi, select(real(0.0), real(1.0), pf.contact)),
     );
+}
+
+// The combined pair law on a case, its dashpots under the case's own treatment.
+fn pair_force_case(c: Case, kin: PairKinematics, meff: real, rg: real, bridge: Bridge) -> PairForce {
+    let exponential = c.flags.y != 0.0;
+    let law = LawParams(c.b.x, c.b.y, c.b.z, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, exponential, c.flags.z != 0.0);
+    let pc = PairConstants(meff, effective_damping(c.b.z, meff, c.c.y, exponential),
+                           effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, exponential), rg);
+    return pair_force(law, kin, pc, c.flags.x != 0.0, bridge, c.xi.xyz);
+}
+
+// ---- the drum's facet search (drum.wgsl) against `Drum::contacts` ----
+
+struct DrumCase {
+    // centre, radius
+    x: vec4<real>,
+    // apothem, half chord, half length, facet angle
+    shape: vec4<real>,
+    // the drum's phase, its cos and sin, unused
+    phase: vec4<real>,
+}
+
+struct DrumResult {
+    // the walls' indices (-1: none)
+    wall: vec4<real>,
+    // per wall: normal, gap
+    n: array<vec4<real>, 4>,
+}
+
+@group(0) @binding(2) var<storage, read> turn: array<vec2<real>>;
+@group(0) @binding(3) var<storage, read> drum_cases: array<DrumCase>;
+@group(0) @binding(4) var<storage, read_write> drum_results: array<DrumResult>;
+
+@compute @workgroup_size(64)
+fn probe_drum(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x;
+    if (k >= arrayLength(&drum_cases)) {
+        return;
+    }
+    let c = drum_cases[k];
+    let d = DrumShape(c.shape.x, c.shape.y, c.shape.z, c.shape.w);
+    let w = drum_contacts(d, c.x.xyz, c.x.w, c.phase.x, c.phase.yz);
+    var r: DrumResult;
+    r.wall = vec4<real>(-1.0);
+    for (var q = 0u; q < w.count; q++) {
+        r.wall[q] = real(w.wall[q]);
+        r.n[q] = vec4<real>(w.n[q], w.delta[q]);
+    }
+    drum_results[k] = r;
 }

@@ -101,8 +101,6 @@ const BOND: u32 = 0x80000000u;
 const JMASK: u32 = 0x3fffffffu;
 // A wall spring's w: the wall's index (facets, then the two end planes), or NO_WALL.
 const NO_WALL: real = -1.0;
-// Where the facets' own angles start in `turn`.
-const TURN_FACETS: u32 = 256u;
 
 fn n_particles() -> u32 {
     return P.dims.w;
@@ -510,62 +508,39 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     nbonds[i] = c;
 }
 
-// ---- forces: pairs (gathered), walls, gravity, second half kick ----
+// ---- forces: pairs (gathered), walls, gravity ----
 
-struct WallForce {
+// The laws' parameters from the uniform block (src/model/laws.rs LawParams).
+fn law_params() -> LawParams {
+    return LawParams(P.contact.x, P.contact.y, P.contact.z, P.liquid.x, P.liquid.y, P.liquid.w, P.misc.x,
+                     P.misc.z, EXPONENTIAL, CLAMP_NORMAL);
+}
+
+struct ForceTorque {
     f: vec3<real>,
+    // for pairs: sum of n x Ft (the torque is the radius times it); for walls the torque
     t: vec3<real>,
 }
 
-fn wall_contact(i: u32, wall: u32, n: vec3<real>, delta: real, x: vec3<real>, v: vec3<real>, w: vec3<real>,
-                radius: real, out_slot: u32) -> WallForce {
-    let lever = radius * n;
-    let cp = x + lever;
-    let omega = P.drum2.x;
-    let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
-    let u = (v + cross(w, lever)) - vw;
-    let vn = dot(u, n);
-    let ut = u - vn * n;
-    let pr = props[i];
-    let fnc = normal_contact_force(P.contact.x, pr.z, delta, vn, CLAMP_NORMAL);
-    // The spring of this wall from the previous step, if any.
-    var old = vec3<real>(0.0);
-    for (var q = 0u; q < 4u; q++) {
-        let h = wall_hist[i * 4u + q];
-        if (h.w == real(wall)) {
-            old = h.xyz;
-        }
-    }
-    let t = tangential_force(old, ut, n, P.misc.z, P.contact.y, pr.w, P.liquid.x, fnc);
-    wall_hist_next[out_slot] = vec4<real>(t.xi, real(wall));
-    return WallForce(-fnc * n + t.ft, cross(lever, t.ft));
-}
-
-var<private> wall_hist_next: array<vec4<real>, 4>;
-
-@compute @workgroup_size(WG)
-fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    let dt = P.misc.z;
+// Particle i's row of the list: the combined pair law (`pair_force`) for each listed
+// pair within reach, the springs, contact flags and bond volumes written back; summed in
+// the row's order (sorted by j), so the sum is the same at every launch.
+fn pair_sum(i: u32, law: LawParams) -> ForceTorque {
     let pi = pos[i];
     let vi = vel[i];
     let wi = omg[i];
     let mass = props[i].x;
-    var f = mass * P.gravity.xyz;
-    var tq = vec3<real>(0.0);
+    var out = ForceTorque(vec3<real>(0.0), vec3<real>(0.0));
     let base = row_base(i);
-    let kn = P.contact.x;
     for (var k = 0u; k < nbr_count[i]; k++) {
         var fl = nbr[base + k];
         let j = fl & JMASK;
         let pj = pos[j];
-        let bonded = (fl & BOND) != 0u;
+        let bonded = WET && (fl & BOND) != 0u;
         let dd = pj.xyz - pi.xyz;
         let rsum = pi.w + pj.w;
         if (dot(dd, dd) >= rsum * rsum && !bonded) {
+            // Apart and unbonded: the spring is deleted (docs/model.md 3).
             if ((fl & CONTACT) != 0u) {
                 nbr[base + k] = fl & ~CONTACT;
                 hist[base + k] = vec4<real>(0.0, 0.0, 0.0, hist[base + k].w);
@@ -574,130 +549,96 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         let kin = pair_kinematics(pi.xyz, pj.xyz, vi.xyz, vel[j].xyz, wi.xyz, omg[j].xyz, pi.w, pj.w);
         let meff = effective_mass(mass, props[j].x);
+        let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, EXPONENTIAL),
+                              effective_damping(P.contact.w, 2.0 / 7.0 * meff, law.dt, EXPONENTIAL), sqrt(pi.w * pj.w));
         var h = hist[base + k];
-        var f_normal: real = 0.0;
-        var ft = vec3<real>(0.0);
-        var c_lub: real = 0.0;
-        var c_lub_eff: real = 0.0;
-        let rg = sqrt(pi.w * pj.w);
-        if (WET && bonded && P.liquid.w > 0.0) {
-            c_lub = lubrication_coefficient(rg, P.liquid.w, kin.delta, P.misc.x);
-        }
-        if (kin.delta < 0.0) {
-            var gn: real;
-            if (c_lub > 0.0 && EXPONENTIAL) {
-                let c = P.contact.z + c_lub;
-                let ce = effective_damping(c, meff, dt, true);
-                c_lub_eff = ce * c_lub / c;
-                gn = ce * P.contact.z / c;
-            } else {
-                c_lub_eff = c_lub;
-                gn = effective_damping(P.contact.z, meff, dt, EXPONENTIAL);
-            }
-            let fnc = normal_contact_force(kn, gn, kin.delta, kin.vn, CLAMP_NORMAL);
-            let gt = effective_damping(P.contact.w, 2.0 / 7.0 * meff, dt, EXPONENTIAL);
-            let t = tangential_force(h.xyz, kin.ut, kin.n, dt, P.contact.y, gt, P.liquid.x, fnc);
-            ft = t.ft;
-            h = vec4<real>(t.xi, h.w);
-            fl |= CONTACT;
-            f_normal += fnc;
-        } else {
-            fl &= ~CONTACT;
-            h = vec4<real>(0.0, 0.0, 0.0, h.w);
-            if (c_lub > 0.0) {
-                c_lub_eff = effective_damping(c_lub, meff, dt, EXPONENTIAL);
-            }
-        }
-        if (WET && bonded) {
+        var bridge = Bridge(0.0, 1.0);
+        if (bonded) {
             let vb = bond_volume(props[i].y, nbonds[i], props[j].y, nbonds[j]);
             h.w = vb;
             let rmin = min(pi.w, pj.w);
             let rmax = max(pi.w, pj.w);
             let rh = 2.0 * rmin * rmax / (rmin + rmax);
-            let d_rupt = rupture_distance(P.liquid.z, vb);
-            let lambda = capillary_lambda(P.misc.y, rmax / rmin, vb, rh);
-            f_normal += capillary_force(P.liquid.y, rg, kin.delta, lambda, d_rupt);
-            f_normal += c_lub_eff * kin.vn;
+            bridge = Bridge(rupture_distance(P.liquid.z, vb), capillary_lambda(P.misc.y, rmax / rmin, vb, rh));
         }
-        hist[base + k] = h;
+        let pf = pair_force(law, kin, c, bonded, bridge, h.xyz);
+        fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
+        hist[base + k] = vec4<real>(pf.xi, h.w);
         nbr[base + k] = fl;
-        f += -f_normal * kin.n + ft;
-        tq += cross(kin.n, ft);
+        out.f += -pf.f_normal * kin.n + pf.ft;
+        out.t += cross(kin.n, pf.ft);
     }
-    var t = pi.w * tq;
-    if (DRUM) {
-        let x = pi.xyz;
-        let radius = pi.w;
-        let apothem = P.drum.x;
-        let half_chord = P.drum.y;
-        let half_len = P.drum.z;
-        let dphi = P.drum.w;
-        let s_now = clock[0];
-        let phase = P.drum2.y + real(s_now) * P.drum2.z;
-        let rot = turn[s_now];
-        var nw = 0u;
-        let reach = apothem - radius;
-        if (reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach) {
-            // Only to pick the facet (its neighbours are tried too): f32 is enough.
-            let psi = real(atan2(f32(-x.z), f32(x.x)));
-            var rel = psi - phase;
-            rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
-            let nf = i32(round(6.283185307179586 / dphi));
-            let k0 = min(i32(rel / dphi), nf - 1);
-            for (var dk = -1; dk <= 1; dk++) {
-                let k = u32(((k0 + dk) % nf + nf) % nf);
-                let fk = turn[TURN_FACETS + k];
-                let ca = fk.x * rot.x - fk.y * rot.y;
-                let sa = fk.y * rot.x + fk.x * rot.y;
-                let o = vec3<real>(ca, 0.0, -sa);
-                let tg = vec3<real>(-sa, 0.0, -ca);
+    return out;
+}
 
-                let s = x.x * tg.x + x.z * tg.z;
-                let depth = apothem - (x.x * o.x + x.z * o.z);
-                let off = s - clamp(s, -half_chord, half_chord);
-                var delta: real;
-                var n: vec3<real>;
-                if (off == 0.0) {
-                    delta = depth - radius;
-                    n = o;
-                } else {
-                    let dist = sqrt(depth * depth + off * off);
-                    delta = dist - radius;
-                    n = (depth * o - off * tg) / dist;
-                }
-                if (delta < 0.0 && nw < 4u) {
-                    let wf = wall_contact(i, k, n, delta, x, vi.xyz, wi.xyz, radius, nw);
-                    f += wf.f;
-                    t += wf.t;
-                    nw += 1u;
-                }
-            }
+// One wall contact (docs/model.md 8: the contact law with the wall's velocity at the
+// contact point and m_eff = m_i), its spring from the previous step's entry of this wall.
+fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, x: vec3<real>, v: vec3<real>,
+                w: vec3<real>, radius: real, out_slot: u32) -> ForceTorque {
+    let lever = radius * n;
+    let cp = x + lever;
+    let omega = P.drum2.x;
+    let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
+    let u = (v + cross(w, lever)) - vw;
+    let vn = dot(u, n);
+    let ut = u - vn * n;
+    let pr = props[i];
+    var old = vec3<real>(0.0);
+    for (var q = 0u; q < WALL_SLOTS; q++) {
+        let h = wall_hist[i * WALL_SLOTS + q];
+        if (h.w == real(wall)) {
+            old = h.xyz;
         }
-        let dp = half_len - x.y - radius;
-        if (dp < 0.0 && nw < 4u) {
-            let wf = wall_contact(i, u32(nf_of(dphi)), vec3<real>(0.0, 1.0, 0.0), dp, x, vi.xyz, wi.xyz, radius, nw);
-            f += wf.f;
-            t += wf.t;
-            nw += 1u;
+    }
+    let k = contact_force(law, n, delta, ut, vn, pr.z, pr.w, old);
+    wall_hist_next[out_slot] = vec4<real>(k.xi, real(wall));
+    return ForceTorque(-k.fnc * n + k.ft, cross(lever, k.ft));
+}
+
+var<private> wall_hist_next: array<vec4<real>, 4>;
+
+// The walls particle i touches at this step of the submission (`drum_contacts`), their
+// springs kept in its WALL_SLOTS history entries.
+fn wall_sum(i: u32, law: LawParams) -> ForceTorque {
+    let p = pos[i];
+    let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
+    let s_now = clock[0];
+    let c = drum_contacts(d, p.xyz, p.w, P.drum2.y + real(s_now) * P.drum2.z, turn[s_now]);
+    var out = ForceTorque(vec3<real>(0.0), vec3<real>(0.0));
+    for (var q = 0u; q < c.count; q++) {
+        let wf = wall_contact(i, law, c.wall[q], c.n[q], c.delta[q], p.xyz, vel[i].xyz, omg[i].xyz, p.w, q);
+        out.f += wf.f;
+        out.t += wf.t;
+    }
+    // Entries fill from the first, so the old ones end at the first NO_WALL: a
+    // particle away from the walls reads one entry and writes none.
+    for (var q = 0u; q < WALL_SLOTS; q++) {
+        if (q < c.count) {
+            wall_hist[i * WALL_SLOTS + q] = wall_hist_next[q];
+        } else if (wall_hist[i * WALL_SLOTS + q].w != NO_WALL) {
+            wall_hist[i * WALL_SLOTS + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);
+        } else {
+            break;
         }
-        let dm = half_len + x.y - radius;
-        if (dm < 0.0 && nw < 4u) {
-            let wf = wall_contact(i, u32(nf_of(dphi)) + 1u, vec3<real>(0.0, -1.0, 0.0), dm, x, vi.xyz, wi.xyz, radius, nw);
-            f += wf.f;
-            t += wf.t;
-            nw += 1u;
-        }
-        // Entries fill from the first, so the old ones end at the first NO_WALL: a
-        // particle away from the walls reads one entry and writes none.
-        for (var q = 0u; q < 4u; q++) {
-            if (q < nw) {
-                wall_hist[i * 4u + q] = wall_hist_next[q];
-            } else if (wall_hist[i * 4u + q].w != NO_WALL) {
-                wall_hist[i * 4u + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);
-            } else {
-                break;
-            }
-        }
+    }
+    return out;
+}
+
+// The CPU's `forces` and `gather` in one kernel: gravity, the pair sum, the walls.
+@compute @workgroup_size(WG)
+fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let law = law_params();
+    let pairs = pair_sum(i, law);
+    var f = props[i].x * P.gravity.xyz + pairs.f;
+    var t = pos[i].w * pairs.t;
+    if (DRUM) {
+        let walls = wall_sum(i, law);
+        f += walls.f;
+        t += walls.t;
     }
     frc[i] = vec4<real>(f, 0.0);
     trq[i] = vec4<real>(t, 0.0);
@@ -716,10 +657,6 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let w = omg[i];
     vel[i] = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
     omg[i] = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
-}
-
-fn nf_of(dphi: real) -> i32 {
-    return i32(round(6.283185307179586 / dphi));
 }
 
 // The bond list for the host (granule labelling): each bond once, from its smaller end.

@@ -8,7 +8,7 @@ use wetdem::engine::gpu::engine::GpuEngine;
 use wetdem::model::laws::Viscous;
 
 /// Run `steps` on the GPU from the CPU engine `e`'s state and bring the state back.
-fn on_gpu(e: &mut wetdem::engine::cpu::Engine, steps: u64) -> GpuEngine {
+fn on_gpu(e: &mut wetdem::engine::cpu::CpuEngine, steps: u64) -> GpuEngine {
     let mut g = GpuEngine::new(gpu_context(), e, 16).unwrap();
     g.run(steps).unwrap();
     g.download(e);
@@ -95,7 +95,7 @@ fn gpu_sliding_sphere_ends_rolling_at_five_sevenths() {
 #[test]
 fn gpu_f64_closed_forms_follow_the_cpu() {
     use wetdem::engine::gpu::engine::GpuOptions;
-    let scenarios: Vec<(&str, wetdem::engine::cpu::Engine, u64)> = vec![
+    let scenarios: Vec<(&str, wetdem::engine::cpu::CpuEngine, u64)> = vec![
         ("restitution", head_on(0.3, Viscous::Exponential).0, head_on(0.3, Viscous::Exponential).1),
         ("bond work", bond_pull().0, 9000),
         ("momentum", colliding_cluster(), 2000),

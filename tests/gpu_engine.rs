@@ -6,7 +6,7 @@ use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
 use wetdem::model::laws::Viscous;
 
 /// Largest position difference between two engines' states (m).
-fn worst(a: &wetdem::engine::cpu::Engine, b: &wetdem::engine::cpu::Engine) -> f64 {
+fn worst(a: &wetdem::engine::cpu::CpuEngine, b: &wetdem::engine::cpu::CpuEngine) -> f64 {
     (0..a.len()).map(|i| (a.p.pos[i] - b.p.pos[i]).length()).fold(0.0, f64::max)
 }
 
@@ -170,7 +170,7 @@ fn the_gpu_agrees_with_the_cpu_statistically() {
     let pr = wetdem::tools::bench::prepare_overridden(&root.join("configs/quick.toml"), &sets, 2).unwrap();
     let dt = pr.t_col / 20.0;
     let (samples, every) = (10u64, 2000u64);
-    let observe = |e: &wetdem::engine::cpu::Engine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
+    let observe = |e: &wetdem::engine::cpu::CpuEngine, bonds: &[(u32, u32)], t: &mut GranuleTracker| {
         let en = e.energy_without_springs();
         let ke = en.kinetic + en.rotational;
         let n_g = t.sample(&label_components(e.len(), bonds), &e.wet_by_id(), bonds.len()).n_g;

@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::engine::cpu::{Engine, Particles};
+use wetdem::engine::cpu::{CpuEngine, Particles};
 use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
 
 fn f32_exact(v: DVec3) -> DVec3 {
@@ -16,7 +16,7 @@ fn f32_exact(v: DVec3) -> DVec3 {
 /// `n` dry spheres of radius `r` to `ratio r` at random in a box, no drum. Crowded: half
 /// of them in a corner an eighth of the box (cells of 10-20 particles), the rest spread
 /// out (mostly empty cells). Positions and radii are f32-exact.
-fn random_bed(n: usize, ratio: f64, crowded: bool, seed: u64) -> Engine {
+fn random_bed(n: usize, ratio: f64, crowded: bool, seed: u64) -> CpuEngine {
     let mut rng = Rng(seed);
     let r = 5e-4;
     // About 3 neighbours a particle in the spread-out part, 20 in the corner.
@@ -27,7 +27,7 @@ fn random_bed(n: usize, ratio: f64, crowded: bool, seed: u64) -> Engine {
         let x = DVec3::new(rng.range(0.0, b), rng.range(0.0, b), rng.range(0.0, b));
         p.push(f32_exact(x), DVec3::ZERO, DVec3::ZERO, rng.range(r, ratio * r) as f32 as f64, false);
     }
-    Engine::new(p, params(1e-7), None, DENSITY, 0.09, 1e-4)
+    CpuEngine::new(p, params(1e-7), None, DENSITY, 0.09, 1e-4)
 }
 
 /// Cells, prefix sum and lists after one GPU build, against the CPU's list of the same
@@ -100,7 +100,7 @@ fn gpu_binning_and_lists_equal_the_cpu_lists() {
 }
 
 /// Make the state f32-exact and recompute the CPU's forces of it.
-fn exact_state(mut e: Engine) -> Engine {
+fn exact_state(mut e: CpuEngine) -> CpuEngine {
     for i in 0..e.len() {
         e.p.pos[i] = f32_exact(e.p.pos[i]);
         e.p.vel[i] = f32_exact(e.p.vel[i]);

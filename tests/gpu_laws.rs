@@ -5,9 +5,10 @@ mod common;
 
 use common::{gpu_context, gpu_context_f64, Rng};
 use glam::DVec3;
-use wetdem::engine::gpu::probe::{probe, ProbeCase};
+use wetdem::engine::gpu::probe::{probe, probe_drum, DrumCase, ProbeCase, ProbeResult};
 use wetdem::engine::gpu::GpuContext;
-use wetdem::model::laws::{self, Viscous};
+use wetdem::model::drum::Drum;
+use wetdem::model::laws::{self, Bridge, LawParams, PairConstants, Viscous};
 
 fn back(v: [f64; 4]) -> DVec3 {
     DVec3::new(v[0], v[1], v[2])
@@ -62,6 +63,8 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             b: [100.0, 80.0, r(5e-5 * rng.range(0.0, 100.0)), r(5e-5)],
             c: [0.5, r(1e-7 * scale / 1e-5), r(0.392), r(std::f64::consts::FRAC_PI_6)],
             d: [r(vb), r(0.9), r(1e-3), r(5e-4 * 2.0 * scale)],
+            // bonded 2 in 3, exponential 4 in 5, clamped 1 in 4
+            flags: [(k % 3 != 1) as u8 as f64, (k % 5 != 0) as u8 as f64, (k % 4 == 3) as u8 as f64, 0.0],
         });
     }
     let out = probe(ctx, &cases, f64).unwrap();
@@ -69,6 +72,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     let mut worst: f64 = 0.0;
     let mut compared = 0;
     let mut clipped = 0;
+    let mut pairs_compared = 0;
     for (c, g) in cases.iter().zip(&out) {
         // The CPU laws on exactly the inputs the GPU saw.
         let f = |x: f64| x;
@@ -144,7 +148,10 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             );
             compared += 1;
         }
+        pairs_compared += pair_law_agrees(c, g, &kin, tol, eps, &mut worst) as usize;
     }
+    println!("combined pair law (pair_force) compared in {pairs_compared} of {} cases", cases.len());
+    assert!(pairs_compared > 2000, "only {pairs_compared} cases compare the combined law");
     println!(
         "{} cases on {} ({}): worst relative difference {worst:.2e} (bound {tol:e}); tangential compared in {compared}, the slip clip acting in {clipped} of those",
         cases.len(),
@@ -153,4 +160,139 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     );
     assert!(compared > 500);
     assert!(clipped > 100, "only {clipped} cases exercise the slip clip");
+}
+
+/// The combined law (`laws::pair_force` against laws.wgsl's `pair_force`) on one case:
+/// dashpot and lubrication under either treatment, the capillary force, the Coulomb
+/// limit. Returns whether the case was compared: cases within rounding of a branch (the
+/// contact at delta = 0, rupture, the Coulomb switch) are skipped, as either side is right.
+fn pair_law_agrees(
+    c: &ProbeCase,
+    g: &ProbeResult,
+    kin: &laws::PairKinematics,
+    tol: f64,
+    eps: f64,
+    worst: &mut f64,
+) -> bool {
+    let viscous = if c.flags[1] != 0.0 { Viscous::Exponential } else { Viscous::Explicit };
+    let bonded = c.flags[0] != 0.0;
+    let (kn, kt, gamma_n, gamma_t) = (c.b[0], c.b[1], c.b[2], c.b[3]);
+    let (dt, eta, delta0) = (c.c[1], c.d[2], c.d[3]);
+    let law = LawParams {
+        kn,
+        kt,
+        gamma_n,
+        gamma_t,
+        friction: c.c[0],
+        clamp_normal: c.flags[2] != 0.0,
+        kappa: c.c[2],
+        theta: c.c[3],
+        viscosity: eta,
+        delta0,
+        lambda_c: c.d[1],
+        dt,
+        viscous,
+        gravity: DVec3::ZERO,
+    };
+    let meff = laws::effective_mass(c.a[2], c.a[3]);
+    let pr = laws::pair_radii(c.a[0], c.a[1]);
+    let pc = PairConstants {
+        meff,
+        gn: laws::effective_damping(gamma_n, meff, dt, viscous),
+        gt: laws::effective_damping(gamma_t, 2.0 / 7.0 * meff, dt, viscous),
+        rg: pr.rg,
+    };
+    let vb = c.d[0];
+    let bridge = Bridge {
+        d_rupt: laws::rupture_distance(law.theta, vb),
+        lambda: laws::capillary_lambda(law.lambda_c, pr.ratio, vb, pr.rh),
+    };
+    let pf = laws::pair_force(&law, kin, &pc, bonded.then_some(bridge), back(c.xi));
+    let dist = (back(c.rj) - back(c.ri)).length();
+    if kin.delta.abs() <= 10.0 * tol * dist || (bonded && (kin.delta - bridge.d_rupt).abs() <= 10.0 * tol * dist) {
+        return false;
+    }
+    // The Coulomb switch: the normal force the combined law used, recovered from its
+    // result (ft is at the limit when slipping), against the trial force.
+    let c_lub = if bonded { laws::lubrication_coefficient(pr.rg, eta, kin.delta, delta0) } else { 0.0 };
+    let lub_scale = 4.0 * eps * dist / (kin.delta.max(0.0) + delta0) / tol;
+    let gap_force = kn * 4.0 * eps * dist / tol;
+    let fscale = pf.f_normal.abs().max(law.kappa * pr.rg).max(pf.ft.length()).max(gap_force)
+        + c_lub * kin.vn.abs() * (1.0 + lub_scale);
+    let mut check = |name: &str, gpu: f64, cpu: f64, scale: f64| {
+        let e = (gpu - cpu).abs() / scale;
+        *worst = worst.max(e);
+        assert!(e <= tol, "pair_force {name}: gpu {gpu:e} cpu {cpu:e} (relative to {scale:e}: {e:e}) in {c:?}");
+    };
+    check("contact", g.h[3], pf.contact as u8 as f64, 1.0);
+    check("normal force", g.g[3], pf.f_normal, fscale);
+    if pf.contact {
+        let trial = (-kt * pf.xi - pc.gt * kin.ut).length();
+        let limit = pf.ft.length();
+        if (trial - limit).abs() > 10.0 * tol * limit.max(1e-30) || trial < limit {
+            check("tangential force", (back(g.g) - pf.ft).length(), 0.0, fscale);
+            check(
+                "spring",
+                (back(g.h) - pf.xi).length(),
+                0.0,
+                back(c.xi).length() + kin.ut.length() * dt + fscale / kt,
+            );
+        }
+    }
+    true
+}
+
+/// The facet search (drum.wgsl's `drum_contacts` against `Drum::contacts`): spheres near
+/// the mantle, its edges and the end planes of a 48-facet drum at random phases, in f32
+/// and f64. The gaps and normals agree to the rounding of the coordinates (a few eps of
+/// the drum's radius: tolerance 1e-5 in f32, 1e-13 in f64 as for the laws); cases with a
+/// gap within that rounding of 0 are skipped, as the wall may or may not count.
+#[test]
+fn wgsl_facet_search_equals_drum_contacts() {
+    for (ctx, f64, tol) in [(gpu_context(), false, 1e-5), (gpu_context_f64(), true, 1e-13)] {
+        let r = |x: f64| if f64 { x } else { x as f32 as f64 };
+        let drum = Drum::new(r(0.05), r(0.01), 48, 1.0);
+        let mut rng = Rng(7);
+        let cases: Vec<DrumCase> = (0..4096)
+            .map(|_| {
+                let radius = r(rng.range(0.5e-3, 2e-3));
+                let rho = rng.range(drum.apothem - 2.0 * radius, drum.apothem);
+                let psi = rng.range(0.0, 2.0 * std::f64::consts::PI);
+                let y = rng.range(-0.5 * drum.length, 0.5 * drum.length);
+                let phase = r(rng.range(0.0, 2.0 * std::f64::consts::PI));
+                DrumCase {
+                    x: [r(rho * psi.cos()), r(y), r(-rho * psi.sin()), radius],
+                    shape: [r(drum.apothem), r(drum.half_chord), r(0.5 * drum.length), r(drum.facet_angle)],
+                    phase: [phase, r(phase.cos()), r(phase.sin()), 0.0],
+                }
+            })
+            .collect();
+        let out = probe_drum(&ctx, &cases, 48, f64).unwrap();
+        let scale = 0.5 * drum.diameter;
+        let (mut compared, mut walls) = (0, 0);
+        for (c, g) in cases.iter().zip(&out) {
+            let pose = drum.pose(c.phase[0]);
+            let mut w = [wetdem::model::drum::WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+            let m = drum.contacts(back(c.x), c.x[3], &pose, &mut w);
+            if w[..m].iter().any(|w| w.delta.abs() < 10.0 * tol * scale) {
+                continue;
+            }
+            let found = g.wall.iter().filter(|&&x| x >= 0.0).count();
+            assert_eq!(found, m, "walls found: gpu {:?}, cpu {:?} at {c:?}", g.wall, &w[..m]);
+            for (q, w) in w[..m].iter().enumerate() {
+                assert_eq!(g.wall[q], w.wall as f64, "wall {q} at {c:?}");
+                let e = (g.n[q][3] - w.delta).abs() / scale;
+                assert!(e <= tol, "gap of wall {}: gpu {:e} cpu {:e} ({e:e})", w.wall, g.n[q][3], w.delta);
+                assert!((back(g.n[q]) - w.n).length() <= tol * 10.0, "normal of wall {}", w.wall);
+            }
+            compared += 1;
+            walls += m;
+        }
+        println!(
+            "facet search ({}): {compared} of {} cases compared, {walls} walls",
+            if f64 { "f64" } else { "f32" },
+            cases.len()
+        );
+        assert!(compared > 3500 && walls > 3000, "too few cases compared ({compared}, {walls} walls)");
+    }
 }

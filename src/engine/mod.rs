@@ -3,7 +3,7 @@
 //! after `sync`, the state), and reports why a run of steps stopped with one neutral
 //! `Stop`. The run and the bench drive it and never branch on the backend.
 
-use crate::engine::cpu::{Engine, Instability};
+use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
 use crate::engine::gpu::{GpuContext, GpuError};
 
@@ -27,7 +27,7 @@ impl std::fmt::Display for Stop {
 
 /// The engine that steps a run.
 pub struct Simulation<'a> {
-    pub cpu: &'a mut Engine,
+    pub cpu: &'a mut CpuEngine,
     gpu: Option<GpuEngine>,
     /// how the GPU engine is built (again after wetting)
     gpu_options: GpuOptions,
@@ -35,7 +35,7 @@ pub struct Simulation<'a> {
 
 impl<'a> Simulation<'a> {
     /// The CPU engine alone, or (with a context) the GPU engine started from its state.
-    pub fn new(cpu: &'a mut Engine, ctx: Option<GpuContext>, gpu_options: GpuOptions) -> Result<Self, GpuError> {
+    pub fn new(cpu: &'a mut CpuEngine, ctx: Option<GpuContext>, gpu_options: GpuOptions) -> Result<Self, GpuError> {
         let gpu = match ctx {
             Some(c) => Some(GpuEngine::with_options(c, cpu, &gpu_options)?),
             None => None,

@@ -2,7 +2,8 @@
 //! the key, its line and what would be valid. `--set key.path=value` overrides apply to
 //! the parsed tree before it is typed, so they are checked exactly like the file.
 
-use crate::model::laws::Viscous;
+use crate::model::laws::{self, LawParams, Viscous};
+use glam::DVec3;
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
@@ -753,6 +754,28 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
         check(g >= 1, src, "output.granule_every", || "must be at least 1 step".into())?;
     }
     Ok(())
+}
+
+impl LawParams {
+    /// The laws' parameters for a material and liquid, smallest diameter `d_min` (m).
+    pub fn new(m: &Material, l: &Liquid, d_min: f64, dt: f64, viscous: Viscous, gravity: DVec3) -> LawParams {
+        LawParams {
+            kn: m.kn,
+            kt: m.kt,
+            gamma_n: m.gamma_n,
+            gamma_t: m.gamma_t,
+            friction: m.friction,
+            clamp_normal: m.clamp_normal,
+            kappa: laws::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
+            theta: l.contact_angle_deg.to_radians(),
+            viscosity: l.viscosity,
+            delta0: l.asperity * d_min,
+            lambda_c: l.lambda_c,
+            dt,
+            viscous,
+            gravity,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -128,15 +128,7 @@ impl Drum {
             for dk in [-1i64, 0, 1] {
                 let k = (k0 + dk).rem_euclid(nf) as u32;
                 let (o, t) = pose.facets[k as usize];
-                let s = r.x * t.x + r.z * t.z;
-                let depth = self.apothem - (r.x * o.x + r.z * o.z);
-                let off = s - s.clamp(-self.half_chord, self.half_chord);
-                let (delta, n) = if off == 0.0 {
-                    (depth - radius, o)
-                } else {
-                    let dist = (depth * depth + off * off).sqrt();
-                    (dist - radius, (depth * o - off * t) / dist)
-                };
+                let (delta, n) = self.facet_gap(r, radius, o, t);
                 if delta < 0.0 {
                     out[count] = WallContact { wall: k, n, delta };
                     count += 1;
@@ -155,6 +147,22 @@ impl Drum {
             count += 1;
         }
         count
+    }
+
+    /// The gap from a sphere to the facet of outward normal `o` and tangent `t` and the
+    /// unit vector from the centre towards it: the facet's plane inside its strip, else its
+    /// nearer edge (`facet_gap` in shaders/drum.wgsl is its twin).
+    #[inline(always)]
+    pub fn facet_gap(&self, r: DVec3, radius: f64, o: DVec3, t: DVec3) -> (f64, DVec3) {
+        let s = r.x * t.x + r.z * t.z;
+        let depth = self.apothem - (r.x * o.x + r.z * o.z);
+        let off = s - s.clamp(-self.half_chord, self.half_chord);
+        if off == 0.0 {
+            (depth - radius, o)
+        } else {
+            let dist = (depth * depth + off * off).sqrt();
+            (dist - radius, (depth * o - off * t) / dist)
+        }
     }
 
     /// Drum volume (m^3) of the faceted prism.

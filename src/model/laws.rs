@@ -19,6 +19,30 @@ pub enum Viscous {
     Explicit,
 }
 
+/// Everything the laws need, in SI units (docs/model.md): the engines' copy of a scene's
+/// material, liquid, time step and gravity (`LawParams::new` in `experiment::scene`).
+#[derive(Debug, Clone)]
+pub struct LawParams {
+    pub kn: f64,
+    pub kt: f64,
+    pub gamma_n: f64,
+    pub gamma_t: f64,
+    pub friction: f64,
+    pub clamp_normal: bool,
+    /// `2 pi gamma_s cos(theta)` (N/m)
+    pub kappa: f64,
+    /// contact angle (rad)
+    pub theta: f64,
+    /// Pa s
+    pub viscosity: f64,
+    /// asperity cut-off length `delta_0` (m)
+    pub delta0: f64,
+    pub lambda_c: f64,
+    pub dt: f64,
+    pub viscous: Viscous,
+    pub gravity: DVec3,
+}
+
 /// Geometry and kinematics of a pair (docs/model.md 2).
 #[derive(Debug, Clone, Copy)]
 pub struct PairKinematics {
@@ -272,4 +296,110 @@ mod tests {
         assert_eq!(f0, f1);
         assert_eq!(capillary_force(1.0, 1.0, 1.0000001, 0.1, 1.0), 0.0);
     }
+}
+
+/// A listed pair's constants, fixed while it is listed: the effective mass, the applied
+/// normal and tangential dashpots of its contact (docs/model.md 6: `effective_damping` of
+/// `gamma_n` at `m_eff` and of `gamma_t` at `2/7 m_eff`) and `sqrt(R_i R_j)`.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct PairConstants {
+    pub meff: f64,
+    pub gn: f64,
+    pub gt: f64,
+    pub rg: f64,
+}
+
+/// A bond's bridge at its current volume (docs/model.md 5): `lambda` and the rupture
+/// distance.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct Bridge {
+    pub d_rupt: f64,
+    pub lambda: f64,
+}
+
+/// A contact's forces (docs/model.md 3): the normal force, the tangential force on i and
+/// the new spring.
+#[derive(Debug, Clone, Copy)]
+pub struct Contact {
+    pub fnc: f64,
+    pub ft: DVec3,
+    pub xi: DVec3,
+}
+
+/// docs/model.md 3 for one contact, between two particles or a particle and a wall: the
+/// normal spring-dashpot with the applied dashpot `gn`, and the tangential one with `gt`
+/// and the Coulomb limit from that normal force. `xi` is the previous step's spring.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact_force(
+    prm: &LawParams,
+    n: DVec3,
+    delta: f64,
+    ut: DVec3,
+    vn: f64,
+    gn: f64,
+    gt: f64,
+    xi: DVec3,
+) -> Contact {
+    let fnc = normal_contact_force(prm.kn, gn, delta, vn, prm.clamp_normal);
+    let (ft, xi) = tangential_force(xi, ut, n, prm.dt, prm.kt, gt, prm.friction, fnc);
+    Contact { fnc, ft, xi }
+}
+
+/// What the combined law gives a pair: the scalar normal force (`> 0` repulsive: on i
+/// `-f_normal n + ft`), the tangential force on i, the new spring, and whether the pair
+/// is in contact.
+#[derive(Debug, Clone, Copy)]
+pub struct PairForce {
+    pub f_normal: f64,
+    pub ft: DVec3,
+    pub xi: DVec3,
+    pub contact: bool,
+}
+
+/// docs/model.md 3-6 combined for a listed pair, the one place both engines' pair loops
+/// call (`pair_force` in shaders/laws.wgsl is its twin): the contact of section 3 while
+/// the spheres overlap; with a bridge, the capillary force of section 5 and the
+/// lubrication of section 4. Dashpot and lubrication act on the same normal speed, so
+/// under the exponential treatment (section 6) the saturation applies to their sum and
+/// is shared in proportion. Apart, the spring is deleted.
+#[inline(always)]
+pub fn pair_force(
+    prm: &LawParams,
+    kin: &PairKinematics,
+    c: &PairConstants,
+    bridge: Option<Bridge>,
+    xi: DVec3,
+) -> PairForce {
+    let c_lub = match bridge {
+        Some(_) if prm.viscosity > 0.0 => lubrication_coefficient(c.rg, prm.viscosity, kin.delta, prm.delta0),
+        _ => 0.0,
+    };
+    let mut f_normal = 0.0;
+    let mut c_lub_eff = 0.0;
+    let mut out = PairForce { f_normal: 0.0, ft: DVec3::ZERO, xi: DVec3::ZERO, contact: false };
+    if kin.delta < 0.0 {
+        let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
+            let sum = prm.gamma_n + c_lub;
+            let ce = effective_damping(sum, c.meff, prm.dt, prm.viscous);
+            c_lub_eff = ce * c_lub / sum;
+            ce * prm.gamma_n / sum
+        } else {
+            c_lub_eff = c_lub;
+            c.gn
+        };
+        let k = contact_force(prm, kin.n, kin.delta, kin.ut, kin.vn, gn, c.gt, xi);
+        out.ft = k.ft;
+        out.xi = k.xi;
+        out.contact = true;
+        f_normal += k.fnc;
+    } else if c_lub > 0.0 {
+        c_lub_eff = effective_damping(c_lub, c.meff, prm.dt, prm.viscous);
+    }
+    if let Some(b) = bridge {
+        f_normal += capillary_force(prm.kappa, c.rg, kin.delta, b.lambda, b.d_rupt);
+        f_normal += c_lub_eff * kin.vn;
+    }
+    out.f_normal = f_normal;
+    out
 }

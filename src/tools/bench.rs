@@ -7,7 +7,7 @@
 //! copies of it started from positions nudged by 1e-9 `d_min` give the chaos floor: an
 //! error below the floor cannot be told apart from the bed's own sensitivity.
 
-use crate::engine::cpu::{Engine, Params, Particles};
+use crate::engine::cpu::{CpuEngine, Particles};
 use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
 use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::{Simulation, Stop};
@@ -16,6 +16,7 @@ use crate::experiment::output;
 use crate::experiment::run::{setup, wet_bed, RunError};
 use crate::experiment::scene::{load_scene_or_preset, Scene};
 use crate::model::drum::Drum;
+use crate::model::laws::LawParams;
 use crate::model::laws::{self, Viscous};
 use crate::model::stability::{self, StabilityInput};
 use glam::DVec3;
@@ -173,7 +174,7 @@ impl Prepared {
     }
 
     /// A CPU engine at the variant's numerics, in the prepared state (time 0).
-    pub fn engine(&self, v: &Variant, threads: usize) -> Engine {
+    pub fn engine(&self, v: &Variant, threads: usize) -> CpuEngine {
         let dt = self.t_col / v.steps_per_collision as f64;
         self.engine_at(dt, v.viscous, v.skin, v.reorder_every, v.nudge, threads)
     }
@@ -188,9 +189,9 @@ impl Prepared {
         reorder_every: u64,
         nudge: Option<u64>,
         threads: usize,
-    ) -> Engine {
+    ) -> CpuEngine {
         let s = &self.scene;
-        let params = Params::new(&s.material, &s.liquid, self.d_min, dt, viscous, DVec3::from_array(s.gravity));
+        let params = LawParams::new(&s.material, &s.liquid, self.d_min, dt, viscous, DVec3::from_array(s.gravity));
         let mut p = self.p.clone();
         if let Some(seed) = nudge {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -198,8 +199,14 @@ impl Prepared {
                 *x += (DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - DVec3::ONE) * (1e-9 * self.d_min);
             }
         }
-        let mut e =
-            Engine::new(p, params, self.drum.clone(), s.material.density, s.liquid.liquid_content, skin * self.d_min);
+        let mut e = CpuEngine::new(
+            p,
+            params,
+            self.drum.clone(),
+            s.material.density,
+            s.liquid.liquid_content,
+            skin * self.d_min,
+        );
         if self.seed.is_some() {
             // The prepared state is the wetted bed: its bridges again (the same rule on
             // the same positions gives the same set).
@@ -229,7 +236,7 @@ impl Prepared {
 }
 
 /// Kinetic + rotational and gravitational energy (J) of the particle states.
-fn energies(e: &Engine) -> (f64, f64) {
+fn energies(e: &CpuEngine) -> (f64, f64) {
     let en = e.energy_without_springs();
     (en.kinetic + en.rotational, en.gravitational)
 }
@@ -452,13 +459,13 @@ pub fn restitution_error(pr: &Prepared, v: &Variant) -> Option<f64> {
     let exact = if zeta < 1.0 { (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp() } else { 0.0 };
     let t_col = std::f64::consts::PI / w0;
     let dt = t_col / v.steps_per_collision as f64;
-    let mut prm = Params::new(m, &s.liquid, pr.d_min, dt, v.viscous, DVec3::ZERO);
+    let mut prm = LawParams::new(m, &s.liquid, pr.d_min, dt, v.viscous, DVec3::ZERO);
     prm.friction = 0.0;
     let mut p = Particles::default();
     let v0 = 1e-3 * w0 * r; // a small approach speed: overlap 1e-3 r
     p.push(DVec3::new(-r - 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
     p.push(DVec3::new(r + 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(-0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
-    let mut e = Engine::new(p, prm, None, m.density, s.liquid.liquid_content, 0.2 * pr.d_min);
+    let mut e = CpuEngine::new(p, prm, None, m.density, s.liquid.liquid_content, 0.2 * pr.d_min);
     let limit = (20.0 * t_col / dt) as u64;
     for _ in 0..limit {
         if e.step().is_err() {
@@ -875,7 +882,7 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
     rows
 }
 
-fn by_id(e: &Engine) -> Vec<DVec3> {
+fn by_id(e: &CpuEngine) -> Vec<DVec3> {
     e.index_of_id().iter().map(|&i| e.p.pos[i]).collect()
 }
 

@@ -8,7 +8,7 @@
 //! (exit 3), never NaN with exit 0. A soak runs a small wet drum for many steps and
 //! watches the liquid, the energy and the memory.
 
-use crate::engine::cpu::Engine;
+use crate::engine::cpu::CpuEngine;
 use crate::experiment::output;
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions};
 use crate::experiment::scene::{parse_scene, Dt};
@@ -67,7 +67,7 @@ fn energy_peak(pr: &Prepared, n: f64, viscous: Viscous, tcols: u64, threads: usi
     (peak, steps, None)
 }
 
-fn kinetic(e: &Engine) -> f64 {
+fn kinetic(e: &CpuEngine) -> f64 {
     let en = e.energy_without_springs();
     en.kinetic + en.rotational
 }

@@ -2,21 +2,22 @@
 #![allow(dead_code)]
 
 use glam::DVec3;
-use wetdem::engine::cpu::{Engine, Params, Particles};
+use wetdem::engine::cpu::{CpuEngine, Particles};
 use wetdem::experiment::scene::{Liquid, Material};
 use wetdem::model::drum::Drum;
+use wetdem::model::laws::LawParams;
 use wetdem::model::laws::Viscous;
 
 pub const DENSITY: f64 = 3500.0;
 
 /// Table 1 laws at the 1 mm scale, no gravity, explicit viscous terms.
-pub fn params(dt: f64) -> Params {
-    Params::new(&Material::default(), &Liquid::default(), 1e-3, dt, Viscous::Explicit, DVec3::ZERO)
+pub fn params(dt: f64) -> LawParams {
+    LawParams::new(&Material::default(), &Liquid::default(), 1e-3, dt, Viscous::Explicit, DVec3::ZERO)
 }
 
 /// An engine on the given particles (density 3500, w = 0.09, skin 0.1 mm).
-pub fn engine(p: Particles, prm: Params, drum: Option<Drum>) -> Engine {
-    Engine::new(p, prm, drum, DENSITY, 0.09, 1e-4)
+pub fn engine(p: Particles, prm: LawParams, drum: Option<Drum>) -> CpuEngine {
+    CpuEngine::new(p, prm, drum, DENSITY, 0.09, 1e-4)
 }
 
 /// A pair on the x axis, centres `gap + 2R` apart, each moving at `v` along x
@@ -122,7 +123,7 @@ pub const R: f64 = 5e-4;
 /// Head-on approach at 0.01 m/s each of two dry spheres with damping ratio `zeta`, at
 /// 1000 steps per collision. Returns the engine, the steps to run until well after the
 /// separation, and the closed-form restitution.
-pub fn head_on(zeta: f64, viscous: Viscous) -> (Engine, u64, f64) {
+pub fn head_on(zeta: f64, viscous: Viscous) -> (CpuEngine, u64, f64) {
     let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, R);
     let kn = 100.0;
     let dt = wetdem::model::laws::collision_time(meff, kn) / 1000.0;
@@ -137,14 +138,14 @@ pub fn head_on(zeta: f64, viscous: Viscous) -> (Engine, u64, f64) {
 pub const HEAD_ON_SPEED: f64 = 0.01;
 
 /// Rebound over approach speed of a `head_on` pair.
-pub fn rebound(e: &Engine) -> f64 {
+pub fn rebound(e: &CpuEngine) -> f64 {
     (e.p.vel[1].x - e.p.vel[0].x) / (2.0 * HEAD_ON_SPEED)
 }
 
 /// A wet pair at contact (so bonded at t = 0) pulled apart at 0.3 m/s each, without
 /// damping or lubrication, dt = 1.5e-7 s. Returns the engine, the bond's work from contact
 /// to rupture (the integral of paper eq. 5) and d_rupt(V_b), V_b = L_i + L_j.
-pub fn bond_pull() -> (Engine, f64, f64) {
+pub fn bond_pull() -> (CpuEngine, f64, f64) {
     let mut prm = params(1.5e-7);
     prm.gamma_n = 0.0;
     prm.viscosity = 0.0;
@@ -159,7 +160,7 @@ pub fn bond_pull() -> (Engine, f64, f64) {
 /// A wet pair at contact separating at 0.05 m/s each with lubrication only (surface
 /// tension 0, explicit dashpots). Returns the engine, the initial separation speed and the
 /// closed-form slowdown `(C/m_eff) ln((d_rupt + delta0)/delta0)`, `C = 3/2 pi Rg^2 eta`.
-pub fn lubricated_pair(dt: f64) -> (Engine, f64, f64) {
+pub fn lubricated_pair(dt: f64) -> (CpuEngine, f64, f64) {
     let mut prm = params(dt);
     prm.kappa = 0.0;
     prm.gamma_n = 0.0;
@@ -176,7 +177,7 @@ pub fn lubricated_pair(dt: f64) -> (Engine, f64, f64) {
 /// along the facet's outward normal `o`, damped tangential spring (so it settles after the
 /// slip: the 5/7 result does not depend on it). Returns the engine, the steps for 30 ms
 /// (the slip lasts 9.7 ms), v0 and `o`.
-pub fn sliding_sphere() -> (Engine, u64, f64, DVec3) {
+pub fn sliding_sphere() -> (CpuEngine, u64, f64, DVec3) {
     let drum = Drum::new(0.1, 0.2, 4, 0.0);
     let a = 0.5 * drum.facet_angle;
     let o = DVec3::new(a.cos(), 0.0, -a.sin());
@@ -195,7 +196,7 @@ pub fn sliding_sphere() -> (Engine, u64, f64, DVec3) {
 
 /// 60 wet and dry spheres converging on each other, no walls, no gravity, exponential
 /// dashpots at 30 steps per collision.
-pub fn colliding_cluster() -> Engine {
+pub fn colliding_cluster() -> CpuEngine {
     let p = cluster(60, R, 2.0, 2, 11);
     let mut prm =
         params(wetdem::model::laws::collision_time(0.5 * wetdem::model::laws::sphere_mass(DENSITY, R), 100.0) / 30.0);
@@ -204,18 +205,18 @@ pub fn colliding_cluster() -> Engine {
 }
 
 /// Total momentum error relative to `sum m |v|` at the start.
-pub fn momentum_scale(e: &Engine) -> f64 {
+pub fn momentum_scale(e: &CpuEngine) -> f64 {
     e.p.vel.iter().zip(&e.mass).map(|(v, m)| m * v.length()).sum()
 }
 
 /// A small wet drum of 1 mm spheres, turning, run on the CPU until it is a dense flowing
 /// bed with bonds; returns the engine at that state.
-pub fn wet_drum(n: usize) -> Engine {
+pub fn wet_drum(n: usize) -> CpuEngine {
     wet_drum_with(n, 15.0, 3000, 4e-3)
 }
 
 /// `wet_drum` turning at `omega` (rad/s), run `settle` steps, with dashpots `gamma`.
-pub fn wet_drum_with(n: usize, omega: f64, settle: u64, gamma: f64) -> Engine {
+pub fn wet_drum_with(n: usize, omega: f64, settle: u64, gamma: f64) -> CpuEngine {
     let drum = Drum::new(0.016, 0.008, 48, omega);
     let p = in_drum(&drum, n, 5e-4, 1.5, 3, 9, 0.05);
     let mut prm = params(1.5e-5);

@@ -17,60 +17,14 @@ pub mod team;
 
 use crate::engine::cpu::neighbor::{CellGrid, NeighborList, SearchInput};
 use crate::engine::cpu::team::{balanced_bounds, Raw, SpinBarrier};
-use crate::experiment::scene::{Liquid, Material};
 use crate::model::drum::{Drum, DrumPose, WallContact};
-use crate::model::laws::{self, Viscous};
+use crate::model::laws::{self, Bridge, LawParams, PairConstants};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, RwLock};
 use std::time::Instant;
-
-/// Everything the laws need, in SI units (see `docs/model.md`).
-#[derive(Debug, Clone)]
-pub struct Params {
-    pub kn: f64,
-    pub kt: f64,
-    pub gamma_n: f64,
-    pub gamma_t: f64,
-    pub friction: f64,
-    pub clamp_normal: bool,
-    /// `2 pi gamma_s cos(theta)` (N/m)
-    pub kappa: f64,
-    /// contact angle (rad)
-    pub theta: f64,
-    /// Pa s
-    pub viscosity: f64,
-    /// asperity cut-off length `delta_0` (m)
-    pub delta0: f64,
-    pub lambda_c: f64,
-    pub dt: f64,
-    pub viscous: Viscous,
-    pub gravity: DVec3,
-}
-
-impl Params {
-    /// The laws' parameters for a material and liquid, smallest diameter `d_min` (m).
-    pub fn new(m: &Material, l: &Liquid, d_min: f64, dt: f64, viscous: Viscous, gravity: DVec3) -> Params {
-        Params {
-            kn: m.kn,
-            kt: m.kt,
-            gamma_n: m.gamma_n,
-            gamma_t: m.gamma_t,
-            friction: m.friction,
-            clamp_normal: m.clamp_normal,
-            kappa: laws::capillary_kappa(l.surface_tension, l.contact_angle_deg.to_radians()),
-            theta: l.contact_angle_deg.to_radians(),
-            viscosity: l.viscosity,
-            delta0: l.asperity * d_min,
-            lambda_c: l.lambda_c,
-            dt,
-            viscous,
-            gravity,
-        }
-    }
-}
 
 /// The particles, structure of arrays, in engine order (`id` maps to the user's order).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -111,16 +65,11 @@ const OUT_ZERO: u8 = 8;
 struct Slot {
     xi: DVec3,
     vb: f64,
-    meff: f64,
-    /// effective normal / tangential dashpots without lubrication (docs/model.md 6)
-    gn: f64,
-    gt: f64,
-    /// for wet pairs: `sqrt(R_i R_j)`, and the rupture distance and decay length of
-    /// the bond's `vb` (recomputed only when `vb` changes: a cube root and a root saved
-    /// per bond and step)
-    rg: f64,
-    d_rupt: f64,
-    lambda: f64,
+    /// the pair's constants from the size-class table (`rg` for wet pairs only)
+    c: PairConstants,
+    /// the bridge of the bond's `vb` (recomputed only when `vb` changes: a cube root
+    /// and a root saved per bond and step)
+    bridge: Bridge,
 }
 
 /// What a slot contributes: force on i (on j the opposite) and `n x Ft` (torque on a
@@ -206,7 +155,7 @@ struct PairTable {
 impl PairTable {
     const MAX_CLASSES: usize = 64;
 
-    fn new(e: &Engine) -> PairTable {
+    fn new(e: &CpuEngine) -> PairTable {
         let mut radii: Vec<u64> = e.p.radius.iter().map(|r| r.to_bits()).collect();
         radii.sort_unstable();
         radii.dedup();
@@ -227,7 +176,7 @@ impl PairTable {
     }
 
     #[inline]
-    fn get(&self, i: usize, j: usize, e: &Engine) -> (f64, f64, f64) {
+    fn get(&self, i: usize, j: usize, e: &CpuEngine) -> (f64, f64, f64) {
         if self.nclass == 0 {
             e.pair_constants(i, j)
         } else {
@@ -237,7 +186,7 @@ impl PairTable {
 }
 
 /// Everything of an engine's state that the next step reads and the scene does not fix:
-/// a checkpoint (`checkpoint.rs`) holds this, and `Engine::restore` continues from it
+/// a checkpoint (`checkpoint.rs`) holds this, and `CpuEngine::restore` continues from it
 /// bit for bit. The laws' parameters and the drum come from the scene again.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EngineState {
@@ -263,9 +212,9 @@ pub struct EngineState {
     timings: PhaseTimes,
 }
 
-pub struct Engine {
+pub struct CpuEngine {
     pub p: Particles,
-    pub params: Params,
+    pub params: LawParams,
     pub drum: Option<Drum>,
     pub list: NeighborList,
     pub mass: Vec<f64>,
@@ -329,24 +278,24 @@ struct View {
 /// the largest squared displacement since the list build.
 type DriftReport = (u64, f64);
 
-/// `Engine::particle_constants`: mass, inverse mass, inverse moment of inertia, wall
+/// `CpuEngine::particle_constants`: mass, inverse mass, inverse moment of inertia, wall
 /// normal and tangential dashpots, per particle.
 pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
 
-impl Engine {
+impl CpuEngine {
     /// Build the engine; wet pairs in contact are bonded (docs/model.md 4, t = 0) and the
     /// forces of the initial state are computed.
     /// `density` in kg/m^3, `liquid_content` the `w` of docs/model.md 1, `skin` in m.
     pub fn new(
         p: Particles,
-        params: Params,
+        params: LawParams,
         drum: Option<Drum>,
         density: f64,
         liquid_content: f64,
         skin: f64,
-    ) -> Engine {
+    ) -> CpuEngine {
         let n = p.len();
-        let mut e = Engine {
+        let mut e = CpuEngine {
             mass: Vec::new(),
             inv_mass: Vec::new(),
             inv_inertia: Vec::new(),
@@ -624,19 +573,18 @@ impl Engine {
                 let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
                 let (meff, gn, gt) = self.pair_table.get(i, j, self);
                 let wetpair = wet[i] && wet[j];
-                let mut slot = Slot { meff, gn, gt, ..Default::default() };
+                let mut slot = Slot { c: PairConstants { meff, gn, gt, rg: 0.0 }, ..Default::default() };
                 let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
 
                 if wetpair {
-                    slot.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+                    slot.c.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
                 }
                 let m = map[s];
                 if m != u32::MAX {
                     let o = &old[m as usize];
                     slot.xi = o.xi;
                     slot.vb = o.vb;
-                    slot.d_rupt = o.d_rupt;
-                    slot.lambda = o.lambda;
+                    slot.bridge = o.bridge;
 
                     fl |= old_flags[m as usize] & CONTACT_FLAGS;
                     if fl & WETPAIR == 0 {
@@ -792,7 +740,7 @@ impl Engine {
                 let delta = (pos[j] - pos[i]).length() - radius[i] - radius[j];
                 if *fl & BOND != 0 {
                     // Newly formed bonds (vb = 0) are in contact: nothing to break.
-                    if s.vb > 0.0 && delta > s.d_rupt {
+                    if s.vb > 0.0 && delta > s.bridge.d_rupt {
                         *fl &= !BOND;
                         s.vb = 0.0;
                     }
@@ -867,50 +815,20 @@ impl Engine {
                 let o = &mut outs[k - base];
                 *fl &= !OUT_ZERO;
                 let kin = laws::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
-                let mut f_normal = 0.0;
-                let mut ft = DVec3::ZERO;
-                let mut c_lub_eff = 0.0;
-                let c_lub = if bonded && prm.viscosity > 0.0 {
-                    laws::lubrication_coefficient(s.rg, prm.viscosity, kin.delta, prm.delta0)
-                } else {
-                    0.0
-                };
-                if kin.delta < 0.0 {
-                    // Dashpot and lubrication act together on the same relative speed, so
-                    // the exponential treatment applies to their sum (docs/model.md 6).
-                    let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
-                        let c = prm.gamma_n + c_lub;
-                        let ce = laws::effective_damping(c, s.meff, prm.dt, prm.viscous);
-                        c_lub_eff = ce * c_lub / c;
-                        ce * prm.gamma_n / c
-                    } else {
-                        c_lub_eff = c_lub;
-                        s.gn
-                    };
-                    let fnc = laws::normal_contact_force(prm.kn, gn, kin.delta, kin.vn, prm.clamp_normal);
-                    let (f, xi) = laws::tangential_force(s.xi, kin.ut, kin.n, prm.dt, prm.kt, s.gt, prm.friction, fnc);
-                    ft = f;
-                    s.xi = xi;
-                    *fl |= CONTACT;
-                    f_normal += fnc;
-                } else {
-                    *fl &= !CONTACT;
-                    s.xi = DVec3::ZERO;
-                    if c_lub > 0.0 {
-                        c_lub_eff = laws::effective_damping(c_lub, s.meff, prm.dt, prm.viscous);
-                    }
-                }
-                if bonded {
+                let bridge = bonded.then(|| {
                     let vb = laws::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                    if vb != s.vb || s.d_rupt == 0.0 {
+                    if vb != s.vb || s.bridge.d_rupt == 0.0 {
                         let pr = laws::pair_radii(rad_i, radius[j]);
                         s.vb = vb;
-                        s.d_rupt = laws::rupture_distance(prm.theta, vb);
-                        s.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+                        s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
+                        s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
                     }
-                    f_normal += laws::capillary_force(prm.kappa, s.rg, kin.delta, s.lambda, s.d_rupt);
-                    f_normal += c_lub_eff * kin.vn;
-                }
+                    s.bridge
+                });
+                let pf = laws::pair_force(prm, &kin, &s.c, bridge, s.xi);
+                s.xi = pf.xi;
+                *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
+                let (f_normal, ft) = (pf.f_normal, pf.ft);
                 o.f = -f_normal * kin.n + ft;
                 o.tq = kin.n.cross(ft);
                 sf += o.f;
@@ -992,7 +910,7 @@ impl Engine {
             rows: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
             row_len: Mutex::new(Vec::new()),
         };
-        let me = EnginePtr(self as *mut Engine);
+        let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
             for t in 1..threads {
                 let team = &team;
@@ -1187,14 +1105,14 @@ impl Engine {
 
 /// Liquid in bonds and films from a bond list (ids): `sum over bonds of L_a/n_a + L_b/n_b`
 /// plus the liquid of wet particles without a bond (MODEL.md 4), for either engine.
-pub fn liquid_in_bonds_and_films(e: &Engine, bonds: &[(u32, u32)]) -> f64 {
+pub fn liquid_in_bonds_and_films(e: &CpuEngine, bonds: &[(u32, u32)]) -> f64 {
     let (bridges, films) = liquid_split(e, bonds);
     bridges + films
 }
 
 /// The two parts of `liquid_in_bonds_and_films` (m^3): in bridges (`sum V_b` from the
 /// bond counts) and in the films of wet particles without a bond.
-pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
+pub fn liquid_split(e: &CpuEngine, bonds: &[(u32, u32)]) -> (f64, f64) {
     let idx = e.index_of_id();
     let mut nb = vec![0u32; e.len()];
     for &(a, b) in bonds {
@@ -1209,7 +1127,7 @@ pub fn liquid_split(e: &Engine, bonds: &[(u32, u32)]) -> (f64, f64) {
 
 /// The engine as the team sees it.
 #[derive(Clone, Copy)]
-struct EnginePtr(*mut Engine);
+struct EnginePtr(*mut CpuEngine);
 // Safety: the team protocol in `worker` decides who touches what.
 unsafe impl Send for EnginePtr {}
 unsafe impl Sync for EnginePtr {}
@@ -1357,7 +1275,7 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
 fn wall_forces(
     d: &Drum,
     pose: &DrumPose,
-    prm: &Params,
+    prm: &LawParams,
     r: DVec3,
     v: DVec3,
     w: DVec3,
@@ -1382,9 +1300,8 @@ fn wall_forces(
         let u = (v + w.cross(lever)) - d.wall_velocity(r + lever);
         let vn = u.dot(wc.n);
         let ut = u - vn * wc.n;
-        let fnc = laws::normal_contact_force(prm.kn, gn, wc.delta, vn, prm.clamp_normal);
         let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wc.wall).map(|q| hist.xi[q]).unwrap_or(DVec3::ZERO);
-        let (ft, xi) = laws::tangential_force(old, ut, wc.n, prm.dt, prm.kt, gt, prm.friction, fnc);
+        let laws::Contact { fnc, ft, xi } = laws::contact_force(prm, wc.n, wc.delta, ut, vn, gn, gt, old);
         let q = next.n as usize;
         next.wall[q] = wc.wall;
         next.xi[q] = xi;

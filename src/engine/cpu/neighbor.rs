@@ -1,7 +1,7 @@
 //! Neighbour search: linked cells, then a Verlet half list (j > i) with a skin.
 //!
 //! A pair (i, j) is found while `|r_j - r_i| < R_i + R_j + skin` (contact range plus the
-//! skin); the engine adds the existing capillary bonds to the rows itself (`Engine::row`),
+//! skin); the engine adds the existing capillary bonds to the rows itself (`CpuEngine::row`),
 //! since a bond forms only at contact. The list stays valid until some particle has moved
 //! `skin / 2` from where it was at the build.
 //! Rows are sorted by j, so history is carried to a new list by a merge walk, and the

@@ -6,7 +6,7 @@
 //! block per submission, particle states only when asked.
 
 use super::{GpuContext, GpuError};
-use crate::engine::cpu::{Engine, Instability};
+use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::Stop;
 use crate::model::drum::Drum;
 use bytemuck::Pod;
@@ -19,12 +19,14 @@ use wgpu::util::DeviceExt;
 pub const STEP_SOURCE_F32: &str = concat!(
     include_str!("../../../shaders/real_f32.wgsl"),
     include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/drum.wgsl"),
     include_str!("../../../shaders/step.wgsl")
 );
 /// The same kernels in f64 (adapters with SHADER_F64).
 pub const STEP_SOURCE_F64: &str = concat!(
     include_str!("../../../shaders/real_f64.wgsl"),
     include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/drum.wgsl"),
     include_str!("../../../shaders/step.wgsl")
 );
 
@@ -34,8 +36,8 @@ const STEPS_PER_SUBMIT: u64 = 200;
 const NO_WALL: f64 = -1.0;
 /// A list slot's partner index, below its two flag bits (`JMASK` in step.wgsl).
 const JMASK: u32 = 0x3fff_ffff;
-/// Where the facets' angles start in the `turn` table (`TURN_FACETS` in step.wgsl).
-const TURN_FACETS: usize = 256;
+/// Where the facets' angles start in the `turn` table (`TURN_FACETS` in drum.wgsl).
+pub(super) const TURN_FACETS: usize = 256;
 
 /// Device bytes a particle with `k` neighbour slots: 21 vec4s of reals (state, wall
 /// springs, the re-sort's room), 7 u32s, and per slot two list entries, two springs
@@ -80,7 +82,7 @@ impl Default for GpuOptions {
 /// The uniform block of step.wgsl, its reals in f64 here and in the kernels' precision
 /// on the device (`bytes`).
 #[derive(Clone, Copy, Debug, Default)]
-struct Params {
+struct Uniforms {
     gravity: [f64; 4],
     contact: [f64; 4],
     liquid: [f64; 4],
@@ -92,7 +94,7 @@ struct Params {
     dims: [u32; 4],
 }
 
-impl Params {
+impl Uniforms {
     /// The WGSL layout: eight vec4<real>, then vec4<u32>, the struct rounded up to its
     /// alignment (32 bytes in f64).
     fn bytes(&self, f64: bool) -> Vec<u8> {
@@ -187,7 +189,7 @@ pub struct GpuEngine {
     bufs: Buffers,
     bind: wgpu::BindGroup,
     args_bind: wgpu::BindGroup,
-    params: Params,
+    params: Uniforms,
     n: usize,
     k: u32,
     /// invocations a workgroup of the per-particle kernels
@@ -220,13 +222,13 @@ fn xyz(a: [f64; 4]) -> DVec3 {
 impl GpuEngine {
     /// A device copy of `e`'s state, history included, in f32 with `k` neighbour slots
     /// per particle.
-    pub fn new(ctx: GpuContext, e: &Engine, k: u32) -> Result<GpuEngine, GpuError> {
+    pub fn new(ctx: GpuContext, e: &CpuEngine, k: u32) -> Result<GpuEngine, GpuError> {
         Self::with_options(ctx, e, &GpuOptions { slots: k, ..Default::default() })
     }
 
     /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
     /// device re-sorts the particles every `e.reorder_every` list builds (0 = never).
-    pub fn with_options(ctx: GpuContext, e: &Engine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+    pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         let (k, wg, f64) = (opt.slots, opt.workgroup, opt.f64);
         if !(8..=64).contains(&k) {
             return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
@@ -287,7 +289,7 @@ impl GpuEngine {
         };
         let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE).as_uvec3();
         let ncell = dims.x * dims.y * dims.z;
-        let params = Params {
+        let params = Uniforms {
             gravity: v4(prm.gravity, 0.0),
             contact: [prm.kn, prm.kt, prm.gamma_n, prm.gamma_t],
             liquid: [prm.friction, prm.kappa, prm.theta, prm.viscosity],
@@ -842,7 +844,7 @@ impl GpuEngine {
 
     /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
     /// step and time.
-    pub fn download(&self, e: &mut Engine) {
+    pub fn download(&self, e: &mut CpuEngine) {
         let (p, v, w) =
             (self.read_vec4(&self.bufs.pos), self.read_vec4(&self.bufs.vel), self.read_vec4(&self.bufs.omg));
         for (i, &o) in self.order().iter().enumerate() {
@@ -899,7 +901,7 @@ impl GpuEngine {
 
     /// The forces of the current state (for tests): a list build, the bond passes and the
     /// force pass, without a step (positions and velocities stay), so that they can be
-    /// held to the CPU engine's forces of the same state (`Engine::recompute_forces`).
+    /// held to the CPU engine's forces of the same state (`CpuEngine::recompute_forces`).
     /// The tangential springs advance as in a step. Panics if a row overflowed.
     pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
         // `decide` counts the clock to 1 before the force pass: its phase is the current one.

@@ -3,7 +3,7 @@
 //! (`granules.csv`). Both are kept in memory and written whole; a resumed run reads its
 //! own file back and drops the rows past its checkpoint, so the file continues exactly.
 
-use crate::engine::cpu::{liquid_split, Engine};
+use crate::engine::cpu::{liquid_split, CpuEngine};
 use crate::experiment::output;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -24,7 +24,7 @@ pub struct Population {
 
 /// The population from the bonds (ids), the component labels (by id) and the tracked
 /// granule (`GranuleTracker::choose`).
-pub fn population(e: &Engine, bonds: &[(u32, u32)], labels: &[i64], granule: Option<i64>) -> Population {
+pub fn population(e: &CpuEngine, bonds: &[(u32, u32)], labels: &[i64], granule: Option<i64>) -> Population {
     let idx = e.index_of_id();
     let wet = e.wet_by_id();
     let mut by_label: BTreeMap<i64, usize> = BTreeMap::new();

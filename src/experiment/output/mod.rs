@@ -5,7 +5,7 @@
 pub mod analytics;
 pub mod vtk;
 
-use crate::engine::cpu::Engine;
+use crate::engine::cpu::CpuEngine;
 use crate::experiment::granule::GranuleSample;
 use std::fmt::Write as _;
 use std::io;
@@ -109,7 +109,7 @@ pub fn fresh_dir(base: &Path) -> PathBuf {
 
 /// `id,x,y,z,vx,vy,vz,wx,wy,wz,radius,wet,granule`, one row per particle in id order,
 /// shortest round-trip float formatting; `labels` are indexed by id.
-pub fn state_csv(e: &Engine, labels: &[i64]) -> String {
+pub fn state_csv(e: &CpuEngine, labels: &[i64]) -> String {
     let p = &e.p;
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_by_key(|&i| p.id[i]);

@@ -7,7 +7,7 @@
 //! cover).
 
 use crate::engine::cpu::neighbor::{CellGrid, SearchInput};
-use crate::engine::cpu::Engine;
+use crate::engine::cpu::CpuEngine;
 use crate::experiment::output;
 use crate::model::drum::Drum;
 use crate::model::laws;
@@ -67,7 +67,7 @@ fn vectors(name: &str, v: &[glam::DVec3]) -> Attribute {
 }
 
 /// Bonds per particle index (engine order) from id pairs.
-fn bond_counts(e: &Engine, bonds: &[(u32, u32)]) -> Vec<u32> {
+fn bond_counts(e: &CpuEngine, bonds: &[(u32, u32)]) -> Vec<u32> {
     let idx = e.index_of_id();
     let mut nb = vec![0u32; e.len()];
     for &(a, b) in bonds {
@@ -79,7 +79,7 @@ fn bond_counts(e: &Engine, bonds: &[(u32, u32)]) -> Vec<u32> {
 
 /// Pair contacts per particle (gap < 0), from the positions alone, so that it holds for
 /// a GPU run too.
-pub fn contact_counts(e: &Engine) -> Vec<i32> {
+pub fn contact_counts(e: &CpuEngine) -> Vec<i32> {
     let input = SearchInput { pos: &e.p.pos, radius: &e.p.radius, skin: 0.0 };
     let grid = CellGrid::new(&input);
     let mut count = vec![0i32; e.len()];
@@ -100,7 +100,7 @@ pub fn contact_counts(e: &Engine) -> Vec<i32> {
 /// bridges), component label, state (0 dry, 1 wet outside the tracked granule, 2 in it),
 /// bonds and pair contacts. Positions and reals in f32 (for viewing; `state_*.csv` has
 /// the f64 state).
-pub fn particles(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
+pub fn particles(e: &CpuEngine, f: &Frame) -> Result<Vec<u8>, String> {
     let p = &e.p;
     let n = p.len();
     let nb = bond_counts(e, f.bonds);
@@ -134,7 +134,7 @@ pub fn particles(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
 /// `bridges_<step>.vtp`: a line per bond between its particles' centres, with the bridge
 /// volume (docs/model.md 4, from the bond counts), the gap and the capillary force (N, > 0
 /// attractive here, for colouring).
-pub fn bridges(e: &Engine, f: &Frame) -> Result<Vec<u8>, String> {
+pub fn bridges(e: &CpuEngine, f: &Frame) -> Result<Vec<u8>, String> {
     let idx = e.index_of_id();
     let nb = bond_counts(e, f.bonds);
     let prm = &e.params;
@@ -215,7 +215,13 @@ fn frames_on_disk(dir: &Path) -> Vec<u64> {
 /// Write the frame of measured step `step` (engine time `time`) and rewrite the three
 /// collections whole, so that an interrupted run still opens. `time_of(step)` gives the
 /// simulated time of each frame on disk.
-pub fn write_frame(dir: &Path, e: &Engine, f: &Frame, step: u64, time_of: impl Fn(u64) -> f64) -> Result<(), String> {
+pub fn write_frame(
+    dir: &Path,
+    e: &CpuEngine,
+    f: &Frame,
+    step: u64,
+    time_of: impl Fn(u64) -> f64,
+) -> Result<(), String> {
     let vdir = dir.join("vtk");
     std::fs::create_dir_all(&vdir).map_err(|x| format!("cannot create {}: {x}", vdir.display()))?;
     let write = |name: String, bytes: Vec<u8>| {

@@ -9,7 +9,7 @@ use super::{
     default_out_dir, f32_resolution_note, log, setup, startup_report, wet_bed, BackendChoice, BedPlan, RunError,
     RunOptions, RunReport, Setup, Status,
 };
-use crate::engine::cpu::{liquid_in_bonds_and_films, Energy, Engine, PhaseTimes};
+use crate::engine::cpu::{liquid_in_bonds_and_films, CpuEngine, Energy, PhaseTimes};
 use crate::engine::gpu::engine::GpuOptions;
 use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::{Simulation, Stop};
@@ -36,7 +36,7 @@ struct EngineLabel {
 /// The GPU context a run uses, if any, and the f32 note (docs/gpu.md, "Precision").
 fn choose_backend(
     scene: &Scene,
-    e: &Engine,
+    e: &CpuEngine,
     opts: &RunOptions,
 ) -> Result<(Option<GpuContext>, Option<String>), RunError> {
     let f64 = scene.numerics.gpu_precision == GpuPrecision::F64;

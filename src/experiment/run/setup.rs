@@ -2,12 +2,13 @@
 //! plan and the stability checks (`setup`); the start-up report; wetting the settled
 //! bed (docs/model.md 9).
 
-use crate::engine::cpu::{Engine, Params, Particles};
+use crate::engine::cpu::{CpuEngine, Particles};
 use crate::experiment::bed;
 use crate::experiment::output;
 use crate::experiment::scene::{Dt, Scene, SceneError, Source};
 use crate::model::drum::Drum;
 use crate::model::laws;
+use crate::model::laws::LawParams;
 use crate::model::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -27,7 +28,7 @@ pub struct BedPlan {
 
 /// A scene made concrete.
 pub struct Setup {
-    pub engine: Engine,
+    pub engine: CpuEngine,
     pub margins: Margins,
     pub dt: f64,
     pub steps: u64,
@@ -199,9 +200,9 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             src.error("output.granule_every", "missing: the drum does not turn, so give granule samples in steps")
         );
     }
-    let params = Params::new(m, l, d_min, dt, s.time.viscous, g);
+    let params = LawParams::new(m, l, d_min, dt, s.time.viscous, g);
     let skin = s.numerics.skin * d_min;
-    let engine = Engine::new(particles, params, drum, m.density, l.liquid_content, skin);
+    let engine = CpuEngine::new(particles, params, drum, m.density, l.liquid_content, skin);
     Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
 }
 
@@ -246,7 +247,7 @@ pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
 /// would not: the position rounding (half an ulp at the largest distance from the drum
 /// centre) must be below a tenth of the overlap a particle's own weight makes
 /// (docs/gpu.md, "Precision").
-pub fn f32_resolution_note(e: &Engine) -> Option<String> {
+pub fn f32_resolution_note(e: &CpuEngine) -> Option<String> {
     let extent = match &e.drum {
         Some(d) => 0.5 * d.diameter.max(d.length),
         None => e.p.pos.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max),
@@ -266,7 +267,7 @@ pub fn f32_resolution_note(e: &Engine) -> Option<String> {
 /// Wet a settled bed (docs/model.md 9): the seed granule and the free wet particles; returns
 /// the seed's particle ids and the centre-top point, or None for a dry bed. The lists,
 /// bonds and forces are rebuilt either way.
-pub fn wet_bed(e: &mut Engine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
+pub fn wet_bed(e: &mut CpuEngine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
     let wetted = (plan.granule > 0).then(|| {
         let w = e.liquid_content;
         let liquid: Vec<f64> = e.p.radius.iter().map(|&r| w * laws::sphere_volume(r)).collect();
