@@ -29,8 +29,8 @@ fn main() {
         let (sc, src) = scene::load_scene(std::path::Path::new(path), &sets).expect("benchmark scene");
         let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
-        e.threads = 2;
-        e.reorder_every = sc.numerics.reorder_every;
+        e.set_threads(2);
+        e.set_reorder_every(sc.numerics.reorder_every);
         let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
         e.run(settle).expect("settle");
         if let Some(b) = &st.bed {
@@ -38,7 +38,7 @@ fn main() {
         }
         e.run(500).expect("warm-up");
         for threads in [1, 2] {
-            e.threads = threads;
+            e.set_threads(threads);
             let b0 = e.list.builds;
             let p0 = e.timings;
             let t = Instant::now();
@@ -55,7 +55,7 @@ fn main() {
             println!(
                 "| {name} | {} | {} | {rate:.3e} | {builds:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {label_ms:.2} |",
                 e.len(),
-                e.threads,
+                e.config().threads,
                 ns(p.drift, p0.drift),
                 ns(p.neighbor, p0.neighbor),
                 ns(p.bonds, p0.bonds),

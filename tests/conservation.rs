@@ -123,14 +123,14 @@ fn thread_count_does_not_change_a_bit() {
         prm.gravity = DVec3::new(0.0, 0.0, -9.81);
         prm.viscous = Viscous::Exponential;
         let mut e = engine(p, prm, Some(drum));
-        e.threads = threads;
-        e.reorder_every = 2;
+        e.set_threads(threads);
+        e.set_reorder_every(2);
         e.run(1500).unwrap();
         let idx = e.index_of_id();
         let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
         assert!(e.list.builds > 4, "the run must rebuild and re-sort");
         assert_eq!(e.lost_history, 0);
-        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds(), e.threads)
+        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds(), e.config().threads)
     };
     let a = run(1);
     for t in [2, 3] {

@@ -60,7 +60,8 @@ fn rebuilds_do_not_change_a_sliding_contact() {
         p.push(DVec3::new(2.0 * r - 2e-6, 0.0, 0.0), DVec3::new(0.0, -0.02, 0.0), DVec3::new(0.0, 0.0, 30.0), r, false);
         let mut prm = params(1e-6);
         prm.gamma_n = 0.0;
-        let mut e = wetdem::engine::cpu::CpuEngine::new(p, prm, None, DENSITY, 0.09, skin);
+        let mut e =
+            wetdem::engine::cpu::CpuEngine::new(p, prm, None, &wetdem::engine::EngineConfig::new(DENSITY, 0.09, skin));
         e.run(2000).unwrap();
         (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), e.list.builds)
     };

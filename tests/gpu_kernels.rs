@@ -27,7 +27,7 @@ fn random_bed(n: usize, ratio: f64, crowded: bool, seed: u64) -> CpuEngine {
         let x = DVec3::new(rng.range(0.0, b), rng.range(0.0, b), rng.range(0.0, b));
         p.push(f32_exact(x), DVec3::ZERO, DVec3::ZERO, rng.range(r, ratio * r) as f32 as f64, false);
     }
-    CpuEngine::new(p, params(1e-7), None, DENSITY, 0.09, 1e-4)
+    CpuEngine::new(p, params(1e-7), None, &wetdem::engine::EngineConfig::new(DENSITY, 0.09, 1e-4))
 }
 
 /// Cells, prefix sum and lists after one GPU build, against the CPU's list of the same

@@ -107,7 +107,12 @@ fn a_bond_survives_rebuilds_until_rupture() {
     let v = 0.005;
     let p = pair(r, 0.0, -v, true);
     // Skin of 2 um: a rebuild every ~200 steps over the ~58000 steps to rupture.
-    let mut e = wetdem::engine::cpu::CpuEngine::new(p, prm.clone(), None, DENSITY, 0.09, 2e-6);
+    let mut e = wetdem::engine::cpu::CpuEngine::new(
+        p,
+        prm.clone(),
+        None,
+        &wetdem::engine::EngineConfig::new(DENSITY, 0.09, 2e-6),
+    );
     let d_rupt = laws::rupture_distance(prm.theta, 2.0 * volume(r));
     let mut gap = 0.0;
     while !e.bonds().is_empty() {

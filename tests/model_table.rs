@@ -13,7 +13,12 @@ fn rebound(steps_per_collision: f64, viscous: Viscous) -> f64 {
     let mut prm = params(tcol / steps_per_collision);
     prm.viscous = viscous;
     prm.viscosity = 0.0;
-    let mut e = wetdem::engine::cpu::CpuEngine::new(pair(r, 0.0, 0.005, false), prm, None, DENSITY, 0.09, 1e-6);
+    let mut e = wetdem::engine::cpu::CpuEngine::new(
+        pair(r, 0.0, 0.005, false),
+        prm,
+        None,
+        &wetdem::engine::EngineConfig::new(DENSITY, 0.09, 1e-6),
+    );
     e.run(2000).unwrap();
     (e.p.vel[1].x - e.p.vel[0].x) / 0.01 // > 0: separating
 }

@@ -7,6 +7,29 @@ use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
 use crate::engine::gpu::{GpuContext, GpuError};
 
+/// How an engine is set up beside the laws and the drum (as rapier's
+/// `IntegrationParameters`): what it derives masses and liquid from, and its numerics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineConfig {
+    /// particle density (kg/m^3)
+    pub density: f64,
+    /// `w` of docs/model.md 1: liquid volume / wet particle volume
+    pub liquid_content: f64,
+    /// the Verlet skin (m): lists hold pairs within contact range plus this
+    pub skin: f64,
+    /// worker threads of the CPU engine (1 = the calling thread only)
+    pub threads: usize,
+    /// re-sort the particles in space every this many list builds (0 = never)
+    pub reorder_every: u64,
+}
+
+impl EngineConfig {
+    /// One thread, no re-sort.
+    pub fn new(density: f64, liquid_content: f64, skin: f64) -> EngineConfig {
+        EngineConfig { density, liquid_content, skin, threads: 1, reorder_every: 0 }
+    }
+}
+
 /// Why a run of steps stopped, on either engine.
 #[derive(Debug, Clone)]
 pub enum Stop {

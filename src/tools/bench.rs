@@ -10,6 +10,7 @@
 use crate::engine::cpu::{CpuEngine, Particles};
 use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
 use crate::engine::gpu::{AdapterChoice, GpuContext};
+use crate::engine::EngineConfig;
 use crate::engine::{Simulation, Stop};
 use crate::experiment::granule::{label_components, GranuleTracker};
 use crate::experiment::output;
@@ -138,8 +139,7 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
     let (scene, src) = load_scene_or_preset(path, sets)?;
     let t = Instant::now();
     let mut st = setup(&scene, &src)?;
-    st.engine.threads = threads;
-    st.engine.reorder_every = scene.numerics.reorder_every;
+    st.engine.set_threads(threads);
     let mut seed = None;
     if let Some(plan) = st.bed.clone() {
         st.engine
@@ -199,21 +199,19 @@ impl Prepared {
                 *x += (DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - DVec3::ONE) * (1e-9 * self.d_min);
             }
         }
-        let mut e = CpuEngine::new(
-            p,
-            params,
-            self.drum.clone(),
-            s.material.density,
-            s.liquid.liquid_content,
-            skin * self.d_min,
-        );
+        let config = EngineConfig {
+            density: s.material.density,
+            liquid_content: s.liquid.liquid_content,
+            skin: skin * self.d_min,
+            threads,
+            reorder_every,
+        };
+        let mut e = CpuEngine::new(p, params, self.drum.clone(), &config);
         if self.seed.is_some() {
             // The prepared state is the wetted bed: its bridges again (the same rule on
             // the same positions gives the same set).
             e.bond_wetted();
         }
-        e.threads = threads;
-        e.reorder_every = reorder_every;
         e
     }
 
@@ -465,7 +463,7 @@ pub fn restitution_error(pr: &Prepared, v: &Variant) -> Option<f64> {
     let v0 = 1e-3 * w0 * r; // a small approach speed: overlap 1e-3 r
     p.push(DVec3::new(-r - 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
     p.push(DVec3::new(r + 0.1 * v0 * t_col, 0.0, 0.0), DVec3::new(-0.5 * v0, 0.0, 0.0), DVec3::ZERO, r, false);
-    let mut e = CpuEngine::new(p, prm, None, m.density, s.liquid.liquid_content, 0.2 * pr.d_min);
+    let mut e = CpuEngine::new(p, prm, None, &EngineConfig::new(m.density, s.liquid.liquid_content, 0.2 * pr.d_min));
     let limit = (20.0 * t_col / dt) as u64;
     for _ in 0..limit {
         if e.step().is_err() {

@@ -17,7 +17,7 @@ pub fn params(dt: f64) -> LawParams {
 
 /// An engine on the given particles (density 3500, w = 0.09, skin 0.1 mm).
 pub fn engine(p: Particles, prm: LawParams, drum: Option<Drum>) -> CpuEngine {
-    CpuEngine::new(p, prm, drum, DENSITY, 0.09, 1e-4)
+    CpuEngine::new(p, prm, drum, &wetdem::engine::EngineConfig::new(DENSITY, 0.09, 1e-4))
 }
 
 /// A pair on the x axis, centres `gap + 2R` apart, each moving at `v` along x

@@ -17,6 +17,7 @@ pub mod team;
 
 use crate::engine::cpu::neighbor::{CellGrid, NeighborList, SearchInput};
 use crate::engine::cpu::team::{balanced_bounds, Raw, SpinBarrier};
+use crate::engine::EngineConfig;
 use crate::model::drum::{Drum, DrumPose, WallContact};
 use crate::model::laws::{self, Bridge, LawParams, PairConstants};
 use glam::DVec3;
@@ -236,20 +237,14 @@ pub struct CpuEngine {
     wall_hist: Vec<WallHistory>,
     pub time: f64,
     pub step: u64,
-    skin: f64,
+    /// density, liquid content, skin, threads, re-sort interval
+    config: EngineConfig,
     any_wet: bool,
     /// bonds or springs that a rebuild could not carry over (must stay 0)
     pub lost_history: u64,
-    /// `w` of docs/model.md 1: liquid volume / wet particle volume
-    pub liquid_content: f64,
     /// wall-clock seconds spent in each phase of `step`
     pub timings: PhaseTimes,
     pair_table: PairTable,
-    /// worker threads of `run` (1 = the calling thread only)
-    pub threads: usize,
-    /// reorder particles in space every this many list builds (0 = never; ids keep
-    /// the user's numbering)
-    pub reorder_every: u64,
     /// team partition: thread t owns particles `bounds[t]..bounds[t+1]`
     bounds: Vec<usize>,
 }
@@ -285,15 +280,7 @@ pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'
 impl CpuEngine {
     /// Build the engine; wet pairs in contact are bonded (docs/model.md 4, t = 0) and the
     /// forces of the initial state are computed.
-    /// `density` in kg/m^3, `liquid_content` the `w` of docs/model.md 1, `skin` in m.
-    pub fn new(
-        p: Particles,
-        params: LawParams,
-        drum: Option<Drum>,
-        density: f64,
-        liquid_content: f64,
-        skin: f64,
-    ) -> CpuEngine {
+    pub fn new(p: Particles, params: LawParams, drum: Option<Drum>, config: &EngineConfig) -> CpuEngine {
         let n = p.len();
         let mut e = CpuEngine {
             mass: Vec::new(),
@@ -311,21 +298,22 @@ impl CpuEngine {
             wall_hist: vec![WallHistory::default(); n],
             time: 0.0,
             step: 0,
-            skin,
+            config: config.clone(),
             any_wet: false,
             lost_history: 0,
-            liquid_content,
             timings: PhaseTimes::default(),
             pair_table: PairTable::default(),
-            threads: 1,
-            reorder_every: 0,
             bounds: vec![0, n],
             list: NeighborList::default(),
             params,
             drum,
             p,
         };
-        e.set_density(density);
+        // The first list keeps the caller's order: re-sorts start with the rebuilds of
+        // the steps, so an engine's first state is indexed as it was given.
+        e.config.reorder_every = 0;
+        e.set_density(config.density);
+        e.config.reorder_every = config.reorder_every;
         e
     }
 
@@ -356,7 +344,7 @@ impl CpuEngine {
 
     /// Re-read the wet flags: liquid volumes, lists, initial bonds and forces.
     pub fn refresh_wet(&mut self) {
-        let w = self.liquid_content;
+        let w = self.config.liquid_content;
         self.liquid = self
             .p
             .radius
@@ -517,7 +505,7 @@ impl CpuEngine {
     /// contact, so the only pairs interacting farther apart are existing bonds, which
     /// `row` adds from the current list until they break.
     fn search_input(&self) -> SearchInput<'_> {
-        SearchInput { pos: &self.p.pos, radius: &self.p.radius, skin: self.skin }
+        SearchInput { pos: &self.p.pos, radius: &self.p.radius, skin: self.config.skin }
     }
 
     /// Row i of the next list: the cell search, plus the bonds of the current row i.
@@ -556,7 +544,7 @@ impl CpuEngine {
     }
 
     fn reorder_due(&self) -> bool {
-        self.reorder_every > 0 && self.list.builds.is_multiple_of(self.reorder_every)
+        self.config.reorder_every > 0 && self.list.builds.is_multiple_of(self.config.reorder_every)
     }
 
     /// Carry springs and bonds from the current list to `list`, and make it current.
@@ -602,7 +590,7 @@ impl CpuEngine {
         self.out = vec![SlotOut::default(); list.len()];
 
         let n = self.len();
-        let t = self.threads.max(1);
+        let t = self.config.threads.max(1);
         // Balance the team by the work of a particle: its slots (both ends) plus itself.
         self.bounds = balanced_bounds(
             (0..n).map(|i| (list.start[i + 1] - list.start[i] + list.rstart[i + 1] - list.rstart[i]) as u64 + 4),
@@ -893,12 +881,12 @@ impl CpuEngine {
         self.run(1)
     }
 
-    /// Run `n` steps on the team of `self.threads` threads, stopping at the first
+    /// Run `n` steps on the team of `self.config.threads` threads, stopping at the first
     /// instability; the state is then left as it was after that step's drift.
     pub fn run(&mut self, n: u64) -> Result<(), Instability> {
-        let threads = self.threads.clamp(1, (self.len() / 256).max(1));
+        let threads = self.config.threads.clamp(1, (self.len() / 256).max(1));
         if threads != self.bounds.len() - 1 {
-            self.threads = threads;
+            self.config.threads = threads;
             let list = std::mem::take(&mut self.list);
             self.install_list_keeping(list);
         }
@@ -935,7 +923,7 @@ impl CpuEngine {
                     + 4
             }),
             n,
-            self.threads,
+            self.config.threads,
         );
         self.list = list;
     }
@@ -1094,7 +1082,24 @@ impl CpuEngine {
 
     /// The Verlet skin (m).
     pub fn skin(&self) -> f64 {
-        self.skin
+        self.config.skin
+    }
+
+    /// How the engine was configured (the thread count as `run` last used it).
+    pub fn config(&self) -> &EngineConfig {
+        &self.config
+    }
+
+    /// Run on `threads` worker threads from the next `run` (the results are the same
+    /// bits with any number).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.config.threads = threads;
+    }
+
+    /// Re-sort the particles in space every `builds` list builds (0 = never; ids keep
+    /// the user's numbering).
+    pub fn set_reorder_every(&mut self, builds: u64) {
+        self.config.reorder_every = builds;
     }
 
     /// Number of contacts (pairs with overlap at the last force pass).
@@ -1186,7 +1191,7 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
             return Err((bad, step));
         }
         let t_drift = clock.elapsed().as_secs_f64();
-        let half_skin = 0.5 * e.skin;
+        let half_skin = 0.5 * e.skin();
         if moved2 > half_skin * half_skin {
             team_rebuild(me, team, t, threads);
             v = team.view.lock().unwrap().expect("published");
@@ -1260,7 +1265,7 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
         let rows: Vec<Vec<u32>> = team.rows.iter().map(|m| std::mem::take(&mut *m.lock().unwrap())).collect();
         let chunks: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
         let list = NeighborList::assemble(&lens, &chunks, &e.p.pos);
-        e.threads = threads;
+        e.config.threads = threads;
         e.install_list(list);
         *team.grid.write().unwrap() = None;
         *team.view.lock().unwrap() = Some(e.view());

@@ -1,10 +1,12 @@
-//! The GPU engine: the step of `shaders/step.wgsl` on a wgpu device, started from a CPU
+//! The GPU engine: the step of `shaders/step/` on a wgpu device, started from a CPU
 //! engine's state (the bed is poured, settled and wetted by the same code as on the CPU).
 //!
 //! Data stays on the device; many steps go in one submission (the rebuild is decided on
 //! the device and dispatched indirectly), and the host reads back a 64-byte control (16 u32)
 //! block per submission, particle states only when asked.
 
+use super::build::{Buffers, Pipelines, Uniforms};
+use super::layout::{args, ctrl};
 use super::{GpuContext, GpuError};
 use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::Stop;
@@ -12,30 +14,13 @@ use crate::model::drum::Drum;
 use bytemuck::Pod;
 use glam::DVec3;
 use std::collections::BTreeMap;
-use wgpu::util::DeviceExt;
-
-/// The step kernels in f32: the prelude that makes `real` f32, the laws' library, the
-/// phases (static text, no templating).
-pub const STEP_SOURCE_F32: &str = concat!(
-    include_str!("../../../shaders/real_f32.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
-    include_str!("../../../shaders/drum.wgsl"),
-    include_str!("../../../shaders/step.wgsl")
-);
-/// The same kernels in f64 (adapters with SHADER_F64).
-pub const STEP_SOURCE_F64: &str = concat!(
-    include_str!("../../../shaders/real_f64.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
-    include_str!("../../../shaders/drum.wgsl"),
-    include_str!("../../../shaders/step.wgsl")
-);
 
 /// Most steps recorded in one submission.
 const STEPS_PER_SUBMIT: u64 = 200;
-/// A wall spring's w when the entry is free (`NO_WALL` in step.wgsl).
-const NO_WALL: f64 = -1.0;
-/// A list slot's partner index, below its two flag bits (`JMASK` in step.wgsl).
-const JMASK: u32 = 0x3fff_ffff;
+/// A wall spring's w when the entry is free (`NO_WALL` in step/bindings.wgsl).
+pub(super) const NO_WALL: f64 = -1.0;
+/// A list slot's partner index, below its two flag bits (`JMASK` in step/bindings.wgsl).
+pub(super) const JMASK: u32 = 0x3fff_ffff;
 /// Where the facets' angles start in the `turn` table (`TURN_FACETS` in drum.wgsl).
 pub(super) const TURN_FACETS: usize = 256;
 
@@ -79,33 +64,6 @@ impl Default for GpuOptions {
     }
 }
 
-/// The uniform block of step.wgsl, its reals in f64 here and in the kernels' precision
-/// on the device (`bytes`).
-#[derive(Clone, Copy, Debug, Default)]
-struct Uniforms {
-    gravity: [f64; 4],
-    contact: [f64; 4],
-    liquid: [f64; 4],
-    misc: [f64; 4],
-    drum: [f64; 4],
-    drum2: [f64; 4],
-    grid: [f64; 4],
-    reach: [f64; 4],
-    dims: [u32; 4],
-}
-
-impl Uniforms {
-    /// The WGSL layout: eight vec4<real>, then vec4<u32>, the struct rounded up to its
-    /// alignment (32 bytes in f64).
-    fn bytes(&self, f64: bool) -> Vec<u8> {
-        let reals = [self.gravity, self.contact, self.liquid, self.misc, self.drum, self.drum2, self.grid, self.reach];
-        let mut b = pack(&reals, f64);
-        b.extend_from_slice(bytemuck::cast_slice(&self.dims));
-        b.resize(b.len().next_multiple_of(if f64 { 32 } else { 16 }), 0);
-        b
-    }
-}
-
 /// vec2s or vec4s as the kernels' reals: f64 as they are, or rounded to f32.
 pub(super) fn pack<const N: usize>(v: &[[f64; N]], f64: bool) -> Vec<u8>
 where
@@ -129,53 +87,6 @@ pub(super) fn unpack(bytes: &[u8], f64: bool) -> Vec<[f64; 4]> {
     }
 }
 
-struct Pipelines {
-    kick_drift: wgpu::ComputePipeline,
-    decide: wgpu::ComputePipeline,
-    count_cells: wgpu::ComputePipeline,
-    scan_cells: wgpu::ComputePipeline,
-    scatter: wgpu::ComputePipeline,
-    sort_cells: wgpu::ComputePipeline,
-    permute: wgpu::ComputePipeline,
-    permute_commit: wgpu::ComputePipeline,
-    build: wgpu::ComputePipeline,
-    commit: wgpu::ComputePipeline,
-    bond_update: wgpu::ComputePipeline,
-    forces: wgpu::ComputePipeline,
-    kick: wgpu::ComputePipeline,
-    compact_bonds: wgpu::ComputePipeline,
-}
-
-/// Buffers the host reads or writes after creation.
-struct Buffers {
-    params: wgpu::Buffer,
-    pos: wgpu::Buffer,
-    vel: wgpu::Buffer,
-    omg: wgpu::Buffer,
-    ctrl: wgpu::Buffer,
-    /// indirect dispatch sizes of the rebuild, written by `decide`
-    args: wgpu::Buffer,
-    /// where the control block is read back after each submission
-    ctrl_staging: wgpu::Buffer,
-    frc: wgpu::Buffer,
-    trq: wgpu::Buffer,
-    /// the bonds `compact_bonds` writes for the host
-    bond_out: wgpu::Buffer,
-    /// the drum's turn table (phases per submission, facet angles)
-    turn: wgpu::Buffer,
-    /// each particle's engine index at creation (the device re-sorts them)
-    orig: wgpu::Buffer,
-    /// steps of the current submission done (step.wgsl's `clock`)
-    clock: wgpu::Buffer,
-    /// the lists and the binning, read back by tests only
-    nbr_count: wgpu::Buffer,
-    nbr: wgpu::Buffer,
-    cell_start: wgpu::Buffer,
-    cell_items: wgpu::Buffer,
-    /// buffers only the kernels touch, kept alive with the bind group
-    _device_only: Vec<wgpu::Buffer>,
-}
-
 /// How a kernel's workgroups are counted: fixed, or from the indirect arguments.
 #[derive(Debug, Clone, Copy)]
 enum Dispatch {
@@ -185,34 +96,30 @@ enum Dispatch {
 
 pub struct GpuEngine {
     pub ctx: GpuContext,
-    pipes: Pipelines,
-    bufs: Buffers,
-    bind: wgpu::BindGroup,
-    args_bind: wgpu::BindGroup,
-    params: Uniforms,
-    n: usize,
-    k: u32,
+    pub(super) pipes: Pipelines,
+    pub(super) bufs: Buffers,
+    pub(super) bind: wgpu::BindGroup,
+    pub(super) args_bind: wgpu::BindGroup,
+    pub(super) params: Uniforms,
+    pub(super) n: usize,
+    pub(super) k: u32,
     /// invocations a workgroup of the per-particle kernels
-    wg: u32,
-    wet: bool,
+    pub(super) wg: u32,
+    pub(super) wet: bool,
     /// the kernels' reals are f64
-    f64: bool,
+    pub(super) f64: bool,
     /// the particles are re-sorted on the device (`reorder_every` > 0)
-    reorder: bool,
+    pub(super) reorder: bool,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
-    dt: f64,
+    pub(super) dt: f64,
     /// the drum, for its phase at a step (None without one)
-    drum: Option<Drum>,
-    ids: Vec<u32>,
+    pub(super) drum: Option<Drum>,
+    pub(super) ids: Vec<u32>,
     /// list builds on the device
     pub builds: u64,
     /// re-sorts of the particles by cell on the device (every `reorder_every` builds)
     pub resorts: u64,
-}
-
-fn v4(v: DVec3, w: f64) -> [f64; 4] {
-    [v.x, v.y, v.z, w]
 }
 
 fn xyz(a: [f64; 4]) -> DVec3 {
@@ -220,406 +127,6 @@ fn xyz(a: [f64; 4]) -> DVec3 {
 }
 
 impl GpuEngine {
-    /// A device copy of `e`'s state, history included, in f32 with `k` neighbour slots
-    /// per particle.
-    pub fn new(ctx: GpuContext, e: &CpuEngine, k: u32) -> Result<GpuEngine, GpuError> {
-        Self::with_options(ctx, e, &GpuOptions { slots: k, ..Default::default() })
-    }
-
-    /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
-    /// device re-sorts the particles every `e.reorder_every` list builds (0 = never).
-    pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
-        let (k, wg, f64) = (opt.slots, opt.workgroup, opt.f64);
-        if !(8..=64).contains(&k) {
-            return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
-        }
-        if !(32..=256).contains(&wg) || !wg.is_power_of_two() {
-            return Err(GpuError(format!("workgroup size must be 32, 64, 128 or 256, got {wg}")));
-        }
-        if wg > ctx.adapter.max_workgroup_invocations {
-            return Err(GpuError(format!(
-                "{} allows {} invocations a workgroup, fewer than {wg}",
-                ctx.adapter.name, ctx.adapter.max_workgroup_invocations
-            )));
-        }
-        // Group 0's storage bindings (1-24) and group 1's two, in decide's and
-        // compact_bonds' layouts.
-        const STORAGE_BUFFERS: u32 = 26;
-        if ctx.adapter.max_storage_buffers_per_stage < STORAGE_BUFFERS {
-            return Err(GpuError(format!(
-                "the GPU engine binds {STORAGE_BUFFERS} storage buffers in a compute stage; {} allows {}: \
-                 use the CPU engine (--backend cpu)",
-                ctx.adapter.name, ctx.adapter.max_storage_buffers_per_stage
-            )));
-        }
-        if f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
-            return Err(GpuError(format!(
-                "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
-                ctx.adapter.name,
-                if ctx.adapter.shader_f64 { "has it but the device was created without it" } else { "has none" }
-            )));
-        }
-        let dev = &ctx.device;
-        let n = e.len();
-        let prm = &e.params;
-        let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
-        let (force, torque) = e.forces();
-        let wet = opt.all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
-
-        let drum = e.drum.as_ref();
-        // The grid: the drum's bounding box (or the particles' with a margin).
-        let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);
-        let skin = e.skin();
-        // Contact range plus skin (bonds beyond it are kept from the old rows).
-        let cell = 2.0 * rmax + skin;
-        let (lo, hi) = match drum {
-            Some(d) => (
-                DVec3::new(-0.5 * d.diameter, -0.5 * d.length, -0.5 * d.diameter),
-                DVec3::new(0.5 * d.diameter, 0.5 * d.length, 0.5 * d.diameter),
-            ),
-            None => {
-                let mut lo = DVec3::splat(f64::INFINITY);
-                let mut hi = DVec3::splat(f64::NEG_INFINITY);
-                for p in &e.p.pos {
-                    lo = lo.min(*p);
-                    hi = hi.max(*p);
-                }
-                (lo - DVec3::splat(4.0 * cell), hi + DVec3::splat(4.0 * cell))
-            }
-        };
-        let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE).as_uvec3();
-        let ncell = dims.x * dims.y * dims.z;
-        let params = Uniforms {
-            gravity: v4(prm.gravity, 0.0),
-            contact: [prm.kn, prm.kt, prm.gamma_n, prm.gamma_t],
-            liquid: [prm.friction, prm.kappa, prm.theta, prm.viscosity],
-            misc: [prm.delta0, prm.lambda_c, prm.dt, (0.25 * skin * skin)],
-            drum: drum.map(|d| [d.apothem, d.half_chord, (0.5 * d.length), d.facet_angle]).unwrap_or_default(),
-            drum2: drum
-                .map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), (0.25 * d.diameter * d.diameter)])
-                .unwrap_or_default(),
-            grid: v4(lo, cell),
-            dims: [dims.x, dims.y, dims.z, n as u32],
-            reach: [0.0, skin, 0.0, 0.0],
-        };
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let init = |label: &str, bytes: &[u8]| {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: bytes,
-                usage: storage,
-            })
-        };
-        let zeros = |label: &str, size: u64| {
-            dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(16),
-                usage: storage,
-                mapped_at_creation: false,
-            })
-        };
-        let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
-        let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
-        let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
-        let frc: Vec<[f64; 4]> = force.iter().map(|f| v4(*f, 0.0)).collect();
-        let trq: Vec<[f64; 4]> = torque.iter().map(|f| v4(*f, 0.0)).collect();
-        let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
-        // The CPU's history as the current rows (sorted by j); the first step rebuilds
-        // and carries it over.
-        let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
-        for (i, j, xi, vb, contact, bond) in e.pair_history() {
-            let fl = contact as u32 | ((bond as u32) << 1);
-            rows[i as usize].insert(j, (v4(xi, vb), fl));
-            rows[j as usize].insert(i, (v4(-xi, vb), fl));
-        }
-        let ku = k as usize;
-        let rs: u64 = if f64 { 8 } else { 4 };
-        let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
-        let fits = max_particles(limit, k, f64);
-        if n as u64 > fits {
-            let fewer = (8..k).rev().find(|&s| max_particles(limit, s, f64) >= n as u64);
-            return Err(GpuError(format!(
-                "{n} particles x {k} slots need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
-                (binding_bytes_per_particle(k, f64) * n as u64) >> 20,
-                ctx.adapter.name,
-                limit >> 20,
-                fewer.map(|s| format!("lower numerics.gpu_slots to {s} or ")).unwrap_or_default(),
-                if f64 { " (f64 kernels: f32 holds twice as many)" } else { "" }
-            )));
-        }
-        // The CPU's rows as the current list; a slot is j with the flags in bits 30-31.
-        let mut nbr = vec![0u32; n * ku];
-        let mut hist = vec![[0f64; 4]; n * ku];
-        let mut count = vec![0u32; n];
-        for (i, row) in rows.iter().enumerate() {
-            if row.len() > ku {
-                return Err(GpuError(format!(
-                    "particle {} has {} interacting neighbours, more than {k} slots",
-                    e.p.id[i],
-                    row.len()
-                )));
-            }
-            for (q, (&j, &(h, f))) in row.iter().enumerate() {
-                nbr[i * ku + q] = j | (f << 30);
-                hist[i * ku + q] = h;
-            }
-            count[i] = row.len() as u32;
-        }
-        let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
-        for i in 0..n {
-            for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
-                wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
-            }
-        }
-        let nbonds: Vec<u32> = e.nbonds.clone();
-        let mut ctrl = vec![0u32; 16];
-        ctrl[0] = 1; // rebuild at the first step
-        ctrl[1] = u32::MAX;
-        let b = |x: &[[f64; 4]]| pack(x, f64);
-        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: &params.bytes(f64),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let pos_b = init("pos", &b(&pos));
-        let vel_b = init("vel", &b(&vel));
-        let omg_b = init("omg", &b(&omg));
-        let frc_b = init("frc", &b(&frc));
-        let trq_b = init("trq", &b(&trq));
-        let refp_b = init("refp", &b(&pos));
-        let props_b = init("props", &b(&props));
-        let ctrl_b = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("ctrl"),
-            contents: bytemuck::cast_slice(&ctrl),
-            usage: storage,
-        });
-        let cell_count = zeros("cell_count", 4 * (ncell as u64 + 1));
-        let cell_start = zeros("cell_start", 4 * (ncell as u64 + 1));
-        let cell_items = zeros("cell_items", 4 * n as u64);
-        let nbr_count_b = init("nbr_count", bytemuck::cast_slice(&count));
-        let nbr_b = init("nbr", bytemuck::cast_slice(&nbr));
-        let hist_b = init("hist", &b(&hist));
-        let new_count_b = zeros("new_count", 4 * n as u64);
-        let new_nbr_b = zeros("new_nbr", 4 * (n * ku) as u64);
-        let new_hist_b = zeros("new_hist", 4 * rs * (n * ku) as u64);
-        // The drum's turn table: the phases are written at each submission, the facets'
-        // own angles (docs/model.md: facet k's centre at (k + 1/2) times the facet angle) once.
-        let nf = drum.map(|d| d.facets as usize).unwrap_or(0);
-        let mut turn = vec![[0.0f64; 2]; TURN_FACETS + nf];
-        if let Some(d) = drum {
-            for (k, t) in turn[TURN_FACETS..].iter_mut().enumerate() {
-                let a = (k as f64 + 0.5) * d.facet_angle;
-                *t = [a.cos(), a.sin()];
-            }
-        }
-        let turn_b = init("turn", &pack(&turn, f64));
-        let nbonds_b = init("nbonds", bytemuck::cast_slice(&nbonds));
-        let wall_b = init("wall_hist", &b(&wall));
-        // The re-sort's room: 10 vec4s a particle (step.wgsl's PERMUTED), two u32s, and
-        // each particle's index at creation.
-        let moved_b = zeros("moved", 10 * 4 * rs * n as u64);
-        let moved_u_b = zeros("moved_u", 8 * n as u64);
-        let identity: Vec<u32> = (0..n as u32).collect();
-        let orig_b = init("orig", bytemuck::cast_slice(&identity));
-        let clock_b = zeros("clock", 16);
-        // Bindings 0..=24.
-        let numbers: Vec<u32> = (0..25).collect();
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = numbers
-            .iter()
-            .map(|&binding| wgpu::BindGroupLayoutEntry {
-                binding,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: if binding == 0 {
-                        wgpu::BufferBindingType::Uniform
-                    } else {
-                        wgpu::BufferBindingType::Storage { read_only: binding == 18 }
-                    },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
-        let layout =
-            dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("step"), entries: &entries });
-        let all = [
-            &params_buf,
-            &pos_b,
-            &vel_b,
-            &omg_b,
-            &frc_b,
-            &trq_b,
-            &refp_b,
-            &props_b,
-            &ctrl_b,
-            &cell_count,
-            &cell_start,
-            &cell_items,
-            &nbr_count_b,
-            &nbr_b,
-            &hist_b,
-            &new_count_b,
-            &new_nbr_b,
-            &new_hist_b,
-            &turn_b,
-            &moved_b,
-            &nbonds_b,
-            &wall_b,
-            &moved_u_b,
-            &orig_b,
-            &clock_b,
-        ];
-        let bind_entries: Vec<wgpu::BindGroupEntry> = all
-            .iter()
-            .enumerate()
-            .map(|(i, buf)| wgpu::BindGroupEntry { binding: numbers[i], resource: buf.as_entire_binding() })
-            .collect();
-        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("step"),
-            layout: &layout,
-            entries: &bind_entries,
-        });
-        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("step"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        // The indirect arguments, as storage for `decide` alone, and the compacted bonds
-        // (group 1).
-        let storage_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let args_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("args"),
-            entries: &[storage_entry(0), storage_entry(1)],
-        });
-        let bond_out = zeros("bond_out", 4 * (n * k as usize) as u64);
-        let args = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("args"),
-            size: 64,
-            usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let args_bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("args"),
-            layout: &args_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: bond_out.as_entire_binding() },
-            ],
-        });
-        let decide_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("decide"),
-            bind_group_layouts: &[Some(&layout), Some(&args_layout)],
-            immediate_size: 0,
-        });
-        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("step"),
-            source: wgpu::ShaderSource::Wgsl(if f64 { STEP_SOURCE_F64 } else { STEP_SOURCE_F32 }.into()),
-        });
-        let constants = [
-            ("WET", wet as u32 as f64),
-            ("DRUM", drum.is_some() as u32 as f64),
-            ("K", k as f64),
-            ("WG", wg as f64),
-            ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
-            ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
-            ("REORDER_EVERY", e.reorder_every.min(u32::MAX as u64) as f64),
-        ];
-        let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
-            dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
-                cache: None,
-            })
-        };
-        let make = |entry: &str| make_with(entry, &pl);
-        let pipes = Pipelines {
-            kick_drift: make("kick_drift"),
-            decide: make_with("decide", &decide_pl),
-            count_cells: make("count_cells"),
-            scan_cells: make("scan_cells"),
-            scatter: make("scatter"),
-            sort_cells: make("sort_cells"),
-            permute: make("permute"),
-            permute_commit: make("permute_commit"),
-            build: make("build"),
-            commit: make("commit"),
-            bond_update: make("bond_update"),
-            forces: make("forces"),
-            kick: make("kick"),
-            compact_bonds: make_with("compact_bonds", &decide_pl),
-        };
-        let bufs = Buffers {
-            params: params_buf,
-            pos: pos_b,
-            vel: vel_b,
-            omg: omg_b,
-            ctrl: ctrl_b,
-            args,
-            ctrl_staging: dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("ctrl_staging"),
-                size: 64,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            frc: frc_b,
-            trq: trq_b,
-            bond_out,
-            turn: turn_b,
-            orig: orig_b,
-            clock: clock_b,
-            nbr_count: nbr_count_b,
-            nbr: nbr_b,
-            cell_start,
-            cell_items,
-            _device_only: vec![
-                moved_b,
-                moved_u_b,
-                new_count_b,
-                new_nbr_b,
-                new_hist_b,
-                refp_b,
-                props_b,
-                cell_count,
-                hist_b,
-                nbonds_b,
-                wall_b,
-            ],
-        };
-        Ok(GpuEngine {
-            ctx,
-            pipes,
-            bufs,
-            bind,
-            args_bind,
-            params,
-            n,
-            k,
-            wg,
-            wet,
-            f64,
-            reorder: e.reorder_every > 0,
-            step: e.step,
-            dt: prm.dt,
-            drum: drum.cloned(),
-            ids: e.p.id.clone(),
-            builds: 0,
-            resorts: 0,
-        })
-    }
-
     /// Run `n` steps, in submissions of up to 200; stops at the end of the submission in
     /// which a particle went unstable.
     pub fn run(&mut self, steps: u64) -> Result<(), Stop> {
@@ -645,9 +152,9 @@ impl GpuEngine {
             }
             // The control block comes back in the same submission, into a staging buffer
             // kept for the purpose (no allocation or extra submit per 200 steps).
-            enc.copy_buffer_to_buffer(&self.bufs.ctrl, 0, &self.bufs.ctrl_staging, 0, 64);
+            enc.copy_buffer_to_buffer(self.bufs.get("ctrl"), 0, &self.bufs.ctrl_staging, 0, ctrl::BYTES);
             self.ctx.queue.submit([enc.finish()]);
-            let ctrl: Vec<u32> = {
+            let block: Vec<u32> = {
                 let slice = self.bufs.ctrl_staging.slice(..);
                 slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the control block"));
                 self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("poll");
@@ -655,19 +162,20 @@ impl GpuEngine {
                 self.bufs.ctrl_staging.unmap();
                 v
             };
-            if ctrl[2] != 0 {
+            if block[ctrl::OVERFLOW] != 0 {
                 return Err(Stop::Capacity(format!(
                     "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
-                    ctrl[2],
+                    block[ctrl::OVERFLOW],
                     self.k,
                     self.step + m
                 )));
             }
-            self.builds = ctrl[13] as u64;
-            self.resorts = ctrl[6] as u64;
-            if ctrl[1] != u32::MAX {
-                let i = (ctrl[1] >> 2) as usize;
-                let reason = match ctrl[1] & 3 {
+            self.builds = block[ctrl::BUILDS] as u64;
+            self.resorts = block[ctrl::RESORTS] as u64;
+            let unstable = block[ctrl::UNSTABLE];
+            if unstable != u32::MAX {
+                let i = (unstable >> 2) as usize;
+                let reason = match unstable & 3 {
                     1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
                     2 => "moved more than its radius in one step".to_string(),
                     _ => "left the drum".to_string(),
@@ -690,7 +198,7 @@ impl GpuEngine {
     /// Before a submission of `m` steps: its step count zeroed, the parameters with the
     /// drum's phase at its first step (the drum's own `phase`, exact from the step count
     /// in f64, its starting angle included) and the turn table's (cos, sin) of the phase
-    /// at each of its steps (step.wgsl's `turn`).
+    /// at each of its steps (drum.wgsl's `turn`).
     fn upload_params(&mut self, m: u64) {
         self.upload_params_from(self.step as i64, m);
     }
@@ -705,11 +213,11 @@ impl GpuEngine {
                     [a.cos(), a.sin()]
                 })
                 .collect();
-            self.ctx.queue.write_buffer(&self.bufs.turn, 0, &pack(&turn, self.f64));
+            self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.f64));
         }
-        self.ctx.queue.write_buffer(&self.bufs.params, 0, &self.params.bytes(self.f64));
-        // The submission's step count starts at zero (step.wgsl's `clock`).
-        self.ctx.queue.write_buffer(&self.bufs.clock, 0, bytemuck::bytes_of(&0u32));
+        self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.f64));
+        // The submission's step count starts at zero (bindings.wgsl's `clock`).
+        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::bytes_of(&0u32));
     }
 
     /// A compute pass on `enc` with the engine's two bind groups set.
@@ -730,7 +238,7 @@ impl GpuEngine {
         pass.set_pipeline(pipe);
         match d {
             Dispatch::Groups(g) => pass.dispatch_workgroups(g, 1, 1),
-            Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(&self.bufs.args, offset),
+            Dispatch::Indirect(offset) => pass.dispatch_workgroups_indirect(self.bufs.get("args"), offset),
         }
     }
 
@@ -743,18 +251,18 @@ impl GpuEngine {
         let mut v = vec![
             ("kick_drift", &p.kick_drift, g),
             ("decide", &p.decide, Dispatch::Groups(1)),
-            ("count_cells", &p.count_cells, Dispatch::Indirect(0)),
-            ("scan_cells", &p.scan_cells, Dispatch::Indirect(24)),
-            ("scatter", &p.scatter, Dispatch::Indirect(0)),
+            ("count_cells", &p.count_cells, Dispatch::Indirect(args::offset(args::PARTICLES))),
+            ("scan_cells", &p.scan_cells, Dispatch::Indirect(args::offset(args::ONE))),
+            ("scatter", &p.scatter, Dispatch::Indirect(args::offset(args::PARTICLES))),
         ];
         if self.reorder {
             // Zero workgroups except at every REORDER_EVERY-th build.
-            v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(48)));
-            v.push(("permute", &p.permute, Dispatch::Indirect(36)));
-            v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(36)));
+            v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(args::offset(args::SORT_CELLS))));
+            v.push(("permute", &p.permute, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
+            v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
         }
-        v.push(("build", &p.build, Dispatch::Indirect(0)));
-        v.push(("commit", &p.commit, Dispatch::Indirect(0)));
+        v.push(("build", &p.build, Dispatch::Indirect(args::offset(args::PARTICLES))));
+        v.push(("commit", &p.commit, Dispatch::Indirect(args::offset(args::PARTICLES))));
         if self.wet {
             v.push(("bond_update", &p.bond_update, g));
         }
@@ -845,8 +353,11 @@ impl GpuEngine {
     /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
     /// step and time.
     pub fn download(&self, e: &mut CpuEngine) {
-        let (p, v, w) =
-            (self.read_vec4(&self.bufs.pos), self.read_vec4(&self.bufs.vel), self.read_vec4(&self.bufs.omg));
+        let (p, v, w) = (
+            self.read_vec4(self.bufs.get("pos")),
+            self.read_vec4(self.bufs.get("vel")),
+            self.read_vec4(self.bufs.get("omg")),
+        );
         for (i, &o) in self.order().iter().enumerate() {
             let o = o as usize;
             e.p.pos[o] = xyz(p[i]);
@@ -861,15 +372,15 @@ impl GpuEngine {
     /// bond is held by both its ends; the smaller index reports it).
     pub fn bonds(&self) -> Vec<(u32, u32)> {
         // Compacted on the device: the host reads 8 bytes a bond, not the rows.
-        self.ctx.queue.write_buffer(&self.bufs.ctrl, 16, bytemuck::bytes_of(&0u32));
+        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::BONDS), bytemuck::bytes_of(&0u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
         {
             let mut pass = self.pass(&mut enc, "bonds", None);
             self.dispatch(&mut pass, &self.pipes.compact_bonds, Dispatch::Groups((self.n as u32).div_ceil(self.wg)));
         }
         self.ctx.queue.submit([enc.finish()]);
-        let count = self.read::<u32>(&self.bufs.ctrl, 16, 4)[0] as u64;
-        let pairs: Vec<u32> = if count > 0 { self.read(&self.bufs.bond_out, 0, 8 * count) } else { Vec::new() };
+        let count = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::BONDS), 4)[0] as u64;
+        let pairs: Vec<u32> = if count > 0 { self.read(self.bufs.get("bond_out"), 0, 8 * count) } else { Vec::new() };
         let order = self.order();
         let mut out: Vec<(u32, u32)> = pairs
             .chunks(2)
@@ -884,7 +395,7 @@ impl GpuEngine {
 
     /// Forces and torques of the last force pass (engine order), for tests.
     pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
-        let (f, t) = (self.read_vec4(&self.bufs.frc), self.read_vec4(&self.bufs.trq));
+        let (f, t) = (self.read_vec4(self.bufs.get("frc")), self.read_vec4(self.bufs.get("trq")));
         let (mut fo, mut to) = (vec![DVec3::ZERO; self.n], vec![DVec3::ZERO; self.n]);
         for (i, &o) in self.order().iter().enumerate() {
             fo[o as usize] = xyz(f[i]);
@@ -896,7 +407,7 @@ impl GpuEngine {
     /// For each device index, the engine index the particle had at creation (the
     /// device re-sorts the particles by cell every `reorder_every` list builds).
     fn order(&self) -> Vec<u32> {
-        self.read(&self.bufs.orig, 0, 4 * self.n as u64)
+        self.read(self.bufs.get("orig"), 0, 4 * self.n as u64)
     }
 
     /// The forces of the current state (for tests): a list build, the bond passes and the
@@ -906,7 +417,7 @@ impl GpuEngine {
     pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
         // `decide` counts the clock to 1 before the force pass: its phase is the current one.
         self.upload_params_from(self.step as i64 - 1, 1);
-        self.ctx.queue.write_buffer(&self.bufs.ctrl, 0, bytemuck::bytes_of(&1u32));
+        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::MOVED), bytemuck::bytes_of(&1u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
         {
             let mut pass = self.pass(&mut enc, "forces", None);
@@ -917,7 +428,7 @@ impl GpuEngine {
         }
         self.ctx.queue.submit([enc.finish()]);
         self.builds += 1;
-        let overflowed = self.read::<u32>(&self.bufs.ctrl, 8, 4)[0];
+        let overflowed = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::OVERFLOW), 4)[0];
         assert_eq!(overflowed, 0, "{overflowed} rows overflowed the {} GPU slots", self.k);
         self.forces()
     }
@@ -926,8 +437,8 @@ impl GpuEngine {
     /// that hold it (2: both ends; tests check the rows are symmetric).
     pub fn pairs(&self) -> Vec<((u32, u32), u32)> {
         let order = self.order();
-        let count: Vec<u32> = self.read(&self.bufs.nbr_count, 0, 4 * self.n as u64);
-        let rows: Vec<u32> = self.read(&self.bufs.nbr, 0, 4 * (self.n * self.k as usize) as u64);
+        let count: Vec<u32> = self.read(self.bufs.get("nbr_count"), 0, 4 * self.n as u64);
+        let rows: Vec<u32> = self.read(self.bufs.get("nbr"), 0, 4 * (self.n * self.k as usize) as u64);
         let id = |i: u32| self.ids[order[i as usize] as usize];
         let mut seen: BTreeMap<(u32, u32), u32> = BTreeMap::new();
         for i in 0..self.n {
@@ -946,8 +457,8 @@ impl GpuEngine {
     pub fn cells(&self) -> (DVec3, f64, [u32; 3], Vec<u32>, Vec<u32>) {
         let d = self.params.dims;
         let ncell = (d[0] * d[1] * d[2]) as u64;
-        let start: Vec<u32> = self.read(&self.bufs.cell_start, 0, 4 * (ncell + 1));
-        let items: Vec<u32> = self.read(&self.bufs.cell_items, 0, 4 * self.n as u64);
+        let start: Vec<u32> = self.read(self.bufs.get("cell_start"), 0, 4 * (ncell + 1));
+        let items: Vec<u32> = self.read(self.bufs.get("cell_items"), 0, 4 * self.n as u64);
         let g = self.params.grid;
         (DVec3::new(g[0], g[1], g[2]), g[3], [d[0], d[1], d[2]], start, items)
     }

@@ -103,8 +103,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         t => t,
     };
     let mut st = setup(scene, src)?;
-    st.engine.threads = threads;
-    st.engine.reorder_every = scene.numerics.reorder_every;
+    st.engine.set_threads(threads);
     let (ctx, f32_note) = choose_backend(scene, &st.engine, opts)?;
     if opts.resume && ctx.is_some() {
         return Err(RunError::BadInput(

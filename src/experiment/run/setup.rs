@@ -3,6 +3,7 @@
 //! bed (docs/model.md 9).
 
 use crate::engine::cpu::{CpuEngine, Particles};
+use crate::engine::EngineConfig;
 use crate::experiment::bed;
 use crate::experiment::output;
 use crate::experiment::scene::{Dt, Scene, SceneError, Source};
@@ -201,8 +202,14 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         );
     }
     let params = LawParams::new(m, l, d_min, dt, s.time.viscous, g);
-    let skin = s.numerics.skin * d_min;
-    let engine = CpuEngine::new(particles, params, drum, m.density, l.liquid_content, skin);
+    let config = EngineConfig {
+        density: m.density,
+        liquid_content: l.liquid_content,
+        skin: s.numerics.skin * d_min,
+        threads: 1,
+        reorder_every: s.numerics.reorder_every,
+    };
+    let engine = CpuEngine::new(particles, params, drum, &config);
     Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
 }
 
@@ -269,7 +276,7 @@ pub fn f32_resolution_note(e: &CpuEngine) -> Option<String> {
 /// bonds and forces are rebuilt either way.
 pub fn wet_bed(e: &mut CpuEngine, plan: &BedPlan) -> Option<(Vec<u32>, DVec3)> {
     let wetted = (plan.granule > 0).then(|| {
-        let w = e.liquid_content;
+        let w = e.config().liquid_content;
         let liquid: Vec<f64> = e.p.radius.iter().map(|&r| w * laws::sphere_volume(r)).collect();
         let wetting = bed::Wetting { liquid: &liquid, theta: e.params.theta };
         let (seed, free, point) =

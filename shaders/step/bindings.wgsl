@@ -1,0 +1,131 @@
+// The GPU engine's step: the interface of its kernels (override constants, the uniform
+// block, the bindings, the control block), then one file per phase in this folder
+// (integrate, lists, binning, reorder, bonds, forces), appended to laws.wgsl and drum.wgsl
+// when the module is built (src/engine/gpu/layout.rs: static text, no templating). In
+// `real` (f32, or f64 where the adapter has SHADER_F64: the prelude real_f32.wgsl or
+// real_f64.wgsl, chosen at start-up), positions relative to the drum centre.
+// Specialised at pipeline creation by override constants (WET, DRUM, K...) rather than
+// by run-time branches. The phases have the CPU engine's names (docs/gpu.md): kick_drift,
+// the list build, bond_update, forces (the CPU's forces and gather in one kernel), kick.
+//
+// Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
+// [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
+// workgroups unless some particle moved half the skin; the re-sort only at every
+// REORDER_EVERY-th build) -> bond_update (WET: bonds and their counts) -> forces (gather per
+// particle, walls, gravity); the second half kick is fused into the next step's
+// kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
+// per particle from full neighbour lists sorted by index, so the sums have a fixed order.
+
+override WET: bool = true;
+override DRUM: bool = true;
+// neighbour slots per particle (at most KMAX)
+override K: u32 = 32u;
+const KMAX: u32 = 64u;
+// invocations a workgroup of the per-particle kernels (the host dispatches n / WG groups)
+override WG: u32 = 64u;
+override CLAMP_NORMAL: bool = false;
+override EXPONENTIAL: bool = true;
+// Re-sort the particle arrays by cell every this many list builds (0 = never).
+override REORDER_EVERY: u32 = 10u;
+
+struct Uniforms {
+    gravity: vec4<real>,     // xyz
+    // kn, kt, gamma_n, gamma_t
+    contact: vec4<real>,
+    // friction, kappa, theta, viscosity
+    liquid: vec4<real>,
+    // delta0, lambda_c, dt, half skin^2
+    misc: vec4<real>,
+    // drum: apothem, half chord, half length, facet angle
+    drum: vec4<real>,
+    // drum: omega, phase at the submission's first step, omega*dt, circle radius^2
+    drum2: vec4<real>,
+    // grid origin xyz, cell size
+    grid: vec4<real>,
+    // unused, skin, unused, unused
+    reach: vec4<real>,
+    // grid dims xyz, number of particles (last: the same offsets in f32 and f64)
+    dims: vec4<u32>,
+}
+
+
+@group(0) @binding(0) var<uniform> P: Uniforms;
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;    // xyz, radius
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;    // xyz, 1/m
+@group(0) @binding(3) var<storage, read_write> omg: array<vec4<real>>;    // xyz, 1/I
+@group(0) @binding(4) var<storage, read_write> frc: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read_write> refp: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
+// The control block, 16 u32s (64 bytes), its slots by name (mirrored by
+// src/engine/gpu/layout.rs `ctrl`; the host reads it back after each submission).
+const CTRL_MOVED: u32 = 0u;       // some particle moved past half the skin (1) or not (0)
+const CTRL_UNSTABLE: u32 = 1u;    // the first unstable particle: index << 2 | code, or ~0
+const CTRL_OVERFLOW: u32 = 2u;    // particles whose rows ran out of slots
+const CTRL_BONDS: u32 = 4u;       // bonds compacted for the host
+const CTRL_RESORTING: u32 = 5u;   // this build re-sorts the particles (1) or not (0)
+const CTRL_RESORTS: u32 = 6u;     // re-sorts so far
+const CTRL_BUILDS: u32 = 13u;     // list builds so far
+
+@group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
+@group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
+@group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
+@group(0) @binding(11) var<storage, read_write> cell_items: array<u32>;
+// The lists, K slots a particle: a slot holds j (bits 0-29) and the pair's CONTACT and
+// BOND flags (bits 30, 31). A rebuild writes the new_ arrays from the current ones and
+// `commit` copies them back: two arrays of one list, not one of two, so that no binding
+// is larger than one list's springs (16 K bytes a particle).
+@group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
+@group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
+@group(0) @binding(14) var<storage, read_write> hist: array<vec4<real>>;  // spring xyz, bond liquid
+@group(0) @binding(15) var<storage, read_write> new_count: array<u32>;
+@group(0) @binding(16) var<storage, read_write> new_nbr: array<u32>;
+@group(0) @binding(17) var<storage, read_write> new_hist: array<vec4<real>>;
+@group(0) @binding(20) var<storage, read_write> nbonds: array<u32>;
+@group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<real>>; // 4 per particle: xi, wall index
+// The drum's turn, from the host in f64: (cos, sin) of its phase at step s of the
+// submission at index s, and of facet k's angle in the drum at TURN_FACETS + k; a facet's
+// normal is their product, so the kernels need no sine or cosine.
+@group(0) @binding(18) var<storage, read> turn: array<vec2<real>>;
+// The re-sort (`permute`, `permute_commit`): the moved particles' vec4s, PERMUTED a
+// particle, before they are copied back; `moved_u` the inverse permutation (old index ->
+// new, first n) and the moved `orig` (next n); `orig` the index each particle had when
+// the engine was made (the host maps its outputs through it).
+@group(0) @binding(19) var<storage, read_write> moved: array<vec4<real>>;
+@group(0) @binding(22) var<storage, read_write> moved_u: array<u32>;
+@group(0) @binding(23) var<storage, read_write> orig: array<u32>;
+const PERMUTED: u32 = 10u;
+// Steps of the submission done (written by `decide` alone, zeroed by the host at each
+// submission): a plain load for every invocation, where an atomic one cost more.
+@group(0) @binding(24) var<storage, read_write> clock: array<u32>;
+
+// The rebuild's indirect dispatch arguments (x, 1, 1 workgroups each), at these u32
+// indices (mirrored by src/engine/gpu/layout.rs `args`): a group per WG particles, the
+// cell scan's groups, one group, and the same for a re-sorting build only.
+const ARGS_PARTICLES: u32 = 0u;
+const ARGS_CELLS: u32 = 3u;
+const ARGS_ONE: u32 = 6u;
+const ARGS_SORT_PARTICLES: u32 = 9u;
+const ARGS_SORT_CELLS: u32 = 12u;
+// The rebuild's indirect dispatch sizes (particles, cells, one group), written by
+// `decide` only: it is bound in group 1, which only decide's pipeline layout has, so
+// the buffer is never storage and indirect in the same dispatch.
+@group(1) @binding(0) var<storage, read_write> args: array<u32>;
+// Bonds compacted for the host at granule samples: (i, j) engine indices, i < j, in
+// whatever order the invocations reach them (the host sorts); ctrl[CTRL_BONDS] counts them.
+@group(1) @binding(1) var<storage, read_write> bond_out: array<u32>;
+
+const CONTACT: u32 = 0x40000000u;
+const BOND: u32 = 0x80000000u;
+const JMASK: u32 = 0x3fffffffu;
+// A wall spring's w: the wall's index (facets, then the two end planes), or NO_WALL.
+const NO_WALL: real = -1.0;
+
+fn n_particles() -> u32 {
+    return P.dims.w;
+}
+
+// First slot of particle i's row.
+fn row_base(i: u32) -> u32 {
+    return i * K;
+}

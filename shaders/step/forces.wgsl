@@ -1,0 +1,133 @@
+// ---- forces: pairs (gathered), walls, gravity ----
+
+// The laws' parameters from the uniform block (src/model/laws.rs LawParams).
+fn law_params() -> LawParams {
+    return LawParams(P.contact.x, P.contact.y, P.contact.z, P.liquid.x, P.liquid.y, P.liquid.w, P.misc.x,
+                     P.misc.z, EXPONENTIAL, CLAMP_NORMAL);
+}
+
+struct ForceTorque {
+    f: vec3<real>,
+    // for pairs: sum of n x Ft (the torque is the radius times it); for walls the torque
+    t: vec3<real>,
+}
+
+// Particle i's row of the list added to `acc`: the combined pair law (`pair_force`) for
+// each listed pair within reach, the springs, contact flags and bond volumes written back;
+// summed in the row's order (sorted by j), so the sum is the same at every launch.
+fn pair_sum(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
+    let pi = pos[i];
+    let vi = vel[i];
+    let wi = omg[i];
+    let mass = props[i].x;
+    var out = acc;
+    let base = row_base(i);
+    for (var k = 0u; k < nbr_count[i]; k++) {
+        var fl = nbr[base + k];
+        let j = fl & JMASK;
+        let pj = pos[j];
+        let bonded = WET && (fl & BOND) != 0u;
+        let dd = pj.xyz - pi.xyz;
+        let rsum = pi.w + pj.w;
+        if (dot(dd, dd) >= rsum * rsum && !bonded) {
+            // Apart and unbonded: the spring is deleted (docs/model.md 3).
+            if ((fl & CONTACT) != 0u) {
+                nbr[base + k] = fl & ~CONTACT;
+                hist[base + k] = vec4<real>(0.0, 0.0, 0.0, hist[base + k].w);
+            }
+            continue;
+        }
+        let kin = pair_kinematics(pi.xyz, pj.xyz, vi.xyz, vel[j].xyz, wi.xyz, omg[j].xyz, pi.w, pj.w);
+        let meff = effective_mass(mass, props[j].x);
+        let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, EXPONENTIAL),
+                              effective_damping(P.contact.w, 2.0 / 7.0 * meff, law.dt, EXPONENTIAL), sqrt(pi.w * pj.w));
+        var h = hist[base + k];
+        var bridge = Bridge(0.0, 1.0);
+        if (bonded) {
+            let vb = bond_volume(props[i].y, nbonds[i], props[j].y, nbonds[j]);
+            h.w = vb;
+            let rmin = min(pi.w, pj.w);
+            let rmax = max(pi.w, pj.w);
+            let rh = 2.0 * rmin * rmax / (rmin + rmax);
+            bridge = Bridge(rupture_distance(P.liquid.z, vb), capillary_lambda(P.misc.y, rmax / rmin, vb, rh));
+        }
+        let pf = pair_force(law, kin, c, bonded, bridge, h.xyz);
+        fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
+        hist[base + k] = vec4<real>(pf.xi, h.w);
+        nbr[base + k] = fl;
+        out.f += -pf.f_normal * kin.n + pf.ft;
+        out.t += cross(kin.n, pf.ft);
+    }
+    return out;
+}
+
+// One wall contact (docs/model.md 8: the contact law with the wall's velocity at the
+// contact point and m_eff = m_i), its spring from the previous step's entry of this wall.
+fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, x: vec3<real>, v: vec3<real>,
+                w: vec3<real>, radius: real, out_slot: u32) -> ForceTorque {
+    let lever = radius * n;
+    let cp = x + lever;
+    let omega = P.drum2.x;
+    let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
+    let u = (v + cross(w, lever)) - vw;
+    let vn = dot(u, n);
+    let ut = u - vn * n;
+    let pr = props[i];
+    var old = vec3<real>(0.0);
+    for (var q = 0u; q < WALL_SLOTS; q++) {
+        let h = wall_hist[i * WALL_SLOTS + q];
+        if (h.w == real(wall)) {
+            old = h.xyz;
+        }
+    }
+    let k = contact_force(law, n, delta, ut, vn, pr.z, pr.w, old);
+    wall_hist_next[out_slot] = vec4<real>(k.xi, real(wall));
+    return ForceTorque(-k.fnc * n + k.ft, cross(lever, k.ft));
+}
+
+var<private> wall_hist_next: array<vec4<real>, 4>;
+
+// The walls particle i touches at this step of the submission (`drum_contacts`) added to
+// `acc`, their springs kept in its WALL_SLOTS history entries.
+fn wall_sum(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
+    let p = pos[i];
+    let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
+    let s_now = clock[0];
+    let c = drum_contacts(d, p.xyz, p.w, P.drum2.y + real(s_now) * P.drum2.z, turn[s_now]);
+    var out = acc;
+    for (var q = 0u; q < c.count; q++) {
+        let wf = wall_contact(i, law, c.wall[q], c.n[q], c.delta[q], p.xyz, vel[i].xyz, omg[i].xyz, p.w, q);
+        out.f += wf.f;
+        out.t += wf.t;
+    }
+    // Entries fill from the first, so the old ones end at the first NO_WALL: a
+    // particle away from the walls reads one entry and writes none.
+    for (var q = 0u; q < WALL_SLOTS; q++) {
+        if (q < c.count) {
+            wall_hist[i * WALL_SLOTS + q] = wall_hist_next[q];
+        } else if (wall_hist[i * WALL_SLOTS + q].w != NO_WALL) {
+            wall_hist[i * WALL_SLOTS + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);
+        } else {
+            break;
+        }
+    }
+    return out;
+}
+
+// The CPU's `forces` and `gather` in one kernel: gravity, the pair sum, the walls.
+@compute @workgroup_size(WG)
+fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let law = law_params();
+    // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
+    let pairs = pair_sum(i, law, ForceTorque(props[i].x * P.gravity.xyz, vec3<real>(0.0)));
+    var ft = ForceTorque(pairs.f, pos[i].w * pairs.t);
+    if (DRUM) {
+        ft = wall_sum(i, law, ft);
+    }
+    frc[i] = vec4<real>(ft.f, 0.0);
+    trq[i] = vec4<real>(ft.t, 0.0);
+}

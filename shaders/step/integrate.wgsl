@@ -1,0 +1,62 @@
+// ---- integration ----
+
+@compute @workgroup_size(WG)
+fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let dt = P.misc.z;
+    let half = 0.5 * dt;
+    var v = vel[i];
+    var w = omg[i];
+    // The previous step's second half kick, except at a submission's first step (the
+    // previous submission ended with `kick`); two separate adds, as unfused.
+    if (clock[0] > 0u) {
+        v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+        w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    }
+    v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    let p = pos[i];
+    let dx = dt * v.xyz;
+    let x = p.xyz + dx;
+    vel[i] = v;
+    omg[i] = w;
+    pos[i] = vec4<real>(x, p.w);
+    var code = 0u;
+    // NaN compares false with everything.
+    if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
+        code = 1u;
+    } else if (dot(dx, dx) > p.w * p.w) {
+        code = 2u;
+    } else if (DRUM && (x.x * x.x + x.z * x.z > P.drum2.w || abs(x.y) > P.drum.z)) {
+        code = 3u;
+    }
+    if (code != 0u) {
+        atomicMin(&ctrl[CTRL_UNSTABLE], (i << 2u) | code);
+    }
+    // Some particle moved past half the skin since the build: rebuild. Rare, so a
+    // store only then (atomics on one address from every invocation were a tenth of
+    // the step on lavapipe).
+    let m = x - refp[i].xyz;
+    if (dot(m, m) > P.misc.w) {
+        atomicStore(&ctrl[CTRL_MOVED], 1u);
+    }
+}
+
+
+// The second half kick, after every particle's forces (which read the neighbours'
+// half-step velocities) are done.
+@compute @workgroup_size(WG)
+fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let half = 0.5 * P.misc.z;
+    let v = vel[i];
+    let w = omg[i];
+    vel[i] = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
+    omg[i] = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+}

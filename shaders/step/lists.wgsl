@@ -1,0 +1,172 @@
+// ---- neighbour lists with a Verlet skin, history carried over ----
+
+// One thread: whether to rebuild, as indirect dispatch arguments.
+@compute @workgroup_size(1)
+fn decide() {
+    let rebuild = atomicLoad(&ctrl[CTRL_MOVED]) != 0u;
+    atomicStore(&ctrl[CTRL_MOVED], 0u);
+    clock[0] += 1u;
+    var groups = 0u;
+    var cells = 0u;
+    var one = 0u;
+    if (rebuild) {
+        groups = (n_particles() + WG - 1u) / WG;
+        cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
+        one = 1u;
+        atomicAdd(&ctrl[CTRL_BUILDS], 1u);
+    }
+    // Every REORDER_EVERY-th build re-sorts the particles by cell first.
+    var sort_groups = 0u;
+    var cell_groups = 0u;
+    var reorder = 0u;
+    if (groups > 0u && REORDER_EVERY > 0u && atomicLoad(&ctrl[CTRL_BUILDS]) % max(REORDER_EVERY, 1u) == 0u) {
+        sort_groups = groups;
+        cell_groups = cells;
+        reorder = 1u;
+        atomicAdd(&ctrl[CTRL_RESORTS], 1u);
+    }
+    atomicStore(&ctrl[CTRL_RESORTING], reorder);
+    set_groups(ARGS_PARTICLES, groups);
+    set_groups(ARGS_CELLS, cells);
+    set_groups(ARGS_ONE, one);
+    set_groups(ARGS_SORT_PARTICLES, sort_groups);
+    set_groups(ARGS_SORT_CELLS, cell_groups);
+}
+
+// One indirect dispatch's arguments: x workgroups by 1 by 1.
+fn set_groups(at: u32, x: u32) {
+    args[at] = x;
+    args[at + 1u] = 1u;
+    args[at + 2u] = 1u;
+}
+
+
+
+// Pairs are listed within contact range plus the skin; a bond forms only at contact,
+// so the only pairs that interact farther apart are existing bonds, which `build`
+// keeps from the old rows until they break. (Listing every wet pair within its largest
+// rupture distance instead needs about 100 slots a particle in a dense wet bed.)
+fn cutoff(i: u32, j: u32) -> real {
+    return pos[i].w + pos[j].w + P.reach.y;
+}
+
+// Insert j into the sorted row unless it is there; false when the row is full.
+fn insert_sorted(list: ptr<function, array<u32, KMAX>>, n: ptr<function, u32>, j: u32) -> bool {
+    var k = *n;
+    while (k > 0u && (*list)[k - 1u] > j) {
+        k -= 1u;
+    }
+    if (k > 0u && (*list)[k - 1u] == j) {
+        return true;
+    }
+    if (*n >= K) {
+        return false;
+    }
+    var m = *n;
+    while (m > k) {
+        (*list)[m] = (*list)[m - 1u];
+        m -= 1u;
+    }
+    (*list)[k] = j;
+    *n += 1u;
+    return true;
+}
+
+@compute @workgroup_size(WG)
+fn build(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    // After a re-sort the cells hold the new indices in order, and cell_items[s] is the
+    // old index of particle s: the old rows are found through it.
+    let reordering = atomicLoad(&ctrl[CTRL_RESORTING]) == 1u;
+    let xi = pos[i].xyz;
+    let c = vec3<i32>(cell_coord(xi));
+    let d = vec3<i32>(P.dims.xyz);
+    var list: array<u32, KMAX>;
+    var n = 0u;
+    var overflow = false;
+    for (var z = max(c.z - 1, 0); z <= min(c.z + 1, d.z - 1); z++) {
+        for (var y = max(c.y - 1, 0); y <= min(c.y + 1, d.y - 1); y++) {
+            for (var x = max(c.x - 1, 0); x <= min(c.x + 1, d.x - 1); x++) {
+                let cell = cell_index(vec3<u32>(u32(x), u32(y), u32(z)));
+                for (var s = cell_start[cell]; s < cell_start[cell + 1u]; s++) {
+                    let j = select(cell_items[s], s, reordering);
+                    if (j == i) {
+                        continue;
+                    }
+                    let cut = cutoff(i, j);
+                    let dd = pos[j].xyz - xi;
+                    // Insertion keeps the row sorted by j (a fixed summation order).
+                    if (dot(dd, dd) < cut * cut && !insert_sorted(&list, &n, j)) {
+                        overflow = true;
+                    }
+                }
+            }
+        }
+    }
+    // Existing bonds stay listed until they break.
+    let old_i = select(i, cell_items[i], reordering);
+    let base = row_base(old_i);
+    let old_n = nbr_count[old_i];
+    for (var q = 0u; q < old_n; q++) {
+        let s = nbr[base + q];
+        let j = select(s & JMASK, moved_u[s & JMASK], reordering);
+        if ((s & BOND) != 0u && !insert_sorted(&list, &n, j)) {
+            overflow = true;
+        }
+    }
+
+    if (overflow) {
+        atomicAdd(&ctrl[CTRL_OVERFLOW], 1u);
+    }
+    // Carry springs and bonds over: each new pair looked up (by its old index) in the
+    // old row, which is sorted by that index.
+    let new_base = row_base(i);
+    for (var k = 0u; k < n; k++) {
+        let j = list[k];
+        let key = select(j, cell_items[j], reordering);
+        var lo = 0u;
+        var hi = old_n;
+        while (lo < hi) {
+            let mid = (lo + hi) / 2u;
+            if ((nbr[base + mid] & JMASK) < key) {
+                lo = mid + 1u;
+            } else {
+                hi = mid;
+            }
+        }
+        if (lo < old_n && (nbr[base + lo] & JMASK) == key) {
+            new_nbr[new_base + k] = j | (nbr[base + lo] & ~JMASK);
+            new_hist[new_base + k] = hist[base + lo];
+        } else {
+            new_nbr[new_base + k] = j;
+            new_hist[new_base + k] = vec4<real>(0.0);
+        }
+    }
+    new_count[i] = n;
+
+    refp[i] = pos[i];
+    // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
+    let ncell = P.dims.x * P.dims.y * P.dims.z;
+    for (var c = i; c <= ncell; c += n_particles()) {
+        atomicStore(&cell_count[c], 0u);
+    }
+}
+
+// The rebuilt rows become the current ones (after every row was built from the old).
+@compute @workgroup_size(WG)
+fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= n_particles()) {
+        return;
+    }
+    let base = row_base(i);
+    let n = new_count[i];
+    nbr_count[i] = n;
+    for (var k = 0u; k < n; k++) {
+        nbr[base + k] = new_nbr[base + k];
+        hist[base + k] = new_hist[base + k];
+    }
+}

@@ -1,0 +1,66 @@
+// ---- re-sorting the particles by cell (every REORDER_EVERY-th build) ----
+
+// Each cell's items by index, so that the new order does not depend on the order the
+// scatter's atomics came in (same bits run after run). A cell holds a few particles.
+@compute @workgroup_size(64)
+fn sort_cells(@builtin(global_invocation_id) id: vec3<u32>) {
+    let c = id.x;
+    if (c >= P.dims.x * P.dims.y * P.dims.z) {
+        return;
+    }
+    let a = cell_start[c];
+    let b = cell_start[c + 1u];
+    for (var s = a + 1u; s < b; s++) {
+        let v = cell_items[s];
+        var t = s;
+        while (t > a && cell_items[t - 1u] > v) {
+            cell_items[t] = cell_items[t - 1u];
+            t -= 1u;
+        }
+        cell_items[t] = v;
+    }
+}
+
+// Particle s of the new order is cell_items[s] of the old: its state into `moved`.
+@compute @workgroup_size(WG)
+fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
+    let s = id.x;
+    let n = n_particles();
+    if (s >= n) {
+        return;
+    }
+    let o = cell_items[s];
+    let m = s * PERMUTED;
+    moved[m] = pos[o];
+    moved[m + 1u] = vel[o];
+    moved[m + 2u] = omg[o];
+    moved[m + 3u] = frc[o];
+    moved[m + 4u] = trq[o];
+    moved[m + 5u] = props[o];
+    for (var q = 0u; q < 4u; q++) {
+        moved[m + 6u + q] = wall_hist[o * 4u + q];
+    }
+    moved_u[o] = s;
+    moved_u[n + s] = orig[o];
+}
+
+// ... and back, now in the new order (after every invocation has read the old).
+@compute @workgroup_size(WG)
+fn permute_commit(@builtin(global_invocation_id) id: vec3<u32>) {
+    let s = id.x;
+    let n = n_particles();
+    if (s >= n) {
+        return;
+    }
+    let m = s * PERMUTED;
+    pos[s] = moved[m];
+    vel[s] = moved[m + 1u];
+    omg[s] = moved[m + 2u];
+    frc[s] = moved[m + 3u];
+    trq[s] = moved[m + 4u];
+    props[s] = moved[m + 5u];
+    for (var q = 0u; q < 4u; q++) {
+        wall_hist[s * 4u + q] = moved[m + 6u + q];
+    }
+    orig[s] = moved_u[n + s];
+}

@@ -1,0 +1,451 @@
+//! Building the GPU engine from a CPU engine's state, in the order a reader follows it:
+//! check the options against the adapter, the uniform block, the initial rows (the CPU's
+//! history as the current list), the buffers, the bind groups (by name, from
+//! `layout`), the pipelines.
+
+use super::engine::{binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, JMASK, NO_WALL};
+use super::layout::{self, Access, GROUP0, GROUP1};
+use super::{GpuContext, GpuError};
+use crate::engine::cpu::CpuEngine;
+use crate::model::drum::Drum;
+use glam::DVec3;
+use std::collections::BTreeMap;
+use wgpu::util::DeviceExt;
+
+/// The uniform block of bindings.wgsl (`Uniforms`), its reals in f64 here and in the
+/// kernels' precision on the device (`bytes`).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Uniforms {
+    pub gravity: [f64; 4],
+    pub contact: [f64; 4],
+    pub liquid: [f64; 4],
+    pub misc: [f64; 4],
+    pub drum: [f64; 4],
+    pub drum2: [f64; 4],
+    pub grid: [f64; 4],
+    pub reach: [f64; 4],
+    pub dims: [u32; 4],
+}
+
+impl Uniforms {
+    /// The WGSL layout: eight vec4<real>, then vec4<u32>, the struct rounded up to its
+    /// alignment (32 bytes in f64).
+    pub fn bytes(&self, f64: bool) -> Vec<u8> {
+        let reals = [self.gravity, self.contact, self.liquid, self.misc, self.drum, self.drum2, self.grid, self.reach];
+        let mut b = pack(&reals, f64);
+        b.extend_from_slice(bytemuck::cast_slice(&self.dims));
+        b.resize(b.len().next_multiple_of(if f64 { 32 } else { 16 }), 0);
+        b
+    }
+}
+
+pub(super) struct Pipelines {
+    pub kick_drift: wgpu::ComputePipeline,
+    pub decide: wgpu::ComputePipeline,
+    pub count_cells: wgpu::ComputePipeline,
+    pub scan_cells: wgpu::ComputePipeline,
+    pub scatter: wgpu::ComputePipeline,
+    pub sort_cells: wgpu::ComputePipeline,
+    pub permute: wgpu::ComputePipeline,
+    pub permute_commit: wgpu::ComputePipeline,
+    pub build: wgpu::ComputePipeline,
+    pub commit: wgpu::ComputePipeline,
+    pub bond_update: wgpu::ComputePipeline,
+    pub forces: wgpu::ComputePipeline,
+    pub kick: wgpu::ComputePipeline,
+    pub compact_bonds: wgpu::ComputePipeline,
+}
+
+/// The device buffers by their WGSL names (`layout::GROUP0`, `GROUP1`), and the staging
+/// buffer the control block comes back through.
+pub(super) struct Buffers {
+    pub named: BTreeMap<&'static str, wgpu::Buffer>,
+    pub ctrl_staging: wgpu::Buffer,
+}
+
+impl Buffers {
+    pub fn get(&self, name: &str) -> &wgpu::Buffer {
+        self.named.get(name).unwrap_or_else(|| panic!("no buffer {name}"))
+    }
+}
+
+/// The CPU engine's neighbour history as the device's current list: a slot is j with the
+/// CONTACT and BOND flags in bits 30-31, its spring and bond liquid in `hist`.
+struct Rows {
+    count: Vec<u32>,
+    nbr: Vec<u32>,
+    hist: Vec<[f64; 4]>,
+}
+
+pub(super) fn v4(v: DVec3, w: f64) -> [f64; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+/// The options against what the engine supports and the adapter allows.
+fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
+    let (k, wg) = (opt.slots, opt.workgroup);
+    if !(8..=64).contains(&k) {
+        return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
+    }
+    if !(32..=256).contains(&wg) || !wg.is_power_of_two() {
+        return Err(GpuError(format!("workgroup size must be 32, 64, 128 or 256, got {wg}")));
+    }
+    let a = &ctx.adapter;
+    if wg > a.max_workgroup_invocations {
+        return Err(GpuError(format!(
+            "{} allows {} invocations a workgroup, fewer than {wg}",
+            a.name, a.max_workgroup_invocations
+        )));
+    }
+    // Group 0's storage bindings and group 1's, in decide's and compact_bonds' layouts.
+    let storage = (GROUP0.len() - 1 + GROUP1.len()) as u32;
+    if a.max_storage_buffers_per_stage < storage {
+        return Err(GpuError(format!(
+            "the GPU engine binds {storage} storage buffers in a compute stage; {} allows {}: use the CPU engine (--backend cpu)",
+            a.name, a.max_storage_buffers_per_stage
+        )));
+    }
+    if opt.f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
+        return Err(GpuError(format!(
+            "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
+            a.name,
+            if a.shader_f64 { "has it but the device was created without it" } else { "has none" }
+        )));
+    }
+    Ok(())
+}
+
+/// Whether `n` particles at `k` slots fit the adapter's largest binding.
+fn check_capacity(ctx: &GpuContext, n: usize, k: u32, f64: bool) -> Result<(), GpuError> {
+    let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
+    let fits = max_particles(limit, k, f64);
+    if n as u64 <= fits {
+        return Ok(());
+    }
+    let fewer = (8..k).rev().find(|&s| max_particles(limit, s, f64) >= n as u64);
+    Err(GpuError(format!(
+        "{n} particles x {k} slots need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
+        (binding_bytes_per_particle(k, f64) * n as u64) >> 20,
+        ctx.adapter.name,
+        limit >> 20,
+        fewer.map(|s| format!("lower numerics.gpu_slots to {s} or ")).unwrap_or_default(),
+        if f64 { " (f64 kernels: f32 holds twice as many)" } else { "" }
+    )))
+}
+
+/// The uniform block: the laws, the drum at the engine's time, the cell grid over the
+/// drum's bounding box (or the particles' with a margin), cells of the contact range
+/// plus the skin.
+fn uniforms(e: &CpuEngine) -> Uniforms {
+    let prm = &e.params;
+    let rmax = e.p.radius.iter().cloned().fold(0.0, f64::max);
+    let skin = e.skin();
+    let cell = 2.0 * rmax + skin;
+    let (lo, hi) = match &e.drum {
+        Some(d) => {
+            let half = DVec3::new(0.5 * d.diameter, 0.5 * d.length, 0.5 * d.diameter);
+            (-half, half)
+        }
+        None => {
+            let lo = e.p.pos.iter().fold(DVec3::splat(f64::INFINITY), |a, p| a.min(*p));
+            let hi = e.p.pos.iter().fold(DVec3::splat(f64::NEG_INFINITY), |a, p| a.max(*p));
+            (lo - DVec3::splat(4.0 * cell), hi + DVec3::splat(4.0 * cell))
+        }
+    };
+    let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE).as_uvec3();
+    let drum = e.drum.as_ref();
+    Uniforms {
+        gravity: v4(prm.gravity, 0.0),
+        contact: [prm.kn, prm.kt, prm.gamma_n, prm.gamma_t],
+        liquid: [prm.friction, prm.kappa, prm.theta, prm.viscosity],
+        misc: [prm.delta0, prm.lambda_c, prm.dt, (0.25 * skin * skin)],
+        drum: drum.map(|d| [d.apothem, d.half_chord, (0.5 * d.length), d.facet_angle]).unwrap_or_default(),
+        drum2: drum
+            .map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), (0.25 * d.diameter * d.diameter)])
+            .unwrap_or_default(),
+        grid: v4(lo, cell),
+        dims: [dims.x, dims.y, dims.z, e.len() as u32],
+        reach: [0.0, skin, 0.0, 0.0],
+    }
+}
+
+/// The CPU's history as the current rows (sorted by j); the first step rebuilds and
+/// carries it over.
+fn initial_rows(e: &CpuEngine, k: u32) -> Result<Rows, GpuError> {
+    let n = e.len();
+    let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
+    for (i, j, xi, vb, contact, bond) in e.pair_history() {
+        let fl = contact as u32 | ((bond as u32) << 1);
+        rows[i as usize].insert(j, (v4(xi, vb), fl));
+        rows[j as usize].insert(i, (v4(-xi, vb), fl));
+    }
+    let ku = k as usize;
+    let mut out = Rows { count: vec![0; n], nbr: vec![0; n * ku], hist: vec![[0.0; 4]; n * ku] };
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() > ku {
+            let id = e.p.id[i];
+            return Err(GpuError(format!(
+                "particle {id} has {} interacting neighbours, more than {k} slots",
+                row.len()
+            )));
+        }
+        for (q, (&j, &(h, f))) in row.iter().enumerate() {
+            debug_assert!(j <= JMASK);
+            out.nbr[i * ku + q] = j | (f << 30);
+            out.hist[i * ku + q] = h;
+        }
+        out.count[i] = row.len() as u32;
+    }
+    Ok(out)
+}
+
+/// The drum's turn table: the phases are written at each submission, the facets' own
+/// angles (docs/model.md: facet k's centre at (k + 1/2) times the facet angle) once.
+fn turn_table(drum: Option<&Drum>) -> Vec<[f64; 2]> {
+    let nf = drum.map(|d| d.facets as usize).unwrap_or(0);
+    let mut turn = vec![[0.0f64; 2]; super::engine::TURN_FACETS + nf];
+    if let Some(d) = drum {
+        for (k, t) in turn[super::engine::TURN_FACETS..].iter_mut().enumerate() {
+            let a = (k as f64 + 0.5) * d.facet_angle;
+            *t = [a.cos(), a.sin()];
+        }
+    }
+    turn
+}
+
+/// Every buffer of the bind groups, by its WGSL name, filled from `e`.
+fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k: u32, f64: bool) -> Buffers {
+    let dev = &ctx.device;
+    let n = e.len();
+    let (rs, slots) = (if f64 { 8 } else { 4 }, (n * k as usize) as u64);
+    let ncell = (u.dims[0] * u.dims[1] * u.dims[2]) as u64;
+    let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    let init = |label: &str, contents: &[u8]| {
+        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: storage })
+    };
+    let zeros = |label: &str, size: u64| {
+        let size = size.max(16);
+        dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: storage,
+            mapped_at_creation: false,
+        })
+    };
+    let b = |x: &[[f64; 4]]| pack(x, f64);
+    let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
+    let (force, torque) = e.forces();
+    let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
+    let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
+    let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
+    let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
+    let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
+    for i in 0..n {
+        for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
+            wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
+        }
+    }
+    let mut ctrl = vec![0u32; layout::ctrl::WORDS];
+    ctrl[layout::ctrl::MOVED] = 1; // rebuild at the first step
+    ctrl[layout::ctrl::UNSTABLE] = u32::MAX;
+    let identity: Vec<u32> = (0..n as u32).collect();
+    let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+    let named: BTreeMap<&'static str, wgpu::Buffer> = [
+        (
+            "P",
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("P"),
+                contents: &u.bytes(f64),
+                usage: uniform,
+            }),
+        ),
+        ("pos", init("pos", &b(&pos))),
+        ("vel", init("vel", &b(&vel))),
+        ("omg", init("omg", &b(&omg))),
+        ("frc", init("frc", &b(&force.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
+        ("trq", init("trq", &b(&torque.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
+        ("refp", init("refp", &b(&pos))),
+        ("props", init("props", &b(&props))),
+        ("ctrl", init("ctrl", bytemuck::cast_slice(&ctrl))),
+        ("cell_count", zeros("cell_count", 4 * (ncell + 1))),
+        ("cell_start", zeros("cell_start", 4 * (ncell + 1))),
+        ("cell_items", zeros("cell_items", 4 * n as u64)),
+        ("nbr_count", init("nbr_count", bytemuck::cast_slice(&rows.count))),
+        ("nbr", init("nbr", bytemuck::cast_slice(&rows.nbr))),
+        ("hist", init("hist", &b(&rows.hist))),
+        ("new_count", zeros("new_count", 4 * n as u64)),
+        ("new_nbr", zeros("new_nbr", 4 * slots)),
+        ("new_hist", zeros("new_hist", 4 * rs * slots)),
+        ("turn", init("turn", &pack(&turn_table(e.drum.as_ref()), f64))),
+        // The re-sort's room: 10 vec4s a particle (reorder.wgsl's PERMUTED), two u32s,
+        // and each particle's index at creation.
+        ("moved", zeros("moved", 10 * 4 * rs * n as u64)),
+        ("nbonds", init("nbonds", bytemuck::cast_slice(&e.nbonds))),
+        ("wall_hist", init("wall_hist", &b(&wall))),
+        ("moved_u", zeros("moved_u", 8 * n as u64)),
+        ("orig", init("orig", bytemuck::cast_slice(&identity))),
+        ("clock", zeros("clock", 16)),
+        ("args", {
+            let usage = wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE;
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("args"),
+                size: layout::args::BYTES,
+                usage,
+                mapped_at_creation: false,
+            })
+        }),
+        ("bond_out", zeros("bond_out", 4 * slots)),
+    ]
+    .into_iter()
+    .collect();
+    let ctrl_staging = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("ctrl_staging"),
+        size: layout::ctrl::BYTES,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    Buffers { named, ctrl_staging }
+}
+
+/// A bind group layout and its bind group over `table`'s buffers, binding numbers in
+/// table order.
+fn bind_group(
+    dev: &wgpu::Device,
+    label: &str,
+    table: &[(&str, Access)],
+    bufs: &Buffers,
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = table
+        .iter()
+        .enumerate()
+        .map(|(b, (_, access))| wgpu::BindGroupLayoutEntry {
+            binding: b as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match access {
+                    Access::Uniform => wgpu::BufferBindingType::Uniform,
+                    a => wgpu::BufferBindingType::Storage { read_only: *a == Access::ReadOnly },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    let layout =
+        dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries });
+    let entries: Vec<wgpu::BindGroupEntry> = table
+        .iter()
+        .enumerate()
+        .map(|(b, (name, _))| wgpu::BindGroupEntry { binding: b as u32, resource: bufs.get(name).as_entire_binding() })
+        .collect();
+    let bind =
+        dev.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &layout, entries: &entries });
+    (layout, bind)
+}
+
+/// Every phase's pipeline, specialised by the override constants; `decide` and
+/// `compact_bonds` also see group 1.
+fn pipelines(
+    ctx: &GpuContext,
+    e: &CpuEngine,
+    opt: &GpuOptions,
+    wet: bool,
+    step: &wgpu::BindGroupLayout,
+    args: &wgpu::BindGroupLayout,
+) -> Pipelines {
+    let dev = &ctx.device;
+    let prm = &e.params;
+    let pl = |groups: &[Option<&wgpu::BindGroupLayout>]| {
+        dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("step"),
+            bind_group_layouts: groups,
+            immediate_size: 0,
+        })
+    };
+    let (one, two) = (pl(&[Some(step)]), pl(&[Some(step), Some(args)]));
+    let source = if opt.f64 { layout::STEP_SOURCE_F64 } else { layout::STEP_SOURCE_F32 };
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("step"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let constants = [
+        ("WET", wet as u32 as f64),
+        ("DRUM", e.drum.is_some() as u32 as f64),
+        ("K", opt.slots as f64),
+        ("WG", opt.workgroup as f64),
+        ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
+        ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
+        ("REORDER_EVERY", e.config().reorder_every.min(u32::MAX as u64) as f64),
+    ];
+    let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
+        dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(layout),
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+            cache: None,
+        })
+    };
+    let make = |entry: &str| make_with(entry, &one);
+    Pipelines {
+        kick_drift: make("kick_drift"),
+        decide: make_with("decide", &two),
+        count_cells: make("count_cells"),
+        scan_cells: make("scan_cells"),
+        scatter: make("scatter"),
+        sort_cells: make("sort_cells"),
+        permute: make("permute"),
+        permute_commit: make("permute_commit"),
+        build: make("build"),
+        commit: make("commit"),
+        bond_update: make("bond_update"),
+        forces: make("forces"),
+        kick: make("kick"),
+        compact_bonds: make_with("compact_bonds", &two),
+    }
+}
+
+impl GpuEngine {
+    /// A device copy of `e`'s state, history included, in f32 with `k` neighbour slots
+    /// per particle.
+    pub fn new(ctx: GpuContext, e: &CpuEngine, k: u32) -> Result<GpuEngine, GpuError> {
+        Self::with_options(ctx, e, &GpuOptions { slots: k, ..Default::default() })
+    }
+
+    /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
+    /// device re-sorts the particles every `reorder_every` list builds of `e`'s
+    /// configuration (0 = never).
+    pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+        check_options(&ctx, opt)?;
+        check_capacity(&ctx, e.len(), opt.slots, opt.f64)?;
+        let wet = opt.all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
+        let params = uniforms(e);
+        let rows = initial_rows(e, opt.slots)?;
+        let bufs = create_buffers(&ctx, e, &params, &rows, opt.slots, opt.f64);
+        let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
+        let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);
+        let pipes = pipelines(&ctx, e, opt, wet, &step_layout, &args_layout);
+        Ok(GpuEngine {
+            ctx,
+            pipes,
+            bufs,
+            bind,
+            args_bind,
+            params,
+            n: e.len(),
+            k: opt.slots,
+            wg: opt.workgroup,
+            wet,
+            f64: opt.f64,
+            reorder: e.config().reorder_every > 0,
+            step: e.step,
+            dt: e.params.dt,
+            drum: e.drum.clone(),
+            ids: e.p.id.clone(),
+            builds: 0,
+            resorts: 0,
+        })
+    }
+}

@@ -1,0 +1,195 @@
+//! The kernels' interface as the host sees it: the step's source (static text composed
+//! from the shader files, no templating), its bindings by name, the control block's
+//! slots and the indirect arguments' offsets. Each constant here has a twin of the same
+//! name in shaders/step/bindings.wgsl (`CTRL_*`, `ARGS_*`, `@binding(N) var ... name`);
+//! the test below reads the WGSL and holds the two equal.
+
+/// The step kernels in f32: the prelude that makes `real` f32, the laws' library, the
+/// drum's walls, the step's interface and its phases, one file each.
+pub const STEP_SOURCE_F32: &str = concat!(
+    include_str!("../../../shaders/real_f32.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/drum.wgsl"),
+    include_str!("../../../shaders/step/bindings.wgsl"),
+    include_str!("../../../shaders/step/integrate.wgsl"),
+    include_str!("../../../shaders/step/lists.wgsl"),
+    include_str!("../../../shaders/step/binning.wgsl"),
+    include_str!("../../../shaders/step/reorder.wgsl"),
+    include_str!("../../../shaders/step/bonds.wgsl"),
+    include_str!("../../../shaders/step/forces.wgsl"),
+);
+/// The same kernels in f64 (adapters with SHADER_F64).
+pub const STEP_SOURCE_F64: &str = concat!(
+    include_str!("../../../shaders/real_f64.wgsl"),
+    include_str!("../../../shaders/laws.wgsl"),
+    include_str!("../../../shaders/drum.wgsl"),
+    include_str!("../../../shaders/step/bindings.wgsl"),
+    include_str!("../../../shaders/step/integrate.wgsl"),
+    include_str!("../../../shaders/step/lists.wgsl"),
+    include_str!("../../../shaders/step/binning.wgsl"),
+    include_str!("../../../shaders/step/reorder.wgsl"),
+    include_str!("../../../shaders/step/bonds.wgsl"),
+    include_str!("../../../shaders/step/forces.wgsl"),
+);
+
+/// How a binding is declared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    ReadOnly,
+    ReadWrite,
+}
+
+/// Group 0: every kernel's bindings, by name (the WGSL variable's), in binding order.
+pub const GROUP0: [(&str, Access); 25] = [
+    ("P", Access::Uniform),
+    ("pos", Access::ReadWrite),
+    ("vel", Access::ReadWrite),
+    ("omg", Access::ReadWrite),
+    ("frc", Access::ReadWrite),
+    ("trq", Access::ReadWrite),
+    ("refp", Access::ReadWrite),
+    ("props", Access::ReadWrite),
+    ("ctrl", Access::ReadWrite),
+    ("cell_count", Access::ReadWrite),
+    ("cell_start", Access::ReadWrite),
+    ("cell_items", Access::ReadWrite),
+    ("nbr_count", Access::ReadWrite),
+    ("nbr", Access::ReadWrite),
+    ("hist", Access::ReadWrite),
+    ("new_count", Access::ReadWrite),
+    ("new_nbr", Access::ReadWrite),
+    ("new_hist", Access::ReadWrite),
+    ("turn", Access::ReadOnly),
+    ("moved", Access::ReadWrite),
+    ("nbonds", Access::ReadWrite),
+    ("wall_hist", Access::ReadWrite),
+    ("moved_u", Access::ReadWrite),
+    ("orig", Access::ReadWrite),
+    ("clock", Access::ReadWrite),
+];
+
+/// Group 1, in the layouts of `decide` and `compact_bonds` only: the indirect arguments
+/// (never storage and indirect in one dispatch) and the bonds compacted for the host.
+pub const GROUP1: [(&str, Access); 2] = [("args", Access::ReadWrite), ("bond_out", Access::ReadWrite)];
+
+/// The binding number of a group-0 buffer.
+pub fn binding(name: &str) -> u32 {
+    GROUP0.iter().position(|(n, _)| *n == name).unwrap_or_else(|| panic!("no binding {name} in group 0")) as u32
+}
+
+/// The control block's slots (u32 indices; `CTRL_*` in bindings.wgsl).
+pub mod ctrl {
+    /// u32s in the block (64 bytes, read back after every submission)
+    pub const WORDS: usize = 16;
+    pub const BYTES: u64 = 4 * WORDS as u64;
+    /// some particle moved past half the skin (1: rebuild at the next `decide`)
+    pub const MOVED: usize = 0;
+    /// the first unstable particle, `index << 2 | code` (1 non-finite, 2 moved more than
+    /// its radius, 3 left the drum), or `u32::MAX`
+    pub const UNSTABLE: usize = 1;
+    /// particles whose rows ran out of slots
+    pub const OVERFLOW: usize = 2;
+    /// bonds compacted for the host by `compact_bonds`
+    pub const BONDS: usize = 4;
+    /// this build re-sorts the particles (1) or not (0)
+    pub const RESORTING: usize = 5;
+    /// re-sorts so far
+    pub const RESORTS: usize = 6;
+    /// list builds so far
+    pub const BUILDS: usize = 13;
+
+    /// A slot's byte offset, for writes and reads of one slot.
+    pub const fn offset(slot: usize) -> u64 {
+        4 * slot as u64
+    }
+}
+
+/// The indirect arguments: each entry is x, 1, 1 workgroups at this u32 index
+/// (`ARGS_*` in bindings.wgsl), written by `decide`.
+pub mod args {
+    pub const BYTES: u64 = 64;
+    /// a group per WG particles (zero without a rebuild)
+    pub const PARTICLES: usize = 0;
+    /// the cell scan's groups
+    pub const CELLS: usize = 3;
+    /// one group
+    pub const ONE: usize = 6;
+    /// as PARTICLES, at a re-sorting build only
+    pub const SORT_PARTICLES: usize = 9;
+    /// as CELLS, at a re-sorting build only
+    pub const SORT_CELLS: usize = 12;
+
+    /// An entry's byte offset, for `dispatch_workgroups_indirect`.
+    pub const fn offset(entry: usize) -> u64 {
+        4 * entry as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `@group(g) @binding(b) var<...> name` declarations of the step's source.
+    fn declared() -> Vec<(u32, u32, String, String)> {
+        STEP_SOURCE_F32
+            .lines()
+            .filter_map(|l| {
+                let l = l.trim().strip_prefix("@group(")?;
+                let (g, rest) = l.split_once(')')?;
+                let rest = rest.trim().strip_prefix("@binding(")?;
+                let (b, rest) = rest.split_once(')')?;
+                let rest = rest.trim().strip_prefix("var<")?;
+                let (access, rest) = rest.split_once('>')?;
+                let name = rest.trim().split(':').next()?.trim().to_string();
+                Some((g.parse().ok()?, b.parse().ok()?, name, access.to_string()))
+            })
+            .collect()
+    }
+
+    /// `const NAME: u32 = Nu;` of the step's source.
+    fn wgsl_const(name: &str) -> usize {
+        let key = format!("const {name}: u32 = ");
+        let line = STEP_SOURCE_F32.lines().find_map(|l| l.trim().strip_prefix(key.as_str()).map(str::to_string));
+        let v = line.unwrap_or_else(|| panic!("{name} is not declared in the WGSL"));
+        v.split('u').next().unwrap().parse().unwrap()
+    }
+
+    #[test]
+    fn the_host_binds_what_the_kernels_declare() {
+        let decl = declared();
+        assert_eq!(decl.len(), GROUP0.len() + GROUP1.len(), "{decl:?}");
+        for (g, b, name, access) in decl {
+            let table: &[(&str, Access)] = if g == 0 { &GROUP0 } else { &GROUP1 };
+            let (host, kind) = table[b as usize];
+            assert_eq!(host, name, "group {g} binding {b}");
+            let want = match kind {
+                Access::Uniform => "uniform",
+                Access::ReadOnly => "storage, read",
+                Access::ReadWrite => "storage, read_write",
+            };
+            assert_eq!(access, want, "access of {name}");
+        }
+    }
+
+    #[test]
+    fn the_control_slots_and_arguments_are_the_kernels() {
+        for (name, slot) in [
+            ("CTRL_MOVED", ctrl::MOVED),
+            ("CTRL_UNSTABLE", ctrl::UNSTABLE),
+            ("CTRL_OVERFLOW", ctrl::OVERFLOW),
+            ("CTRL_BONDS", ctrl::BONDS),
+            ("CTRL_RESORTING", ctrl::RESORTING),
+            ("CTRL_RESORTS", ctrl::RESORTS),
+            ("CTRL_BUILDS", ctrl::BUILDS),
+            ("ARGS_PARTICLES", args::PARTICLES),
+            ("ARGS_CELLS", args::CELLS),
+            ("ARGS_ONE", args::ONE),
+            ("ARGS_SORT_PARTICLES", args::SORT_PARTICLES),
+            ("ARGS_SORT_CELLS", args::SORT_CELLS),
+        ] {
+            assert_eq!(wgsl_const(name), slot, "{name}");
+        }
+        assert!(ctrl::BUILDS < ctrl::WORDS && 4 * (args::SORT_CELLS as u64 + 3) <= args::BYTES);
+    }
+}
