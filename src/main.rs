@@ -14,9 +14,10 @@ struct Cli {
     command: Option<Command>,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
 enum Backend {
     /// a hardware GPU when one is found, else the CPU engine
+    #[default]
     Auto,
     Cpu,
     Gpu,
@@ -52,66 +53,74 @@ impl SweepArgs {
     }
 }
 
+/// `wetdem run`'s arguments.
+#[derive(Args, Default)]
+struct RunArgs {
+    /// scene file (TOML)
+    scene: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// output directory (overrides output.dir)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// override a scene key, e.g. --set time.dt=5e-8 (repeatable)
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// replace the results already in the output directory
+    #[arg(long)]
+    force: bool,
+    /// worker threads of the CPU engine (overrides numerics.threads; 0 = all cores)
+    #[arg(long)]
+    threads: Option<usize>,
+    /// GPU adapter whose name contains this (implies --backend gpu; or WGPU_ADAPTER_NAME)
+    #[arg(long)]
+    adapter: Option<String>,
+    /// no progress output
+    #[arg(long, short)]
+    quiet: bool,
+    /// continue the run in DIR from its checkpoint (its scene.toml; no SCENE, --set or --out)
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "sets", "out", "force"])]
+    resume: Option<PathBuf>,
+}
+
+/// `wetdem study`'s arguments.
+#[derive(Args)]
+struct StudyArgs {
+    /// study file (TOML), or a built-in one: study/quick, study/paper-mm, study/paper-table1
+    study: PathBuf,
+    /// output directory (default: runs/study-<name>)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// print the runs (index, folder, state, overrides) and exit
+    #[arg(long)]
+    list: bool,
+    /// run only the K-th run (as --list numbers them), then aggregate what has finished
+    #[arg(long, value_name = "K")]
+    only: Option<usize>,
+    /// aggregate what has finished, run nothing
+    #[arg(long)]
+    report: bool,
+    /// runs at once (default: study.jobs, else the cores / --threads)
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// CPU threads of each run
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// no progress output
+    #[arg(long, short)]
+    quiet: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene file or a built-in preset (without one: the quick scene, configs/quick.toml)
-    Run {
-        /// scene file (TOML)
-        scene: Option<PathBuf>,
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// output directory (overrides output.dir)
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// override a scene key, e.g. --set time.dt=5e-8 (repeatable)
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// replace the results already in the output directory
-        #[arg(long)]
-        force: bool,
-        /// worker threads of the CPU engine (overrides numerics.threads; 0 = all cores)
-        #[arg(long)]
-        threads: Option<usize>,
-        /// GPU adapter whose name contains this (implies --backend gpu; or WGPU_ADAPTER_NAME)
-        #[arg(long)]
-        adapter: Option<String>,
-        /// no progress output
-        #[arg(long, short)]
-        quiet: bool,
-        /// continue the run in DIR from its checkpoint (its scene.toml; no SCENE, --set or --out)
-        #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "sets", "out", "force"])]
-        resume: Option<PathBuf>,
-    },
+    Run(RunArgs),
     /// Run a study (docs/study.md): every combination of the swept scene keys times the
     /// replicas, each an ordinary run in its own folder; then the aggregate (study.csv,
     /// study.md, fig4.png, fig5.png). Run it again on the same --out to continue it.
-    Study {
-        /// study file (TOML), or a built-in one: study/quick, study/paper-mm, study/paper-table1
-        study: PathBuf,
-        /// output directory (default: runs/study-<name>)
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// print the runs (index, folder, state, overrides) and exit
-        #[arg(long)]
-        list: bool,
-        /// run only the K-th run (as --list numbers them), then aggregate what has finished
-        #[arg(long, value_name = "K")]
-        only: Option<usize>,
-        /// aggregate what has finished, run nothing
-        #[arg(long)]
-        report: bool,
-        /// runs at once (default: study.jobs, else the cores / --threads)
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// CPU threads of each run
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// no progress output
-        #[arg(long, short)]
-        quiet: bool,
-    },
+    Study(StudyArgs),
     /// Check a scene without running it: validate, build the bed, print the start-up
     /// report (exit 0), or the error (exit 2)
     Check {
@@ -156,164 +165,153 @@ enum Command {
 fn main() -> ExitCode {
     quiet_mesa_loader();
     let cli = Cli::parse();
-    let command = cli.command.unwrap_or(Command::Run {
-        scene: None,
-        backend: Backend::Auto,
-        out: None,
-        sets: Vec::new(),
-        force: false,
-        threads: None,
-        adapter: None,
-        quiet: false,
-        resume: None,
-    });
-    match command {
-        Command::Stress { quick, horizon, sweep } => {
-            let (out, threads) = sweep.resolve("runs/stress");
-            let opts = wetdem::tools::stress::StressOptions {
-                quick,
-                horizon_only: horizon,
-                out: out.clone(),
-                force: sweep.force,
-                threads,
-            };
-            finish(wetdem::tools::stress::stress(&opts).map(|md| println!("{md}")), &out)
-        }
+    match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
+        Command::Run(a) => cmd_run(a),
+        Command::Study(a) => cmd_study(a),
+        Command::Check { scene, sets } => cmd_check(&scene, &sets),
+        Command::Info => cmd_info(),
+        Command::Stress { quick, horizon, sweep } => cmd_stress(quick, horizon, &sweep),
+        Command::Bench { scenes, quick, sweep, no_gpu, adapter } => cmd_bench(scenes, quick, &sweep, no_gpu, adapter),
+    }
+}
 
-        Command::Bench { scenes, quick, sweep, no_gpu, adapter } => {
-            let scenes = if scenes.is_empty() {
-                // The benchmark scenes built into the binary (configs/bench/*.toml).
-                wetdem::experiment::presets::PRESETS
-                    .iter()
-                    .filter_map(|(k, _)| {
-                        k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml")))
-                    })
-                    .collect()
-            } else {
-                scenes
-            };
-            let (out, threads) = sweep.resolve("runs/bench");
-            let opts = wetdem::tools::bench::BenchOptions {
-                quick,
-                scenes,
-                out: out.clone(),
-                force: sweep.force,
-                threads,
-                gpu: (!no_gpu).then_some(adapter),
-            };
-            finish(wetdem::tools::bench::bench(&opts).map(|_| ()), &out)
-        }
-
-        Command::Study { study, out, list, only, report, jobs, threads, backend, quiet } => {
-            cmd_study(&study, out, list, only, report, (jobs, threads), backend, quiet)
-        }
-
-        Command::Info => {
-            let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-            println!("CPU engine: {threads} threads (f64)");
-            let adapters = wetdem::engine::gpu::context::list_adapters();
-            if adapters.is_empty() {
-                println!("GPU adapters: none. {}", wetdem::engine::gpu::context::INSTALL_HINT);
-            } else {
-                println!("GPU adapters:");
-                for a in &adapters {
-                    for l in a.lines() {
-                        println!("  {l}");
-                    }
-                }
-            }
-            let gpu = wetdem::engine::gpu::AdapterChoice { allow_software: true, ..Default::default() };
-            match wetdem::engine::gpu::context::choose_adapter(&gpu) {
-                Ok(a) => println!("--backend gpu would use: {}", a.get_info().name),
-                Err(e) => println!("--backend gpu: {e}"),
-            }
-            match wetdem::engine::gpu::context::choose_adapter(&Default::default()) {
-                Ok(a) => println!("--backend auto would use the GPU engine on {}", a.get_info().name),
-                Err(_) => {
-                    println!("--backend auto would use the CPU engine (no hardware GPU; it beats a software adapter)")
-                }
-            }
+/// `wetdem run`: a scene (or `--resume DIR`) to its results; exit 2 for bad input, 3
+/// for an instability, 130 when interrupted.
+fn cmd_run(a: RunArgs) -> ExitCode {
+    let RunArgs { scene, backend, out, sets, force, threads, adapter, quiet, resume } = a;
+    let backend = match backend {
+        Backend::Auto if adapter.is_none() => wetdem::experiment::run::BackendChoice::Auto,
+        Backend::Cpu => wetdem::experiment::run::BackendChoice::Cpu,
+        Backend::Auto | Backend::Gpu => wetdem::experiment::run::BackendChoice::Gpu { adapter },
+    };
+    let (scene, out) = match &resume {
+        Some(dir) => (Some(dir.join("scene.toml")), Some(dir.clone())),
+        None => (scene, out),
+    };
+    let (sc, src) = match load(&scene, &sets) {
+        Ok(v) => v,
+        Err(code) => return code,
+    };
+    let stop = match stop_on_signals() {
+        Ok(f) => f,
+        Err(code) => return code,
+    };
+    let opts = RunOptions {
+        out,
+        force,
+        quiet,
+        threads,
+        backend,
+        resume: resume.is_some(),
+        stop: Some(stop),
+        ..Default::default()
+    };
+    match execute(&sc, &src, &opts) {
+        Ok(r) => {
+            println!("results in {}", r.dir.display());
             ExitCode::SUCCESS
         }
-
-        Command::Check { scene, sets } => {
-            let (sc, src) = match load(&scene, &sets) {
-                Ok(v) => v,
-                Err(code) => return code,
-            };
-            match wetdem::experiment::run::setup(&sc, &src) {
-                Ok(st) => {
-                    println!("{}: ok", src.name);
-                    for l in wetdem::experiment::run::startup_report(
-                        &st,
-                        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
-                    ) {
-                        println!("{l}");
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
-                }
-            }
-        }
-        Command::Run { scene, backend, out, sets, force, threads, adapter, quiet, resume } => {
-            let backend = match backend {
-                Backend::Auto if adapter.is_none() => wetdem::experiment::run::BackendChoice::Auto,
-                Backend::Cpu => wetdem::experiment::run::BackendChoice::Cpu,
-                Backend::Auto | Backend::Gpu => wetdem::experiment::run::BackendChoice::Gpu { adapter },
-            };
-            let (scene, out) = match &resume {
-                Some(dir) => (Some(dir.join("scene.toml")), Some(dir.clone())),
-                None => (scene, out),
-            };
-            let (sc, src) = match load(&scene, &sets) {
-                Ok(v) => v,
-                Err(code) => return code,
-            };
-            let stop = match stop_on_signals() {
-                Ok(f) => f,
-                Err(code) => return code,
-            };
-            let opts = RunOptions {
-                out,
-                force,
-                quiet,
-                threads,
-                backend,
-                resume: resume.is_some(),
-                stop: Some(stop),
-                ..Default::default()
-            };
-            match execute(&sc, &src, &opts) {
-                Ok(r) => {
-                    println!("results in {}", r.dir.display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(e.exit_code() as u8)
-                }
-            }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(e.exit_code() as u8)
         }
     }
 }
 
+/// `wetdem check`: validate, build the bed, print the start-up report.
+fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
+    let (sc, src) = match load(scene, sets) {
+        Ok(v) => v,
+        Err(code) => return code,
+    };
+    match wetdem::experiment::run::setup(&sc, &src) {
+        Ok(st) => {
+            println!("{}: ok", src.name);
+            for l in wetdem::experiment::run::startup_report(
+                &st,
+                std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            ) {
+                println!("{l}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// `wetdem info`: the devices found and the one a run would use.
+fn cmd_info() -> ExitCode {
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    println!("CPU engine: {threads} threads (f64)");
+    let adapters = wetdem::engine::gpu::context::list_adapters();
+    if adapters.is_empty() {
+        println!("GPU adapters: none. {}", wetdem::engine::gpu::context::INSTALL_HINT);
+    } else {
+        println!("GPU adapters:");
+        for a in &adapters {
+            for l in a.lines() {
+                println!("  {l}");
+            }
+        }
+    }
+    let gpu = wetdem::engine::gpu::AdapterChoice { allow_software: true, ..Default::default() };
+    match wetdem::engine::gpu::context::choose_adapter(&gpu) {
+        Ok(a) => println!("--backend gpu would use: {}", a.get_info().name),
+        Err(e) => println!("--backend gpu: {e}"),
+    }
+    match wetdem::engine::gpu::context::choose_adapter(&Default::default()) {
+        Ok(a) => println!("--backend auto would use the GPU engine on {}", a.get_info().name),
+        Err(_) => {
+            println!("--backend auto would use the CPU engine (no hardware GPU; it beats a software adapter)")
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// `wetdem stress`.
+fn cmd_stress(quick: bool, horizon: bool, sweep: &SweepArgs) -> ExitCode {
+    let (out, threads) = sweep.resolve("runs/stress");
+    let opts = wetdem::tools::stress::StressOptions {
+        quick,
+        horizon_only: horizon,
+        out: out.clone(),
+        force: sweep.force,
+        threads,
+    };
+    finish(wetdem::tools::stress::stress(&opts).map(|md| println!("{md}")), &out)
+}
+
+/// `wetdem bench`: the given scenes, or the built-in benchmark scenes.
+fn cmd_bench(scenes: Vec<PathBuf>, quick: bool, sweep: &SweepArgs, no_gpu: bool, adapter: Option<String>) -> ExitCode {
+    let scenes = if scenes.is_empty() {
+        // The benchmark scenes built into the binary (configs/bench/*.toml).
+        wetdem::experiment::presets::PRESETS
+            .iter()
+            .filter_map(|(k, _)| k.strip_prefix("bench/").map(|n| PathBuf::from(format!("configs/bench/{n}.toml"))))
+            .collect()
+    } else {
+        scenes
+    };
+    let (out, threads) = sweep.resolve("runs/bench");
+    let opts = wetdem::tools::bench::BenchOptions {
+        quick,
+        scenes,
+        out: out.clone(),
+        force: sweep.force,
+        threads,
+        gpu: (!no_gpu).then_some(adapter),
+    };
+    finish(wetdem::tools::bench::bench(&opts).map(|_| ()), &out)
+}
+
 /// `wetdem study`: load and check the study (exit 2 naming the key), then list, report
 /// or run it.
-#[allow(clippy::too_many_arguments)]
-fn cmd_study(
-    path: &std::path::Path,
-    out: Option<PathBuf>,
-    list: bool,
-    only: Option<usize>,
-    report: bool,
-    (jobs, threads): (Option<usize>, usize),
-    backend: Backend,
-    quiet: bool,
-) -> ExitCode {
-    let study = match wetdem::experiment::study::load_study(path) {
+fn cmd_study(a: StudyArgs) -> ExitCode {
+    let StudyArgs { study: path, out, list, only, report, jobs, threads, backend, quiet } = a;
+    let study = match wetdem::experiment::study::load_study(&path) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");

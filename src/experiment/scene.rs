@@ -607,11 +607,24 @@ fn non_negative(v: f64, src: &Source, key: &str, unit: &str) -> Result<(), Scene
     check(v.is_finite() && v >= 0.0, src, key, || format!("must be >= 0 {unit}, got {v}"))
 }
 
-/// Range checks that do not need the generated geometry (those live in `setup`).
+/// Range checks that do not need the generated geometry (those live in `setup`), one
+/// table of the scene at a time.
 pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
     check(s.gravity.iter().all(|g| g.is_finite()), src, "gravity", || {
         format!("must be three finite numbers (m/s^2), got {:?}", s.gravity)
     })?;
+    validate_material(s, src)?;
+    validate_liquid(s, src)?;
+    validate_time(s, src)?;
+    validate_drum(s, src)?;
+    validate_bed(s, src)?;
+    validate_cluster(s, src)?;
+    validate_particles(s, src)?;
+    validate_numerics_and_output(s, src)
+}
+
+/// `[material]`.
+fn validate_material(s: &Scene, src: &Source) -> Result<(), SceneError> {
     let m = &s.material;
     positive(m.density, src, "material.density", "kg/m^3")?;
     positive(m.kn, src, "material.kn", "N/m")?;
@@ -622,6 +635,11 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
     check(m.kt > 0.0 || m.friction == 0.0, src, "material.kt", || {
         "must be > 0 when material.friction > 0 (the tangential spring carries the friction)".into()
     })?;
+    Ok(())
+}
+
+/// `[liquid]`.
+fn validate_liquid(s: &Scene, src: &Source) -> Result<(), SceneError> {
     let l = &s.liquid;
     non_negative(l.surface_tension, src, "liquid.surface_tension", "N/m")?;
     check(
@@ -639,6 +657,11 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
     )?;
     positive(l.asperity, src, "liquid.asperity", "d_min (it keeps lubrication finite at contact)")?;
     positive(l.lambda_c, src, "liquid.lambda_c", "(dimensionless)")?;
+    Ok(())
+}
+
+/// `[time]`: a step, and either steps or rotations.
+fn validate_time(s: &Scene, src: &Source) -> Result<(), SceneError> {
     let t = &s.time;
     if let Dt::Seconds(dt) = t.dt {
         positive(dt, src, "time.dt", "seconds (or \"auto\")")?;
@@ -659,74 +682,91 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
             })?;
         }
     }
-    if let Some(d) = &s.drum {
-        if let Some(v) = d.diameter {
-            positive(v, src, "drum.diameter", "m")?;
-        }
-        if let Some(v) = d.length {
-            positive(v, src, "drum.length", "m")?;
-        }
-        check(d.facets >= 3, src, "drum.facets", || format!("must be at least 3, got {}", d.facets))?;
-        check(!(d.froude.is_some() && d.omega.is_some()), src, "drum.omega", || {
-            "give either drum.froude or drum.omega, not both".into()
-        })?;
-        if let Some(f) = d.froude {
-            non_negative(f, src, "drum.froude", "(dimensionless)")?;
-        }
-        if let Some(w) = d.omega {
-            check(w.is_finite(), src, "drum.omega", || format!("must be a finite number of rad/s, got {w}"))?;
-        }
-        check(d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()), src, "drum.diameter", || {
-            "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
+    Ok(())
+}
+
+/// `[drum]`: its size, facets and speed.
+fn validate_drum(s: &Scene, src: &Source) -> Result<(), SceneError> {
+    let Some(d) = &s.drum else { return Ok(()) };
+    if let Some(v) = d.diameter {
+        positive(v, src, "drum.diameter", "m")?;
+    }
+    if let Some(v) = d.length {
+        positive(v, src, "drum.length", "m")?;
+    }
+    check(d.facets >= 3, src, "drum.facets", || format!("must be at least 3, got {}", d.facets))?;
+    check(!(d.froude.is_some() && d.omega.is_some()), src, "drum.omega", || {
+        "give either drum.froude or drum.omega, not both".into()
+    })?;
+    if let Some(f) = d.froude {
+        non_negative(f, src, "drum.froude", "(dimensionless)")?;
+    }
+    if let Some(w) = d.omega {
+        check(w.is_finite(), src, "drum.omega", || format!("must be a finite number of rad/s, got {w}"))?;
+    }
+    check(d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()), src, "drum.diameter", || {
+        "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
+    })?;
+    Ok(())
+}
+
+/// `[bed]`: counts, sizes, fill and the wet particles.
+fn validate_bed(s: &Scene, src: &Source) -> Result<(), SceneError> {
+    let Some(b) = &s.bed else { return Ok(()) };
+    check(s.drum.is_some(), src, "bed", || "a [bed] needs a [drum] to be poured into".into())?;
+    check(s.particles.is_empty(), src, "bed", || {
+        "a [bed] cannot be combined with [[particle]] entries; use one or the other".into()
+    })?;
+    check(b.count > 0, src, "bed.count", || "must be at least 1".into())?;
+    positive(b.d_min, src, "bed.d_min", "m")?;
+    check(b.size_ratio.is_finite() && b.size_ratio >= 1.0, src, "bed.size_ratio", || {
+        format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio)
+    })?;
+    check(b.classes >= 1, src, "bed.classes", || "must be at least 1".into())?;
+    if let Some(f) = b.fill {
+        check(f.is_finite() && f > 0.0 && f <= 0.5, src, "bed.fill", || {
+            format!("must be in (0, 0.5] (bed volume / drum volume; more cannot be poured), got {f}")
         })?;
     }
-    if let Some(b) = &s.bed {
-        check(s.drum.is_some(), src, "bed", || "a [bed] needs a [drum] to be poured into".into())?;
-        check(s.particles.is_empty(), src, "bed", || {
-            "a [bed] cannot be combined with [[particle]] entries; use one or the other".into()
-        })?;
-        check(b.count > 0, src, "bed.count", || "must be at least 1".into())?;
-        positive(b.d_min, src, "bed.d_min", "m")?;
-        check(b.size_ratio.is_finite() && b.size_ratio >= 1.0, src, "bed.size_ratio", || {
-            format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio)
-        })?;
-        check(b.classes >= 1, src, "bed.classes", || "must be at least 1".into())?;
-        if let Some(f) = b.fill {
-            check(f.is_finite() && f > 0.0 && f <= 0.5, src, "bed.fill", || {
-                format!("must be in (0, 0.5] (bed volume / drum volume; more cannot be poured), got {f}")
-            })?;
-        }
-        non_negative(b.settle_rotations, src, "bed.settle_rotations", "rotations")?;
-        check(b.granule >= 1 || b.free_wet == 0, src, "bed.granule", || {
-            "must be at least 1 when bed.free_wet > 0 (bed.granule = 0 with bed.free_wet = 0 is a dry bed)".into()
-        })?;
-        check(b.granule + b.free_wet <= b.count, src, "bed.free_wet", || {
-            format!("bed.granule + bed.free_wet = {} exceeds bed.count = {}", b.granule + b.free_wet, b.count)
-        })?;
-    }
-    if let Some(c) = &s.cluster {
-        check(s.drum.is_none() && s.bed.is_none(), src, "cluster", || {
-            "a [cluster] is a free ball of particles: it cannot be combined with [drum] or [bed]".into()
-        })?;
-        check(s.particles.is_empty(), src, "cluster", || {
-            "a [cluster] cannot be combined with [[particle]] entries; use one or the other".into()
-        })?;
-        check(c.count > 0, src, "cluster.count", || "must be at least 1".into())?;
-        positive(c.d_min, src, "cluster.d_min", "m")?;
-        check(c.size_ratio.is_finite() && c.size_ratio >= 1.0, src, "cluster.size_ratio", || {
-            format!("must be >= 1 (d_max / d_min), got {}", c.size_ratio)
-        })?;
-        check(c.classes >= 1 && (c.classes > 1 || c.size_ratio == 1.0), src, "cluster.classes", || {
-            "must be at least 1, and one class needs cluster.size_ratio = 1".into()
-        })?;
-        check(c.packing.is_finite() && c.packing > 0.0 && c.packing <= 0.4, src, "cluster.packing", || {
-            format!("must be in (0, 0.4] (solid / ball volume; more cannot be placed at random), got {}", c.packing)
-        })?;
-        check((0.0..=1.0).contains(&c.wet_fraction), src, "cluster.wet_fraction", || {
-            format!("must be in [0, 1], got {}", c.wet_fraction)
-        })?;
-        non_negative(c.speed, src, "cluster.speed", "m/s")?;
-    }
+    non_negative(b.settle_rotations, src, "bed.settle_rotations", "rotations")?;
+    check(b.granule >= 1 || b.free_wet == 0, src, "bed.granule", || {
+        "must be at least 1 when bed.free_wet > 0 (bed.granule = 0 with bed.free_wet = 0 is a dry bed)".into()
+    })?;
+    check(b.granule + b.free_wet <= b.count, src, "bed.free_wet", || {
+        format!("bed.granule + bed.free_wet = {} exceeds bed.count = {}", b.granule + b.free_wet, b.count)
+    })?;
+    Ok(())
+}
+
+/// `[cluster]`: a free ball of particles.
+fn validate_cluster(s: &Scene, src: &Source) -> Result<(), SceneError> {
+    let Some(c) = &s.cluster else { return Ok(()) };
+    check(s.drum.is_none() && s.bed.is_none(), src, "cluster", || {
+        "a [cluster] is a free ball of particles: it cannot be combined with [drum] or [bed]".into()
+    })?;
+    check(s.particles.is_empty(), src, "cluster", || {
+        "a [cluster] cannot be combined with [[particle]] entries; use one or the other".into()
+    })?;
+    check(c.count > 0, src, "cluster.count", || "must be at least 1".into())?;
+    positive(c.d_min, src, "cluster.d_min", "m")?;
+    check(c.size_ratio.is_finite() && c.size_ratio >= 1.0, src, "cluster.size_ratio", || {
+        format!("must be >= 1 (d_max / d_min), got {}", c.size_ratio)
+    })?;
+    check(c.classes >= 1 && (c.classes > 1 || c.size_ratio == 1.0), src, "cluster.classes", || {
+        "must be at least 1, and one class needs cluster.size_ratio = 1".into()
+    })?;
+    check(c.packing.is_finite() && c.packing > 0.0 && c.packing <= 0.4, src, "cluster.packing", || {
+        format!("must be in (0, 0.4] (solid / ball volume; more cannot be placed at random), got {}", c.packing)
+    })?;
+    check((0.0..=1.0).contains(&c.wet_fraction), src, "cluster.wet_fraction", || {
+        format!("must be in [0, 1], got {}", c.wet_fraction)
+    })?;
+    non_negative(c.speed, src, "cluster.speed", "m/s")?;
+    Ok(())
+}
+
+/// Some particles, and each `[[particle]]` finite.
+fn validate_particles(s: &Scene, src: &Source) -> Result<(), SceneError> {
     if s.bed.is_none() && s.cluster.is_none() && s.particles.is_empty() {
         return Err(src.error(
             "particle",
@@ -741,6 +781,11 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
             check(v.iter().all(|x| x.is_finite()), src, &key(name), || format!("must be finite, got {v:?}"))?;
         }
     }
+    Ok(())
+}
+
+/// `[numerics]` and `[output]`.
+fn validate_numerics_and_output(s: &Scene, src: &Source) -> Result<(), SceneError> {
     check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
         format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
     })?;

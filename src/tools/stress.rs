@@ -319,20 +319,47 @@ fn viscous_name(v: Viscous) -> &'static str {
     }
 }
 
-/// Run all three parts; write `sweep.csv`, `extremes.csv`, `soak.csv`, `stress.md` and
-/// the plots into `opts.out`. Returns the Markdown report.
+/// Run the four parts (or the long horizon alone); write `sweep.csv`, `extremes.csv`,
+/// `soak.csv`, `stress.md` and the plots into `opts.out`. Returns the Markdown report.
 pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     output::prepare_dir(&opts.out, opts.force).map_err(RunError::BadInput)?;
-    let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", opts.out.display()));
     let started = Instant::now();
     let mut md = String::new();
     if opts.horizon_only {
         md.push_str(&horizon_part(opts)?);
-        output::write_atomic(&opts.out.join("stress.md"), md.as_bytes()).map_err(io)?;
+        write(opts, "stress.md", &md)?;
         return Ok(md);
     }
+    sweep_part(opts, &mut md)?;
+    let extremes_failed = extremes_part(opts, &mut md)?;
+    let soak_failed = soak_part(opts, &mut md)?;
+    md.push_str(&horizon_part(opts)?);
+    writeln!(
+        md,
+        "(`wetdem stress{}` in {:.0} s)",
+        if opts.quick { " --quick" } else { "" },
+        started.elapsed().as_secs_f64()
+    )
+    .unwrap();
+    write(opts, "stress.md", &md)?;
+    if extremes_failed || soak_failed {
+        return Err(RunError::Other(format!(
+            "error: a stress case failed (see {})",
+            opts.out.join("stress.md").display()
+        )));
+    }
+    Ok(md)
+}
 
-    // 1. dt sweep.
+/// A result file of the stress run, written whole.
+fn write(opts: &StressOptions, name: &str, text: &str) -> Result<(), RunError> {
+    output::write_atomic(&opts.out.join(name), text.as_bytes())
+        .map_err(|e| RunError::Other(format!("writing to {}: {e}", opts.out.display())))
+}
+
+/// Part 1, the dt sweep: every sweep scene under both viscous treatments over the
+/// steps-per-collision list; `sweep.csv`, `sweep.png` and its section of the report.
+fn sweep_part(opts: &StressOptions, md: &mut String) -> Result<(), RunError> {
     let ns: Vec<f64> = if opts.quick {
         vec![1.2, 1.6, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0]
     } else {
@@ -381,7 +408,7 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
         )
         .unwrap();
     }
-    output::write_atomic(&opts.out.join("sweep.csv"), csv.as_bytes()).map_err(io)?;
+    write(opts, "sweep.csv", &csv)?;
     writeln!(md, "## dt sweep ({tcols} t_col per run; blow-up = energy peak > {BLOW_UP}x the t_col/50 run's)\n")
         .unwrap();
     md.push_str(&sweep_table(&sweep));
@@ -406,7 +433,12 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     }
     plot_sweep(&sweep, &opts.out.join("sweep.png")).map_err(|e| RunError::Other(format!("error: plotting: {e}")))?;
 
-    // 2. Extremes.
+    Ok(())
+}
+
+/// Part 2, the extremes: each through `wetdem run`'s own path; `extremes.csv` and its
+/// section. Returns whether one failed.
+fn extremes_part(opts: &StressOptions, md: &mut String) -> Result<bool, RunError> {
     let mut ext = Vec::new();
     let scratch = opts.out.join("extremes");
     for (name, what, text, sets) in extreme_scenes(if opts.quick { 1.0 } else { 3.0 }) {
@@ -421,9 +453,14 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
             .unwrap();
         writeln!(md, "| {} | {} | {} | {} |", r.name, r.what, r.outcome, r.message.replace('|', "/")).unwrap();
     }
-    output::write_atomic(&opts.out.join("extremes.csv"), csv.as_bytes()).map_err(io)?;
+    write(opts, "extremes.csv", &csv)?;
 
-    // 3. Soak.
+    Ok(ext.iter().any(|r| r.outcome == "FAILED"))
+}
+
+/// Part 3, the soak: a long run of a small wet drum, its liquid drift, energy and
+/// memory; `soak.csv` and its section. Returns whether it failed.
+fn soak_part(opts: &StressOptions, md: &mut String) -> Result<bool, RunError> {
     let steps = if opts.quick { 100_000 } else { 1_000_000 };
     let mut pr = prepare_overridden(
         Path::new("configs/quick.toml"),
@@ -466,26 +503,9 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
         }
         Err(m) => writeln!(md, "FAILED: {m}\n").unwrap(),
     }
-    output::write_atomic(&opts.out.join("soak.csv"), csv.as_bytes()).map_err(io)?;
+    write(opts, "soak.csv", &csv)?;
 
-    // 4. Long horizon.
-    md.push_str(&horizon_part(opts)?);
-    writeln!(
-        md,
-        "(`wetdem stress{}` in {:.0} s)",
-        if opts.quick { " --quick" } else { "" },
-        started.elapsed().as_secs_f64()
-    )
-    .unwrap();
-    output::write_atomic(&opts.out.join("stress.md"), md.as_bytes()).map_err(io)?;
-    let failed = ext.iter().any(|r| r.outcome == "FAILED") || samples.is_err();
-    if failed {
-        return Err(RunError::Other(format!(
-            "error: a stress case failed (see {})",
-            opts.out.join("stress.md").display()
-        )));
-    }
-    Ok(md)
+    Ok(samples.is_err())
 }
 
 /// The sweep as a Markdown table: one row per scene and viscous treatment, one column

@@ -6,7 +6,7 @@ use crate::engine::cpu::{CpuEngine, Particles};
 use crate::engine::EngineConfig;
 use crate::experiment::bed;
 use crate::experiment::output;
-use crate::experiment::scene::{Dt, Scene, SceneError, Source};
+use crate::experiment::scene::{BedSpec, Dt, Scene, SceneError, Source};
 use crate::model::drum::Drum;
 use crate::model::laws;
 use crate::model::laws::LawParams;
@@ -43,66 +43,92 @@ pub struct Setup {
 /// Build the engine for a scene; every error names the key at fault.
 pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     let g = DVec3::from_array(s.gravity);
-    let mut particles = Particles::default();
-    let mut drum = None;
-    let mut bed_plan = None;
-    if let Some(ds) = &s.drum {
-        // Drum size: given, or from the bed's fill.
-        let (diameter, length) = match (&s.bed, ds.diameter) {
-            (Some(b), d) => {
-                let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
-                if b.classes == 1 && b.size_ratio != 1.0 {
-                    return Err(
-                        src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)")
-                    );
-                }
-                let counts = bed::class_counts(b.count, &dia);
-                let solid = bed::solid_volume(&dia, &counts);
-                let dd = match (d, b.fill) {
-                    (Some(d), Some(f)) => {
-                        let want = bed::diameter_for_fill(solid, f, ds.length);
-                        if (d / want - 1.0).abs() > 0.05 {
-                            return Err(src.error(
-                                "drum.diameter",
-                                format!("{d:.4e} m disagrees with bed.fill = {f} (which needs {want:.4e} m for bed.count = {}); give only one of them", b.count),
-                            ));
-                        }
-                        d
-                    }
-                    (Some(d), None) => d,
-                    (None, Some(f)) => bed::diameter_for_fill(solid, f, ds.length),
-                    (None, None) => unreachable!("validated"),
-                };
-                bed_plan = Some(BedPlan {
-                    settle_steps: 0,
-                    granule: b.granule,
-                    free_wet: b.free_wet,
-                    seed: b.seed,
-                    d_min: b.d_min,
-                    size_ratio: b.size_ratio,
-                    class_diameters: dia,
-                    class_counts: counts,
-                });
-                (dd, ds.length.unwrap_or(dd))
+    let (drum, mut bed_plan) = drum_and_bed(s, src, g)?;
+    let particles = particles(s, src, drum.as_ref(), bed_plan.as_ref())?;
+    let d_min = 2.0 * particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+    let (dt, margins) = time_step(s, src, &particles, d_min, drum.is_some(), bed_plan.as_ref())?;
+    let plan = time_plan(s, src, dt, drum.as_ref(), bed_plan.as_mut())?;
+    let (m, l) = (&s.material, &s.liquid);
+    let params = LawParams::new(m, l, d_min, dt, s.time.viscous, g);
+    let config = EngineConfig {
+        density: m.density,
+        liquid_content: l.liquid_content,
+        skin: s.numerics.skin * d_min,
+        threads: 1,
+        reorder_every: s.numerics.reorder_every,
+    };
+    let engine = CpuEngine::new(particles, params, drum, &config);
+    let (steps, steps_per_rotation, sample_every) = plan;
+    Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
+}
+
+/// The drum (its size given, or from the bed's fill; its speed from omega or the Froude
+/// number) and the bed's plan (settling steps are filled in by `time_plan`).
+fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<Drum>, Option<BedPlan>), SceneError> {
+    let Some(ds) = &s.drum else { return Ok((None, None)) };
+    let (diameter, length, bed_plan) = match (&s.bed, ds.diameter) {
+        (Some(b), d) => {
+            let (dd, plan) = drum_for_bed(b, d, ds.length, src)?;
+            (dd, ds.length.unwrap_or(dd), Some(plan))
+        }
+        (None, Some(d)) => (d, ds.length.unwrap_or(d), None),
+        (None, None) => unreachable!("validated"),
+    };
+    let omega = match (ds.omega, ds.froude) {
+        (Some(w), _) => w,
+        (None, fr) => {
+            let fr = fr.unwrap_or(0.5);
+            if g.length() == 0.0 && fr > 0.0 {
+                return Err(src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead"));
             }
-            (None, Some(d)) => (d, ds.length.unwrap_or(d)),
-            (None, None) => unreachable!("validated"),
-        };
-        let omega = match (ds.omega, ds.froude) {
-            (Some(w), _) => w,
-            (None, fr) => {
-                let fr = fr.unwrap_or(0.5);
-                if g.length() == 0.0 && fr > 0.0 {
-                    return Err(
-                        src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead")
-                    );
-                }
-                Drum::omega_from_froude(fr, g.length(), diameter)
-            }
-        };
-        drum = Some(Drum::new(diameter, length, ds.facets, omega));
+            Drum::omega_from_froude(fr, g.length(), diameter)
+        }
+    };
+    Ok((Some(Drum::new(diameter, length, ds.facets, omega)), bed_plan))
+}
+
+/// A bed's size classes and the drum diameter: given (and then consistent with the
+/// fill within 5 %), or from the fill.
+fn drum_for_bed(b: &BedSpec, d: Option<f64>, length: Option<f64>, src: &Source) -> Result<(f64, BedPlan), SceneError> {
+    let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
+    if b.classes == 1 && b.size_ratio != 1.0 {
+        return Err(src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)"));
     }
-    if let (Some(plan), Some(d)) = (&bed_plan, &drum) {
+    let counts = bed::class_counts(b.count, &dia);
+    let solid = bed::solid_volume(&dia, &counts);
+    let dd = match (d, b.fill) {
+        (Some(d), Some(f)) => {
+            let want = bed::diameter_for_fill(solid, f, length);
+            if (d / want - 1.0).abs() > 0.05 {
+                return Err(src.error(
+                    "drum.diameter",
+                    format!("{d:.4e} m disagrees with bed.fill = {f} (which needs {want:.4e} m for bed.count = {}); give only one of them", b.count),
+                ));
+            }
+            d
+        }
+        (Some(d), None) => d,
+        (None, Some(f)) => bed::diameter_for_fill(solid, f, length),
+        (None, None) => unreachable!("validated"),
+    };
+    let plan = BedPlan {
+        settle_steps: 0,
+        granule: b.granule,
+        free_wet: b.free_wet,
+        seed: b.seed,
+        d_min: b.d_min,
+        size_ratio: b.size_ratio,
+        class_diameters: dia,
+        class_counts: counts,
+    };
+    Ok((dd, plan))
+}
+
+/// The particles: the poured bed, the cluster, the explicit ones (checked inside the
+/// drum, which must hold the largest).
+fn particles(s: &Scene, src: &Source, drum: Option<&Drum>, plan: Option<&BedPlan>) -> Result<Particles, SceneError> {
+    let mut particles = Particles::default();
+    if let (Some(plan), Some(d)) = (plan, drum) {
         let (pos, rad) =
             bed::pour(d, &plan.class_diameters, &plan.class_counts, plan.seed).map_err(|m| src.error("bed.fill", m))?;
         for (p, r) in pos.into_iter().zip(rad) {
@@ -115,47 +141,63 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     for p in &s.particles {
         particles.push(DVec3::from_array(p.pos), DVec3::from_array(p.vel), DVec3::from_array(p.omega), p.radius, p.wet);
     }
+    if let Some(d) = drum {
+        check_inside(s, src, d, &particles)?;
+    }
+    Ok(particles)
+}
+
+/// The drum holds the largest particle, and every explicit particle starts inside it.
+fn check_inside(s: &Scene, src: &Source, d: &Drum, particles: &Particles) -> Result<(), SceneError> {
     let rmax = particles.radius.iter().cloned().fold(0.0, f64::max);
-    let rmin = particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-    if let Some(d) = &drum {
-        if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
+    if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
+        return Err(src.error(
+            "drum.diameter",
+            format!(
+                "the drum ({:.3e} m across its facets, {:.3e} m long) is too small for the largest particle (diameter {:.3e} m)",
+                2.0 * d.apothem,
+                d.length,
+                2.0 * rmax
+            ),
+        ));
+    }
+    let first = particles.len() - s.particles.len();
+    for (i, sp) in s.particles.iter().enumerate() {
+        if !d.contains(particles.pos[first + i], 0.0) {
             return Err(src.error(
-                "drum.diameter",
+                &format!("particle[{i}].pos"),
                 format!(
-                    "the drum ({:.3e} m across its facets, {:.3e} m long) is too small for the largest particle (diameter {:.3e} m)",
-                    2.0 * d.apothem,
-                    d.length,
-                    2.0 * rmax
+                    "{:?} is outside the drum (facets {:.3e} m from the axis, end planes at y = +-{:.3e} m)",
+                    sp.pos,
+                    d.apothem,
+                    0.5 * d.length
                 ),
             ));
         }
-        for (i, _) in s.particles.iter().enumerate() {
-            let k = particles.len() - s.particles.len() + i;
-            if !d.contains(particles.pos[k], 0.0) {
-                return Err(src.error(
-                    &format!("particle[{i}].pos"),
-                    format!(
-                        "{:?} is outside the drum (facets {:.3e} m from the axis, end planes at y = +-{:.3e} m)",
-                        s.particles[i].pos,
-                        d.apothem,
-                        0.5 * d.length
-                    ),
-                ));
-            }
-        }
     }
-    let m = &s.material;
-    let l = &s.liquid;
-    let d_min = 2.0 * rmin;
-    let stab_input =
-        StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, drum.is_some(), s.time.viscous);
+    Ok(())
+}
+
+/// The time step (given, or `auto`: the shortest collision time over
+/// `time.steps_per_collision`) and its stability margins; a step the rules refuse is an
+/// error unless `time.allow_unstable`.
+fn time_step(
+    s: &Scene,
+    src: &Source,
+    particles: &Particles,
+    d_min: f64,
+    in_drum: bool,
+    plan: Option<&BedPlan>,
+) -> Result<(f64, Margins), SceneError> {
+    let (m, l) = (&s.material, &s.liquid);
+    let stab_input = StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, in_drum, s.time.viscous);
     let dt = match s.time.dt {
         Dt::Seconds(v) => v,
         Dt::Auto => stability::smallest_collision_time(&stab_input) / s.time.steps_per_collision,
     };
     // A bed is dry while it is checked here but will be wet: check as if all were wet.
     let all_wet;
-    let stab_input = if bed_plan.as_ref().is_some_and(|b| b.granule + b.free_wet >= 2) {
+    let stab_input = if plan.is_some_and(|b| b.granule + b.free_wet >= 2) {
         all_wet = vec![true; particles.len()];
         StabilityInput { wet: &all_wet, ..stab_input }
     } else {
@@ -169,8 +211,19 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
             return Err(src.error("time.dt", msg));
         }
     }
-    let period = drum.as_ref().filter(|d| d.omega != 0.0).map(|d| d.period());
-    let steps_per_rotation = period.map(|p| p / dt);
+    Ok((dt, margins))
+}
+
+/// Steps of the run, steps a rotation, the granule sampling interval, and the bed's
+/// settling steps.
+fn time_plan(
+    s: &Scene,
+    src: &Source,
+    dt: f64,
+    drum: Option<&Drum>,
+    plan: Option<&mut BedPlan>,
+) -> Result<(u64, Option<f64>, Option<u64>), SceneError> {
+    let steps_per_rotation = drum.filter(|d| d.omega != 0.0).map(|d| d.period() / dt);
     let steps = match (s.time.steps, s.time.rotations) {
         (Some(n), _) => n,
         (None, Some(r)) => match steps_per_rotation {
@@ -179,7 +232,8 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         },
         _ => unreachable!("validated"),
     };
-    if let (Some(plan), Some(b)) = (&mut bed_plan, &s.bed) {
+    let has_bed = plan.is_some();
+    if let (Some(plan), Some(b)) = (plan, &s.bed) {
         plan.settle_steps = match steps_per_rotation {
             Some(spr) => (b.settle_rotations * spr).ceil() as u64,
             None if b.settle_rotations == 0.0 => 0,
@@ -196,21 +250,12 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         (None, Some(spr)) => Some(((spr / s.output.samples_per_rotation as f64).floor() as u64).max(1)),
         (None, None) => None,
     };
-    if bed_plan.is_some() && sample_every.is_none() {
+    if has_bed && sample_every.is_none() {
         return Err(
             src.error("output.granule_every", "missing: the drum does not turn, so give granule samples in steps")
         );
     }
-    let params = LawParams::new(m, l, d_min, dt, s.time.viscous, g);
-    let config = EngineConfig {
-        density: m.density,
-        liquid_content: l.liquid_content,
-        skin: s.numerics.skin * d_min,
-        threads: 1,
-        reorder_every: s.numerics.reorder_every,
-    };
-    let engine = CpuEngine::new(particles, params, drum, &config);
-    Ok(Setup { engine, margins, dt, steps, steps_per_rotation, sample_every, bed: bed_plan, d_min })
+    Ok((steps, steps_per_rotation, sample_every))
 }
 
 /// The start-up report: particles, drum, Omega, steps per rotation, stability margins
