@@ -1,0 +1,194 @@
+//! The neighbour list: the cell search of each row (with the bonds kept past the
+//! skin), its installation with the history carried over, and the re-sort of the
+//! particles in space every `reorder_every` builds.
+
+use super::neighbor::{CellGrid, NeighborList, SearchInput};
+use super::*;
+
+impl CpuEngine {
+    /// Pairs are searched within contact range plus the skin; a bond forms only at
+    /// contact, so the only pairs interacting farther apart are existing bonds, which
+    /// `row` adds from the current list until they break.
+    pub(super) fn search_input(&self) -> SearchInput<'_> {
+        SearchInput { pos: &self.p.pos, radius: &self.p.radius, skin: self.config.skin }
+    }
+
+    /// Row i of the next list: the cell search, plus the bonds of the current row i.
+    pub(super) fn row(&self, grid: &CellGrid, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
+        let first = out.len();
+        grid.row(input, i, out);
+        if !self.any_wet || !self.p.wet[i] || i + 1 >= self.list.start.len() {
+            return;
+        }
+        for k in self.list.row(i) {
+            if self.flags[k] & BOND != 0 {
+                let j = self.list.nbr[k];
+                if let Err(at) = out[first..].binary_search(&j) {
+                    out.insert(first + at, j);
+                }
+            }
+        }
+    }
+
+    /// Rebuild the list on the calling thread.
+    pub(super) fn rebuild_serial(&mut self) {
+        if self.reorder_due() {
+            self.reorder();
+        }
+        let input = self.search_input();
+        let grid = CellGrid::new(&input);
+        let mut nbr = Vec::new();
+        let mut lens = Vec::with_capacity(self.len());
+        for i in 0..self.len() {
+            let before = nbr.len();
+            self.row(&grid, &input, i, &mut nbr);
+            lens.push((nbr.len() - before) as u32);
+        }
+        let list = NeighborList::assemble(&lens, &[&nbr], &self.p.pos);
+        self.install_list(list);
+    }
+
+    pub(super) fn reorder_due(&self) -> bool {
+        self.config.reorder_every > 0 && self.list.builds.is_multiple_of(self.config.reorder_every)
+    }
+
+    /// Carry springs and bonds from the current list to `list`, and make it current.
+    pub(super) fn install_list(&mut self, mut list: NeighborList) {
+        list.builds = self.list.builds + 1;
+        let map = list.map_from(&self.list);
+        let old = std::mem::take(&mut self.slots);
+        let old_flags = std::mem::take(&mut self.flags);
+        let carried = old_flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
+        let wet = &self.p.wet;
+        let mut flags = Vec::with_capacity(list.len());
+        let slots: Vec<Slot> = (0..list.len())
+            .map(|s| {
+                let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
+                let (meff, gn, gt) = self.pair_table.get(i, j, self);
+                let wetpair = wet[i] && wet[j];
+                let mut slot = Slot { c: PairConstants { meff, gn, gt, rg: 0.0 }, ..Default::default() };
+                let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
+
+                if wetpair {
+                    slot.c.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+                }
+                let m = map[s];
+                if m != u32::MAX {
+                    let o = &old[m as usize];
+                    slot.xi = o.xi;
+                    slot.vb = o.vb;
+                    slot.bridge = o.bridge;
+
+                    fl |= old_flags[m as usize] & CONTACT_FLAGS;
+                    if fl & WETPAIR == 0 {
+                        fl &= !BOND;
+                    }
+                }
+                flags.push(fl);
+                slot
+            })
+            .collect();
+        let kept = flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
+        self.lost_history += carried.saturating_sub(kept) as u64;
+        self.slots = slots;
+        self.flags = flags;
+        self.out = vec![SlotOut::default(); list.len()];
+
+        let n = self.len();
+        let t = self.config.threads.max(1);
+        // Balance the team by the work of a particle: its slots (both ends) plus itself.
+        self.bounds = balanced_bounds(
+            (0..n).map(|i| (list.start[i + 1] - list.start[i] + list.rstart[i + 1] - list.rstart[i]) as u64 + 4),
+            n,
+            t,
+        );
+        self.list = list;
+    }
+
+    /// Permute the particles into cell order (memory locality), carrying every
+    /// per-particle array and the current list's history along.
+    pub(super) fn reorder(&mut self) {
+        let n = self.len();
+        let grid = CellGrid::new(&self.search_input());
+        let mut perm: Vec<u32> = (0..n as u32).collect();
+        perm.sort_by_key(|&i| (grid.key(self.p.pos[i as usize]), i));
+        let mut inv = vec![0u32; n];
+        for (a, &i) in perm.iter().enumerate() {
+            inv[i as usize] = a as u32;
+        }
+        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[u32]) {
+            *v = perm.iter().map(|&i| v[i as usize].clone()).collect();
+        }
+        let p = &mut self.p;
+        apply(&mut p.id, &perm);
+        apply(&mut p.pos, &perm);
+        apply(&mut p.vel, &perm);
+        apply(&mut p.omega, &perm);
+        apply(&mut p.radius, &perm);
+        apply(&mut p.wet, &perm);
+        apply(&mut self.mass, &perm);
+        apply(&mut self.inv_mass, &perm);
+        apply(&mut self.inv_inertia, &perm);
+        apply(&mut self.liquid, &perm);
+        apply(&mut self.wall_gn, &perm);
+        apply(&mut self.wall_gt, &perm);
+        apply(&mut self.force, &perm);
+        apply(&mut self.torque, &perm);
+        apply(&mut self.nbonds, &perm);
+        apply(&mut self.wall_hist, &perm);
+        if !self.pair_table.class.is_empty() {
+            apply(&mut self.pair_table.class, &perm);
+        }
+        // The old list in the new numbering, rows sorted again; a pair whose ends swap
+        // roles sees its spring from the other side (xi -> -xi).
+        let old = std::mem::take(&mut self.list);
+        let mut pairs: Vec<(u32, u32, u32, bool)> = old
+            .pairs()
+            .into_iter()
+            .enumerate()
+            .map(|(s, (i, j))| {
+                let (a, b) = (inv[i as usize], inv[j as usize]);
+                if a < b {
+                    (a, b, s as u32, false)
+                } else {
+                    (b, a, s as u32, true)
+                }
+            })
+            .collect();
+        pairs.sort_unstable();
+        let mut lens = vec![0u32; n];
+        for p in &pairs {
+            lens[p.0 as usize] += 1;
+        }
+        let nbr: Vec<u32> = pairs.iter().map(|p| p.1).collect();
+        let mut renumbered = NeighborList::assemble(&lens, &[&nbr], &self.p.pos);
+        renumbered.builds = old.builds;
+        self.slots = pairs
+            .iter()
+            .map(|&(_, _, s, flip)| {
+                let mut slot = self.slots[s as usize];
+                if flip {
+                    slot.xi = -slot.xi;
+                }
+                slot
+            })
+            .collect();
+        self.flags = pairs.iter().map(|&(_, _, s, _)| self.flags[s as usize]).collect();
+        self.list = renumbered;
+    }
+
+    /// The list object is kept but the partition is recomputed for a new team size.
+    pub(super) fn install_list_keeping(&mut self, list: NeighborList) {
+        let n = self.len();
+        self.bounds = balanced_bounds(
+            (0..n).map(|i| {
+                (list.start.get(i + 1).unwrap_or(&0) - list.start.get(i).unwrap_or(&0)) as u64
+                    + (list.rstart.get(i + 1).unwrap_or(&0) - list.rstart.get(i).unwrap_or(&0)) as u64
+                    + 4
+            }),
+            n,
+            self.config.threads,
+        );
+        self.list = list;
+    }
+}

@@ -1,0 +1,205 @@
+//! Running steps on the team of threads: `run`, the worker loop that calls the
+//! phases between barriers, and the list rebuild shared by the team.
+
+use super::neighbor::{CellGrid, NeighborList};
+use super::team::SpinBarrier;
+use super::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, RwLock};
+use std::time::Instant;
+
+impl CpuEngine {
+    /// One velocity-Verlet step (see `run`).
+    pub fn step(&mut self) -> Result<(), Instability> {
+        self.run(1)
+    }
+
+    /// Run `n` steps on the team of `self.config.threads` threads, stopping at the first
+    /// instability; the state is then left as it was after that step's drift.
+    pub fn run(&mut self, n: u64) -> Result<(), Instability> {
+        let threads = self.config.threads.clamp(1, (self.len() / 256).max(1));
+        if threads != self.bounds.len() - 1 {
+            self.config.threads = threads;
+            let list = std::mem::take(&mut self.list);
+            self.install_list_keeping(list);
+        }
+        let team = Team {
+            barrier: SpinBarrier::new(threads),
+            reports: (0..threads).map(|_| (AtomicU64::new(u64::MAX), AtomicU64::new(0))).collect(),
+            view: Mutex::new(None),
+            grid: RwLock::new(None),
+            rows: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
+            row_len: Mutex::new(Vec::new()),
+        };
+        let me = EnginePtr(self as *mut CpuEngine);
+        let result = std::thread::scope(|s| {
+            for t in 1..threads {
+                let team = &team;
+                s.spawn(move || {
+                    let me = me;
+                    // Safety: see `worker`.
+                    unsafe { worker(me, team, t, n) }
+                });
+            }
+            unsafe { worker(me, &team, 0, n) }
+        });
+        result.map_err(|(bad, step)| self.instability(bad, step))
+    }
+
+    pub(super) fn instability(&self, bad: u64, step: u64) -> Instability {
+        let i = (bad >> 2) as usize;
+        let reason = match bad & 3 {
+            1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
+            2 => format!(
+                "moved more than its radius ({:.3e} m) in one step (speed {:.3e} m/s)",
+                self.p.radius[i],
+                self.p.vel[i].length()
+            ),
+            _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
+        };
+        Instability { step, time: step as f64 * self.params.dt, particle: self.p.id[i], reason }
+    }
+}
+
+/// The engine as the team sees it.
+#[derive(Clone, Copy)]
+struct EnginePtr(*mut CpuEngine);
+// Safety: the team protocol in `worker` decides who touches what.
+unsafe impl Send for EnginePtr {}
+unsafe impl Sync for EnginePtr {}
+
+/// What the team threads share besides the engine.
+struct Team {
+    barrier: SpinBarrier,
+    /// per thread: the drift report of the current step
+    reports: Vec<(AtomicU64, AtomicU64)>,
+    /// the arrays' current handles (republished after each rebuild)
+    view: Mutex<Option<View>>,
+    /// the cells of the rebuild in progress
+    grid: RwLock<Option<CellGrid>>,
+    /// per thread: rows found in a rebuild
+    rows: Vec<Mutex<Vec<u32>>>,
+    row_len: Mutex<Vec<u32>>,
+}
+
+/// One team thread's loop over `n` steps. Thread 0 is the caller; it alone mutates the
+/// engine's structure (rebuilds, counters) while the others wait at a barrier. Returns
+/// the unstable particle code and step, if any.
+///
+/// # Safety
+/// `me` must point to an engine that outlives the call and is accessed by nobody else;
+/// all team threads run this with the same `n`.
+unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u64, u64)> {
+    let threads = team.reports.len();
+    if t == 0 {
+        let e = &mut *me.0;
+        *team.view.lock().unwrap() = Some(e.view());
+    }
+    team.barrier.wait(); // the view is published before anything moves
+    let mut v = team.view.lock().unwrap().expect("published");
+    let start_step = (*me.0).step;
+    for k in 0..n {
+        let e = &*me.0;
+        let r = e.bounds[t]..e.bounds[t + 1];
+        let clock = Instant::now();
+        let rep = e.kick_drift(v, r.clone());
+        team.reports[t].0.store(rep.0, Ordering::Relaxed);
+        team.reports[t].1.store(rep.1.to_bits(), Ordering::Relaxed);
+        team.barrier.wait();
+        let mut bad = u64::MAX;
+        let mut moved2: f64 = 0.0;
+        for (b, m) in &team.reports {
+            bad = bad.min(b.load(Ordering::Relaxed));
+            moved2 = moved2.max(f64::from_bits(m.load(Ordering::Relaxed)));
+        }
+        let step = start_step + k + 1;
+        if bad != u64::MAX {
+            if t == 0 {
+                let e = &mut *me.0;
+                e.step = step;
+                e.time = step as f64 * e.params.dt;
+            }
+            return Err((bad, step));
+        }
+        let t_drift = clock.elapsed().as_secs_f64();
+        let half_skin = 0.5 * e.skin();
+        if moved2 > half_skin * half_skin {
+            team_rebuild(me, team, t, threads);
+            v = team.view.lock().unwrap().expect("published");
+        }
+        let t_rebuild = clock.elapsed().as_secs_f64();
+        let e = &*me.0;
+        let r = e.bounds[t]..e.bounds[t + 1];
+        if e.any_wet {
+            e.bond_update(v, r.clone());
+            team.barrier.wait();
+            e.bond_count(v, r.clone());
+            team.barrier.wait();
+        }
+        let t_bonds = clock.elapsed().as_secs_f64();
+        e.pair_forces(v, r.clone());
+        team.barrier.wait();
+        let t_pairs = clock.elapsed().as_secs_f64();
+        let time = step as f64 * e.params.dt;
+        e.gather(v, r, time, true);
+        if t == 0 {
+            // Only thread 0 writes these scalars; the others never read them mid-run.
+            let e = &mut *me.0;
+            e.step = step;
+            e.time = time;
+            let tm = &mut e.timings;
+            let t_end = clock.elapsed().as_secs_f64();
+            tm.drift += t_drift;
+            tm.neighbor += t_rebuild - t_drift;
+            tm.bonds += t_bonds - t_rebuild;
+            tm.pairs += t_pairs - t_bonds;
+            tm.gather += t_end - t_pairs;
+        }
+    }
+    team.barrier.wait(); // nobody returns while another still gathers
+    Ok(())
+}
+
+/// The list rebuild on the team: thread 0 sorts into cells (and reorders), all threads
+/// search their own rows, thread 0 assembles and carries the history over.
+unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
+    team.barrier.wait(); // all drifts done: nobody reads the engine until the next barrier
+    if t == 0 {
+        let e = &mut *me.0;
+        if e.reorder_due() {
+            e.reorder();
+        }
+        *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input()));
+        *team.row_len.lock().unwrap() = vec![0; e.len()];
+    }
+    team.barrier.wait();
+    {
+        let e = &*me.0;
+        let input = e.search_input();
+        let grid = team.grid.read().unwrap();
+        let grid = grid.as_ref().expect("grid built");
+        let r = e.bounds[t]..e.bounds[t + 1];
+        let mut rows = Vec::new();
+        let mut lens = Vec::with_capacity(r.len());
+        for i in r.clone() {
+            let before = rows.len();
+            e.row(grid, &input, i, &mut rows);
+            lens.push((rows.len() - before) as u32);
+        }
+        team.row_len.lock().unwrap()[r].copy_from_slice(&lens);
+        *team.rows[t].lock().unwrap() = rows;
+    }
+    team.barrier.wait();
+    if t == 0 {
+        let e = &mut *me.0;
+        let lens = std::mem::take(&mut *team.row_len.lock().unwrap());
+        let rows: Vec<Vec<u32>> = team.rows.iter().map(|m| std::mem::take(&mut *m.lock().unwrap())).collect();
+        let chunks: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
+        let list = NeighborList::assemble(&lens, &chunks, &e.p.pos);
+        e.config.threads = threads;
+        e.install_list(list);
+        *team.grid.write().unwrap() = None;
+        *team.view.lock().unwrap() = Some(e.view());
+    }
+    team.barrier.wait();
+}
