@@ -15,7 +15,7 @@ struct ForceTorque {
 // Particle i's row of the list added to `acc`: the combined pair law (`pair_force`) for
 // each listed pair within reach, the springs, contact flags and bond volumes written back;
 // summed in the row's order (sorted by j), so the sum is the same at every launch.
-fn pair_sum(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
+fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let pi = pos[i];
     let vi = vel[i];
     let wi = omg[i];
@@ -89,7 +89,7 @@ var<private> wall_hist_next: array<vec4<real>, 4>;
 
 // The walls particle i touches at this step of the submission (`drum_contacts`) added to
 // `acc`, their springs kept in its WALL_SLOTS history entries.
-fn wall_sum(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
+fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let p = pos[i];
     let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
     let s_now = clock[0];
@@ -123,10 +123,10 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let law = law_params();
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
-    let pairs = pair_sum(i, law, ForceTorque(props[i].x * P.gravity.xyz, vec3<real>(0.0)));
+    let pairs = pair_forces(i, law, ForceTorque(props[i].x * P.gravity.xyz, vec3<real>(0.0)));
     var ft = ForceTorque(pairs.f, pos[i].w * pairs.t);
     if (DRUM) {
-        ft = wall_sum(i, law, ft);
+        ft = wall_forces(i, law, ft);
     }
     frc[i] = vec4<real>(ft.f, 0.0);
     trq[i] = vec4<real>(ft.t, 0.0);

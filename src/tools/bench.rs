@@ -307,6 +307,32 @@ pub fn run_variant(
     Ok(out)
 }
 
+impl Variant {
+    /// The row's label: the backend, dt, viscous treatment and skin, then what differs
+    /// from the defaults.
+    fn name(&self) -> String {
+        let b = self.backend.name();
+        let vis = match self.viscous {
+            Viscous::Exponential => "exp",
+            Viscous::Explicit => "expl",
+        };
+        let mut s = format!("{b} t/{} {vis} skin {}", self.steps_per_collision, self.skin);
+        if self.backend == Backend::CpuF64 && self.reorder_every != 10 {
+            write!(s, " reorder {}", self.reorder_every).unwrap();
+        }
+        if self.backend.is_gpu() && self.slots != 32 {
+            write!(s, " K {}", self.slots).unwrap();
+        }
+        if self.backend.is_gpu() && self.workgroup != 64 {
+            write!(s, " wg {}", self.workgroup).unwrap();
+        }
+        if let Some(k) = self.nudge {
+            write!(s, " nudged #{k}").unwrap();
+        }
+        s
+    }
+}
+
 /// The variants of one scene. The reference comes first, then the chaos-floor copies.
 /// `gpu`: GPU rows; `gpu_f64`: the f64 kernels' rows too.
 pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, big: bool) -> Vec<Variant> {
@@ -321,30 +347,9 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
         workgroup: 64,
         nudge: None,
     };
-    let name = |v: &Variant| {
-        let b = v.backend.name();
-        let vis = match v.viscous {
-            Viscous::Exponential => "exp",
-            Viscous::Explicit => "expl",
-        };
-        let mut s = format!("{b} t/{} {vis} skin {}", v.steps_per_collision, v.skin);
-        if v.backend == Backend::CpuF64 && v.reorder_every != 10 {
-            write!(s, " reorder {}", v.reorder_every).unwrap();
-        }
-        if v.backend.is_gpu() && v.slots != 32 {
-            write!(s, " K {}", v.slots).unwrap();
-        }
-        if v.backend.is_gpu() && v.workgroup != 64 {
-            write!(s, " wg {}", v.workgroup).unwrap();
-        }
-        if let Some(k) = v.nudge {
-            write!(s, " nudged #{k}").unwrap();
-        }
-        s
-    };
     let mut out = Vec::new();
     let mut push = |mut v: Variant| {
-        v.label = name(&v);
+        v.label = v.name();
         out.push(v);
     };
     let finest = 100;
@@ -630,74 +635,7 @@ pub fn plot(rows: &[Row], path: &Path) -> Result<(), String> {
         let areas = root.split_evenly((scenes.len(), 2));
         for (si, scene) in scenes.iter().enumerate() {
             for (pi, (title, f)) in panels.iter().enumerate() {
-                let area = &areas[si * 2 + pi];
-                let pts: Vec<(usize, f64, f64)> = rows
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, r)| r.scene == *scene && !r.is_reference)
-                    .filter_map(|(i, r)| f(&r.errors).filter(|e| *e > 0.0).map(|e| (i, r.outcome.wall_seconds, e)))
-                    .collect();
-                let floor: Vec<f64> = rows
-                    .iter()
-                    .filter(|r| r.scene == *scene && r.variant.nudge.is_some())
-                    .filter_map(|r| f(&r.errors))
-                    .collect();
-                if pts.is_empty() {
-                    continue;
-                }
-                let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
-                for &(_, x, y) in &pts {
-                    x0 = x0.min(x);
-                    x1 = x1.max(x);
-                    y0 = y0.min(y);
-                    y1 = y1.max(y);
-                }
-                for &y in &floor {
-                    if y > 0.0 {
-                        y0 = y0.min(y);
-                        y1 = y1.max(y);
-                    }
-                }
-                let mut chart = ChartBuilder::on(area)
-                    .caption(format!("{scene}: {title}"), ("sans-serif", 16))
-                    .margin(8)
-                    .x_label_area_size(32)
-                    .y_label_area_size(60)
-                    .build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale())
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .configure_mesh()
-                    .x_desc("wall seconds for the horizon")
-                    .x_label_formatter(&|x| format!("{x:.2}"))
-                    .y_label_formatter(&|y| format!("{y:.0e}"))
-                    .draw()
-                    .map_err(|e| e.to_string())?;
-                let front = pareto(&pts);
-                let mut fp: Vec<(f64, f64)> =
-                    pts.iter().filter(|p| front.contains(&p.0)).map(|&(_, x, y)| (x, y)).collect();
-                fp.sort_by(|a, b| a.0.total_cmp(&b.0));
-                chart.draw_series(LineSeries::new(fp, RED.stroke_width(2))).map_err(|e| e.to_string())?;
-                if let Some(fl) = floor.iter().cloned().filter(|y| *y > 0.0).reduce(f64::max) {
-                    chart
-                        .draw_series(DashedLineSeries::new(vec![(x0 / 1.5, fl), (x1 * 1.5, fl)], 6, 4, BLACK.into()))
-                        .map_err(|e| e.to_string())?;
-                }
-                for &(i, x, y) in &pts {
-                    let r = &rows[i];
-                    let color = match (r.variant.backend, r.variant.viscous) {
-                        (Backend::GpuF32, _) => GREEN.to_rgba(),
-                        (Backend::GpuF64, _) => CYAN.to_rgba(),
-                        (_, Viscous::Explicit) => MAGENTA.to_rgba(),
-                        _ => BLUE.to_rgba(),
-                    };
-                    chart
-                        .draw_series(std::iter::once(Circle::new((x, y), 4, color.filled())))
-                        .map_err(|e| e.to_string())?;
-                    let short = r.variant.label.replace("cpu-f64 ", "").replace("gpu-f32 ", "gpu ");
-                    chart
-                        .draw_series(std::iter::once(Text::new(short, (x, y), ("sans-serif", 10))))
-                        .map_err(|e| e.to_string())?;
-                }
+                draw_panel(&areas[si * 2 + pi], rows, scene, title, *f)?;
             }
         }
         root.present().map_err(|e| e.to_string())?;
@@ -705,25 +643,82 @@ pub fn plot(rows: &[Row], path: &Path) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| e.to_string())
 }
 
+/// One panel of `plot`: one scene's rows, error against wall seconds, the Pareto front
+/// and the chaos floor (the nudged copies' spread).
+fn draw_panel(
+    area: &plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend, plotters::coord::Shift>,
+    rows: &[Row],
+    scene: &str,
+    title: &str,
+    f: fn(&Errors) -> Option<f64>,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let pts: Vec<(usize, f64, f64)> = rows
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.scene == scene && !r.is_reference)
+        .filter_map(|(i, r)| f(&r.errors).filter(|e| *e > 0.0).map(|e| (i, r.outcome.wall_seconds, e)))
+        .collect();
+    let floor: Vec<f64> =
+        rows.iter().filter(|r| r.scene == scene && r.variant.nudge.is_some()).filter_map(|r| f(&r.errors)).collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
+    for &(_, x, y) in &pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    for &y in &floor {
+        if y > 0.0 {
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{scene}: {title}"), ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale())
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("wall seconds for the horizon")
+        .x_label_formatter(&|x| format!("{x:.2}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let front = pareto(&pts);
+    let mut fp: Vec<(f64, f64)> = pts.iter().filter(|p| front.contains(&p.0)).map(|&(_, x, y)| (x, y)).collect();
+    fp.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chart.draw_series(LineSeries::new(fp, RED.stroke_width(2))).map_err(|e| e.to_string())?;
+    if let Some(fl) = floor.iter().cloned().filter(|y| *y > 0.0).reduce(f64::max) {
+        chart
+            .draw_series(DashedLineSeries::new(vec![(x0 / 1.5, fl), (x1 * 1.5, fl)], 6, 4, BLACK.into()))
+            .map_err(|e| e.to_string())?;
+    }
+    for &(i, x, y) in &pts {
+        let r = &rows[i];
+        let color = match (r.variant.backend, r.variant.viscous) {
+            (Backend::GpuF32, _) => GREEN.to_rgba(),
+            (Backend::GpuF64, _) => CYAN.to_rgba(),
+            (_, Viscous::Explicit) => MAGENTA.to_rgba(),
+            _ => BLUE.to_rgba(),
+        };
+        chart.draw_series(std::iter::once(Circle::new((x, y), 4, color.filled()))).map_err(|e| e.to_string())?;
+        let short = r.variant.label.replace("cpu-f64 ", "").replace("gpu-f32 ", "gpu ");
+        chart.draw_series(std::iter::once(Text::new(short, (x, y), ("sans-serif", 10)))).map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
 /// Run the sweep, write `bench.csv`, `bench.md` and `bench.png` into `opts.out`.
 pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
     output::prepare_dir(&opts.out, opts.force).map_err(RunError::BadInput)?;
-    let mut ctx = match &opts.gpu {
-        None => None,
-        // With SHADER_F64 where the adapter has it (the f64 kernels' rows), else without.
-        Some(name) => match GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, true)
-            .or_else(|_| GpuContext::new(&AdapterChoice { name: name.clone(), allow_software: true }, false))
-        {
-            Ok(c) => {
-                eprintln!("bench: GPU rows on {}", c.adapter.name);
-                Some(c)
-            }
-            Err(e) => {
-                eprintln!("bench: no GPU rows ({e})");
-                None
-            }
-        },
-    };
+    let mut ctx = bench_context(opts);
     let h = if opts.quick {
         Horizon { short: 5, long: 100, every: 10 }
     } else {
@@ -731,8 +726,6 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
     };
     let mut rows: Vec<Row> = Vec::new();
     let mut skips: Vec<SkipRow> = Vec::new();
-    let mut skip_md;
-
     let started = Instant::now();
     for path in &opts.scenes {
         let pr = prepare(path, opts.threads)?;
@@ -744,47 +737,11 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
             pr.t_col,
             pr.prepare_seconds
         );
-        let f64 = ctx.as_ref().is_some_and(|c| c.device.features().contains(wgpu::Features::SHADER_F64));
-        let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), f64, big);
-        for v in vs.iter_mut().filter(|v| v.slots == 32) {
-            v.slots = pr.scene.numerics.gpu_slots;
-        }
-
-        let mut reference: Option<Outcome> = None;
-        for v in vs {
-            let o =
-                run_variant(&pr, &v, h, opts.threads, &mut ctx).map_err(|e| RunError::Other(format!("error: {e}")))?;
-            let is_reference = v.steps_per_collision == 100 && v.backend == Backend::CpuF64 && v.skin == 0.2 && {
-                v.reorder_every == 10 && v.viscous == pr.scene.time.viscous
-            };
-            let mut errors = match &reference {
-                Some(r) => errors(&o, r, pr.d_min),
-                None => Errors::default(),
-            };
-            errors.restitution = restitution_error(&pr, &v);
-            eprintln!(
-                "  {:<40} {:>9.3e} particle-steps/s  {:6.2} s  pos {:<10} KE {:<10}{}",
-                v.label,
-                if o.wall_seconds > 0.0 { o.particles as f64 * o.steps as f64 / o.wall_seconds } else { 0.0 },
-                o.wall_seconds,
-                opt(errors.pos),
-                opt(errors.kinetic),
-                o.unstable
-                    .as_ref()
-                    .map(|u| format!("  UNSTABLE: {u}"))
-                    .or(o.capacity.as_ref().map(|c| format!("  STOPPED: {c}")))
-                    .unwrap_or_default()
-            );
-            if reference.is_none() {
-                reference = Some(o.clone());
-            }
-            rows.push(Row { scene: pr.name.clone(), variant: v, outcome: o, errors, is_reference });
-        }
+        rows.extend(scene_rows(&pr, opts, h, big, &mut ctx)?);
         // Skips on the 5000-particle beds (a rebuild every step of 50 000 particles on
         // the software adapter alone would take minutes).
         let steps = if opts.quick { 1000 } else { 5000 };
         let sk = if big { Vec::new() } else { skip_rows(&pr, steps, opts.threads, &mut ctx) };
-
         for r in &sk {
             eprintln!(
                 "  skip: {:<62} {:7.3} s vs {:7.3} s  difference {:.1e} d_min",
@@ -792,15 +749,78 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
             );
         }
         skips.extend(sk);
-        skip_md = skip_markdown(&skips, steps);
         // Written after every scene, whole: a long sweep keeps what it measured.
         let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", opts.out.display()));
         output::write_atomic(&opts.out.join("bench.csv"), csv(&rows).as_bytes()).map_err(io)?;
         output::write_atomic(&opts.out.join("bench.md"), markdown(&rows).as_bytes()).map_err(io)?;
-        output::write_atomic(&opts.out.join("skips.md"), skip_md.as_bytes()).map_err(io)?;
+        output::write_atomic(&opts.out.join("skips.md"), skip_markdown(&skips, steps).as_bytes()).map_err(io)?;
     }
     plot(&rows, &opts.out.join("bench.png")).map_err(|e| RunError::Other(format!("error: plotting: {e}")))?;
     eprintln!("bench: {} variants in {:.0} s", rows.len(), started.elapsed().as_secs_f64());
+    Ok(rows)
+}
+
+/// The GPU of the GPU rows: with SHADER_F64 where the adapter has it (the f64 kernels'
+/// rows), else without; none (and a note) when no adapter is found.
+fn bench_context(opts: &BenchOptions) -> Option<GpuContext> {
+    let name = opts.gpu.as_ref()?;
+    let choice = AdapterChoice { name: name.clone(), allow_software: true };
+    match GpuContext::new(&choice, true).or_else(|_| GpuContext::new(&choice, false)) {
+        Ok(c) => {
+            eprintln!("bench: GPU rows on {}", c.adapter.name);
+            Some(c)
+        }
+        Err(e) => {
+            eprintln!("bench: no GPU rows ({e})");
+            None
+        }
+    }
+}
+
+/// Every variant of one prepared scene, its errors against the first (the reference:
+/// CPU f64 at t_col/100).
+fn scene_rows(
+    pr: &Prepared,
+    opts: &BenchOptions,
+    h: Horizon,
+    big: bool,
+    ctx: &mut Option<GpuContext>,
+) -> Result<Vec<Row>, RunError> {
+    let f64 = ctx.as_ref().is_some_and(|c| c.device.features().contains(wgpu::Features::SHADER_F64));
+    let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), f64, big);
+    for v in vs.iter_mut().filter(|v| v.slots == 32) {
+        v.slots = pr.scene.numerics.gpu_slots;
+    }
+    let mut rows = Vec::new();
+    let mut reference: Option<Outcome> = None;
+    for v in vs {
+        let o = run_variant(pr, &v, h, opts.threads, ctx).map_err(|e| RunError::Other(format!("error: {e}")))?;
+        let is_reference = v.steps_per_collision == 100 && v.backend == Backend::CpuF64 && v.skin == 0.2 && {
+            v.reorder_every == 10 && v.viscous == pr.scene.time.viscous
+        };
+        let mut errors = match &reference {
+            Some(r) => errors(&o, r, pr.d_min),
+            None => Errors::default(),
+        };
+        errors.restitution = restitution_error(pr, &v);
+        eprintln!(
+            "  {:<40} {:>9.3e} particle-steps/s  {:6.2} s  pos {:<10} KE {:<10}{}",
+            v.label,
+            if o.wall_seconds > 0.0 { o.particles as f64 * o.steps as f64 / o.wall_seconds } else { 0.0 },
+            o.wall_seconds,
+            opt(errors.pos),
+            opt(errors.kinetic),
+            o.unstable
+                .as_ref()
+                .map(|u| format!("  UNSTABLE: {u}"))
+                .or(o.capacity.as_ref().map(|c| format!("  STOPPED: {c}")))
+                .unwrap_or_default()
+        );
+        if reference.is_none() {
+            reference = Some(o.clone());
+        }
+        rows.push(Row { scene: pr.name.clone(), variant: v, outcome: o, errors, is_reference });
+    }
     Ok(rows)
 }
 

@@ -213,7 +213,8 @@ fn turn_table(drum: Option<&Drum>) -> Vec<[f64; 2]> {
     turn
 }
 
-/// Every buffer of the bind groups, by its WGSL name, filled from `e`.
+/// Every buffer of the bind groups, by its WGSL name, filled from `e`. Longer than the
+/// rest: it is the one table of the device's buffers, kept whole to be read as one.
 fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k: u32, f64: bool) -> Buffers {
     let dev = &ctx.device;
     let n = e.len();

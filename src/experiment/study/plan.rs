@@ -121,12 +121,7 @@ fn base_scene(base: &str, study_path: &Path) -> Option<(String, String)> {
 /// `wetdem check` would), each naming the study key and its line.
 pub fn load_study(path: &Path) -> Result<Study, SceneError> {
     let name = path.display().to_string();
-    let err = |line: Option<usize>, key: Option<&str>, msg: String| SceneError {
-        key: key.map(String::from),
-        line,
-        message: msg,
-        source: name.clone(),
-    };
+    let err = |line: Option<usize>, key: Option<&str>, msg: String| study_error(&name, line, key, msg);
     let text = std::fs::read_to_string(path)
         .or_else(|e| presets::preset(&name).map(String::from).ok_or(e))
         .map_err(|e| err(None, None, format!("cannot read the study file: {e}")))?;
@@ -146,40 +141,10 @@ pub fn load_study(path: &Path) -> Result<Study, SceneError> {
             ),
         )
     })?;
-    if !(h.rotations.is_finite() && h.rotations > 0.0) {
-        return Err(err(
-            line_of(&text, "study", "rotations"),
-            Some("study.rotations"),
-            format!("must be > 0 rotations, got {}", h.rotations),
-        ));
-    }
-    if h.replicas == 0 {
-        return Err(err(line_of(&text, "study", "replicas"), Some("study.replicas"), "must be at least 1".into()));
-    }
-    if h.jobs == Some(0) {
-        return Err(err(
-            line_of(&text, "study", "jobs"),
-            Some("study.jobs"),
-            "must be at least 1 (or left out: the cores)".into(),
-        ));
-    }
+    check_header(h, &text, &err)?;
     let mut set = Vec::new();
     flatten("", &file.set, &mut set);
-    let mut flat = Vec::new();
-    flatten("", &file.sweep, &mut flat);
-    let mut sweep = Vec::new();
-    for (k, v) in flat {
-        match v {
-            toml::Value::Array(a) if !a.is_empty() => sweep.push((k, a)),
-            _ => {
-                return Err(err(
-                    line_of(&text, "sweep", &k),
-                    Some(&format!("sweep.{k}")),
-                    "must be a list of values, e.g. [1.0, 3.0, 5.0]".into(),
-                ))
-            }
-        }
-    }
+    let sweep = sweep_lists(&file, &text, &err)?;
     let base_seed = toml::from_str::<toml::Table>(&base_text)
         .ok()
         .and_then(|t| t.get("bed")?.get("seed")?.as_integer())
@@ -195,7 +160,77 @@ pub fn load_study(path: &Path) -> Result<Study, SceneError> {
         sweep,
     };
     let runs = expand(&study, &set, base_seed);
-    for r in &runs {
+    check_runs(&study, &runs, &text, &err)?;
+    Ok(Study { runs, ..study })
+}
+
+/// Makes a study file's error from its line, key and message.
+type StudyErr<'a> = dyn Fn(Option<usize>, Option<&str>, String) -> SceneError + 'a;
+
+/// A bad study file's error: the file, the line and key where known.
+fn study_error(name: &str, line: Option<usize>, key: Option<&str>, message: String) -> SceneError {
+    SceneError { key: key.map(String::from), line, message, source: name.to_string() }
+}
+
+/// `[study]`'s numbers.
+fn check_header(
+    h: &Head,
+    text: &str,
+    err: &StudyErr,
+) -> Result<(), SceneError> {
+    if !(h.rotations.is_finite() && h.rotations > 0.0) {
+        return Err(err(
+            line_of(text, "study", "rotations"),
+            Some("study.rotations"),
+            format!("must be > 0 rotations, got {}", h.rotations),
+        ));
+    }
+    if h.replicas == 0 {
+        return Err(err(line_of(text, "study", "replicas"), Some("study.replicas"), "must be at least 1".into()));
+    }
+    if h.jobs == Some(0) {
+        return Err(err(
+            line_of(text, "study", "jobs"),
+            Some("study.jobs"),
+            "must be at least 1 (or left out: the cores)".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// `[sweep]`'s keys, each with its non-empty list of values.
+fn sweep_lists(
+    file: &StudyFile,
+    text: &str,
+    err: &StudyErr,
+) -> Result<Vec<(String, Vec<toml::Value>)>, SceneError> {
+    let mut flat = Vec::new();
+    flatten("", &file.sweep, &mut flat);
+    let mut sweep = Vec::new();
+    for (k, v) in flat {
+        match v {
+            toml::Value::Array(a) if !a.is_empty() => sweep.push((k, a)),
+            _ => {
+                return Err(err(
+                    line_of(text, "sweep", &k),
+                    Some(&format!("sweep.{k}")),
+                    "must be a list of values, e.g. [1.0, 3.0, 5.0]".into(),
+                ))
+            }
+        }
+    }
+    Ok(sweep)
+}
+
+/// Every run's scene parses and validates; an error names the `[set]` or `[sweep]` key
+/// (and its line) that made it bad.
+fn check_runs(
+    study: &Study,
+    runs: &[RunSpec],
+    text: &str,
+    err: &StudyErr,
+) -> Result<(), SceneError> {
+    for r in runs {
         if let Err(e) = parse_scene(&study.base_name, &study.base_text, &r.overrides) {
             let key = e.key.clone();
             let (table, leaf) = match &key {
@@ -203,7 +238,7 @@ pub fn load_study(path: &Path) -> Result<Study, SceneError> {
                 Some(k) => ("set", k.clone()),
                 None => ("", String::new()),
             };
-            let line = line_of(&text, table, &leaf);
+            let line = line_of(text, table, &leaf);
             return Err(err(
                 line,
                 key.as_deref().map(|k| format!("{table}.{k}")).as_deref(),
@@ -211,7 +246,7 @@ pub fn load_study(path: &Path) -> Result<Study, SceneError> {
             ));
         }
     }
-    Ok(Study { runs, ..study })
+    Ok(())
 }
 
 /// Every combination of the swept values (the first key slowest), times the replicas.

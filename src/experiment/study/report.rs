@@ -284,26 +284,33 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
     s
 }
 
-/// The paper's statements (docs/model.md 10) against this study, where it can decide them.
-fn statements(study: &Study, st: &[GroupStats]) -> String {
-    let mut s = String::from(
-        "\n## The paper's statements (docs/model.md 10)\n\n| statement | here | reproduced |\n| --- | --- | --- |\n",
-    );
-    let mut row = |what: &str, here: String, ok: Option<bool>| {
+/// The statements table being written: one row per statement, its verdict.
+struct Verdicts(String);
+
+impl Verdicts {
+    fn row(&mut self, what: &str, here: String, ok: Option<bool>) {
         let verdict = match ok {
             Some(true) => "yes",
             Some(false) => "**no**",
             None => "not decided",
         };
-        writeln!(s, "| {what} | {here} | {verdict} |").unwrap();
-    };
-    if st.is_empty() {
-        row("all of them", "no run has finished yet".into(), None);
-        return s;
+        writeln!(self.0, "| {what} | {here} | {verdict} |").unwrap();
     }
-    let alpha = study.sweep.first().is_some_and(|(k, _)| k == "bed.size_ratio");
+}
+
+/// The paper's statements (docs/model.md 10) against this study, where it can decide them:
+/// the start and the doubling, then (for a study that sweeps alpha first) the trends in
+/// alpha, the levelling off and the shapes of accretion and erosion.
+fn statements(study: &Study, st: &[GroupStats]) -> String {
+    let mut t = Verdicts(String::from(
+        "\n## The paper's statements (docs/model.md 10)\n\n| statement | here | reproduced |\n| --- | --- | --- |\n",
+    ));
+    if st.is_empty() {
+        t.row("all of them", "no run has finished yet".into(), None);
+        return t.0;
+    }
     let first: Vec<f64> = st.iter().flat_map(|g| [g.first_n_g.0, g.first_n_g.1]).collect();
-    row(
+    t.row(
         "N_g starts at the seed's size (100 in the paper)",
         format!(
             "first samples {:.0} to {:.0}, each its run's bed.granule: {}",
@@ -316,15 +323,24 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
     let horizon = st.iter().map(|g| g.horizon).fold(0.0, f64::max);
     let at50: Vec<f64> = st.iter().filter_map(|g| g.at[2]).collect();
     let mean50 = at50.iter().sum::<f64>() / at50.len().max(1) as f64;
-    row(
+    t.row(
         "about doubling after 50 rotations",
         if at50.is_empty() { format!("horizon {horizon:.1} rotations") } else { format!("mean N_g(50) = {mean50:.0}") },
         (!at50.is_empty()).then_some((150.0..=250.0).contains(&mean50)),
     );
-    if !alpha {
-        row("trends in alpha", "the study does not sweep bed.size_ratio first".into(), None);
-        return s;
+    if study.sweep.first().is_none_or(|(k, _)| k != "bed.size_ratio") {
+        t.row("trends in alpha", "the study does not sweep bed.size_ratio first".into(), None);
+        return t.0;
     }
+    alpha_trends(st, horizon, &mut t);
+    shapes_in_time(st, horizon, &mut t);
+    t.0
+}
+
+/// The statements about alpha: linear at 1, exponential above, the rate and the counts
+/// rising with it.
+fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
+    let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
     let by_alpha: Vec<(f64, &GroupStats)> = st.iter().filter_map(|g| g.x.map(|x| (x, g))).collect();
     if let Some((_, g1)) = by_alpha.iter().find(|(a, _)| *a == 1.0) {
         row(
@@ -363,6 +379,12 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
             }
         }
     }
+}
+
+/// The statements about time: the levelling off, erosion linear and accretion
+/// exponential in N_r.
+fn shapes_in_time(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
+    let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
     let levels: Vec<f64> = st.iter().filter_map(|g| g.level).collect();
     row(
         "growth levels off after about 30 rotations",
@@ -396,5 +418,4 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
         format!("the exponential fits N_g+(N_r) better in {accreting} of {runs} runs"),
         Some(2 * accreting > runs),
     );
-    s
 }
