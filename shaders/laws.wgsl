@@ -1,5 +1,5 @@
 // The force laws of docs/model.md in WGSL (in `real`: f32 or f64, from the prelude), one function per function of
-// src/physics.rs, with the same names and argument order; tests/gpu_laws.rs holds the two
+// src/model/laws.rs, with the same names and argument order; tests/gpu_laws.rs holds the two
 // equal on random inputs. Sign convention (docs/model.md 2): a scalar normal force F > 0 is
 // repulsive; the force on i is -F n, on j +F n, n pointing from i to j.
 

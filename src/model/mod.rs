@@ -4,4 +4,5 @@
 
 pub mod drum;
 pub mod laws;
+pub mod material;
 pub mod stability;

@@ -8,8 +8,8 @@
 //! is the minimum over the pairs of the smallest and largest wet radius (for one size
 //! it is exactly docs/model.md's `2 m_eff,min / c_lub,max`).
 
-use crate::experiment::scene::{Liquid, Material};
 use crate::model::laws::{self, Viscous};
+use crate::model::material::{Liquid, Material};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]

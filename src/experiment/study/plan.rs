@@ -173,11 +173,7 @@ fn study_error(name: &str, line: Option<usize>, key: Option<&str>, message: Stri
 }
 
 /// `[study]`'s numbers.
-fn check_header(
-    h: &Head,
-    text: &str,
-    err: &StudyErr,
-) -> Result<(), SceneError> {
+fn check_header(h: &Head, text: &str, err: &StudyErr) -> Result<(), SceneError> {
     if !(h.rotations.is_finite() && h.rotations > 0.0) {
         return Err(err(
             line_of(text, "study", "rotations"),
@@ -199,11 +195,7 @@ fn check_header(
 }
 
 /// `[sweep]`'s keys, each with its non-empty list of values.
-fn sweep_lists(
-    file: &StudyFile,
-    text: &str,
-    err: &StudyErr,
-) -> Result<Vec<(String, Vec<toml::Value>)>, SceneError> {
+fn sweep_lists(file: &StudyFile, text: &str, err: &StudyErr) -> Result<Vec<(String, Vec<toml::Value>)>, SceneError> {
     let mut flat = Vec::new();
     flatten("", &file.sweep, &mut flat);
     let mut sweep = Vec::new();
@@ -224,12 +216,7 @@ fn sweep_lists(
 
 /// Every run's scene parses and validates; an error names the `[set]` or `[sweep]` key
 /// (and its line) that made it bad.
-fn check_runs(
-    study: &Study,
-    runs: &[RunSpec],
-    text: &str,
-    err: &StudyErr,
-) -> Result<(), SceneError> {
+fn check_runs(study: &Study, runs: &[RunSpec], text: &str, err: &StudyErr) -> Result<(), SceneError> {
     for r in runs {
         if let Err(e) = parse_scene(&study.base_name, &study.base_text, &r.overrides) {
             let key = e.key.clone();
