@@ -1,4 +1,4 @@
-//! The WGSL force laws (shaders/laws.wgsl, in f32 and in f64) against `physics` (f64) on
+//! The WGSL force laws (shaders/laws.wgsl, in f32 and in f64) against `model::laws` (f64) on
 //! random inputs: contacts, bonds at all gap ranges, both viscous treatments. Runs on any
 //! adapter (lavapipe in CI); without one it fails saying how to install one.
 mod common;

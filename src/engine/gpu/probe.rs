@@ -1,5 +1,5 @@
 //! Evaluate the WGSL force laws on a table of inputs (`shaders/laws_probe.wgsl`), so that
-//! tests can hold them equal to `physics`.
+//! tests can hold them equal to `model::laws`.
 
 use super::engine::{pack, unpack};
 use super::{GpuContext, GpuError};
