@@ -16,25 +16,52 @@ struct DrumShape {
 // At most this many walls touch a sphere (two facets and the two end planes).
 const WALL_SLOTS: u32 = 4u;
 
-struct WallContacts {
-    count: u32,
-    wall: array<u32, 4>,
-    n: array<vec3<real>, 4>,
-    delta: array<real, 4>,
+// The facet search in three pieces, as `Drum::contacts` does it: whether a sphere can
+// reach the mantle at all, the facet nearest its angle (it and its two neighbours are
+// tried), and the gap to one facet. The callers loop over the three facets and the end
+// planes themselves, in this order: a function returning the list in an array made the
+// force pass five times slower on lavapipe (the array went to memory).
+
+fn facet_count(d: DrumShape) -> i32 {
+    return i32(round(6.283185307179586 / d.facet_angle));
 }
 
-fn facet_count(d: DrumShape) -> u32 {
-    return u32(round(6.283185307179586 / d.facet_angle));
+// Whether a sphere is close enough to the mantle to touch a facet (the cheap, common
+// test: most particles are not).
+fn near_mantle(d: DrumShape, x: vec3<real>, radius: real) -> bool {
+    let reach = d.apothem - radius;
+    return reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach;
+}
+
+// The facet whose strip holds the centre's angle at the drum's `phase`.
+fn nearest_facet(d: DrumShape, x: vec3<real>, phase: real) -> i32 {
+    // Only to pick the facet (its neighbours are tried too): f32 is enough.
+    let psi = real(atan2(f32(-x.z), f32(x.x)));
+    var rel = psi - phase;
+    rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
+    return min(i32(rel / d.facet_angle), facet_count(d) - 1);
+}
+
+// Facet k0 + dk, wrapped around the drum.
+fn facet_index(d: DrumShape, k0: i32, dk: i32) -> u32 {
+    let nf = facet_count(d);
+    return u32(((k0 + dk) % nf + nf) % nf);
 }
 
 // The gap from a sphere to facet k and the normal from the centre towards it
-// (`Drum::facet_gap`): the facet's plane inside its strip, else its nearer edge.
+// (`Drum::facet_gap`): the facet's plane inside its strip, else its nearer edge; the
+// facet's frame from the turn table and the drum's (cos, sin) of its phase, `rot`.
 struct FacetGap {
     delta: real,
     n: vec3<real>,
 }
 
-fn facet_gap(d: DrumShape, x: vec3<real>, radius: real, o: vec3<real>, tg: vec3<real>) -> FacetGap {
+fn facet_gap(d: DrumShape, x: vec3<real>, radius: real, k: u32, rot: vec2<real>) -> FacetGap {
+    let fk = turn[TURN_FACETS + k];
+    let ca = fk.x * rot.x - fk.y * rot.y;
+    let sa = fk.y * rot.x + fk.x * rot.y;
+    let o = vec3<real>(ca, 0.0, -sa);
+    let tg = vec3<real>(-sa, 0.0, -ca);
     let s = x.x * tg.x + x.z * tg.z;
     let depth = d.apothem - (x.x * o.x + x.z * o.z);
     let off = s - clamp(s, -d.half_chord, d.half_chord);
@@ -43,48 +70,4 @@ fn facet_gap(d: DrumShape, x: vec3<real>, radius: real, o: vec3<real>, tg: vec3<
     }
     let dist = sqrt(depth * depth + off * off);
     return FacetGap(dist - radius, (depth * o - off * tg) / dist);
-}
-
-fn add_wall(c: ptr<function, WallContacts>, wall: u32, n: vec3<real>, delta: real) {
-    if ((*c).count < WALL_SLOTS) {
-        (*c).wall[(*c).count] = wall;
-        (*c).n[(*c).count] = n;
-        (*c).delta[(*c).count] = delta;
-        (*c).count += 1u;
-    }
-}
-
-// The walls a sphere at `x` overlaps at the drum's `phase` (whose (cos, sin) is `rot`), in
-// `Drum::contacts`' order: facets, then the +y and -y end planes.
-fn drum_contacts(d: DrumShape, x: vec3<real>, radius: real, phase: real, rot: vec2<real>) -> WallContacts {
-    var c: WallContacts;
-    c.count = 0u;
-    let nf = i32(facet_count(d));
-    let reach = d.apothem - radius;
-    if (reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach) {
-        // Only to pick the facet (its neighbours are tried too): f32 is enough.
-        let psi = real(atan2(f32(-x.z), f32(x.x)));
-        var rel = psi - phase;
-        rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
-        let k0 = min(i32(rel / d.facet_angle), nf - 1);
-        for (var dk = -1; dk <= 1; dk++) {
-            let k = u32(((k0 + dk) % nf + nf) % nf);
-            let fk = turn[TURN_FACETS + k];
-            let ca = fk.x * rot.x - fk.y * rot.y;
-            let sa = fk.y * rot.x + fk.x * rot.y;
-            let g = facet_gap(d, x, radius, vec3<real>(ca, 0.0, -sa), vec3<real>(-sa, 0.0, -ca));
-            if (g.delta < 0.0) {
-                add_wall(&c, k, g.n, g.delta);
-            }
-        }
-    }
-    let dp = d.half_len - x.y - radius;
-    if (dp < 0.0) {
-        add_wall(&c, u32(nf), vec3<real>(0.0, 1.0, 0.0), dp);
-    }
-    let dm = d.half_len + x.y - radius;
-    if (dm < 0.0) {
-        add_wall(&c, u32(nf) + 1u, vec3<real>(0.0, -1.0, 0.0), dm);
-    }
-    return c;
 }

@@ -104,12 +104,36 @@ fn probe_drum(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let c = drum_cases[k];
     let d = DrumShape(c.shape.x, c.shape.y, c.shape.z, c.shape.w);
-    let w = drum_contacts(d, c.x.xyz, c.x.w, c.phase.x, c.phase.yz);
     var r: DrumResult;
     r.wall = vec4<real>(-1.0);
-    for (var q = 0u; q < w.count; q++) {
-        r.wall[q] = real(w.wall[q]);
-        r.n[q] = vec4<real>(w.n[q], w.delta[q]);
+    // The contact list as the kernel's wall_forces walks it.
+    let x = c.x.xyz;
+    let radius = c.x.w;
+    var m = 0u;
+    if (near_mantle(d, x, radius)) {
+        let k0 = nearest_facet(d, x, c.phase.x);
+        for (var dk = -1; dk <= 1; dk++) {
+            let kk = facet_index(d, k0, dk);
+            let g = facet_gap(d, x, radius, kk, c.phase.yz);
+            if (g.delta < 0.0 && m < WALL_SLOTS) {
+                r.wall[m] = real(kk);
+                r.n[m] = vec4<real>(g.n, g.delta);
+                m += 1u;
+            }
+        }
+    }
+    let nf = u32(facet_count(d));
+    let dp = d.half_len - x.y - radius;
+    if (dp < 0.0 && m < WALL_SLOTS) {
+        r.wall[m] = real(nf);
+        r.n[m] = vec4<real>(0.0, 1.0, 0.0, dp);
+        m += 1u;
+    }
+    let dm = d.half_len + x.y - radius;
+    if (dm < 0.0 && m < WALL_SLOTS) {
+        r.wall[m] = real(nf + 1u);
+        r.n[m] = vec4<real>(0.0, -1.0, 0.0, dm);
+        m += 1u;
     }
     drum_results[k] = r;
 }

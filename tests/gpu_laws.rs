@@ -242,7 +242,8 @@ fn pair_law_agrees(
     true
 }
 
-/// The facet search (drum.wgsl's `drum_contacts` against `Drum::contacts`): spheres near
+/// The facet search (drum.wgsl's `near_mantle`, `nearest_facet`, `facet_gap`, walked as
+/// the kernel walks them, against `Drum::contacts`): spheres near
 /// the mantle, its edges and the end planes of a 48-facet drum at random phases, in f32
 /// and f64. The gaps and normals agree to the rounding of the coordinates (a few eps of
 /// the drum's radius: tolerance 1e-5 in f32, 1e-13 in f64 as for the laws); cases with a

@@ -87,23 +87,49 @@ fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, x
 
 var<private> wall_hist_next: array<vec4<real>, 4>;
 
-// The walls particle i touches at this step of the submission (`drum_contacts`) added to
-// `acc`, their springs kept in its WALL_SLOTS history entries.
+// The walls particle i touches at this step of the submission added to `acc`, in the
+// order of `Drum::contacts` (the three facets nearest its angle, the +y and -y end
+// planes), their springs kept in its WALL_SLOTS history entries.
 fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let p = pos[i];
+    let x = p.xyz;
+    let radius = p.w;
     let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
     let s_now = clock[0];
-    let c = drum_contacts(d, p.xyz, p.w, P.drum2.y + real(s_now) * P.drum2.z, turn[s_now]);
     var out = acc;
-    for (var q = 0u; q < c.count; q++) {
-        let wf = wall_contact(i, law, c.wall[q], c.n[q], c.delta[q], p.xyz, vel[i].xyz, omg[i].xyz, p.w, q);
+    var nw = 0u;
+    if (near_mantle(d, x, radius)) {
+        let k0 = nearest_facet(d, x, P.drum2.y + real(s_now) * P.drum2.z);
+        for (var dk = -1; dk <= 1; dk++) {
+            let k = facet_index(d, k0, dk);
+            let g = facet_gap(d, x, radius, k, turn[s_now]);
+            if (g.delta < 0.0 && nw < WALL_SLOTS) {
+                let wf = wall_contact(i, law, k, g.n, g.delta, x, vel[i].xyz, omg[i].xyz, radius, nw);
+                out.f += wf.f;
+                out.t += wf.t;
+                nw += 1u;
+            }
+        }
+    }
+    let nf = u32(facet_count(d));
+    let dp = d.half_len - x.y - radius;
+    if (dp < 0.0 && nw < WALL_SLOTS) {
+        let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), dp, x, vel[i].xyz, omg[i].xyz, radius, nw);
         out.f += wf.f;
         out.t += wf.t;
+        nw += 1u;
+    }
+    let dm = d.half_len + x.y - radius;
+    if (dm < 0.0 && nw < WALL_SLOTS) {
+        let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), dm, x, vel[i].xyz, omg[i].xyz, radius, nw);
+        out.f += wf.f;
+        out.t += wf.t;
+        nw += 1u;
     }
     // Entries fill from the first, so the old ones end at the first NO_WALL: a
     // particle away from the walls reads one entry and writes none.
     for (var q = 0u; q < WALL_SLOTS; q++) {
-        if (q < c.count) {
+        if (q < nw) {
             wall_hist[i * WALL_SLOTS + q] = wall_hist_next[q];
         } else if (wall_hist[i * WALL_SLOTS + q].w != NO_WALL) {
             wall_hist[i * WALL_SLOTS + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);

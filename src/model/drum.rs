@@ -115,15 +115,10 @@ impl Drum {
     /// never counted twice.
     #[inline]
     pub fn contacts(&self, r: DVec3, radius: f64, pose: &DrumPose, out: &mut [WallContact; 4]) -> usize {
-        let phase = pose.phase;
         let mut count = 0;
-        let rp2 = r.x * r.x + r.z * r.z;
-        let reach = self.apothem - radius;
         // Far from the mantle: no facet can be touched (the cheap, common case).
-        if reach <= 0.0 || rp2 >= reach * reach {
-            let psi = (-r.z).atan2(r.x);
-            let rel = (psi - phase).rem_euclid(2.0 * PI);
-            let k0 = ((rel / self.facet_angle) as i64).min(self.facets as i64 - 1);
+        if self.near_mantle(r, radius) {
+            let k0 = self.nearest_facet(r, pose.phase);
             let nf = self.facets as i64;
             for dk in [-1i64, 0, 1] {
                 let k = (k0 + dk).rem_euclid(nf) as u32;
@@ -147,6 +142,23 @@ impl Drum {
             count += 1;
         }
         count
+    }
+
+    /// Whether a sphere is close enough to the mantle to touch a facet (`near_mantle` in
+    /// shaders/drum.wgsl).
+    #[inline(always)]
+    pub fn near_mantle(&self, r: DVec3, radius: f64) -> bool {
+        let reach = self.apothem - radius;
+        reach <= 0.0 || r.x * r.x + r.z * r.z >= reach * reach
+    }
+
+    /// The facet whose strip holds the centre's angle at `phase` (`nearest_facet` in
+    /// shaders/drum.wgsl); it and its two neighbours are the facets a sphere can touch.
+    #[inline(always)]
+    pub fn nearest_facet(&self, r: DVec3, phase: f64) -> i64 {
+        let psi = (-r.z).atan2(r.x);
+        let rel = (psi - phase).rem_euclid(2.0 * PI);
+        ((rel / self.facet_angle) as i64).min(self.facets as i64 - 1)
     }
 
     /// The gap from a sphere to the facet of outward normal `o` and tangent `t` and the

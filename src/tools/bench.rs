@@ -8,7 +8,7 @@
 //! error below the floor cannot be told apart from the bed's own sensitivity.
 
 use crate::engine::cpu::{CpuEngine, Particles};
-use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
+use crate::engine::gpu::engine::GpuOptions;
 use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::EngineConfig;
 use crate::engine::{Simulation, Stop};
@@ -840,64 +840,63 @@ pub struct SkipRow {
 pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<GpuContext>) -> Vec<SkipRow> {
     let dt = pr.t_col / 20.0;
     let viscous = pr.scene.time.viscous;
-    let run_cpu = |skin: f64, all: bool| {
+    let (dry, gpu) = (!pr.p.wet.iter().any(|&w| w), ctx.is_some());
+    // One timed run on the CPU engine, or on the GPU engine with the context (given back
+    // after): the skin, and `all` the liquid passes kept in a dry bed.
+    let mut run = |gpu: bool, skin: f64, all: bool| -> (f64, Option<Vec<DVec3>>) {
         let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
         if all {
             e.run_all_passes();
         }
-        let t = Instant::now();
-        let ok = e.run(steps).is_ok();
-        (t.elapsed().as_secs_f64(), ok.then(|| by_id(&e)))
-    };
-    let mut rows = Vec::new();
-    let mut push = |skip: &str, with: (f64, Option<Vec<DVec3>>), without: (f64, Option<Vec<DVec3>>)| {
-        let diff = match (&with.1, &without.1) {
-            (Some(a), Some(b)) => a.iter().zip(b).map(|(x, y)| (*x - *y).length()).fold(0.0, f64::max) / pr.d_min,
-            _ => f64::NAN,
+        let c = match gpu {
+            true => match ctx.take() {
+                Some(c) => Some(c),
+                None => return (f64::NAN, None),
+            },
+            false => None,
         };
-        rows.push(SkipRow {
+        let opt = GpuOptions { slots: pr.scene.numerics.gpu_slots, all_passes: all, ..Default::default() };
+        let Ok(mut sim) = Simulation::new(&mut e, c, opt) else { return (f64::NAN, None) };
+        let t = Instant::now();
+        let ok = sim.run(steps).is_ok();
+        let s = t.elapsed().as_secs_f64();
+        sim.sync();
+        if gpu {
+            *ctx = sim.into_context();
+        }
+        (s, ok.then(|| by_id(&e)))
+    };
+    let mut measured: Vec<(&str, (f64, Option<Vec<DVec3>>), (f64, Option<Vec<DVec3>>))> = Vec::new();
+    if dry {
+        measured.push(("CPU: no bond passes in a dry bed", run(false, 0.2, false), run(false, 0.2, true)));
+    }
+    // A skin of 1e-9 d_min: every step moves some particle past half of it.
+    measured.push((
+        "CPU: rebuild only past half the skin (0.2 d_min) vs every step",
+        run(false, 0.2, false),
+        run(false, 1e-9, false),
+    ));
+    if gpu {
+        if dry {
+            let (a, b) = (run(true, 0.2, false), run(true, 0.2, true));
+            measured.push(("GPU: WET = false (no bond/count passes, no liquid branch)", a, b));
+        }
+        let (a, b) = (run(true, 0.2, false), run(true, 1e-9, false));
+        measured.push(("GPU: rebuild only past half the skin (0.2 d_min) vs every step", a, b));
+    }
+    measured
+        .into_iter()
+        .map(|(skip, with, without)| SkipRow {
             scene: pr.name.clone(),
             skip: skip.into(),
             seconds_with: with.0,
             seconds_without: without.0,
-            max_difference: diff,
-        });
-    };
-    if !pr.p.wet.iter().any(|&w| w) {
-        push("CPU: no bond passes in a dry bed", run_cpu(0.2, false), run_cpu(0.2, true));
-    }
-    // A skin of 1e-9 d_min: every step moves some particle past half of it.
-    push("CPU: rebuild only past half the skin (0.2 d_min) vs every step", run_cpu(0.2, false), run_cpu(1e-9, false));
-    if let Some(c) = ctx.take() {
-        let e0 = pr.engine_at(dt, viscous, 0.2, 10, None, threads);
-        let mut c = Some(c);
-        let mut run_gpu = |skin: f64, all: bool| -> (f64, Option<Vec<DVec3>>) {
-            let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
-            let k = pr.scene.numerics.gpu_slots;
-            let g = GpuEngine::with_options(
-                c.take().unwrap(),
-                &e,
-                &GpuOptions { slots: k, all_passes: all, ..Default::default() },
-            );
-            let Ok(mut g) = g else { return (f64::NAN, None) };
-            let t = Instant::now();
-            let ok = g.run(steps).is_ok();
-            let s = t.elapsed().as_secs_f64();
-            g.download(&mut e);
-            c = Some(g.ctx);
-            (s, ok.then(|| by_id(&e)))
-        };
-        if !e0.p.wet.iter().any(|&w| w) {
-            let a = run_gpu(0.2, false);
-            let b = run_gpu(0.2, true);
-            push("GPU: WET = false (no bond/count passes, no liquid branch)", a, b);
-        }
-        let a = run_gpu(0.2, false);
-        let b = run_gpu(1e-9, false);
-        push("GPU: rebuild only past half the skin (0.2 d_min) vs every step", a, b);
-        *ctx = c;
-    }
-    rows
+            max_difference: match (&with.1, &without.1) {
+                (Some(a), Some(b)) => a.iter().zip(b).map(|(x, y)| (*x - *y).length()).fold(0.0, f64::max) / pr.d_min,
+                _ => f64::NAN,
+            },
+        })
+        .collect()
 }
 
 fn by_id(e: &CpuEngine) -> Vec<DVec3> {
