@@ -834,6 +834,9 @@ pub struct SkipRow {
     pub max_difference: f64,
 }
 
+/// A timed run: its seconds, and the positions by id where it stayed stable.
+type Timed = (f64, Option<Vec<DVec3>>);
+
 /// The skips of a dry bed, each timed against the same run without it over `steps`
 /// steps at t_col/20: the bond passes (CPU) and the WET specialisation (GPU), and list
 /// rebuilds only past half the skin against a rebuild every step (both engines).
@@ -843,7 +846,7 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
     let (dry, gpu) = (!pr.p.wet.iter().any(|&w| w), ctx.is_some());
     // One timed run on the CPU engine, or on the GPU engine with the context (given back
     // after): the skin, and `all` the liquid passes kept in a dry bed.
-    let mut run = |gpu: bool, skin: f64, all: bool| -> (f64, Option<Vec<DVec3>>) {
+    let mut run = |gpu: bool, skin: f64, all: bool| -> Timed {
         let mut e = pr.engine_at(dt, viscous, skin, 10, None, threads);
         if all {
             e.run_all_passes();
@@ -866,7 +869,7 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
         }
         (s, ok.then(|| by_id(&e)))
     };
-    let mut measured: Vec<(&str, (f64, Option<Vec<DVec3>>), (f64, Option<Vec<DVec3>>))> = Vec::new();
+    let mut measured: Vec<(&str, Timed, Timed)> = Vec::new();
     if dry {
         measured.push(("CPU: no bond passes in a dry bed", run(false, 0.2, false), run(false, 0.2, true)));
     }
