@@ -30,6 +30,17 @@ impl EngineConfig {
     }
 }
 
+/// What an unstable particle did, from the stability check's code (both engines'
+/// `kick_drift` report `index << 2 | code`: 1 non-finite, 2 moved more than its radius,
+/// 3 left the drum), with the particle's radius, position and velocity at the stop.
+pub fn unstable_reason(code: u64, radius: f64, pos: glam::DVec3, vel: glam::DVec3) -> String {
+    match code & 3 {
+        1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
+        2 => format!("moved more than its radius ({radius:.3e} m) in one step (speed {:.3e} m/s)", vel.length()),
+        _ => format!("left the drum (centre at {:?} m)", pos.to_array()),
+    }
+}
+
 /// Why a run of steps stopped, on either engine.
 #[derive(Debug, Clone)]
 pub enum Stop {

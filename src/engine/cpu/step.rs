@@ -48,15 +48,7 @@ impl CpuEngine {
 
     pub(super) fn instability(&self, bad: u64, step: u64) -> Instability {
         let i = (bad >> 2) as usize;
-        let reason = match bad & 3 {
-            1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
-            2 => format!(
-                "moved more than its radius ({:.3e} m) in one step (speed {:.3e} m/s)",
-                self.p.radius[i],
-                self.p.vel[i].length()
-            ),
-            _ => format!("left the drum (centre at {:?} m)", self.p.pos[i].to_array()),
-        };
+        let reason = crate::engine::unstable_reason(bad, self.p.radius[i], self.p.pos[i], self.p.vel[i]);
         Instability { step, time: step as f64 * self.params.dt, particle: self.p.id[i], reason }
     }
 }

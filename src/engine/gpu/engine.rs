@@ -175,11 +175,10 @@ impl GpuEngine {
             let unstable = block[ctrl::UNSTABLE];
             if unstable != u32::MAX {
                 let i = (unstable >> 2) as usize;
-                let reason = match unstable & 3 {
-                    1 => "has a non-finite position or spin (NaN or infinity)".to_string(),
-                    2 => "moved more than its radius in one step".to_string(),
-                    _ => "left the drum".to_string(),
-                };
+                // The particle's state at the submission's end (a failure is rare: the
+                // whole arrays are read).
+                let (p, v) = (self.read_vec4(self.bufs.get("pos"))[i], self.read_vec4(self.bufs.get("vel"))[i]);
+                let reason = crate::engine::unstable_reason(unstable as u64, p[3], xyz(p), xyz(v));
                 // The submission ran to its end; the step is that of its last.
                 self.step += m;
                 return Err(Stop::Unstable(Instability {
