@@ -177,7 +177,6 @@ fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: boo
     if (bonded && law.viscosity > 0.0) {
         c_lub = lubrication_coefficient(c.rg, law.viscosity, kin.delta, law.delta0);
     }
-    var f_normal: real = 0.0;
     var c_lub_eff: real = 0.0;
     var out = PairForce(0.0, vec3<real>(0.0), vec3<real>(0.0), false);
     if (kin.delta < 0.0) {
@@ -194,14 +193,13 @@ fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: boo
         out.ft = k.ft;
         out.xi = k.xi;
         out.contact = true;
-        f_normal += k.fnc;
+        out.f_normal += k.fnc;
     } else if (c_lub > 0.0) {
         c_lub_eff = effective_damping(c_lub, c.meff, law.dt, law.exponential);
     }
     if (bonded) {
-        f_normal += capillary_force(law.kappa, c.rg, kin.delta, bridge.lambda, bridge.d_rupt);
-        f_normal += c_lub_eff * kin.vn;
+        out.f_normal += capillary_force(law.kappa, c.rg, kin.delta, bridge.lambda, bridge.d_rupt);
+        out.f_normal += c_lub_eff * kin.vn;
     }
-    out.f_normal = f_normal;
     return out;
 }

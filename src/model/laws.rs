@@ -375,7 +375,6 @@ pub fn pair_force(
         Some(_) if prm.viscosity > 0.0 => lubrication_coefficient(c.rg, prm.viscosity, kin.delta, prm.delta0),
         _ => 0.0,
     };
-    let mut f_normal = 0.0;
     let mut c_lub_eff = 0.0;
     let mut out = PairForce { f_normal: 0.0, ft: DVec3::ZERO, xi: DVec3::ZERO, contact: false };
     if kin.delta < 0.0 {
@@ -392,14 +391,13 @@ pub fn pair_force(
         out.ft = k.ft;
         out.xi = k.xi;
         out.contact = true;
-        f_normal += k.fnc;
+        out.f_normal += k.fnc;
     } else if c_lub > 0.0 {
         c_lub_eff = effective_damping(c_lub, c.meff, prm.dt, prm.viscous);
     }
     if let Some(b) = bridge {
-        f_normal += capillary_force(prm.kappa, c.rg, kin.delta, b.lambda, b.d_rupt);
-        f_normal += c_lub_eff * kin.vn;
+        out.f_normal += capillary_force(prm.kappa, c.rg, kin.delta, b.lambda, b.d_rupt);
+        out.f_normal += c_lub_eff * kin.vn;
     }
-    out.f_normal = f_normal;
     out
 }

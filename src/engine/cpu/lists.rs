@@ -48,8 +48,12 @@ impl CpuEngine {
         self.install_list(list);
     }
 
+    /// Whether this build re-sorts: every `reorder_every`-th, never the first (the
+    /// engine's first list keeps the caller's order, so its first state is indexed as it
+    /// was given).
     pub(super) fn reorder_due(&self) -> bool {
-        self.config.reorder_every > 0 && self.list.builds.is_multiple_of(self.config.reorder_every)
+        let (every, builds) = (self.config.reorder_every, self.list.builds);
+        every > 0 && builds > 0 && builds.is_multiple_of(every)
     }
 
     /// Carry springs and bonds from the current list to `list`, and make it current.

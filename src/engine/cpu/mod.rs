@@ -311,11 +311,7 @@ impl CpuEngine {
             drum,
             p,
         };
-        // The first list keeps the caller's order: re-sorts start with the rebuilds of
-        // the steps, so an engine's first state is indexed as it was given.
-        e.config.reorder_every = 0;
         e.set_density(config.density);
-        e.config.reorder_every = config.reorder_every;
         e
     }
 

@@ -73,11 +73,6 @@ pub const GROUP0: [(&str, Access); 25] = [
 /// (never storage and indirect in one dispatch) and the bonds compacted for the host.
 pub const GROUP1: [(&str, Access); 2] = [("args", Access::ReadWrite), ("bond_out", Access::ReadWrite)];
 
-/// The binding number of a group-0 buffer.
-pub fn binding(name: &str) -> u32 {
-    GROUP0.iter().position(|(n, _)| *n == name).unwrap_or_else(|| panic!("no binding {name} in group 0")) as u32
-}
-
 /// The control block's slots (u32 indices; `CTRL_*` in bindings.wgsl).
 pub mod ctrl {
     /// u32s in the block (64 bytes, read back after every submission)
