@@ -73,6 +73,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     let mut compared = 0;
     let mut clipped = 0;
     let mut pairs_compared = 0;
+    let (mut pair_tangential, mut pair_slipping) = (0, 0);
     for (c, g) in cases.iter().zip(&out) {
         // The CPU laws on exactly the inputs the GPU saw.
         let f = |x: f64| x;
@@ -148,10 +149,18 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             );
             compared += 1;
         }
-        pairs_compared += pair_law_agrees(c, g, &kin, tol, eps, &mut worst) as usize;
+        pairs_compared +=
+            pair_law_agrees(c, g, &kin, tol, eps, &mut worst, &mut pair_tangential, &mut pair_slipping) as usize;
     }
-    println!("combined pair law (pair_force) compared in {pairs_compared} of {} cases", cases.len());
+    println!(
+        "combined pair law (pair_force) compared in {pairs_compared} of {} cases, its tangential force in {pair_tangential} ({pair_slipping} slipping)",
+        cases.len()
+    );
     assert!(pairs_compared > 2000, "only {pairs_compared} cases compare the combined law");
+    assert!(
+        pair_tangential > 1000 && pair_slipping > 200,
+        "too few tangential cases ({pair_tangential}, {pair_slipping} slipping)"
+    );
     println!(
         "{} cases on {} ({}): worst relative difference {worst:.2e} (bound {tol:e}); tangential compared in {compared}, the slip clip acting in {clipped} of those",
         cases.len(),
@@ -166,6 +175,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
 /// dashpot and lubrication under either treatment, the capillary force, the Coulomb
 /// limit. Returns whether the case was compared: cases within rounding of a branch (the
 /// contact at delta = 0, rupture, the Coulomb switch) are skipped, as either side is right.
+#[allow(clippy::too_many_arguments)]
 fn pair_law_agrees(
     c: &ProbeCase,
     g: &ProbeResult,
@@ -173,6 +183,8 @@ fn pair_law_agrees(
     tol: f64,
     eps: f64,
     worst: &mut f64,
+    tangential: &mut usize,
+    slipping: &mut usize,
 ) -> bool {
     let viscous = if c.flags[1] != 0.0 { Viscous::Exponential } else { Viscous::Explicit };
     let bonded = c.flags[0] != 0.0;
@@ -212,8 +224,6 @@ fn pair_law_agrees(
     if kin.delta.abs() <= 10.0 * tol * dist || (bonded && (kin.delta - bridge.d_rupt).abs() <= 10.0 * tol * dist) {
         return false;
     }
-    // The Coulomb switch: the normal force the combined law used, recovered from its
-    // result (ft is at the limit when slipping), against the trial force.
     let c_lub = if bonded { laws::lubrication_coefficient(pr.rg, eta, kin.delta, delta0) } else { 0.0 };
     let lub_scale = 4.0 * eps * dist / (kin.delta.max(0.0) + delta0) / tol;
     let gap_force = kn * 4.0 * eps * dist / tol;
@@ -226,20 +236,40 @@ fn pair_law_agrees(
     };
     check("contact", g.h[3], pf.contact as u8 as f64, 1.0);
     check("normal force", g.g[3], pf.f_normal, fscale);
-    if pf.contact {
-        let trial = (-kt * pf.xi - pc.gt * kin.ut).length();
-        let limit = pf.ft.length();
-        if (trial - limit).abs() > 10.0 * tol * limit.max(1e-30) || trial < limit {
-            check("tangential force", (back(g.g) - pf.ft).length(), 0.0, fscale);
-            check(
-                "spring",
-                (back(g.h) - pf.xi).length(),
-                0.0,
-                back(c.xi).length() + kin.ut.length() * dt + fscale / kt,
-            );
-        }
+    if pf.contact && !coulomb_switch_near(&law, kin, &pc, bonded.then_some(bridge), back(c.xi), tol) {
+        check("tangential force", (back(g.g) - pf.ft).length(), 0.0, fscale);
+        check("spring", (back(g.h) - pf.xi).length(), 0.0, back(c.xi).length() + kin.ut.length() * dt + fscale / kt);
+        *tangential += 1;
+        *slipping += (pf.ft != trial_force(&law, kin, &pc, back(c.xi))) as usize;
     }
     true
+}
+
+/// The tangential trial force of the combined law's contact (no Coulomb limit: an
+/// unbounded friction coefficient), the same arithmetic as `tangential_force`'s.
+fn trial_force(law: &LawParams, kin: &laws::PairKinematics, pc: &PairConstants, xi: DVec3) -> DVec3 {
+    laws::tangential_force(xi, kin.ut, kin.n, law.dt, law.kt, pc.gt, f64::MAX, 1.0).0
+}
+
+/// Whether the contact is within rounding of the Coulomb switch, where the GPU may take the
+/// other branch and either answer is right: the branch (slipping when the force is not the
+/// trial force) changes when the friction coefficient moves by 10 tol, ten times the
+/// relative rounding the f32 kernels put on the limit and the trial force.
+fn coulomb_switch_near(
+    law: &LawParams,
+    kin: &laws::PairKinematics,
+    pc: &PairConstants,
+    bridge: Option<Bridge>,
+    xi: DVec3,
+    tol: f64,
+) -> bool {
+    let trial = trial_force(law, kin, pc, xi);
+    let slips = |scale: f64| {
+        let law = LawParams { friction: law.friction * scale, ..law.clone() };
+        laws::pair_force(&law, kin, pc, bridge, xi).ft != trial
+    };
+    let nominal = slips(1.0);
+    slips(1.0 - 10.0 * tol) != nominal || slips(1.0 + 10.0 * tol) != nominal
 }
 
 /// The facet search (drum.wgsl's `near_mantle`, `nearest_facet`, `facet_gap`, walked as
