@@ -7,13 +7,70 @@
 //! (ns per particle-step): drift = half kick + drift + checks (integration), lists =
 //! displacement check + binning + list build, bonds, pairs = pair forces, gather = walls
 //! + gather + gravity + second half kick; and the granule labelling of one sample.
+//!
+//! Arguments: scene names to run (substrings of the paths), `--steps N` (timed steps per
+//! thread count), `--threads T` (only that count). The settled, wetted bed is kept in
+//! `target/cpu_step-beds/` (postcard of the engine's state) and reused while the scene
+//! file is unchanged, so that a profiler (`valgrind --tool=callgrind`) sees the timed
+//! steps only; delete the folder to settle afresh.
 
 use std::time::Instant;
 use wetdem::experiment::granule::label_components;
 use wetdem::experiment::scene;
 
+struct Args {
+    only: Vec<String>,
+    steps: Option<u64>,
+    threads: Vec<usize>,
+}
+
+fn args() -> Args {
+    let mut a = Args { only: vec![], steps: None, threads: vec![1, 2] };
+    let mut it = std::env::args().skip(1);
+    while let Some(x) = it.next() {
+        let mut value = |name: &str| {
+            it.next().and_then(|v| v.parse::<u64>().ok()).unwrap_or_else(|| panic!("{name} needs a whole number"))
+        };
+        match x.as_str() {
+            "--steps" => a.steps = Some(value("--steps")),
+            "--threads" => a.threads = vec![value("--threads") as usize],
+            _ if x.starts_with('-') => {} // cargo bench's own flags (--bench)
+            _ => a.only.push(x),
+        }
+    }
+    a
+}
+
+/// The scene's engine after settling and wetting, from the cache when its key matches.
+fn settled(path: &str, sets: &[String]) -> wetdem::engine::cpu::CpuEngine {
+    let (sc, src) = scene::load_scene(std::path::Path::new(path), sets).expect("benchmark scene");
+    let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
+    let e = &mut st.engine;
+    e.set_threads(2);
+    e.set_reorder_every(sc.numerics.reorder_every);
+    let text = std::fs::read_to_string(path).expect("scene file") + &sets.join("\n");
+    let key = text.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3));
+    let cache = std::path::PathBuf::from(format!("target/cpu_step-beds/{key:016x}.bin"));
+    if let Some(state) = std::fs::read(&cache).ok().and_then(|b| postcard::from_bytes(&b).ok()) {
+        e.restore(state).expect("cached bed");
+        return st.engine;
+    }
+    let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
+    e.run(settle).expect("settle");
+    if let Some(b) = &st.bed {
+        wetdem::experiment::run::wet_bed(e, b);
+    }
+    e.run(500).expect("warm-up");
+    std::fs::create_dir_all("target/cpu_step-beds").expect("cache folder");
+    let tmp = cache.with_extension("tmp");
+    std::fs::write(&tmp, postcard::to_stdvec(&e.snapshot()).expect("encode")).expect("write cache");
+    std::fs::rename(&tmp, &cache).expect("rename cache");
+    st.engine
+}
+
 fn main() {
-    let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let a = args();
+    let only = a.only;
     let cases: [(&str, &str, &[&str], u64); 3] = [
         ("dry drum 5000 (LIGGGHTS's)", "configs/bench/dry-5k.toml", &["bed.settle_rotations=0.3"], 5000),
         ("quick (wet, 3000)", "configs/quick.toml", &[], 4000),
@@ -26,18 +83,10 @@ fn main() {
             continue;
         }
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let (sc, src) = scene::load_scene(std::path::Path::new(path), &sets).expect("benchmark scene");
-        let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
-        let e = &mut st.engine;
-        e.set_threads(2);
-        e.set_reorder_every(sc.numerics.reorder_every);
-        let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
-        e.run(settle).expect("settle");
-        if let Some(b) = &st.bed {
-            wetdem::experiment::run::wet_bed(e, b);
-        }
-        e.run(500).expect("warm-up");
-        for threads in [1, 2] {
+        let mut engine = settled(path, &sets);
+        let e = &mut engine;
+        let steps = a.steps.unwrap_or(steps);
+        for &threads in &a.threads {
             e.set_threads(threads);
             let b0 = e.list.builds;
             let p0 = e.timings;

@@ -144,6 +144,14 @@ impl Drum {
         count
     }
 
+    /// Whether a sphere can touch any wall: near the mantle or overlapping an end plane
+    /// (the same tests as `contacts`, which finds none when this is false).
+    #[inline(always)]
+    pub fn may_touch(&self, r: DVec3, radius: f64) -> bool {
+        let h = 0.5 * self.length;
+        self.near_mantle(r, radius) || h - r.y - radius < 0.0 || h + r.y - radius < 0.0
+    }
+
     /// Whether a sphere is close enough to the mantle to touch a facet (`near_mantle` in
     /// shaders/drum.wgsl).
     #[inline(always)]

@@ -14,16 +14,22 @@ impl CpuEngine {
         let half = 0.5 * dt;
         let (pos, vel, omega) = (v.pos.part(r.clone()), v.vel.part(r.clone()), v.omega.part(r.clone()));
         let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+        // Per-particle arrays cut to the range, so that the loop runs without bounds checks.
+        let (inv_m, inv_i) = (&self.inv_mass[r.clone()], &self.inv_inertia[r.clone()]);
+        let (radius, ref_pos) = (&self.p.radius[r.clone()], &self.list.ref_pos[r.clone()]);
+        let n = pos.len();
+        let (vel, omega, force, torque) = (&mut vel[..n], &mut omega[..n], &force[..n], &torque[..n]);
+        let (inv_m, inv_i, radius, ref_pos) = (&inv_m[..n], &inv_i[..n], &radius[..n], &ref_pos[..n]);
         let mut report: DriftReport = (u64::MAX, 0.0);
-        for (k, i) in r.enumerate() {
+        for k in 0..n {
             let (x, u, w) = (&mut pos[k], &mut vel[k], &mut omega[k]);
-            *u += half * self.inv_mass[i] * force[k];
-            *w += half * self.inv_inertia[i] * torque[k];
+            *u += half * inv_m[k] * force[k];
+            *w += half * inv_i[k] * torque[k];
             let dx = dt * *u;
             *x += dx;
             let code = if !(x.is_finite() && w.is_finite()) {
                 1
-            } else if dx.length_squared() > self.p.radius[i] * self.p.radius[i] {
+            } else if dx.length_squared() > radius[k] * radius[k] {
                 2
             } else if self.drum.as_ref().is_some_and(|d| d.escaped(*x)) {
                 3
@@ -31,9 +37,9 @@ impl CpuEngine {
                 0
             };
             if code != 0 && report.0 == u64::MAX {
-                report.0 = ((i as u64) << 2) | code;
+                report.0 = (((r.start + k) as u64) << 2) | code;
             }
-            report.1 = report.1.max((*x - self.list.ref_pos[i]).length_squared());
+            report.1 = report.1.max((*x - ref_pos[k]).length_squared());
         }
         report
     }
@@ -96,15 +102,18 @@ impl CpuEngine {
     }
 
     /// Pair forces of rows `r` into their slots (docs/model.md 3-6), bond liquid (docs/model.md 4 c).
+    ///
+    /// Most listed pairs are apart (95 % in the dry drum): the scan below costs them a
+    /// distance test and a flag, and calls `pair_contact` (out of line, so that its
+    /// registers do not spill the scan's) for the others. Rows and flags are walked as
+    /// slices; `pos`/`radius` are indexed unchecked, as the list holds only particle
+    /// indices (`NeighborList::assemble`).
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>) {
-        let prm = &self.params;
-        let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
-        let nbonds = v.nbonds.all();
-        let (radius, liquid) = (&self.p.radius, &self.liquid);
+        let (pos, radius) = (v.pos.all(), &self.p.radius[..]);
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
-        let (slots, outs, flags) = (v.slots.part(base..end), v.out.part(base..end), v.flags.part(base..end));
+        let flags = v.flags.part(base..end);
         // The owner's side of its row, summed here in row order while the outputs are in
         // registers (the gather then reads only the reverse slots). `force`/`torque` are
         // free between the drift's half kick and the gather, which completes them.
@@ -113,45 +122,22 @@ impl CpuEngine {
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
             let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
-            for k in list.row(i) {
-                let j = list.nbr[k] as usize;
-                let fl = &mut flags[k - base];
-                let rsum = rad_i + radius[j];
-                let bonded = *fl & BOND != 0;
-                let d2 = (pos[j] - ri).length_squared();
-                if d2 >= rsum * rsum && !bonded {
-                    // Apart and unbonded: the spring is deleted (docs/model.md 3); a spring is
-                    // non-zero only after a contact. Most listed pairs are apart and
-                    // stay so: they touch only their flags.
-                    if *fl & CONTACT != 0 {
-                        slots[k - base].xi = DVec3::ZERO;
+            let row = list.row(i);
+            let (nbr, fl_row) = (&list.nbr[row.clone()], &mut flags[row.start - base..row.end - base]);
+            for (q, (&j, fl)) in nbr.iter().zip(fl_row.iter_mut()).enumerate() {
+                let j = j as usize;
+                debug_assert!(j < pos.len());
+                let rsum = rad_i + *radius.get_unchecked(j);
+                let d2 = (*pos.get_unchecked(j) - ri).length_squared();
+                if d2 >= rsum * rsum && *fl & BOND == 0 {
+                    // Apart and unbonded: the spring is deleted (docs/model.md 3) and the
+                    // output zeroed, once, when the pair leaves contact.
+                    if *fl & (CONTACT | OUT_ZERO) != OUT_ZERO {
+                        self.pair_parted(v, row.start + q, fl);
                     }
-                    if *fl & OUT_ZERO == 0 {
-                        outs[k - base] = SlotOut::default();
-                    }
-                    *fl = (*fl & !CONTACT) | OUT_ZERO;
                     continue;
                 }
-                let s = &mut slots[k - base];
-                let o = &mut outs[k - base];
-                *fl &= !OUT_ZERO;
-                let kin = laws::pair_kinematics(ri, pos[j], vel[i], vel[j], omega[i], omega[j], rad_i, radius[j]);
-                let bridge = bonded.then(|| {
-                    let vb = laws::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
-                    if vb != s.vb || s.bridge.d_rupt == 0.0 {
-                        let pr = laws::pair_radii(rad_i, radius[j]);
-                        s.vb = vb;
-                        s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
-                        s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-                    }
-                    s.bridge
-                });
-                let pf = laws::pair_force(prm, &kin, &s.c, bridge, s.xi);
-                s.xi = pf.xi;
-                *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
-                let (f_normal, ft) = (pf.f_normal, pf.ft);
-                o.f = -f_normal * kin.n + ft;
-                o.tq = kin.n.cross(ft);
+                let o = self.pair_contact(v, i, j, row.start + q, fl);
                 sf += o.f;
                 st += o.tq;
             }
@@ -160,51 +146,93 @@ impl CpuEngine {
         }
     }
 
+    /// A pair found apart and unbonded whose spring or output is not yet cleared.
+    #[cold]
+    #[inline(never)]
+    unsafe fn pair_parted(&self, v: View, k: usize, fl: &mut u8) {
+        if *fl & CONTACT != 0 {
+            v.slots.part(k..k + 1)[0].xi = DVec3::ZERO;
+        }
+        if *fl & OUT_ZERO == 0 {
+            v.out.part(k..k + 1)[0] = SlotOut::default();
+        }
+        *fl = (*fl & !CONTACT) | OUT_ZERO;
+    }
+
+    /// The combined pair law for slot `k` (pair i, j in contact or bonded): its output,
+    /// written to the slot and returned for the owner's row sum.
+    #[inline(never)]
+    unsafe fn pair_contact(&self, v: View, i: usize, j: usize, k: usize, fl: &mut u8) -> SlotOut {
+        let prm = &self.params;
+        let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
+        let (radius, liquid, nbonds) = (&self.p.radius, &self.liquid, v.nbonds.all());
+        let s = &mut v.slots.part(k..k + 1)[0];
+        let bonded = *fl & BOND != 0;
+        *fl &= !OUT_ZERO;
+        let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
+        let bridge = bonded.then(|| {
+            let vb = laws::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+            if vb != s.vb || s.bridge.d_rupt == 0.0 {
+                let pr = laws::pair_radii(radius[i], radius[j]);
+                s.vb = vb;
+                s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
+                s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+            }
+            s.bridge
+        });
+        let pf = laws::pair_force(prm, &kin, &s.c, bridge, s.xi);
+        s.xi = pf.xi;
+        *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
+        let o = SlotOut { f: -pf.f_normal * kin.n + pf.ft, tq: kin.n.cross(pf.ft) };
+        v.out.part(k..k + 1)[0] = o;
+        o
+    }
+
     /// Per particle of `r`: walls, gather of pair forces, gravity; with `kick`, the
     /// second half kick of velocity Verlet.
     pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
         let drum = self.drum.as_ref();
-        let pose = drum.map(|d| d.pose(d.phase(time)));
+        let walls = drum.map(|d| (d, d.pose(d.phase(time))));
         let list = &self.list;
         let out = v.out.all();
 
         let pos = v.pos.part(r.clone());
-        let (vel, omega) = (v.vel.part(r.clone()), v.omega.part(r.clone()));
-        let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
-        let hist = v.wall_hist.part(r.clone());
-        for (k, i) in r.enumerate() {
+        let n = pos.len();
+        let (vel, omega) = (&mut v.vel.part(r.clone())[..n], &mut v.omega.part(r.clone())[..n]);
+        let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
+        let hist = &mut v.wall_hist.part(r.clone())[..n];
+        let (mass, radius) = (&self.mass[r.clone()][..n], &self.p.radius[r.clone()][..n]);
+        let (inv_m, inv_i) = (&self.inv_mass[r.clone()][..n], &self.inv_inertia[r.clone()][..n]);
+        for k in 0..n {
+            let i = r.start + k;
             // The row's sums from the pair pass (in `force`/`torque`), then the reverse
             // slots: a fixed order whatever the thread partition.
-            let mut f = self.mass[i] * prm.gravity + force[k];
+            let mut f = mass[k] * prm.gravity + force[k];
             let mut tq = torque[k];
             for &s in list.reverse(i) {
-                f -= out[s as usize].f;
-                tq += out[s as usize].tq;
+                debug_assert!((s as usize) < out.len());
+                let o = out.get_unchecked(s as usize);
+                f -= o.f;
+                tq += o.tq;
             }
-            let mut t = self.p.radius[i] * tq;
-            if let (Some(d), Some(pose)) = (drum, &pose) {
-                let (wf, wt) = wall_forces(
-                    d,
-                    pose,
-                    prm,
-                    pos[k],
-                    vel[k],
-                    omega[k],
-                    self.p.radius[i],
-                    self.wall_gn[i],
-                    self.wall_gt[i],
-                    &mut hist[k],
-                );
-                f += wf;
-                t += wt;
+            let mut t = radius[k] * tq;
+            if let Some((d, pose)) = &walls {
+                // Most spheres touch no wall and remember none: two distance tests.
+                if hist[k].n != 0 || d.may_touch(pos[k], radius[k]) {
+                    let (g_n, g_t) = (self.wall_gn[i], self.wall_gt[i]);
+                    let (wf, wt) =
+                        wall_forces(d, pose, prm, pos[k], vel[k], omega[k], radius[k], g_n, g_t, &mut hist[k]);
+                    f += wf;
+                    t += wt;
+                }
             }
             force[k] = f;
             torque[k] = t;
             if kick {
-                vel[k] += half * self.inv_mass[i] * f;
-                omega[k] += half * self.inv_inertia[i] * t;
+                vel[k] += half * inv_m[k] * f;
+                omega[k] += half * inv_i[k] * t;
             }
         }
     }
@@ -213,7 +241,7 @@ impl CpuEngine {
 /// docs/model.md 8: the contact laws of section 3 against every wall the sphere overlaps,
 /// with the wall's velocity `Omega x r` at the contact point and `m_eff = m_i`.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(never)]
 fn wall_forces(
     d: &Drum,
     pose: &DrumPose,
