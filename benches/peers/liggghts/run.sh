@@ -4,6 +4,8 @@
 # and 50 000 particles on 1 and 2 cores. Prints particle-steps per second of each (the
 # timed loop only: LIGGGHTS's "Loop time" of the second run, wetdem's wall_seconds) and
 # the ratio. Usage: run.sh [--wet] [N...]   (default: 5000 50000; with --wet: 5000)
+# With WETDEM_BEFORE=/path/to/an/older/wetdem, that binary runs the same scenes right after
+# the current one, for a before/after ratio in the same run.
 #
 # --wet: every particle wet on both sides, LIGGGHTS with cohesion easo/capillary/viscous
 # (pair.wet says how its model differs), wetdem with docs/model.md's bridges (bed.granule +
@@ -35,8 +37,14 @@ command -v mpirun >/dev/null || { echo "mpirun missing (package mpi-default-bin)
 cargo build --release --quiet --manifest-path "$root/Cargo.toml"
 wetdem="$root/target/release/wetdem"
 work=$(mktemp -d)
-echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS |"
-echo "| --- | --- | --- | --- | --- | --- | --- |"
+before="${WETDEM_BEFORE:-}"
+if [ -n "$before" ]; then
+    echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS | wetdem before | before / LIGGGHTS |"
+    echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+else
+    echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS |"
+    echo "| --- | --- | --- | --- | --- | --- | --- |"
+fi
 for n in "${sizes[@]}"; do
     read -r D L PERIOD SETTLE STEPS ROT < <(python3 - "$n" "$wet" <<'PY'
 import math, sys
@@ -61,11 +69,19 @@ PY
     for cores in 1 2; do
         (cd "$dir" && mpirun --allow-run-as-root --oversubscribe -np "$cores" liggghts -in in.drum "${vars[@]}" > "log.$cores" 2>&1)
         lig=$(grep "^Loop time" "$dir/log.$cores" | tail -1 | awk -v n="$n" -v s="$STEPS" '{print n * s / $4}')
-        "$wetdem" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/wetdem.$cores" \
-            --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
-            --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" "${wetsets[@]}" > /dev/null
-        wd=$(python3 -c "import json; print(json.load(open('$dir/wetdem.$cores/summary.json'))['particle_steps_per_second'])")
-        python3 -c "print(f'| $n | $SETTLE | $STEPS | $cores | {$lig:.3e} | {$wd:.3e} | {$wd/$lig:.2f} |')"
+        run_wetdem() {
+            "$1" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/$2.$cores" \
+                --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
+                --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" "${wetsets[@]}" > /dev/null
+            python3 -c "import json; print(json.load(open('$dir/$2.$cores/summary.json'))['particle_steps_per_second'])"
+        }
+        wd=$(run_wetdem "$wetdem" wetdem)
+        if [ -n "$before" ]; then
+            wb=$(run_wetdem "$before" before)
+            python3 -c "print(f'| $n | $SETTLE | $STEPS | $cores | {$lig:.3e} | {$wd:.3e} | {$wd/$lig:.2f} | {$wb:.3e} | {$wb/$lig:.2f} |')"
+        else
+            python3 -c "print(f'| $n | $SETTLE | $STEPS | $cores | {$lig:.3e} | {$wd:.3e} | {$wd/$lig:.2f} |')"
+        fi
     done
 done
 echo "(logs in $work)"

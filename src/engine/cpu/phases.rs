@@ -133,11 +133,11 @@ impl CpuEngine {
                     // Apart and unbonded: the spring is deleted (docs/model.md 3) and the
                     // output zeroed, once, when the pair leaves contact.
                     if *fl & (CONTACT | OUT_ZERO) != OUT_ZERO {
-                        self.pair_parted(v, row.start + q, fl);
+                        self.pair_parted(&v, row.start + q, fl);
                     }
                     continue;
                 }
-                let o = self.pair_contact(v, i, j, row.start + q, fl);
+                let o = self.pair_contact(&v, i, j, row.start + q, fl);
                 sf += o.f;
                 st += o.tq;
             }
@@ -149,7 +149,7 @@ impl CpuEngine {
     /// A pair found apart and unbonded whose spring or output is not yet cleared.
     #[cold]
     #[inline(never)]
-    unsafe fn pair_parted(&self, v: View, k: usize, fl: &mut u8) {
+    unsafe fn pair_parted(&self, v: &View, k: usize, fl: &mut u8) {
         if *fl & CONTACT != 0 {
             v.slots.part(k..k + 1)[0].xi = DVec3::ZERO;
         }
@@ -162,7 +162,7 @@ impl CpuEngine {
     /// The combined pair law for slot `k` (pair i, j in contact or bonded): its output,
     /// written to the slot and returned for the owner's row sum.
     #[inline(never)]
-    unsafe fn pair_contact(&self, v: View, i: usize, j: usize, k: usize, fl: &mut u8) -> SlotOut {
+    unsafe fn pair_contact(&self, v: &View, i: usize, j: usize, k: usize, fl: &mut u8) -> SlotOut {
         let prm = &self.params;
         let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
         let (radius, liquid, nbonds) = (&self.p.radius, &self.liquid, v.nbonds.all());
