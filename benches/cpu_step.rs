@@ -9,7 +9,8 @@
 //! + gather + gravity + second half kick; and the granule labelling of one sample.
 //!
 //! Arguments: scene names to run (substrings of the paths), `--steps N` (timed steps per
-//! thread count), `--threads T` (only that count). The settled, wetted bed is kept in
+//! thread count), `--threads T` (only that count), `--skin F` (the Verlet skin as a
+//! fraction of the smallest diameter, set on the settled bed: the same bed for every skin). The settled, wetted bed is kept in
 //! `target/cpu_step-beds/` (postcard of the engine's state) and reused while the scene
 //! file is unchanged, so that a profiler (`valgrind --tool=callgrind`) sees the timed
 //! steps only; delete the folder to settle afresh.
@@ -22,10 +23,11 @@ struct Args {
     only: Vec<String>,
     steps: Option<u64>,
     threads: Vec<usize>,
+    skin: Option<f64>,
 }
 
 fn args() -> Args {
-    let mut a = Args { only: vec![], steps: None, threads: vec![1, 2] };
+    let mut a = Args { only: vec![], steps: None, threads: vec![1, 2], skin: None };
     let mut it = std::env::args().skip(1);
     while let Some(x) = it.next() {
         let mut value = |name: &str| {
@@ -34,6 +36,7 @@ fn args() -> Args {
         match x.as_str() {
             "--steps" => a.steps = Some(value("--steps")),
             "--threads" => a.threads = vec![value("--threads") as usize],
+            "--skin" => a.skin = it.next().and_then(|v| v.parse().ok()),
             _ if x.starts_with('-') => {} // cargo bench's own flags (--bench)
             _ => a.only.push(x),
         }
@@ -47,7 +50,7 @@ fn settled(path: &str, sets: &[String]) -> wetdem::engine::cpu::CpuEngine {
     let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
     let e = &mut st.engine;
     e.set_threads(2);
-    e.set_reorder_every(sc.numerics.reorder_every);
+    e.set_reorder_steps(sc.numerics.reorder_steps);
     let text = std::fs::read_to_string(path).expect("scene file") + &sets.join("\n");
     let key = text.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3));
     let cache = std::path::PathBuf::from(format!("target/cpu_step-beds/{key:016x}.bin"));
@@ -85,6 +88,10 @@ fn main() {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let mut engine = settled(path, &sets);
         let e = &mut engine;
+        if let Some(f) = a.skin {
+            let d_min = 2.0 * e.p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+            e.set_skin(f * d_min);
+        }
         let steps = a.steps.unwrap_or(steps);
         for &threads in &a.threads {
             e.set_threads(threads);

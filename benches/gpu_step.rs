@@ -54,7 +54,7 @@ fn main() {
         let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
         let e = &mut st.engine;
         e.set_threads(2);
-        e.set_reorder_every(reorder);
+        e.set_reorder_steps(reorder);
         e.run(settle).expect("settle");
         // 16 slots hold a dry monodisperse bed (at most 12 neighbours within contact
         // range plus skin) and keep 200 000 particles inside lavapipe's 128 MiB binding.
@@ -72,8 +72,8 @@ fn main() {
             .and_then(|c| GpuEngine::with_options(c, e, &GpuOptions { slots, f64: true, ..Default::default() }).ok())
             .map(|mut g| timed(&mut g));
         // The same state re-sorted by cell on the device at its first build (the GPU's
-        // re-sort interval is the engine's `reorder_every`).
-        e.set_reorder_every(1);
+        // re-sort interval is the engine's `reorder_steps`).
+        e.set_reorder_steps(1);
         let sorted = match GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots) {
             Ok(mut g) => timed(&mut g),
             Err(err) => {
@@ -82,7 +82,7 @@ fn main() {
                 continue;
             }
         };
-        e.set_reorder_every(reorder);
+        e.set_reorder_steps(reorder);
         let mut gpu = GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots).expect("gpu engine");
         let g = timed(&mut gpu);
 

@@ -3,6 +3,7 @@ mod common;
 
 use common::*;
 use glam::DVec3;
+use wetdem::engine::cpu::CpuEngine;
 use wetdem::model::drum::Drum;
 use wetdem::model::laws::{self, Viscous};
 
@@ -111,20 +112,26 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
     assert!(drift.abs() < 2e-3 && max_dev < 2e-3, "energy drift {drift:e}, deviation {max_dev:e}");
 }
 
+/// 800 particles (radii 0.4-0.8 mm, every third wet) in a turning drum, on `threads`.
+fn polydisperse_wet_drum(threads: usize) -> CpuEngine {
+    let drum = Drum::new(0.016, 0.008, 48, 15.0);
+    let p = in_drum(&drum, 800, 4e-4, 2.0, 3, 9, 0.05);
+    let mut prm = params(1.5e-5);
+    prm.gravity = DVec3::new(0.0, 0.0, -9.81);
+    prm.viscous = Viscous::Exponential;
+    let mut e = engine(p, prm, Some(drum));
+    e.set_threads(threads);
+    e
+}
+
 /// Same scene, 1, 2 and 3 threads, with particles re-sorted in space as they move:
 /// bit-identical states (each slot and each particle is written by exactly one thread,
 /// and every sum has a fixed order whatever the partition).
 #[test]
 fn thread_count_does_not_change_a_bit() {
     let run = |threads: usize| {
-        let drum = Drum::new(0.016, 0.008, 48, 15.0);
-        let p = in_drum(&drum, 800, 4e-4, 2.0, 3, 9, 0.05);
-        let mut prm = params(1.5e-5);
-        prm.gravity = DVec3::new(0.0, 0.0, -9.81);
-        prm.viscous = Viscous::Exponential;
-        let mut e = engine(p, prm, Some(drum));
-        e.set_threads(threads);
-        e.set_reorder_every(2);
+        let mut e = polydisperse_wet_drum(threads);
+        e.set_reorder_steps(50);
         e.run(1500).unwrap();
         let idx = e.index_of_id();
         let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
@@ -136,6 +143,35 @@ fn thread_count_does_not_change_a_bit() {
     for t in [2, 3] {
         let b = run(t);
         assert_eq!(b.4, t, "the team must really have {t} threads");
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert_eq!(a.3, b.3);
+    }
+}
+
+/// The skin decides only when the lists are rebuilt and how many apart pairs they hold:
+/// a pair apart contributes an exact zero, and the re-sorts fall on fixed steps
+/// (`numerics.reorder_steps`), so a wet polydisperse drum run with a skin of 0.1 mm and
+/// of 0.5 mm (1 and 2 threads) ends in the same bits, with about 3x fewer builds at the
+/// larger skin (asserted: at least 1.5x, so that the schedules really differ).
+#[test]
+fn the_skin_does_not_change_a_bit() {
+    let run = |skin: f64, threads: usize| {
+        let mut e = polydisperse_wet_drum(threads);
+        e.set_reorder_steps(100);
+        e.set_skin(skin);
+        e.run(1500).unwrap();
+        let idx = e.index_of_id();
+        let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        assert_eq!(e.lost_history, 0);
+        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds(), e.list.builds)
+    };
+    let a = run(1e-4, 1);
+    assert!(!a.3.is_empty(), "the bed must have bonds");
+    for (skin, threads) in [(5e-4, 1), (5e-4, 2)] {
+        let b = run(skin, threads);
+        assert!(a.4 as f64 > 1.5 * b.4 as f64, "builds: {} at 0.1 mm, {} at {skin} m", a.4, b.4);
         assert_eq!(a.0, b.0);
         assert_eq!(a.1, b.1);
         assert_eq!(a.2, b.2);

@@ -104,7 +104,7 @@ fn the_gpu_follows_the_cpu_on_a_calm_drum() {
 fn f64_against_cpu(reorder: u64) -> (f64, GpuEngine, usize) {
     let d_min = 1e-3;
     let mut start = wet_drum(400);
-    start.set_reorder_every(reorder);
+    start.set_reorder_steps(reorder);
     let opt = GpuOptions { f64: true, ..Default::default() };
     let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
     assert!(gpu.is_f64());
@@ -138,7 +138,7 @@ fn the_gpu_resort_keeps_the_physics() {
 fn the_gpu_is_deterministic() {
     let mut start = wet_drum(300);
     // Re-sorting at every list build: the new order must not depend on the atomics.
-    start.set_reorder_every(1);
+    start.set_reorder_steps(1);
     let run = || {
         let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
         gpu.run(300).unwrap();

@@ -19,14 +19,14 @@ pub struct EngineConfig {
     pub skin: f64,
     /// worker threads of the CPU engine (1 = the calling thread only)
     pub threads: usize,
-    /// re-sort the particles in space every this many list builds (0 = never)
-    pub reorder_every: u64,
+    /// re-sort the particles in space every this many steps, with a list build (0 = never)
+    pub reorder_steps: u64,
 }
 
 impl EngineConfig {
     /// One thread, no re-sort.
     pub fn new(density: f64, liquid_content: f64, skin: f64) -> EngineConfig {
-        EngineConfig { density, liquid_content, skin, threads: 1, reorder_every: 0 }
+        EngineConfig { density, liquid_content, skin, threads: 1, reorder_steps: 0 }
     }
 }
 

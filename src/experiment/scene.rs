@@ -255,9 +255,13 @@ pub struct Numerics {
     /// worker threads of the CPU engine (0 = all cores)
     #[serde(default)]
     pub threads: usize,
-    /// list builds between spatial re-sorts of the particles (0 = never)
+    /// steps between spatial re-sorts of the particles (0 = never)
     #[serde(default = "default_reorder")]
-    pub reorder_every: u64,
+    pub reorder_steps: u64,
+    /// the former key (list builds between re-sorts): refused with a pointer to
+    /// `reorder_steps`, never used
+    #[serde(default, skip_serializing)]
+    pub reorder_every: Option<toml::Value>,
     /// neighbour slots per particle of the GPU engine's lists (8 to 64)
     #[serde(default = "default_gpu_slots")]
     pub gpu_slots: u32,
@@ -280,7 +284,7 @@ fn default_gpu_slots() -> u32 {
 }
 
 fn default_reorder() -> u64 {
-    10
+    500
 }
 
 impl Default for Numerics {
@@ -288,7 +292,8 @@ impl Default for Numerics {
         Numerics {
             skin: default_skin(),
             threads: 0,
-            reorder_every: default_reorder(),
+            reorder_steps: default_reorder(),
+            reorder_every: None,
             gpu_slots: default_gpu_slots(),
             gpu_precision: GpuPrecision::F32,
         }
@@ -721,6 +726,9 @@ fn validate_particles(s: &Scene, src: &Source) -> Result<(), SceneError> {
 
 /// `[numerics]` and `[output]`.
 fn validate_numerics_and_output(s: &Scene, src: &Source) -> Result<(), SceneError> {
+    check(s.numerics.reorder_every.is_none(), src, "numerics.reorder_every", || {
+        "was replaced by numerics.reorder_steps: steps (not list builds) between re-sorts, so that the skin does not change results; 500 is the default".to_string()
+    })?;
     check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
         format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
     })?;

@@ -1,6 +1,6 @@
 //! The neighbour list: the cell search of each row (with the bonds kept past the
 //! skin), its installation with the history carried over, and the re-sort of the
-//! particles in space every `reorder_every` builds.
+//! particles in space every `reorder_steps` steps.
 
 use super::neighbor::{CellGrid, NeighborList, SearchInput};
 use super::*;
@@ -31,10 +31,9 @@ impl CpuEngine {
     }
 
     /// Rebuild the list on the calling thread.
+    /// Rebuild the list on the calling thread (at set-up, wetting, a new skin): never
+    /// re-sorts, the team's rebuild at the steps of `reorder_due` does.
     pub(super) fn rebuild_serial(&mut self) {
-        if self.reorder_due() {
-            self.reorder();
-        }
         let input = self.search_input();
         let grid = CellGrid::new(&input);
         let mut nbr = Vec::new();
@@ -48,52 +47,85 @@ impl CpuEngine {
         self.install_list(list);
     }
 
-    /// Whether this build re-sorts: every `reorder_every`-th, never the first (the
-    /// engine's first list keeps the caller's order, so its first state is indexed as it
-    /// was given).
-    pub(super) fn reorder_due(&self) -> bool {
-        let (every, builds) = (self.config.reorder_every, self.list.builds);
-        every > 0 && builds > 0 && builds.is_multiple_of(every)
+    /// Whether the list of `step` re-sorts the particles first: at every multiple of
+    /// `reorder_steps`, never at step 0 (the engine's first state is indexed as given).
+    /// The team rebuilds at those steps whatever the particles moved, so the re-sorts, and
+    /// with them the summation orders, fall on the same steps whatever the skin: the skin
+    /// (and when it makes the lists rebuild) does not change a result's bits.
+    pub(super) fn reorder_due(&self, step: u64) -> bool {
+        let every = self.config.reorder_steps;
+        every > 0 && step > 0 && step.is_multiple_of(every)
     }
 
     /// Carry springs and bonds from the current list to `list`, and make it current.
-    pub(super) fn install_list(&mut self, mut list: NeighborList) {
-        list.builds = self.list.builds + 1;
-        let map = list.map_from(&self.list);
-        let old = std::mem::take(&mut self.slots);
-        let old_flags = std::mem::take(&mut self.flags);
-        let carried = old_flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
+    pub(super) fn install_list(&mut self, list: NeighborList) {
+        let (mut slots, mut flags) = (vec![Slot::default(); list.len()], vec![0u8; list.len()]);
+        let counts = self.carry_rows(&list, 0..self.len(), &mut slots, &mut flags);
+        self.finish_install(list, slots, flags, counts);
+    }
+
+    /// The slots and flags of rows `rows` of the next `list` (`slots`/`flags` hold just
+    /// those rows' slots): the pair constants, and the springs and bonds carried from the
+    /// current list by a merge walk of the rows. Rows are independent, so the team fills
+    /// them in parallel. Returns the history flags of those rows before and after, for
+    /// `lost_history`.
+    pub(super) fn carry_rows(
+        &self,
+        list: &NeighborList,
+        rows: Range<usize>,
+        slots: &mut [Slot],
+        flags: &mut [u8],
+    ) -> (usize, usize) {
+        let base = list.start[rows.start] as usize;
+        let mut map = vec![u32::MAX; slots.len()];
+        list.map_rows_from(&self.list, rows.clone(), &mut map);
+        let old = &self.list;
+        let carried = if rows.end < old.start.len() {
+            let old_slots = old.start[rows.start] as usize..old.start[rows.end] as usize;
+            self.flags[old_slots].iter().filter(|&&f| f & CONTACT_FLAGS != 0).count()
+        } else {
+            0
+        };
         let wet = &self.p.wet;
-        let mut flags = Vec::with_capacity(list.len());
-        let slots: Vec<Slot> = (0..list.len())
-            .map(|s| {
-                let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
-                let (meff, gn, gt) = self.pair_table.get(i, j, self);
-                let wetpair = wet[i] && wet[j];
-                let mut slot = Slot { c: PairConstants { meff, gn, gt, rg: 0.0 }, ..Default::default() };
-                let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
-
-                if wetpair {
-                    slot.c.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+        let mut kept = 0;
+        for (q, (slot, flag)) in slots.iter_mut().zip(flags.iter_mut()).enumerate() {
+            let s = base + q;
+            let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
+            let (meff, gn, gt) = self.pair_table.get(i, j, self);
+            let wetpair = wet[i] && wet[j];
+            *slot = Slot { c: PairConstants { meff, gn, gt, rg: 0.0 }, ..Default::default() };
+            let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
+            if wetpair {
+                slot.c.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+            }
+            let m = map[q];
+            if m != u32::MAX {
+                let o = &self.slots[m as usize];
+                slot.xi = o.xi;
+                slot.vb = o.vb;
+                slot.bridge = o.bridge;
+                fl |= self.flags[m as usize] & CONTACT_FLAGS;
+                if fl & WETPAIR == 0 {
+                    fl &= !BOND;
                 }
-                let m = map[s];
-                if m != u32::MAX {
-                    let o = &old[m as usize];
-                    slot.xi = o.xi;
-                    slot.vb = o.vb;
-                    slot.bridge = o.bridge;
+            }
+            kept += (fl & CONTACT_FLAGS != 0) as usize;
+            *flag = fl;
+        }
+        (carried, kept)
+    }
 
-                    fl |= old_flags[m as usize] & CONTACT_FLAGS;
-                    if fl & WETPAIR == 0 {
-                        fl &= !BOND;
-                    }
-                }
-                flags.push(fl);
-                slot
-            })
-            .collect();
-        let kept = flags.iter().filter(|&&f| f & CONTACT_FLAGS != 0).count();
-        self.lost_history += carried.saturating_sub(kept) as u64;
+    /// Make `list` current with the slots and flags `carry_rows` made for it; `counts`
+    /// are the history flags (carried, kept) summed over all rows.
+    pub(super) fn finish_install(
+        &mut self,
+        mut list: NeighborList,
+        slots: Vec<Slot>,
+        flags: Vec<u8>,
+        counts: (usize, usize),
+    ) {
+        list.builds = self.list.builds + 1;
+        self.lost_history += counts.0.saturating_sub(counts.1) as u64;
         self.slots = slots;
         self.flags = flags;
         self.out = vec![SlotOut::default(); list.len()];
@@ -113,7 +145,8 @@ impl CpuEngine {
     /// per-particle array and the current list's history along.
     pub(super) fn reorder(&mut self) {
         let n = self.len();
-        let grid = CellGrid::new(&self.search_input());
+        // Cells without the skin, so that the order does not depend on it either.
+        let grid = CellGrid::new(&SearchInput { skin: 0.0, ..self.search_input() });
         let mut perm: Vec<u32> = (0..n as u32).collect();
         perm.sort_by_key(|&i| (grid.key(self.p.pos[i as usize]), i));
         let mut inv = vec![0u32; n];

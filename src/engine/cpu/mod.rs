@@ -653,10 +653,17 @@ impl CpuEngine {
         self.config.threads = threads;
     }
 
-    /// Re-sort the particles in space every `builds` list builds (0 = never; ids keep
-    /// the user's numbering).
-    pub fn set_reorder_every(&mut self, builds: u64) {
-        self.config.reorder_every = builds;
+    /// Re-sort the particles in space every `steps` steps (0 = never; ids keep the
+    /// user's numbering), with a list build at each.
+    pub fn set_reorder_steps(&mut self, steps: u64) {
+        self.config.reorder_steps = steps;
+    }
+
+    /// Use a Verlet skin of `skin` metres from now on: the list is rebuilt at once (its
+    /// history carried over), as the current one is valid only for the old skin.
+    pub fn set_skin(&mut self, skin: f64) {
+        self.config.skin = skin;
+        self.rebuild_serial();
     }
 
     /// Number of contacts (pairs with overlap at the last force pass).

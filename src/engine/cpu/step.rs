@@ -30,6 +30,8 @@ impl CpuEngine {
             grid: RwLock::new(None),
             rows: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
             row_len: Mutex::new(Vec::new()),
+            next: RwLock::new(None),
+            counts: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
         };
         let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
@@ -72,6 +74,19 @@ struct Team {
     /// per thread: rows found in a rebuild
     rows: Vec<Mutex<Vec<u32>>>,
     row_len: Mutex<Vec<u32>>,
+    /// the assembled next list and its slot arrays, which the team fills row by row
+    next: RwLock<Option<NextList>>,
+    /// per thread: (carried, kept) history flags of its rows
+    counts: Vec<Mutex<(usize, usize)>>,
+}
+
+/// A list between its assembly and its installation.
+struct NextList {
+    list: NeighborList,
+    slots: Vec<Slot>,
+    flags: Vec<u8>,
+    /// handles on `slots`/`flags` for the team's disjoint row ranges
+    raw: (Raw<Slot>, Raw<u8>),
 }
 
 /// One team thread's loop over `n` steps. Thread 0 is the caller; it alone mutates the
@@ -115,8 +130,9 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         }
         let t_drift = clock.elapsed().as_secs_f64();
         let half_skin = 0.5 * e.skin();
-        if moved2 > half_skin * half_skin {
-            team_rebuild(me, team, t, threads);
+        let resort = e.reorder_due(step);
+        if moved2 > half_skin * half_skin || resort {
+            team_rebuild(me, team, t, threads, resort);
             v = team.view.lock().unwrap().expect("published");
         }
         let t_rebuild = clock.elapsed().as_secs_f64();
@@ -152,13 +168,14 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
     Ok(())
 }
 
-/// The list rebuild on the team: thread 0 sorts into cells (and reorders), all threads
-/// search their own rows, thread 0 assembles and carries the history over.
-unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
+/// The list rebuild on the team: thread 0 sorts into cells (first re-sorting the
+/// particles when `resort`), all threads search their own rows, thread 0 assembles the
+/// list, all carry the history of their rows over, thread 0 installs it.
+unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize, resort: bool) {
     team.barrier.wait(); // all drifts done: nobody reads the engine until the next barrier
     if t == 0 {
         let e = &mut *me.0;
-        if e.reorder_due() {
+        if resort {
             e.reorder();
         }
         *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input()));
@@ -183,13 +200,33 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize) {
     }
     team.barrier.wait();
     if t == 0 {
-        let e = &mut *me.0;
+        let e = &*me.0;
         let lens = std::mem::take(&mut *team.row_len.lock().unwrap());
         let rows: Vec<Vec<u32>> = team.rows.iter().map(|m| std::mem::take(&mut *m.lock().unwrap())).collect();
         let chunks: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
         let list = NeighborList::assemble(&lens, &chunks, &e.p.pos);
+        let (mut slots, mut flags) = (vec![Slot::default(); list.len()], vec![0u8; list.len()]);
+        let raw = (Raw::of(&mut slots), Raw::of(&mut flags));
+        *team.next.write().unwrap() = Some(NextList { list, slots, flags, raw });
+    }
+    team.barrier.wait();
+    {
+        // Each thread carries the history of its own rows into the next list's slots.
+        let e = &*me.0;
+        let next = team.next.read().unwrap();
+        let next = next.as_ref().expect("assembled");
+        let r = e.bounds[t]..e.bounds[t + 1];
+        let s = next.list.start[r.start] as usize..next.list.start[r.end] as usize;
+        let counts = e.carry_rows(&next.list, r, next.raw.0.part(s.clone()), next.raw.1.part(s));
+        *team.counts[t].lock().unwrap() = counts;
+    }
+    team.barrier.wait();
+    if t == 0 {
+        let e = &mut *me.0;
+        let next = team.next.write().unwrap().take().expect("assembled");
+        let counts = team.counts.iter().map(|c| *c.lock().unwrap()).fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1));
         e.config.threads = threads;
-        e.install_list(list);
+        e.finish_install(next.list, next.slots, next.flags, counts);
         *team.grid.write().unwrap() = None;
         *team.view.lock().unwrap() = Some(e.view());
     }

@@ -377,7 +377,7 @@ fn pipelines(
         ("WG", opt.workgroup as f64),
         ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
         ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
-        ("REORDER_EVERY", e.config().reorder_every.min(u32::MAX as u64) as f64),
+        ("REORDER_STEPS", e.config().reorder_steps.min(u32::MAX as u64) as f64),
     ];
     let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
         dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -416,8 +416,8 @@ impl GpuEngine {
     }
 
     /// `new` with every knob: slots, workgroup size, precision, the liquid passes. The
-    /// device re-sorts the particles every `reorder_every` list builds of `e`'s
-    /// configuration (0 = never).
+    /// device re-sorts the particles every `reorder_steps` steps of `e`'s configuration
+    /// (0 = never), with a build, as the CPU engine.
     pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         check_options(&ctx, opt)?;
         check_capacity(&ctx, e.len(), opt.slots, opt.f64)?;
@@ -440,7 +440,8 @@ impl GpuEngine {
             wg: opt.workgroup,
             wet,
             f64: opt.f64,
-            reorder: e.config().reorder_every > 0,
+            reorder: e.config().reorder_steps > 0,
+            reorder_steps: e.config().reorder_steps,
             step: e.step,
             dt: e.params.dt,
             drum: e.drum.clone(),

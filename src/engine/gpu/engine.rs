@@ -108,8 +108,10 @@ pub struct GpuEngine {
     pub(super) wet: bool,
     /// the kernels' reals are f64
     pub(super) f64: bool,
-    /// the particles are re-sorted on the device (`reorder_every` > 0)
+    /// the particles are re-sorted on the device (`reorder_steps` > 0)
     pub(super) reorder: bool,
+    /// steps between re-sorts (the CPU engine's configuration)
+    pub(super) reorder_steps: u64,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
     pub(super) dt: f64,
@@ -118,7 +120,7 @@ pub struct GpuEngine {
     pub(super) ids: Vec<u32>,
     /// list builds on the device
     pub builds: u64,
-    /// re-sorts of the particles by cell on the device (every `reorder_every` builds)
+    /// re-sorts of the particles by cell on the device (every `reorder_steps` steps)
     pub resorts: u64,
 }
 
@@ -215,8 +217,11 @@ impl GpuEngine {
             self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.f64));
         }
         self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.f64));
-        // The submission's step count starts at zero (bindings.wgsl's `clock`).
-        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::bytes_of(&0u32));
+        // The submission's step count starts at zero (bindings.wgsl's `clock`); its first
+        // step index at a multiple of the re-sort interval (lists.wgsl's `decide`).
+        let every = self.reorder_steps.max(1);
+        let first_resort = (every - (first.rem_euclid(every as i64) as u64)).min(u32::MAX as u64) as u32;
+        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&[0u32, first_resort]));
     }
 
     /// A compute pass on `enc` with the engine's two bind groups set.
@@ -255,7 +260,7 @@ impl GpuEngine {
             ("scatter", &p.scatter, Dispatch::Indirect(args::offset(args::PARTICLES))),
         ];
         if self.reorder {
-            // Zero workgroups except at every REORDER_EVERY-th build.
+            // Zero workgroups except at every REORDER_STEPS-th build.
             v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(args::offset(args::SORT_CELLS))));
             v.push(("permute", &p.permute, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
             v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
@@ -404,7 +409,7 @@ impl GpuEngine {
     }
 
     /// For each device index, the engine index the particle had at creation (the
-    /// device re-sorts the particles by cell every `reorder_every` list builds).
+    /// device re-sorts the particles by cell every `reorder_steps` steps).
     fn order(&self) -> Vec<u32> {
         self.read(self.bufs.get("orig"), 0, 4 * self.n as u64)
     }
@@ -416,6 +421,8 @@ impl GpuEngine {
     pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
         // `decide` counts the clock to 1 before the force pass: its phase is the current one.
         self.upload_params_from(self.step as i64 - 1, 1);
+        // A build of the current state, never a re-sort (as `recompute_forces`).
+        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&[0u32, u32::MAX]));
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::MOVED), bytemuck::bytes_of(&1u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
         {

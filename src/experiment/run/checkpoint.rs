@@ -1,7 +1,7 @@
 //! Checkpoints (docs/scene.md, "Checkpoints and resuming"): everything the next step of a
 //! run needs, written whole (temp file + rename) to `checkpoint.bin` in the run's
 //! directory: the CPU engine's state (positions, velocities, spins, forces, the
-//! neighbour list with its contact and wall springs, bonds and their liquid, the build
+//! neighbour list with its contact and wall springs, bonds and their liquid, the step
 //! count that times the re-sorts), the run's books (stage, steps done, the granule
 //! tracker and its samples, the liquid's drift) and the scene it belongs to. No random
 //! state is needed: the bed's generator is used only before settling. From it
@@ -19,8 +19,10 @@ use std::path::Path;
 
 /// The file name in a run's directory.
 pub const FILE: &str = "checkpoint.bin";
-/// Raised whenever `Checkpoint`, `RunBook` or `EngineState` change layout.
-pub const FORMAT: u32 = 1;
+/// Raised whenever `Checkpoint`, `RunBook` or `EngineState` change layout or meaning
+/// (2: re-sorts every `reorder_steps` steps instead of every so many builds, so a
+/// format-1 run would not continue with its own bits).
+pub const FORMAT: u32 = 2;
 const MAGIC: &[u8; 8] = b"WETDEMCK";
 
 /// What a run has done so far, besides the engine's state.

@@ -55,7 +55,7 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
         liquid_content: l.liquid_content,
         skin: s.numerics.skin * d_min,
         threads: 1,
-        reorder_every: s.numerics.reorder_every,
+        reorder_steps: s.numerics.reorder_steps,
     };
     let engine = CpuEngine::new(particles, params, drum, &config);
     let (steps, steps_per_rotation, sample_every) = plan;

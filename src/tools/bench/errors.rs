@@ -116,6 +116,6 @@ impl Errors {
 }
 
 pub const CSV_HEADER: &str =
-    "scene,variant,backend,steps_per_collision,viscous,skin,reorder_every,slots,workgroup,nudged,\
+    "scene,variant,backend,steps_per_collision,viscous,skin,reorder_steps,slots,workgroup,nudged,\
 particles,steps,wall_seconds,seconds_per_step,particle_steps_per_second,list_builds,status,refused,\
 pos_err_dmin,kinetic_err,energy_change_err,bonds_err,n_g_err,restitution_err,bonds,n_g";

@@ -83,7 +83,7 @@ pub struct Variant {
     /// Verlet skin, fraction of `d_min`
     pub skin: f64,
     /// list builds between spatial re-sorts (CPU; 0 = never)
-    pub reorder_every: u64,
+    pub reorder_steps: u64,
     /// GPU neighbour slots per particle
     pub slots: u32,
     /// GPU invocations a workgroup
@@ -136,8 +136,8 @@ impl Variant {
             Viscous::Explicit => "expl",
         };
         let mut s = format!("{b} t/{} {vis} skin {}", self.steps_per_collision, self.skin);
-        if self.backend == Backend::CpuF64 && self.reorder_every != 10 {
-            write!(s, " reorder {}", self.reorder_every).unwrap();
+        if self.backend == Backend::CpuF64 && self.reorder_steps != 500 {
+            write!(s, " reorder {}", self.reorder_steps).unwrap();
         }
         if self.backend.is_gpu() && self.slots != 32 {
             write!(s, " K {}", self.slots).unwrap();
@@ -161,7 +161,7 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
         steps_per_collision: 20,
         viscous: scene_viscous,
         skin: 0.2,
-        reorder_every: 10,
+        reorder_steps: 500,
         slots: 32,
         workgroup: 64,
         nudge: None,
@@ -191,9 +191,9 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
         for &skin in skins {
             push(Variant { skin, ..base.clone() });
         }
-        let reorders: &[u64] = if quick { &[0, 1] } else { &[0, 1, 100] };
-        for &reorder_every in reorders {
-            push(Variant { reorder_every, ..base.clone() });
+        let reorders: &[u64] = if quick { &[0, 50] } else { &[0, 50, 5000] };
+        for &reorder_steps in reorders {
+            push(Variant { reorder_steps, ..base.clone() });
         }
     }
     if gpu {
@@ -305,7 +305,7 @@ fn scene_rows(
     for v in vs {
         let o = run_variant(pr, &v, h, opts.threads, ctx).map_err(|e| RunError::Other(format!("error: {e}")))?;
         let is_reference = v.steps_per_collision == 100 && v.backend == Backend::CpuF64 && v.skin == 0.2 && {
-            v.reorder_every == 10 && v.viscous == pr.scene.time.viscous
+            v.reorder_steps == 500 && v.viscous == pr.scene.time.viscous
         };
         let mut errors = match &reference {
             Some(r) => errors(&o, r, pr.d_min),

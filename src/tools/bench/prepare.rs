@@ -62,7 +62,7 @@ impl Prepared {
     /// A CPU engine at the variant's numerics, in the prepared state (time 0).
     pub fn engine(&self, v: &Variant, threads: usize) -> CpuEngine {
         let dt = self.t_col / v.steps_per_collision as f64;
-        self.engine_at(dt, v.viscous, v.skin, v.reorder_every, v.nudge, threads)
+        self.engine_at(dt, v.viscous, v.skin, v.reorder_steps, v.nudge, threads)
     }
 
     /// A CPU engine in the prepared state (time 0) at `dt` (s), skin in `d_min`, with
@@ -72,7 +72,7 @@ impl Prepared {
         dt: f64,
         viscous: Viscous,
         skin: f64,
-        reorder_every: u64,
+        reorder_steps: u64,
         nudge: Option<u64>,
         threads: usize,
     ) -> CpuEngine {
@@ -90,7 +90,7 @@ impl Prepared {
             liquid_content: s.liquid.liquid_content,
             skin: skin * self.d_min,
             threads,
-            reorder_every,
+            reorder_steps,
         };
         let mut e = CpuEngine::new(p, params, self.drum.clone(), &config);
         if self.seed.is_some() {

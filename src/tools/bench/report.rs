@@ -21,7 +21,7 @@ pub fn csv(rows: &[Row]) -> String {
                 Viscous::Explicit => "explicit",
             },
             v.skin,
-            v.reorder_every,
+            v.reorder_steps,
             v.slots,
             v.workgroup,
             v.nudge.is_some(),
