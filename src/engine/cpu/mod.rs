@@ -272,8 +272,38 @@ struct View {
 }
 
 /// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
-/// the largest squared displacement since the list build.
-type DriftReport = (u64, f64);
+/// the two largest squared displacements since the list build.
+type DriftReport = (u64, Moved);
+
+/// The two largest squared displacements since the list build (`first >= second`): a
+/// pair can have come within contact range only if its two ends moved more than the
+/// skin together, so the list holds while `|d1| + |d2| <= skin` (one fast particle
+/// alone no longer rebuilds everyone's list, as `2 |d1| > skin` did). When the lists
+/// are rebuilt does not change results (`reorder_due`).
+#[derive(Clone, Copy, Default, Debug)]
+pub(super) struct Moved {
+    pub first: f64,
+    pub second: f64,
+}
+
+impl Moved {
+    #[inline(always)]
+    pub fn add(&mut self, d2: f64) {
+        if d2 > self.second {
+            if d2 > self.first {
+                self.second = self.first;
+                self.first = d2;
+            } else {
+                self.second = d2;
+            }
+        }
+    }
+
+    /// Whether some pair may have come within contact range unlisted.
+    pub fn exceeds(&self, skin: f64) -> bool {
+        self.first.sqrt() + self.second.sqrt() > skin
+    }
+}
 
 /// `CpuEngine::particle_constants`: mass, inverse mass, inverse moment of inertia, wall
 /// normal and tangential dashpots, per particle.

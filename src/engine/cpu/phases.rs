@@ -20,7 +20,7 @@ impl CpuEngine {
         let n = pos.len();
         let (vel, omega, force, torque) = (&mut vel[..n], &mut omega[..n], &force[..n], &torque[..n]);
         let (inv_m, inv_i, radius, ref_pos) = (&inv_m[..n], &inv_i[..n], &radius[..n], &ref_pos[..n]);
-        let mut report: DriftReport = (u64::MAX, 0.0);
+        let mut report: DriftReport = (u64::MAX, Moved::default());
         for k in 0..n {
             let (x, u, w) = (&mut pos[k], &mut vel[k], &mut omega[k]);
             *u += half * inv_m[k] * force[k];
@@ -39,7 +39,7 @@ impl CpuEngine {
             if code != 0 && report.0 == u64::MAX {
                 report.0 = (((r.start + k) as u64) << 2) | code;
             }
-            report.1 = report.1.max((*x - ref_pos[k]).length_squared());
+            report.1.add((*x - ref_pos[k]).length_squared());
         }
         report
     }

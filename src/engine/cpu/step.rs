@@ -25,7 +25,7 @@ impl CpuEngine {
         }
         let team = Team {
             barrier: SpinBarrier::new(threads),
-            reports: (0..threads).map(|_| (AtomicU64::new(u64::MAX), AtomicU64::new(0))).collect(),
+            reports: (0..threads).map(|_| (AtomicU64::new(u64::MAX), AtomicU64::new(0), AtomicU64::new(0))).collect(),
             view: Mutex::new(None),
             grid: RwLock::new(None),
             rows: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
@@ -66,7 +66,7 @@ unsafe impl Sync for EnginePtr {}
 struct Team {
     barrier: SpinBarrier,
     /// per thread: the drift report of the current step
-    reports: Vec<(AtomicU64, AtomicU64)>,
+    reports: Vec<(AtomicU64, AtomicU64, AtomicU64)>,
     /// the arrays' current handles (republished after each rebuild)
     view: Mutex<Option<View>>,
     /// the cells of the rebuild in progress
@@ -111,13 +111,15 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         let clock = Instant::now();
         let rep = e.kick_drift(v, r.clone());
         team.reports[t].0.store(rep.0, Ordering::Relaxed);
-        team.reports[t].1.store(rep.1.to_bits(), Ordering::Relaxed);
+        team.reports[t].1.store(rep.1.first.to_bits(), Ordering::Relaxed);
+        team.reports[t].2.store(rep.1.second.to_bits(), Ordering::Relaxed);
         team.barrier.wait();
         let mut bad = u64::MAX;
-        let mut moved2: f64 = 0.0;
-        for (b, m) in &team.reports {
+        let mut moved = Moved::default();
+        for (b, m1, m2) in &team.reports {
             bad = bad.min(b.load(Ordering::Relaxed));
-            moved2 = moved2.max(f64::from_bits(m.load(Ordering::Relaxed)));
+            moved.add(f64::from_bits(m1.load(Ordering::Relaxed)));
+            moved.add(f64::from_bits(m2.load(Ordering::Relaxed)));
         }
         let step = start_step + k + 1;
         if bad != u64::MAX {
@@ -129,9 +131,8 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
             return Err((bad, step));
         }
         let t_drift = clock.elapsed().as_secs_f64();
-        let half_skin = 0.5 * e.skin();
         let resort = e.reorder_due(step);
-        if moved2 > half_skin * half_skin || resort {
+        if moved.exceeds(e.skin()) || resort {
             team_rebuild(me, team, t, threads, resort);
             v = team.view.lock().unwrap().expect("published");
         }
