@@ -2,8 +2,8 @@
 //!
 //! A pair (i, j) is found while `|r_j - r_i| < R_i + R_j + skin` (contact range plus the
 //! skin); the engine adds the existing capillary bonds to the rows itself (`CpuEngine::row`),
-//! since a bond forms only at contact. The list stays valid until some particle has moved
-//! `skin / 2` from where it was at the build.
+//! since a bond forms only at contact. The list stays valid while the two largest
+//! displacements since the build sum to at most the skin (`Moved`).
 //! Rows are sorted by j, so history is carried to a new list by a merge walk, and the
 //! reverse adjacency (the slots where a particle is the second member) lets each
 //! particle gather its forces without atomics.
