@@ -27,17 +27,24 @@ impl CpuEngine {
             *w += half * inv_i[k] * torque[k];
             let dx = dt * *u;
             *x += dx;
-            let code = if !(x.is_finite() && w.is_finite()) {
-                1
-            } else if dx.length_squared() > radius[k] * radius[k] {
-                2
-            } else if self.drum.as_ref().is_some_and(|d| d.escaped(*x)) {
-                3
-            } else {
-                0
-            };
-            if code != 0 && report.0 == u64::MAX {
-                report.0 = (((r.start + k) as u64) << 2) | code;
+            // One finiteness test for the six components (a non-finite one makes the sum
+            // so; a sum that overflows is sorted out below), the exact code only then.
+            let sum = (x.x + x.y + x.z) + (w.x + w.y + w.z);
+            let far = dx.length_squared() > radius[k] * radius[k];
+            let out = self.drum.as_ref().is_some_and(|d| d.escaped(*x));
+            if (!sum.is_finite() || far || out) && report.0 == u64::MAX {
+                let code = if !(x.is_finite() && w.is_finite()) {
+                    1
+                } else if far {
+                    2
+                } else if out {
+                    3
+                } else {
+                    0
+                };
+                if code != 0 {
+                    report.0 = (((r.start + k) as u64) << 2) | code;
+                }
             }
             report.1.add((*x - ref_pos[k]).length_squared());
         }
