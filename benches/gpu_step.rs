@@ -6,7 +6,7 @@
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
 //! from that same state (the f64 kernels too, where the adapter has SHADER_F64; in f64
 //! a binding holds half as many particles; and the f32 kernels re-sorting the particles
-//! by cell at every list build). `CPU_REORDER` (default 10) is the re-sort interval of
+//! by cell every 50 steps). `CPU_REORDER` (steps, default 500) is the re-sort interval of
 //! the CPU settling and run, and of the main GPU column; 0 leaves the pour order.
 //! `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
 
@@ -23,13 +23,13 @@ fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
     println!(
-        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f32 re-sorted at each build | GPU f64 |",
+        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f32 re-sorted every 50 steps | GPU f64 |",
         adapter_name()
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    // Re-sort interval (list builds) of the CPU settling and run, and of the GPU column:
+    // Re-sort interval (steps) of the CPU settling and run, and of the GPU column:
     // CPU_REORDER=0 leaves the bed in its pour order.
-    let reorder: u64 = std::env::var("CPU_REORDER").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
+    let reorder: u64 = std::env::var("CPU_REORDER").ok().and_then(|s| s.parse().ok()).unwrap_or(500);
 
     let mut profiles = Vec::new();
     for n in sizes {
@@ -71,9 +71,9 @@ fn main() {
             .ok()
             .and_then(|c| GpuEngine::with_options(c, e, &GpuOptions { slots, f64: true, ..Default::default() }).ok())
             .map(|mut g| timed(&mut g));
-        // The same state re-sorted by cell on the device at its first build (the GPU's
+        // The same state re-sorted by cell on the device every 50 steps (the GPU's
         // re-sort interval is the engine's `reorder_steps`).
-        e.set_reorder_steps(1);
+        e.set_reorder_steps(50);
         let sorted = match GpuEngine::new(GpuContext::new(&choice, false).expect("adapter"), e, slots) {
             Ok(mut g) => timed(&mut g),
             Err(err) => {

@@ -132,6 +132,19 @@ fn the_gpu_resort_keeps_the_physics() {
     assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
 }
 
+/// Re-sorts every 50 steps: the host records the re-sort's kernels only at those steps
+/// and `decide` sizes them there, so 200 steps re-sort exactly 4 times (whatever step the
+/// run starts at), each with a build, and the f64 run stays within the f64 bound of the
+/// CPU (which re-sorts at the same steps in its own order).
+#[test]
+fn the_gpu_resorts_on_fixed_steps() {
+    let (w200, gpu, _) = f64_against_cpu(50);
+    println!("f64 GPU re-sorting every 50 steps: {} re-sorts, {} builds, {w200:.2e} d_min", gpu.resorts, gpu.builds);
+    assert_eq!(gpu.resorts, 4);
+    assert!(gpu.builds >= 4, "{} builds", gpu.builds);
+    assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
+}
+
 /// Same state, same adapter: bit-identical results (no float atomics; lists sorted by
 /// index whatever order the cells were filled in).
 #[test]

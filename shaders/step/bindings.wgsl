@@ -11,7 +11,7 @@
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
 // [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
 // workgroups unless some particle moved half the skin or a re-sort is due: every
-// REORDER_STEPS steps) -> bond_update (WET: bonds and their counts) -> forces (gather per
+// REORDER_STEPS steps, the only steps where the host records the re-sort) -> bond_update (WET: bonds and their counts) -> forces (gather per
 // particle, walls, gravity); the second half kick is fused into the next step's
 // kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
 // per particle from full neighbour lists sorted by index, so the sums have a fixed order.

@@ -142,9 +142,9 @@ impl GpuEngine {
             let groups = (self.n as u32).div_ceil(self.wg);
             {
                 let mut pass = self.pass(&mut enc, "steps", None);
-                let kernels = self.step_kernels();
-                for _ in 0..m {
-                    for &(_, pipe, d) in &kernels {
+                let (plain, resorting) = (self.step_kernels(false), self.step_kernels(true));
+                for s in 1..=m {
+                    for &(_, pipe, d) in if self.resorts_at(self.step + s) { &resorting } else { &plain } {
                         self.dispatch(&mut pass, pipe, d);
                     }
                 }
@@ -246,10 +246,18 @@ impl GpuEngine {
         }
     }
 
+    /// Whether step `step` (counted from 0 at the start of the run: the first step is 1)
+    /// re-sorts: every `reorder_steps` steps, as `decide` and the CPU engine decide.
+    fn resorts_at(&self, step: u64) -> bool {
+        self.reorder && step.is_multiple_of(self.reorder_steps.max(1))
+    }
+
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
-    /// the device: zero workgroups unless `decide` said so). The second half kick is
-    /// fused into the next step's `kick_drift`.
-    fn step_kernels(&self) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
+    /// the device: zero workgroups unless `decide` said so). The re-sort's three kernels
+    /// are recorded with `resort` only: the host knows the steps that re-sort, so the
+    /// others do not pay for three empty dispatches. The second half kick is fused into
+    /// the next step's `kick_drift`.
+    fn step_kernels(&self, resort: bool) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
         let g = Dispatch::Groups((self.n as u32).div_ceil(self.wg));
         let p = &self.pipes;
         let mut v = vec![
@@ -259,8 +267,8 @@ impl GpuEngine {
             ("scan_cells", &p.scan_cells, Dispatch::Indirect(args::offset(args::ONE))),
             ("scatter", &p.scatter, Dispatch::Indirect(args::offset(args::PARTICLES))),
         ];
-        if self.reorder {
-            // Zero workgroups except at every REORDER_STEPS-th build.
+        if self.reorder && resort {
+            // `decide` sizes them at the same steps (every REORDER_STEPS steps).
             v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(args::offset(args::SORT_CELLS))));
             v.push(("permute", &p.permute, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
             v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
@@ -284,7 +292,9 @@ impl GpuEngine {
             return Err(GpuError(format!("{} has no TIMESTAMP_QUERY", self.ctx.adapter.name)));
         }
         let dev = self.ctx.device.clone();
-        let names: Vec<&'static str> = self.step_kernels().iter().map(|k| k.0).collect();
+        // Every kernel every step (the re-sort's with zero workgroups where none is due),
+        // so that each has its row.
+        let names: Vec<&'static str> = self.step_kernels(true).iter().map(|k| k.0).collect();
         let mut total = vec![0.0f64; names.len()];
         let per_batch = (2048 / (2 * names.len() as u64)).max(1);
         let queries = (2 * names.len() as u64 * per_batch) as u32;
@@ -306,7 +316,7 @@ impl GpuEngine {
             let m = (steps - done).min(per_batch);
             self.upload_params(m);
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
-            let kernels = self.step_kernels();
+            let kernels = self.step_kernels(true);
             let mut q = 0u32;
             for _ in 0..m {
                 for &(name, pipe, d) in &kernels {
@@ -428,7 +438,7 @@ impl GpuEngine {
         {
             let mut pass = self.pass(&mut enc, "forces", None);
             // Every kernel of a step but the first, kick_drift.
-            for (_, pipe, d) in self.step_kernels().into_iter().skip(1) {
+            for (_, pipe, d) in self.step_kernels(false).into_iter().skip(1) {
                 self.dispatch(&mut pass, pipe, d);
             }
         }
