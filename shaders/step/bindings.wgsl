@@ -10,8 +10,8 @@
 //
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
 // [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
-// workgroups unless some particle moved half the skin or a re-sort is due: every
-// REORDER_STEPS steps, the only steps where the host records the re-sort) -> bond_update (WET: bonds and their counts) -> forces (gather per
+// workgroups unless some particle moved half the skin or it is a re-sort step, where
+// the host records `decide` with RESORT and the re-sort's kernels) -> bond_update (WET: bonds and their counts) -> forces (gather per
 // particle, walls, gravity); the second half kick is fused into the next step's
 // kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
 // per particle from full neighbour lists sorted by index, so the sums have a fixed order.
@@ -25,8 +25,9 @@ const KMAX: u32 = 64u;
 override WG: u32 = 64u;
 override CLAMP_NORMAL: bool = false;
 override EXPONENTIAL: bool = true;
-// Re-sort the particle arrays by cell every this many steps, with a build (0 = never).
-override REORDER_STEPS: u32 = 500u;
+// `decide`'s variant for the steps that re-sort (the host's schedule, every
+// numerics.reorder_steps steps): it rebuilds whatever moved and re-sorts first.
+override RESORT: bool = false;
 
 struct Uniforms {
     gravity: vec4<real>,     // xyz

@@ -3,14 +3,10 @@
 // One thread: whether to rebuild, as indirect dispatch arguments.
 @compute @workgroup_size(1)
 fn decide() {
-    clock[0] += 1u;
-    // This step's index in the submission is clock[0] (1, 2, ...); clock[1] is the first
-    // index at a multiple of REORDER_STEPS in absolute steps (the host's). Those steps
-    // rebuild and re-sort whatever moved, as on the CPU.
-    let s = clock[0];
-    let resort_due = REORDER_STEPS > 0u && s >= clock[1] && (s - clock[1]) % max(REORDER_STEPS, 1u) == 0u;
-    let rebuild = atomicLoad(&ctrl[CTRL_MOVED]) != 0u || resort_due;
+    // A re-sort step (RESORT) rebuilds whatever moved, as on the CPU.
+    let rebuild = atomicLoad(&ctrl[CTRL_MOVED]) != 0u || RESORT;
     atomicStore(&ctrl[CTRL_MOVED], 0u);
+    clock[0] += 1u;
     var groups = 0u;
     var cells = 0u;
     var one = 0u;
@@ -20,11 +16,11 @@ fn decide() {
         one = 1u;
         atomicAdd(&ctrl[CTRL_BUILDS], 1u);
     }
-    // At those steps the build re-sorts the particles by cell first.
+    // Then the build re-sorts the particles by cell first.
     var sort_groups = 0u;
     var cell_groups = 0u;
     var reorder = 0u;
-    if (resort_due) {
+    if (RESORT) {
         sort_groups = groups;
         cell_groups = cells;
         reorder = 1u;

@@ -1,4 +1,4 @@
-// ---- re-sorting the particles by cell (every REORDER_STEPS steps, with a build) ----
+// ---- re-sorting the particles by cell (every numerics.reorder_steps steps, with a build) ----
 
 // Each cell's items by index, so that the new order does not depend on the order the
 // scatter's atomics came in (same bits run after run). A cell holds a few particles.

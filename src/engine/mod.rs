@@ -23,6 +23,14 @@ pub struct EngineConfig {
     pub reorder_steps: u64,
 }
 
+/// Whether step `step` (the first step of a run from t = 0 is 1) re-sorts the particles,
+/// with a list build: every `reorder_steps` steps, never at step 0. Both engines follow
+/// it, so that re-sorts (and the CPU's summation orders) fall on fixed steps whatever the
+/// skin makes the lists do.
+pub fn resort_due(reorder_steps: u64, step: u64) -> bool {
+    reorder_steps > 0 && step > 0 && step.is_multiple_of(reorder_steps)
+}
+
 impl EngineConfig {
     /// One thread, no re-sort.
     pub fn new(density: f64, liquid_content: f64, skin: f64) -> EngineConfig {

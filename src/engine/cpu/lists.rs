@@ -53,8 +53,7 @@ impl CpuEngine {
     /// with them the summation orders, fall on the same steps whatever the skin: the skin
     /// (and when it makes the lists rebuild) does not change a result's bits.
     pub(super) fn reorder_due(&self, step: u64) -> bool {
-        let every = self.config.reorder_steps;
-        every > 0 && step > 0 && step.is_multiple_of(every)
+        crate::engine::resort_due(self.config.reorder_steps, step)
     }
 
     /// Carry springs and bonds from the current list to `list`, and make it current.

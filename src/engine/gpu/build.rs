@@ -42,6 +42,8 @@ impl Uniforms {
 pub(super) struct Pipelines {
     pub kick_drift: wgpu::ComputePipeline,
     pub decide: wgpu::ComputePipeline,
+    /// `decide` for the steps that re-sort (RESORT = true)
+    pub decide_resort: wgpu::ComputePipeline,
     pub count_cells: wgpu::ComputePipeline,
     pub scan_cells: wgpu::ComputePipeline,
     pub scatter: wgpu::ComputePipeline,
@@ -370,29 +372,37 @@ fn pipelines(
         label: Some("step"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
     });
-    let constants = [
-        ("WET", wet as u32 as f64),
-        ("DRUM", e.drum.is_some() as u32 as f64),
-        ("K", opt.slots as f64),
-        ("WG", opt.workgroup as f64),
-        ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
-        ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
-        ("REORDER_STEPS", e.config().reorder_steps.min(u32::MAX as u64) as f64),
-    ];
-    let make_with = |entry: &str, layout: &wgpu::PipelineLayout| {
+    let constants = |resort: bool| {
+        [
+            ("WET", wet as u32 as f64),
+            ("DRUM", e.drum.is_some() as u32 as f64),
+            ("K", opt.slots as f64),
+            ("WG", opt.workgroup as f64),
+            ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
+            ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
+            ("RESORT", resort as u32 as f64),
+        ]
+    };
+    // RESORT is read by `decide` alone (its re-sort steps' variant).
+    let specialised = |entry: &str, layout: &wgpu::PipelineLayout, resort: bool| {
         dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(entry),
             layout: Some(layout),
             module: &module,
             entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants(resort),
+                ..Default::default()
+            },
             cache: None,
         })
     };
+    let make_with = |entry: &str, layout: &wgpu::PipelineLayout| specialised(entry, layout, false);
     let make = |entry: &str| make_with(entry, &one);
     Pipelines {
         kick_drift: make("kick_drift"),
         decide: make_with("decide", &two),
+        decide_resort: specialised("decide", &two, true),
         count_cells: make("count_cells"),
         scan_cells: make("scan_cells"),
         scatter: make("scatter"),
@@ -440,7 +450,6 @@ impl GpuEngine {
             wg: opt.workgroup,
             wet,
             f64: opt.f64,
-            reorder: e.config().reorder_steps > 0,
             reorder_steps: e.config().reorder_steps,
             step: e.step,
             dt: e.params.dt,

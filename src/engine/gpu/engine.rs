@@ -108,9 +108,7 @@ pub struct GpuEngine {
     pub(super) wet: bool,
     /// the kernels' reals are f64
     pub(super) f64: bool,
-    /// the particles are re-sorted on the device (`reorder_steps` > 0)
-    pub(super) reorder: bool,
-    /// steps between re-sorts (the CPU engine's configuration)
+    /// steps between re-sorts on the device (the CPU engine's configuration; 0 = never)
     pub(super) reorder_steps: u64,
     /// steps done (the CPU engine's count at creation plus ours)
     pub step: u64,
@@ -217,11 +215,8 @@ impl GpuEngine {
             self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.f64));
         }
         self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.f64));
-        // The submission's step count starts at zero (bindings.wgsl's `clock`); its first
-        // step index at a multiple of the re-sort interval (lists.wgsl's `decide`).
-        let every = self.reorder_steps.max(1);
-        let first_resort = (every - (first.rem_euclid(every as i64) as u64)).min(u32::MAX as u64) as u32;
-        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&[0u32, first_resort]));
+        // The submission's step count starts at zero (bindings.wgsl's `clock`).
+        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::bytes_of(&0u32));
     }
 
     /// A compute pass on `enc` with the engine's two bind groups set.
@@ -246,29 +241,27 @@ impl GpuEngine {
         }
     }
 
-    /// Whether step `step` (counted from 0 at the start of the run: the first step is 1)
-    /// re-sorts: every `reorder_steps` steps, as `decide` and the CPU engine decide.
+    /// Whether step `step` re-sorts (`engine::resort_due`, the CPU engine's schedule).
     fn resorts_at(&self, step: u64) -> bool {
-        self.reorder && step.is_multiple_of(self.reorder_steps.max(1))
+        crate::engine::resort_due(self.reorder_steps, step)
     }
 
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
-    /// the device: zero workgroups unless `decide` said so). The re-sort's three kernels
-    /// are recorded with `resort` only: the host knows the steps that re-sort, so the
-    /// others do not pay for three empty dispatches. The second half kick is fused into
+    /// the device: zero workgroups unless `decide` said so). With `resort` (the steps of
+    /// `resorts_at`), `decide`'s RESORT variant and the re-sort's three kernels; the other
+    /// steps do not pay for three empty dispatches. The second half kick is fused into
     /// the next step's `kick_drift`.
     fn step_kernels(&self, resort: bool) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
         let g = Dispatch::Groups((self.n as u32).div_ceil(self.wg));
         let p = &self.pipes;
         let mut v = vec![
             ("kick_drift", &p.kick_drift, g),
-            ("decide", &p.decide, Dispatch::Groups(1)),
+            ("decide", if resort { &p.decide_resort } else { &p.decide }, Dispatch::Groups(1)),
             ("count_cells", &p.count_cells, Dispatch::Indirect(args::offset(args::PARTICLES))),
             ("scan_cells", &p.scan_cells, Dispatch::Indirect(args::offset(args::ONE))),
             ("scatter", &p.scatter, Dispatch::Indirect(args::offset(args::PARTICLES))),
         ];
-        if self.reorder && resort {
-            // `decide` sizes them at the same steps (every REORDER_STEPS steps).
+        if resort {
             v.push(("sort_cells", &p.sort_cells, Dispatch::Indirect(args::offset(args::SORT_CELLS))));
             v.push(("permute", &p.permute, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
             v.push(("permute_commit", &p.permute_commit, Dispatch::Indirect(args::offset(args::SORT_PARTICLES))));
@@ -292,8 +285,7 @@ impl GpuEngine {
             return Err(GpuError(format!("{} has no TIMESTAMP_QUERY", self.ctx.adapter.name)));
         }
         let dev = self.ctx.device.clone();
-        // Every kernel every step (the re-sort's with zero workgroups where none is due),
-        // so that each has its row.
+        // A row for every kernel; the re-sort's are timed at the steps that re-sort.
         let names: Vec<&'static str> = self.step_kernels(true).iter().map(|k| k.0).collect();
         let mut total = vec![0.0f64; names.len()];
         let per_batch = (2048 / (2 * names.len() as u64)).max(1);
@@ -316,10 +308,14 @@ impl GpuEngine {
             let m = (steps - done).min(per_batch);
             self.upload_params(m);
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
-            let kernels = self.step_kernels(true);
+            let (plain, resorting) = (self.step_kernels(false), self.step_kernels(true));
             let mut q = 0u32;
-            for _ in 0..m {
-                for &(name, pipe, d) in &kernels {
+            // The name's row of each timed pass, in order.
+            let mut rows = Vec::new();
+            for s in 1..=m {
+                let kernels = if self.resorts_at(self.step + s) { &resorting } else { &plain };
+                for &(name, pipe, d) in kernels {
+                    rows.push(names.iter().position(|&x| x == name).expect("a named kernel"));
                     let stamps = wgpu::ComputePassTimestampWrites {
                         query_set: &set,
                         beginning_of_pass_write_index: Some(q),
@@ -337,8 +333,8 @@ impl GpuEngine {
             enc.resolve_query_set(&set, 0..q, &resolve, 0);
             self.ctx.queue.submit([enc.finish()]);
             let t: Vec<u64> = self.read(&resolve, 0, 8 * q as u64);
-            for (k, pair) in t.chunks(2).enumerate() {
-                total[k % names.len()] += pair[1].saturating_sub(pair[0]) as f64 * period;
+            for (&row, pair) in rows.iter().zip(t.chunks(2)) {
+                total[row] += pair[1].saturating_sub(pair[0]) as f64 * period;
             }
             self.step += m;
             done += m;
@@ -431,8 +427,6 @@ impl GpuEngine {
     pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
         // `decide` counts the clock to 1 before the force pass: its phase is the current one.
         self.upload_params_from(self.step as i64 - 1, 1);
-        // A build of the current state, never a re-sort (as `recompute_forces`).
-        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&[0u32, u32::MAX]));
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::MOVED), bytemuck::bytes_of(&1u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
         {
