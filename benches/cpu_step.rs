@@ -36,7 +36,10 @@ fn args() -> Args {
         match x.as_str() {
             "--steps" => a.steps = Some(value("--steps")),
             "--threads" => a.threads = vec![value("--threads") as usize],
-            "--skin" => a.skin = it.next().and_then(|v| v.parse().ok()),
+            "--skin" => {
+                a.skin =
+                    Some(it.next().and_then(|v| v.parse().ok()).expect("--skin needs a number (fraction of d_min)"))
+            }
             _ if x.starts_with('-') => {} // cargo bench's own flags (--bench)
             _ => a.only.push(x),
         }

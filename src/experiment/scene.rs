@@ -650,6 +650,15 @@ fn validate_drum(s: &Scene, src: &Source) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// The count and sizes a `[bed]` or `[cluster]` (`table`) generates particles from.
+fn sizes(src: &Source, table: &str, count: usize, d_min: f64, size_ratio: f64) -> Result<(), SceneError> {
+    check(count > 0, src, &format!("{table}.count"), || "must be at least 1".into())?;
+    positive(d_min, src, &format!("{table}.d_min"), "m")?;
+    check(size_ratio.is_finite() && size_ratio >= 1.0, src, &format!("{table}.size_ratio"), || {
+        format!("must be >= 1 (d_max / d_min), got {size_ratio}")
+    })
+}
+
 /// `[bed]`: counts, sizes, fill and the wet particles.
 fn validate_bed(s: &Scene, src: &Source) -> Result<(), SceneError> {
     let Some(b) = &s.bed else { return Ok(()) };
@@ -657,11 +666,7 @@ fn validate_bed(s: &Scene, src: &Source) -> Result<(), SceneError> {
     check(s.particles.is_empty(), src, "bed", || {
         "a [bed] cannot be combined with [[particle]] entries; use one or the other".into()
     })?;
-    check(b.count > 0, src, "bed.count", || "must be at least 1".into())?;
-    positive(b.d_min, src, "bed.d_min", "m")?;
-    check(b.size_ratio.is_finite() && b.size_ratio >= 1.0, src, "bed.size_ratio", || {
-        format!("must be >= 1 (d_max / d_min), got {}", b.size_ratio)
-    })?;
+    sizes(src, "bed", b.count, b.d_min, b.size_ratio)?;
     check(b.classes >= 1, src, "bed.classes", || "must be at least 1".into())?;
     if let Some(f) = b.fill {
         check(f.is_finite() && f > 0.0 && f <= 0.5, src, "bed.fill", || {
@@ -687,11 +692,7 @@ fn validate_cluster(s: &Scene, src: &Source) -> Result<(), SceneError> {
     check(s.particles.is_empty(), src, "cluster", || {
         "a [cluster] cannot be combined with [[particle]] entries; use one or the other".into()
     })?;
-    check(c.count > 0, src, "cluster.count", || "must be at least 1".into())?;
-    positive(c.d_min, src, "cluster.d_min", "m")?;
-    check(c.size_ratio.is_finite() && c.size_ratio >= 1.0, src, "cluster.size_ratio", || {
-        format!("must be >= 1 (d_max / d_min), got {}", c.size_ratio)
-    })?;
+    sizes(src, "cluster", c.count, c.d_min, c.size_ratio)?;
     check(c.classes >= 1 && (c.classes > 1 || c.size_ratio == 1.0), src, "cluster.classes", || {
         "must be at least 1, and one class needs cluster.size_ratio = 1".into()
     })?;

@@ -45,6 +45,14 @@ else
     echo "| particles | settle steps | timed steps | cores | LIGGGHTS 3.8 | wetdem CPU | wetdem / LIGGGHTS |"
     echo "| --- | --- | --- | --- | --- | --- | --- |"
 fi
+# wetdem ($1 the binary, $2 the output name) on size n's drum with `cores` threads; prints
+# its particle-steps per second.
+run_wetdem() {
+    "$1" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/$2.$cores" \
+        --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
+        --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" "${wetsets[@]}" > /dev/null
+    python3 -c "import json; print(json.load(open('$dir/$2.$cores/summary.json'))['particle_steps_per_second'])"
+}
 for n in "${sizes[@]}"; do
     read -r D L PERIOD SETTLE STEPS ROT < <(python3 - "$n" "$wet" <<'PY'
 import math, sys
@@ -69,12 +77,6 @@ PY
     for cores in 1 2; do
         (cd "$dir" && mpirun --allow-run-as-root --oversubscribe -np "$cores" liggghts -in in.drum "${vars[@]}" > "log.$cores" 2>&1)
         lig=$(grep "^Loop time" "$dir/log.$cores" | tail -1 | awk -v n="$n" -v s="$STEPS" '{print n * s / $4}')
-        run_wetdem() {
-            "$1" run "$root/configs/bench/dry-5k.toml" -q --force --threads "$cores" --out "$dir/$2.$cores" \
-                --set bed.count="$n" --set drum.diameter="$D" --set drum.length="$L" --set drum.facets=64 \
-                --set bed.settle_rotations="$ROT" --set time.steps="$STEPS" "${wetsets[@]}" > /dev/null
-            python3 -c "import json; print(json.load(open('$dir/$2.$cores/summary.json'))['particle_steps_per_second'])"
-        }
         wd=$(run_wetdem "$wetdem" wetdem)
         if [ -n "$before" ]; then
             wb=$(run_wetdem "$before" before)
