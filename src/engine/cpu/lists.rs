@@ -30,7 +30,6 @@ impl CpuEngine {
         }
     }
 
-    /// Rebuild the list on the calling thread.
     /// Rebuild the list on the calling thread (at set-up, wetting, a new skin): never
     /// re-sorts, the team's rebuild at the steps of `reorder_due` does.
     pub(super) fn rebuild_serial(&mut self) {

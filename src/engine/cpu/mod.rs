@@ -4,8 +4,8 @@
 //!
 //! One step (docs/model.md 7), its phases named as the GPU's (docs/gpu.md): `kick_drift`
 //! (half kick with the previous forces, drift, stability checks), the list rebuild if
-//! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`), `bond_update` and `bond_count`
-//! (docs/model.md 4 a-c), `pair_forces` (the combined pair law per slot), `gather` (per
+//! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`),
+//! `bond_update` and `bond_count` (docs/model.md 4 a-c), `pair_forces` (the combined pair law per slot), `gather` (per
 //! particle: walls, the pair sums, gravity, half kick); in `phases.rs`.
 //!
 //! `run` (`step.rs`) executes them on a fixed team of threads (`team.rs`), each owning
