@@ -13,9 +13,9 @@
 // workgroups unless some particle moved half the skin or it is a re-sort step, where
 // the host records `decide` with RESORT and the re-sort's kernels) -> bond_update (WET:
 // bonds and their counts) -> forces (gather per particle, walls, gravity); the second
-// half kick is fused into the next step's
-// kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered
-// per particle from full neighbour lists sorted by index, so the sums have a fixed order.
+// half kick is fused into the next step's kick_drift (and a submission ends with
+// `kick`). No float atomics: forces are gathered per particle from full neighbour lists
+// sorted by index, so the sums have a fixed order.
 
 override WET: bool = true;
 override DRUM: bool = true;
