@@ -4,9 +4,9 @@
 //!
 //! The bed (`configs/bench/dry-5k.toml` scaled to N particles, drum from the fill) is
 //! poured, settled on the CPU for `settle` steps, then each backend runs `steps` steps
-//! from that same state (the f64 kernels too, where the adapter has SHADER_F64; in f64
-//! a binding holds half as many particles; and the f32 kernels re-sorting the particles
-//! by cell every 50 steps). `CPU_REORDER` (steps, default 500) is the re-sort interval of
+//! from that same state (the f64 and the mixed kernels too, where the adapter has
+//! SHADER_F64; in f64 a binding holds half as many particles; and the f32 kernels
+//! re-sorting the particles by cell every 50 steps). `CPU_REORDER` (steps, default 500) is the re-sort interval of
 //! the CPU settling and run, and of the main GPU column; 0 leaves the pour order.
 //! `SKIN` (fraction of d_min, default 0.2) and `SLOTS` (GPU
 
@@ -15,7 +15,7 @@
 //! the same number of steps, per size.
 
 use std::time::Instant;
-use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions, Precision};
 use wetdem::engine::gpu::{AdapterChoice, GpuContext};
 use wetdem::experiment::scene;
 
@@ -23,10 +23,10 @@ fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let sizes = if args.is_empty() { vec![5000, 50000, 200000] } else { args };
     println!(
-        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f32 re-sorted every 50 steps | GPU f64 |",
+        "| particles | settle steps | timed steps | CPU 2 threads | GPU f32 ({}) | GPU / CPU | GPU list builds | GPU f32 re-sorted every 50 steps | GPU f64 | GPU mixed |",
         adapter_name()
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     // Re-sort interval (steps) of the CPU settling and run, and of the GPU column:
     // CPU_REORDER=0 leaves the bed in its pour order.
     let reorder: u64 = std::env::var("CPU_REORDER").ok().and_then(|s| s.parse().ok()).unwrap_or(500);
@@ -66,11 +66,16 @@ fn main() {
             g.run(steps).expect("gpu run");
             n as f64 * steps as f64 / t.elapsed().as_secs_f64()
         };
-        // The f64 kernels on the same state, where the adapter has SHADER_F64.
-        let g64 = GpuContext::new(&choice, true)
-            .ok()
-            .and_then(|c| GpuEngine::with_options(c, e, &GpuOptions { slots, f64: true, ..Default::default() }).ok())
-            .map(|mut g| timed(&mut g));
+        // The f64 and mixed kernels on the same state, where the adapter has SHADER_F64.
+        let on = |precision| {
+            GpuContext::new(&choice, true)
+                .ok()
+                .and_then(|c| {
+                    GpuEngine::with_options(c, e, &GpuOptions { slots, precision, ..Default::default() }).ok()
+                })
+                .map(|mut g| timed(&mut g))
+        };
+        let (g64, gmixed) = (on(Precision::F64), on(Precision::Mixed));
         // The same state re-sorted by cell on the device every 50 steps (the GPU's
         // re-sort interval is the engine's `reorder_steps`).
         e.set_reorder_steps(50);
@@ -78,7 +83,7 @@ fn main() {
             Ok(mut g) => timed(&mut g),
             Err(err) => {
                 // Too large for the adapter's bindings: say so and go on with the next size.
-                println!("| {n} | {settle} | {steps} | | {err} | | | | |");
+                println!("| {n} | {settle} | {steps} | | {err} | | | | | |");
                 continue;
             }
         };
@@ -89,9 +94,10 @@ fn main() {
         let t = Instant::now();
         e.run(steps).expect("cpu run");
         let c = n as f64 * steps as f64 / t.elapsed().as_secs_f64();
-        let f64_cell = g64.map(|x| format!("{x:.3e}")).unwrap_or("(no SHADER_F64)".into());
+        let cell = |x: Option<f64>| x.map(|x| format!("{x:.3e}")).unwrap_or("(no SHADER_F64)".into());
+        let (f64_cell, mixed_cell) = (cell(g64), cell(gmixed));
         println!(
-            "| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {sorted:.3e} | {f64_cell} |",
+            "| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {sorted:.3e} | {f64_cell} | {mixed_cell} |",
             g / c,
             gpu.builds
         );

@@ -1,5 +1,6 @@
 // The drum's walls as a particle sees them: the twin of `Drum::contacts` in
-// src/model/drum.rs, held equal by tests/gpu_laws.rs. Reads the module's `turn` table
+// src/model/drum.rs, in the positions' precision (`preal`, the gap to a wall cancels
+// like a pair's distance), held equal by tests/gpu_laws.rs. Reads the module's `turn` table
 // ((cos, sin) of the drum's phase, and of facet k's own angle at TURN_FACETS + k: a
 // facet's frame is their product, so no sine or cosine is evaluated here).
 
@@ -7,10 +8,10 @@
 const TURN_FACETS: u32 = 256u;
 
 struct DrumShape {
-    apothem: real,
-    half_chord: real,
-    half_len: real,
-    facet_angle: real,
+    apothem: preal,
+    half_chord: preal,
+    half_len: preal,
+    facet_angle: preal,
 }
 
 // At most this many walls touch a sphere (two facets and the two end planes).
@@ -28,15 +29,15 @@ fn facet_count(d: DrumShape) -> i32 {
 
 // Whether a sphere is close enough to the mantle to touch a facet (the cheap, common
 // test: most particles are not).
-fn near_mantle(d: DrumShape, x: vec3<real>, radius: real) -> bool {
+fn near_mantle(d: DrumShape, x: vec3<preal>, radius: preal) -> bool {
     let reach = d.apothem - radius;
     return reach <= 0.0 || x.x * x.x + x.z * x.z >= reach * reach;
 }
 
 // The facet whose strip holds the centre's angle at the drum's `phase`.
-fn nearest_facet(d: DrumShape, x: vec3<real>, phase: real) -> i32 {
+fn nearest_facet(d: DrumShape, x: vec3<preal>, phase: preal) -> i32 {
     // Only to pick the facet (its neighbours are tried too): f32 is enough.
-    let psi = real(atan2(f32(-x.z), f32(x.x)));
+    let psi = preal(atan2(f32(-x.z), f32(x.x)));
     var rel = psi - phase;
     rel = rel - 6.283185307179586 * floor(rel / 6.283185307179586);
     return min(i32(rel / d.facet_angle), facet_count(d) - 1);
@@ -52,16 +53,16 @@ fn facet_index(d: DrumShape, k0: i32, dk: i32) -> u32 {
 // (`Drum::facet_gap`): the facet's plane inside its strip, else its nearer edge; the
 // facet's frame from the turn table and the drum's (cos, sin) of its phase, `rot`.
 struct FacetGap {
-    delta: real,
-    n: vec3<real>,
+    delta: preal,
+    n: vec3<preal>,
 }
 
-fn facet_gap(d: DrumShape, x: vec3<real>, radius: real, k: u32, rot: vec2<real>) -> FacetGap {
+fn facet_gap(d: DrumShape, x: vec3<preal>, radius: preal, k: u32, rot: vec2<preal>) -> FacetGap {
     let fk = turn[TURN_FACETS + k];
     let ca = fk.x * rot.x - fk.y * rot.y;
     let sa = fk.y * rot.x + fk.x * rot.y;
-    let o = vec3<real>(ca, 0.0, -sa);
-    let tg = vec3<real>(-sa, 0.0, -ca);
+    let o = vec3<preal>(ca, 0.0, -sa);
+    let tg = vec3<preal>(-sa, 0.0, -ca);
     let s = x.x * tg.x + x.z * tg.z;
     let depth = d.apothem - (x.x * o.x + x.z * o.z);
     let off = s - clamp(s, -d.half_chord, d.half_chord);

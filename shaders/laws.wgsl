@@ -15,8 +15,13 @@ fn pair_kinematics(ri: vec3<real>, rj: vec3<real>, vi: vec3<real>, vj: vec3<real
                    radius_i: real, radius_j: real) -> PairKinematics {
     let d = rj - ri;
     let dist = length(d);
-    let n = d / dist;
-    let delta = dist - radius_i - radius_j;
+    return contact_kinematics(d / dist, dist - radius_i - radius_j, vi, vj, wi, wj, radius_i, radius_j);
+}
+
+// pair_kinematics from the normal and the gap, which the step takes from the positions
+// in their own precision (`preal`).
+fn contact_kinematics(n: vec3<real>, delta: real, vi: vec3<real>, vj: vec3<real>, wi: vec3<real>,
+                      wj: vec3<real>, radius_i: real, radius_j: real) -> PairKinematics {
     let u = (vi + cross(wi, radius_i * n)) - (vj + cross(wj, -radius_j * n));
     let vn = dot(u, n);
     return PairKinematics(n, delta, u - vn * n, vn);

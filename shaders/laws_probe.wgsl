@@ -92,7 +92,7 @@ struct DrumResult {
     n: array<vec4<real>, 4>,
 }
 
-@group(0) @binding(2) var<storage, read> turn: array<vec2<real>>;
+@group(0) @binding(2) var<storage, read> turn: array<vec2<preal>>;
 @group(0) @binding(3) var<storage, read> drum_cases: array<DrumCase>;
 @group(0) @binding(4) var<storage, read_write> drum_results: array<DrumResult>;
 

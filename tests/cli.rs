@@ -120,7 +120,7 @@ fn bad_inputs_exit_2_naming_the_culprit() {
         (CLUSTER.replace("packing = 0.3", "packing = 0.6"), "cluster.packing"),
         (CLUSTER.replace("count = 50", "count = 50\nsize_ratio = 2.0"), "cluster.classes"),
         (CLUSTER.replace("speed = 0.01", "speed = -1.0"), "cluster.speed"),
-        (format!("{BASE}\n[numerics]\ngpu_precision = \"f16\"\n"), "expected `f32` or `f64`"),
+        (format!("{BASE}\n[numerics]\ngpu_precision = \"f16\"\n"), "expected one of `auto`, `f32`, `mixed`, `f64`"),
     ];
 
     for (text, want) in &cases {
@@ -320,6 +320,45 @@ fn gpu_run(precision: &str) {
         assert_eq!(r[3], 40.0 + r[4] - r[5]);
     }
     assert_eq!(std::fs::read_to_string(d.join("state_final.csv")).unwrap().lines().count(), 801);
+}
+
+/// At the paper's 10 um scale f32 positions do not resolve the resting contacts: with
+/// the default `numerics.gpu_precision = "auto"`, `--backend gpu` runs the mixed kernels
+/// (f64 positions) and the start-up report and summary say so; asking for f32 runs f32
+/// with the warning.
+#[test]
+fn the_gpu_backend_takes_mixed_precision_at_10um() {
+    for (precision, want) in [("auto", "mixed"), ("f32", "f32")] {
+        let d = tmp(&format!("gpu-10um-{precision}")).join("run");
+        let out = wetdem()
+            .args([
+                "run",
+                "bench/wet-10um-5k",
+                "--backend",
+                "gpu",
+                "--set",
+                "bed.count=300",
+                "--set",
+                "time.rotations=0.002",
+            ])
+            .args(["--set", "bed.settle_rotations=0.01", "--set", "bed.granule=20", "--set", "bed.free_wet=20"])
+            .args(["--set", &format!("numerics.gpu_precision={precision}"), "--out"])
+            .arg(&d)
+            .output()
+            .unwrap();
+        let log = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{log}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["precision"], want, "{log}");
+        let warned = summary.to_string().contains("resting contacts are not resolved");
+        if want == "mixed" {
+            assert!(log.contains("precision auto: mixed precision (f64 positions, f32 forces)"), "{log}");
+            assert!(!warned, "{summary}");
+        } else {
+            assert!(log.contains("warning: GPU engine (f32)") && warned, "{log}");
+        }
+    }
 }
 
 /// The presets are built into the binary: from a directory without configs/, `check`,

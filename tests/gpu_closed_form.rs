@@ -4,11 +4,13 @@
 mod common;
 
 use common::*;
-use wetdem::engine::gpu::engine::GpuEngine;
+use wetdem::engine::cpu::CpuEngine;
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions, Precision};
+use wetdem::engine::gpu::GpuContext;
 use wetdem::model::laws::Viscous;
 
 /// Run `steps` on the GPU from the CPU engine `e`'s state and bring the state back.
-fn on_gpu(e: &mut wetdem::engine::cpu::CpuEngine, steps: u64) -> GpuEngine {
+fn on_gpu(e: &mut CpuEngine, steps: u64) -> GpuEngine {
     let mut g = GpuEngine::new(gpu_context(), e, 16).unwrap();
     g.run(steps).unwrap();
     g.download(e);
@@ -94,8 +96,7 @@ fn gpu_sliding_sphere_ends_rolling_at_five_sevenths() {
 /// where f32 rounds each increment away (above).
 #[test]
 fn gpu_f64_closed_forms_follow_the_cpu() {
-    use wetdem::engine::gpu::engine::GpuOptions;
-    let scenarios: Vec<(&str, wetdem::engine::cpu::CpuEngine, u64)> = vec![
+    let scenarios: Vec<(&str, CpuEngine, u64)> = vec![
         ("restitution", head_on(0.3, Viscous::Exponential).0, head_on(0.3, Viscous::Exponential).1),
         ("bond work", bond_pull().0, 9000),
         ("momentum", colliding_cluster(), 2000),
@@ -105,7 +106,7 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
     let mut ctx = Some(gpu_context_f64());
     for (name, mut cpu, steps) in scenarios {
         let start_pos = cpu.p.pos.clone();
-        let opt = GpuOptions { slots: 16, f64: true, ..Default::default() };
+        let opt = GpuOptions { slots: 16, precision: Precision::F64, ..Default::default() };
         let mut g = GpuEngine::with_options(ctx.take().unwrap(), &cpu, &opt).unwrap();
         g.run(steps).unwrap();
         cpu.run(steps).unwrap();
@@ -121,4 +122,68 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
         assert_eq!(g.bonds(), bonds, "{name}: bonds");
         ctx = Some(g.ctx);
     }
+}
+
+/// Run `steps` of `e` on the GPU in `precision` (16 slots) and bring the state back into
+/// `e`; the context comes back for the next engine.
+fn on_gpu_in(ctx: GpuContext, e: &mut CpuEngine, precision: Precision, steps: u64) -> GpuContext {
+    let opt = GpuOptions { slots: 16, precision, ..Default::default() };
+    let mut g = GpuEngine::with_options(ctx, e, &opt).unwrap();
+    g.run(steps).unwrap();
+    g.download(e);
+    g.ctx
+}
+
+/// The paper's 10 um scale (docs/gpu.md, Precision): two 10 um spheres meeting head-on at
+/// the drum's radius (2.1e-4 m from the origin) at dt = t_col/1000, where a step moves a
+/// sphere 3e-12 m, a fraction of an f32 ulp (2.7e-11 m) of its position. The mixed
+/// kernels (f64 positions, f32 forces) give the closed-form restitution within 1 %, as
+/// the CPU engine does (its explicit-step error: 0.35 % at zeta 0.5); the f32 kernels are
+/// printed beside them (measured: the spheres never move, rebound -1).
+#[test]
+fn gpu_mixed_resolves_a_10um_collision() {
+    let mut ctx = gpu_context_f64();
+    let head_on = |zeta| head_on_at(5e-6, 2.1e-4, zeta, Viscous::Exponential);
+    for zeta in [0.1, 0.5] {
+        let (mut cpu, steps, expected) = head_on(zeta);
+        cpu.run(steps).unwrap();
+        let on_cpu = rebound(&cpu);
+        let mut got = Vec::new();
+        for precision in [Precision::F32, Precision::Mixed] {
+            let mut e = head_on(zeta).0;
+            ctx = on_gpu_in(ctx, &mut e, precision, steps);
+            got.push(rebound(&e));
+        }
+        println!(
+            "10 um, zeta {zeta}: closed form {expected:.5}, CPU {on_cpu:.5}, GPU f32 {:.5}, mixed {:.5}",
+            got[0], got[1]
+        );
+        assert!((on_cpu - expected).abs() < 1e-2 * expected, "CPU: {on_cpu} vs {expected}");
+        assert!((got[1] - expected).abs() < 1e-2 * expected, "mixed: {} vs {expected}", got[1]);
+    }
+}
+
+/// A 10 um sphere settling on a facet of the paper's 0.42 mm drum: the overlap under its
+/// weight, m g / kn = 1.8e-13 m, is below f32's resolution of its position (1.3e-11 m).
+/// In the mixed kernels the gap is taken in f64 and the damped spring settles at that
+/// overlap: held to 1e-3 of it after 40 damped oscillations (the f32 force sum's own
+/// rounding is 1e-7 relative; the remaining ringing exp(-40 pi zeta) is nothing). The
+/// CPU engine is held to the same, and f32 is printed beside them.
+#[test]
+fn gpu_mixed_resolves_the_resting_overlap() {
+    let steps = 50 * 40;
+    let (mut cpu, o, expected) = resting_sphere(5e-6, 4.2e-4);
+    let overlap = |e: &CpuEngine| e.p.pos[0].dot(o) + e.p.radius[0] - e.drum.as_ref().unwrap().apothem;
+    cpu.run(steps).unwrap();
+    let mut ctx = gpu_context_f64();
+    let mut got = Vec::new();
+    for precision in [Precision::F32, Precision::Mixed] {
+        let mut e = resting_sphere(5e-6, 4.2e-4).0;
+        ctx = on_gpu_in(ctx, &mut e, precision, steps);
+        got.push(overlap(&e));
+    }
+    let c = overlap(&cpu);
+    println!("resting overlap: m g/kn {expected:.4e} m, CPU {c:.4e}, GPU f32 {:.4e}, mixed {:.4e}", got[0], got[1]);
+    assert!((c / expected - 1.0).abs() < 1e-3, "CPU: {c:e} vs {expected:e}");
+    assert!((got[1] / expected - 1.0).abs() < 1e-3, "mixed: {:e} vs {expected:e}", got[1]);
 }

@@ -2,7 +2,7 @@
 mod common;
 
 use common::*;
-use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions, Precision};
 use wetdem::model::laws::Viscous;
 
 /// Largest position difference between two engines' states (m).
@@ -58,6 +58,42 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
     assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
 }
 
+/// The mixed kernels (f64 positions, f32 forces) on the same dense wet bed: positions no
+/// longer round (1e-18 m a step), only the forces do (relative 6e-8, as in f32).
+/// Measured 4.4e-8 d_min after 20 steps and 4.1e-6 after 200 (the f32 kernels: 5e-6 and
+/// 9.5e-4); held to 1e-6 and 1e-4 d_min (the 200-step criterion), bounds the f32
+/// kernels' position rounding breaks. Bonds identical to the CPU's; two runs bit-identical
+/// (positions and velocities).
+#[test]
+fn the_mixed_gpu_follows_the_cpu_and_repeats_itself() {
+    let d_min = 1e-3;
+    let opt = GpuOptions { precision: Precision::Mixed, ..Default::default() };
+    let mut ctx = Some(gpu_context_f64());
+    let mut cpu = wet_drum(400);
+    cpu.run(20).unwrap();
+    let mut runs = Vec::new();
+    for _ in 0..2 {
+        let mut gpu = GpuEngine::with_options(ctx.take().unwrap(), &wet_drum(400), &opt).unwrap();
+        let mut g = wet_drum(400);
+        gpu.run(200).unwrap();
+        gpu.download(&mut g);
+        runs.push((g, gpu.bonds()));
+        ctx = Some(gpu.ctx);
+    }
+    let mut gpu = GpuEngine::with_options(ctx.take().unwrap(), &wet_drum(400), &opt).unwrap();
+    let mut g = wet_drum(400);
+    gpu.run(20).unwrap();
+    gpu.download(&mut g);
+    let w20 = worst(&cpu, &g) / d_min;
+    cpu.run(180).unwrap();
+    let w200 = worst(&cpu, &runs[0].0) / d_min;
+    println!("mixed GPU vs CPU: {w20:.2e} d_min after 20 steps, {w200:.2e} after 200; {} bonds", cpu.bonds().len());
+    assert!(w20 < 1e-6, "after 20 steps positions differ by {w20:e} d_min");
+    assert!(w200 < 1e-4, "after 200 steps {w200:e} d_min");
+    assert_eq!(runs[0].1, cpu.bonds());
+    assert!(runs[0].0.p.pos == runs[1].0.p.pos && runs[0].0.p.vel == runs[1].0.p.vel, "two mixed runs differ");
+}
+
 /// The f64 kernels (shaders/real_f64.wgsl) against the CPU from the same state of the same
 /// bed. Both now round at f64's 1.1e-16; they differ only in summation order and in
 /// their own exp, cube root and facet frames, each within a few eps. Chaos amplifies a
@@ -105,9 +141,9 @@ fn f64_against_cpu(reorder: u64) -> (f64, GpuEngine, usize) {
     let d_min = 1e-3;
     let mut start = wet_drum(400);
     start.set_reorder_steps(reorder);
-    let opt = GpuOptions { f64: true, ..Default::default() };
+    let opt = GpuOptions { precision: Precision::F64, ..Default::default() };
     let mut gpu = GpuEngine::with_options(gpu_context_f64(), &start, &opt).unwrap();
-    assert!(gpu.is_f64());
+    assert_eq!(gpu.precision(), Precision::F64);
     let mut cpu = wet_drum(400);
     let mut g = wet_drum(400);
     cpu.run(200).unwrap();

@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use glam::DVec3;
 use wetdem::engine::cpu::{CpuEngine, Particles};
-use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions};
+use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions, Precision};
 
 fn f32_exact(v: DVec3) -> DVec3 {
     v.as_vec3().as_dvec3()
@@ -146,7 +146,7 @@ fn gpu_forces_equal_the_cpu_forces() {
             .count();
         let walls = (0..e.len()).filter(|&i| !e.wall_springs(i).is_empty()).count();
         let mut g = GpuEngine::new(ctx.take().unwrap(), &e, 32).unwrap();
-        let opt = GpuOptions { slots: 32, f64: true, ..Default::default() };
+        let opt = GpuOptions { slots: 32, precision: Precision::F64, ..Default::default() };
         let mut g64 = GpuEngine::with_options(gpu_context_f64(), &e, &opt).unwrap();
         e.recompute_forces();
         let (gf, gt) = g.forces_now();

@@ -1,11 +1,15 @@
 #!/bin/bash
-# On a device machine, in one call: what the adapter is, the GPU tests (the kernels
-# held to the CPU engine), and the GPU-against-CPU benchmark, into $OUT. Prepared here
-# by benches/device/prepare.sh; a call (the device tool's `run`) is, with carry
-# ["target/device-bin", ".gl"]:
-#   bash benches/device/run.sh 5000 50000 200000 1000000
-# The Vulkan loader's packages in .gl (the device tool's README says how to fetch them)
-# are unpacked first when present. Sizes default to 5000 50000 200000 1000000.
+# On a device machine, in one call of under 8 minutes (prebuilt binaries, no cargo, no
+# network): what the adapter is, the GPU tests (the kernels held to the CPU engine), the
+# GPU-against-CPU benchmark over the sizes given, and the quick study on the GPU, all into
+# one folder, $OUT. Prepared here by benches/device/prepare.sh; a call (the device tool's
+# `run`) is, with carry ["target/device-bin", ".gl"]:
+#   bash benches/device/run.sh 5000 100000 1000000
+# Sizes default to 5000 100000 1000000; STUDY_ROTATIONS (default 10) sets the study's
+# length (configs/study/quick.toml: alpha 1, 3, 5 x 2 replicas of 1000 particles), 0 skips
+# it. Each part has its own time limit (TESTS_S, BENCH_S, STUDY_S seconds) so that one
+# slow part cannot take the others' time. The Vulkan loader's packages in .gl (the
+# device tool's README says how to fetch them) are unpacked first when present.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 bin=target/device-bin
@@ -29,10 +33,30 @@ built=$(cat "$bin/built_at")
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv 2>&1 || true
     "$bin/wetdem" info
 } 2>&1 | tee "$out/info.txt"
+tests_s=${TESTS_S:-120}
+bench_s=${BENCH_S:-200}
+study_s=${STUDY_S:-150}
 for t in gpu_laws gpu_kernels gpu_closed_form gpu_engine; do
     echo "== $t"
-    "$bin/$t" --nocapture --test-threads 4 2>&1 | grep -E "^test |test result|vs CPU|worst|cases on|panicked|assert"
+    timeout "$tests_s" "$bin/$t" --nocapture --test-threads 4 2>&1 |
+        grep -E "^test |test result|vs CPU|worst|cases on|panicked|assert|10 um|resting|mixed"
 done 2>&1 | tee "$out/tests.txt"
-sizes=${*:-5000 50000 200000 1000000}
+sizes=${*:-5000 100000 1000000}
 # shellcheck disable=SC2086
-"$bin/gpu_step" $sizes 2>&1 | grep -v XDG_RUNTIME | tee "$out/bench.txt"
+timeout "$bench_s" "$bin/gpu_step" $sizes 2>&1 | grep -v XDG_RUNTIME | tee "$out/bench.txt"
+# Ensembles (many drums in one dispatch, issue 13 part 1) are not built yet: no ensemble
+# bench to run.
+rot=${STUDY_ROTATIONS:-10}
+if [ "$rot" != 0 ]; then
+    printf '[study]\nbase = "quick"\nreplicas = 2\nrotations = %s\n[set]\n"bed.count" = 1000\n"bed.settle_rotations" = 0.5\n[sweep]\n"bed.size_ratio" = [1.0, 3.0, 5.0]\n' \
+        "$rot" >"$out/quick-study.toml"
+    start=$(date +%s)
+    timeout "$study_s" "$bin/wetdem" study "$out/quick-study.toml" --backend gpu --out "$out/study" -q 2>&1 |
+        tail -20 | tee "$out/study.txt"
+    echo "study: $(($(date +%s) - start)) s wall, exit ${PIPESTATUS[0]}" | tee -a "$out/study.txt"
+    # The runs' engines and speeds, from their summaries.
+    for s in "$out"/study/*/summary.json; do
+        [ -e "$s" ] && python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); print(sys.argv[1].split("/")[-2], d["backend"], d["precision"], d["adapter"], d["wall_seconds"], "s", d["particle_steps_per_second"], "particle-steps/s")' "$s"
+    done 2>&1 | tee -a "$out/study.txt"
+fi
+date -u | tee -a "$out/info.txt"

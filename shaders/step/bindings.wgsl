@@ -1,9 +1,11 @@
 // The GPU engine's step: the interface of its kernels (override constants, the uniform
 // block, the bindings, the control block), then one file per phase in this folder
 // (integrate, lists, binning, reorder, bonds, forces), appended to laws.wgsl and drum.wgsl
-// when the module is built (src/engine/gpu/layout.rs: static text, no templating). In
-// `real` (f32, or f64 where the adapter has SHADER_F64: the prelude real_f32.wgsl or
-// real_f64.wgsl, chosen at start-up), positions relative to the drum centre.
+// when the module is built (src/engine/gpu/layout.rs: static text, no templating). Forces,
+// velocities and springs in `real`, positions, the uniform block and the drum's turn in
+// `preal` (f32 and f32, mixed f32 and f64, or f64 and f64 where the adapter has
+// SHADER_F64: the preludes position_*.wgsl and real_*.wgsl, chosen at start-up),
+// positions relative to the drum centre.
 // Specialised at pipeline creation by override constants (WET, DRUM, K...) rather than
 // by run-time branches. The phases have the CPU engine's names (docs/gpu.md): kick_drift,
 // the list build, bond_update, forces (the CPU's forces and gather in one kernel), kick.
@@ -30,34 +32,36 @@ override EXPONENTIAL: bool = true;
 // numerics.reorder_steps steps): it rebuilds whatever moved and re-sorts first.
 override RESORT: bool = false;
 
+// In the positions' precision: the drum's geometry and dt meet positions there (the
+// laws take theirs through law_params, in `real`).
 struct Uniforms {
-    gravity: vec4<real>,     // xyz
+    gravity: vec4<preal>,     // xyz
     // kn, kt, gamma_n, gamma_t
-    contact: vec4<real>,
+    contact: vec4<preal>,
     // friction, kappa, theta, viscosity
-    liquid: vec4<real>,
+    liquid: vec4<preal>,
     // delta0, lambda_c, dt, half skin^2
-    misc: vec4<real>,
+    misc: vec4<preal>,
     // drum: apothem, half chord, half length, facet angle
-    drum: vec4<real>,
+    drum: vec4<preal>,
     // drum: omega, phase at the submission's first step, omega*dt, circle radius^2
-    drum2: vec4<real>,
+    drum2: vec4<preal>,
     // grid origin xyz, cell size
-    grid: vec4<real>,
+    grid: vec4<preal>,
     // unused, skin, unused, unused
-    reach: vec4<real>,
+    reach: vec4<preal>,
     // grid dims xyz, number of particles (last: the same offsets in f32 and f64)
     dims: vec4<u32>,
 }
 
 
 @group(0) @binding(0) var<uniform> P: Uniforms;
-@group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;    // xyz, radius
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<preal>>;   // xyz, radius
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;    // xyz, 1/m
 @group(0) @binding(3) var<storage, read_write> omg: array<vec4<real>>;    // xyz, 1/I
 @group(0) @binding(4) var<storage, read_write> frc: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read_write> refp: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read_write> refp: array<vec4<preal>>;
 @group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
 // The control block, 16 u32s (64 bytes), its slots by name (mirrored by
 // src/engine/gpu/layout.rs `ctrl`; the host reads it back after each submission).
@@ -88,12 +92,13 @@ const CTRL_BUILDS: u32 = 13u;     // list builds so far
 // The drum's turn, from the host in f64: (cos, sin) of its phase at step s of the
 // submission at index s, and of facet k's angle in the drum at TURN_FACETS + k; a facet's
 // normal is their product, so the kernels need no sine or cosine.
-@group(0) @binding(18) var<storage, read> turn: array<vec2<real>>;
+@group(0) @binding(18) var<storage, read> turn: array<vec2<preal>>;
 // The re-sort (`permute`, `permute_commit`): the moved particles' vec4s, PERMUTED a
-// particle, before they are copied back; `moved_u` the inverse permutation (old index ->
+// particle (in `preal`, which holds every real exactly), before they are copied back;
+// `moved_u` the inverse permutation (old index ->
 // new, first n) and the moved `orig` (next n); `orig` the index each particle had when
 // the engine was made (the host maps its outputs through it).
-@group(0) @binding(19) var<storage, read_write> moved: array<vec4<real>>;
+@group(0) @binding(19) var<storage, read_write> moved: array<vec4<preal>>;
 @group(0) @binding(22) var<storage, read_write> moved_u: array<u32>;
 @group(0) @binding(23) var<storage, read_write> orig: array<u32>;
 const PERMUTED: u32 = 10u;

@@ -1,6 +1,6 @@
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 
-fn cell_coord(x: vec3<real>) -> vec3<u32> {
+fn cell_coord(x: vec3<preal>) -> vec3<u32> {
     let c = (x - P.grid.xyz) / P.grid.w;
     let d = P.dims.xyz;
     return vec3<u32>(clamp(vec3<i32>(floor(c)), vec3<i32>(0), vec3<i32>(d) - vec3<i32>(1)));

@@ -1,9 +1,9 @@
 // ---- forces: pairs (gathered), walls, gravity ----
 
-// The laws' parameters from the uniform block (src/model/laws.rs LawParams).
+// The laws' parameters from the uniform block (src/model/laws.rs LawParams), in `real`.
 fn law_params() -> LawParams {
-    return LawParams(P.contact.x, P.contact.y, P.contact.z, P.liquid.x, P.liquid.y, P.liquid.w, P.misc.x,
-                     P.misc.z, EXPONENTIAL, CLAMP_NORMAL);
+    return LawParams(real(P.contact.x), real(P.contact.y), real(P.contact.z), real(P.liquid.x), real(P.liquid.y),
+                     real(P.liquid.w), real(P.misc.x), real(P.misc.z), EXPONENTIAL, CLAMP_NORMAL);
 }
 
 struct ForceTorque {
@@ -14,7 +14,8 @@ struct ForceTorque {
 
 // Particle i's row of the list added to `acc`: the combined pair law (`pair_force`) for
 // each listed pair within reach, the springs, contact flags and bond volumes written back;
-// summed in the row's order (sorted by j), so the sum is the same at every launch.
+// summed in the row's order (sorted by j), so the sum is the same at every launch. The
+// normal and the gap come from the positions in their precision, the rest in `real`.
 fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let pi = pos[i];
     let vi = vel[i];
@@ -37,19 +38,23 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
             }
             continue;
         }
-        let kin = pair_kinematics(pi.xyz, pj.xyz, vi.xyz, vel[j].xyz, wi.xyz, omg[j].xyz, pi.w, pj.w);
+        let dist = length(dd);
+        let ri = real(pi.w);
+        let rj = real(pj.w);
+        let kin = contact_kinematics(vec3<real>(dd / dist), real(dist - pi.w - pj.w), vi.xyz, vel[j].xyz, wi.xyz,
+                                     omg[j].xyz, ri, rj);
         let meff = effective_mass(mass, props[j].x);
         let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, EXPONENTIAL),
-                              effective_damping(P.contact.w, 2.0 / 7.0 * meff, law.dt, EXPONENTIAL), sqrt(pi.w * pj.w));
+                              effective_damping(real(P.contact.w), 2.0 / 7.0 * meff, law.dt, EXPONENTIAL), sqrt(ri * rj));
         var h = hist[base + k];
         var bridge = Bridge(0.0, 1.0);
         if (bonded) {
             let vb = bond_volume(props[i].y, nbonds[i], props[j].y, nbonds[j]);
             h.w = vb;
-            let rmin = min(pi.w, pj.w);
-            let rmax = max(pi.w, pj.w);
+            let rmin = min(ri, rj);
+            let rmax = max(ri, rj);
             let rh = 2.0 * rmin * rmax / (rmin + rmax);
-            bridge = Bridge(rupture_distance(P.liquid.z, vb), capillary_lambda(P.misc.y, rmax / rmin, vb, rh));
+            bridge = Bridge(rupture_distance(real(P.liquid.z), vb), capillary_lambda(real(P.misc.y), rmax / rmin, vb, rh));
         }
         let pf = pair_force(law, kin, c, bonded, bridge, h.xyz);
         fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
@@ -67,7 +72,7 @@ fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, x
                 w: vec3<real>, radius: real, out_slot: u32) -> ForceTorque {
     let lever = radius * n;
     let cp = x + lever;
-    let omega = P.drum2.x;
+    let omega = real(P.drum2.x);
     let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
     let u = (v + cross(w, lever)) - vw;
     let vn = dot(u, n);
@@ -89,22 +94,28 @@ var<private> wall_hist_next: array<vec4<real>, 4>;
 
 // The walls particle i touches at this step of the submission added to `acc`, in the
 // order of `Drum::contacts` (the three facets nearest its angle, the +y and -y end
-// planes), their springs kept in its WALL_SLOTS history entries.
+// planes), their springs kept in its WALL_SLOTS history entries. The gaps in the
+// positions' precision, the contact law in `real`.
 fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let p = pos[i];
     let x = p.xyz;
     let radius = p.w;
+    // What the contact law takes, in `real`.
+    let xr = vec3<real>(x);
+    let vr = vel[i].xyz;
+    let wr = omg[i].xyz;
+    let rr = real(radius);
     let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
     let s_now = clock[0];
     var out = acc;
     var nw = 0u;
     if (near_mantle(d, x, radius)) {
-        let k0 = nearest_facet(d, x, P.drum2.y + real(s_now) * P.drum2.z);
+        let k0 = nearest_facet(d, x, P.drum2.y + preal(s_now) * P.drum2.z);
         for (var dk = -1; dk <= 1; dk++) {
             let k = facet_index(d, k0, dk);
             let g = facet_gap(d, x, radius, k, turn[s_now]);
             if (g.delta < 0.0 && nw < WALL_SLOTS) {
-                let wf = wall_contact(i, law, k, g.n, g.delta, x, vel[i].xyz, omg[i].xyz, radius, nw);
+                let wf = wall_contact(i, law, k, vec3<real>(g.n), real(g.delta), xr, vr, wr, rr, nw);
                 out.f += wf.f;
                 out.t += wf.t;
                 nw += 1u;
@@ -114,14 +125,14 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let nf = u32(facet_count(d));
     let dp = d.half_len - x.y - radius;
     if (dp < 0.0 && nw < WALL_SLOTS) {
-        let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), dp, x, vel[i].xyz, omg[i].xyz, radius, nw);
+        let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), real(dp), xr, vr, wr, rr, nw);
         out.f += wf.f;
         out.t += wf.t;
         nw += 1u;
     }
     let dm = d.half_len + x.y - radius;
     if (dm < 0.0 && nw < WALL_SLOTS) {
-        let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), dm, x, vel[i].xyz, omg[i].xyz, radius, nw);
+        let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), real(dm), xr, vr, wr, rr, nw);
         out.f += wf.f;
         out.t += wf.t;
         nw += 1u;
@@ -149,8 +160,8 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let law = law_params();
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
-    let pairs = pair_forces(i, law, ForceTorque(props[i].x * P.gravity.xyz, vec3<real>(0.0)));
-    var ft = ForceTorque(pairs.f, pos[i].w * pairs.t);
+    let pairs = pair_forces(i, law, ForceTorque(props[i].x * vec3<real>(P.gravity.xyz), vec3<real>(0.0)));
+    var ft = ForceTorque(pairs.f, real(pos[i].w) * pairs.t);
     if (DRUM) {
         ft = wall_forces(i, law, ft);
     }

@@ -7,7 +7,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let dt = P.misc.z;
-    let half = 0.5 * dt;
+    let half = real(0.5 * dt);
     var v = vel[i];
     var w = omg[i];
     // The previous step's second half kick, except at a submission's first step (the
@@ -19,11 +19,13 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
     w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
     let p = pos[i];
-    let dx = dt * v.xyz;
+    // The drift in the positions' precision (a 10 um sphere's 3e-12 m a step is a few
+    // f32 ulps of its position).
+    let dx = dt * vec3<preal>(v.xyz);
     let x = p.xyz + dx;
     vel[i] = v;
     omg[i] = w;
-    pos[i] = vec4<real>(x, p.w);
+    pos[i] = vec4<preal>(x, p.w);
     var code = 0u;
     // NaN compares false with everything.
     if (!(abs(x.x) < 3.0e38 && abs(x.y) < 3.0e38 && abs(x.z) < 3.0e38 && abs(w.x) < 3.0e38)) {
@@ -54,7 +56,7 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
-    let half = 0.5 * P.misc.z;
+    let half = real(0.5 * P.misc.z);
     let v = vel[i];
     let w = omg[i];
     vel[i] = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);

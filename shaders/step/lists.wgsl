@@ -47,7 +47,7 @@ fn set_groups(at: u32, x: u32) {
 // so the only pairs that interact farther apart are existing bonds, which `build`
 // keeps from the old rows until they break. (Listing every wet pair within its largest
 // rupture distance instead needs about 100 slots a particle in a dense wet bed.)
-fn cutoff(i: u32, j: u32) -> real {
+fn cutoff(i: u32, j: u32) -> preal {
     return pos[i].w + pos[j].w + P.reach.y;
 }
 

@@ -32,13 +32,13 @@ fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
     let o = cell_items[s];
     let m = s * PERMUTED;
     moved[m] = pos[o];
-    moved[m + 1u] = vel[o];
-    moved[m + 2u] = omg[o];
-    moved[m + 3u] = frc[o];
-    moved[m + 4u] = trq[o];
-    moved[m + 5u] = props[o];
+    moved[m + 1u] = vec4<preal>(vel[o]);
+    moved[m + 2u] = vec4<preal>(omg[o]);
+    moved[m + 3u] = vec4<preal>(frc[o]);
+    moved[m + 4u] = vec4<preal>(trq[o]);
+    moved[m + 5u] = vec4<preal>(props[o]);
     for (var q = 0u; q < 4u; q++) {
-        moved[m + 6u + q] = wall_hist[o * 4u + q];
+        moved[m + 6u + q] = vec4<preal>(wall_hist[o * 4u + q]);
     }
     moved_u[o] = s;
     moved_u[n + s] = orig[o];
@@ -54,13 +54,13 @@ fn permute_commit(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let m = s * PERMUTED;
     pos[s] = moved[m];
-    vel[s] = moved[m + 1u];
-    omg[s] = moved[m + 2u];
-    frc[s] = moved[m + 3u];
-    trq[s] = moved[m + 4u];
-    props[s] = moved[m + 5u];
+    vel[s] = vec4<real>(moved[m + 1u]);
+    omg[s] = vec4<real>(moved[m + 2u]);
+    frc[s] = vec4<real>(moved[m + 3u]);
+    trq[s] = vec4<real>(moved[m + 4u]);
+    props[s] = vec4<real>(moved[m + 5u]);
     for (var q = 0u; q < 4u; q++) {
-        wall_hist[s * 4u + q] = moved[m + 6u + q];
+        wall_hist[s * 4u + q] = vec4<real>(moved[m + 6u + q]);
     }
     orig[s] = moved_u[n + s];
 }

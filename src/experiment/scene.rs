@@ -265,17 +265,22 @@ pub struct Numerics {
     /// neighbour slots per particle of the GPU engine's lists (8 to 64)
     #[serde(default = "default_gpu_slots")]
     pub gpu_slots: u32,
-    /// the GPU kernels' arithmetic: f32 (every adapter) or f64 (adapters with SHADER_F64)
+    /// the GPU kernels' arithmetic: auto (f32 where it resolves the scene's contacts,
+    /// else mixed), f32 (every adapter), mixed or f64 (adapters with SHADER_F64)
     #[serde(default)]
     pub gpu_precision: GpuPrecision,
 }
 
-/// The GPU kernels' arithmetic (docs/gpu.md, Precision).
+/// The GPU kernels' arithmetic asked for (docs/gpu.md, Precision).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GpuPrecision {
+    /// f32 where f32 positions resolve the resting contacts, else mixed
     #[default]
+    Auto,
     F32,
+    /// f64 positions, f32 forces
+    Mixed,
     F64,
 }
 
@@ -295,7 +300,7 @@ impl Default for Numerics {
             reorder_steps: default_reorder(),
             reorder_every: None,
             gpu_slots: default_gpu_slots(),
-            gpu_precision: GpuPrecision::F32,
+            gpu_precision: GpuPrecision::Auto,
         }
     }
 }

@@ -124,18 +124,49 @@ pub const R: f64 = 5e-4;
 /// 1000 steps per collision. Returns the engine, the steps to run until well after the
 /// separation, and the closed-form restitution.
 pub fn head_on(zeta: f64, viscous: Viscous) -> (CpuEngine, u64, f64) {
-    let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, R);
+    head_on_at(R, 0.0, zeta, viscous)
+}
+
+pub const HEAD_ON_SPEED: f64 = 0.01;
+
+/// `head_on` at any scale: spheres of `radius` starting 2e-4 radius apart, the pair
+/// centred at `at` on the x axis (a position as large as a drum's radius makes a step's
+/// displacement a few ulps of it in f32).
+pub fn head_on_at(radius: f64, at: f64, zeta: f64, viscous: Viscous) -> (CpuEngine, u64, f64) {
+    let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, radius);
     let kn = 100.0;
     let dt = wetdem::model::laws::collision_time(meff, kn) / 1000.0;
     let mut prm = params(dt);
     prm.gamma_n = 2.0 * zeta * (meff * kn).sqrt();
     prm.friction = 0.0;
     prm.viscous = viscous;
-    let steps = (1e-7 / (2.0 * HEAD_ON_SPEED) / dt) as u64 + 3000;
-    (engine(pair(R, 1e-7, HEAD_ON_SPEED, false), prm, None), steps, wetdem::model::laws::restitution(zeta))
+    let gap = 2e-4 * radius;
+    let mut p = pair(radius, gap, HEAD_ON_SPEED, false);
+    for x in &mut p.pos {
+        x.x += at;
+    }
+    let steps = (gap / (2.0 * HEAD_ON_SPEED) / dt) as u64 + 3000;
+    (engine(p, prm, None), steps, wetdem::model::laws::restitution(zeta))
 }
 
-pub const HEAD_ON_SPEED: f64 = 0.01;
+/// A sphere of `radius` resting on facet 0 of a drum at rest of `diameter`, gravity along
+/// the facet's outward normal `o`, dashpots at damping ratio 0.5, 50 steps a collision;
+/// placed just touching the facet, at rest. Returns the engine, `o` and the overlap
+/// under its weight, `m g / kn`, which the damped spring settles at.
+pub fn resting_sphere(radius: f64, diameter: f64) -> (CpuEngine, DVec3, f64) {
+    let drum = Drum::new(diameter, 0.5 * diameter, 48, 0.0);
+    let a = 0.5 * drum.facet_angle;
+    let o = DVec3::new(a.cos(), 0.0, -a.sin());
+    let m = wetdem::model::laws::sphere_mass(DENSITY, radius);
+    let mut prm = params(wetdem::model::laws::collision_time(m, 100.0) / 50.0);
+    prm.gravity = 9.81 * o;
+    prm.gamma_n = 0.5 * 2.0 * (m * prm.kn).sqrt();
+    prm.viscous = Viscous::Exponential;
+    let mut p = Particles::default();
+    p.push(o * (drum.apothem - radius), DVec3::ZERO, DVec3::ZERO, radius, false);
+    let overlap = m * 9.81 / prm.kn;
+    (engine(p, prm, Some(drum)), o, overlap)
+}
 
 /// Rebound over approach speed of a `head_on` pair.
 pub fn rebound(e: &CpuEngine) -> f64 {

@@ -3,7 +3,9 @@
 //! history as the current list), the buffers, the bind groups (by name, from
 //! `layout`), the pipelines.
 
-use super::engine::{binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, JMASK, NO_WALL};
+use super::engine::{
+    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Precision, JMASK, NO_WALL,
+};
 use super::layout::{self, Access, GROUP0, GROUP1};
 use super::{GpuContext, GpuError};
 use crate::engine::cpu::CpuEngine;
@@ -13,6 +15,7 @@ use std::collections::BTreeMap;
 use wgpu::util::DeviceExt;
 
 /// The uniform block of bindings.wgsl (`Uniforms`), its reals in f64 here and in the
+/// positions' precision (`preal`)
 /// kernels' precision on the device (`bytes`).
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Uniforms {
@@ -107,9 +110,10 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
             a.name, a.max_storage_buffers_per_stage
         )));
     }
-    if opt.f64 && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
+    if opt.precision.positions_f64() && !ctx.device.features().contains(wgpu::Features::SHADER_F64) {
         return Err(GpuError(format!(
-            "the f64 kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
+            "the {} kernels need SHADER_F64: {} {} (use the f32 kernels, or create the context with f64 = true)",
+            opt.precision.name(),
             a.name,
             if a.shader_f64 { "has it but the device was created without it" } else { "has none" }
         )));
@@ -118,20 +122,20 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
 }
 
 /// Whether `n` particles at `k` slots fit the adapter's largest binding.
-fn check_capacity(ctx: &GpuContext, n: usize, k: u32, f64: bool) -> Result<(), GpuError> {
+fn check_capacity(ctx: &GpuContext, n: usize, k: u32, p: Precision) -> Result<(), GpuError> {
     let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
-    let fits = max_particles(limit, k, f64);
+    let fits = max_particles(limit, k, p);
     if n as u64 <= fits {
         return Ok(());
     }
-    let fewer = (8..k).rev().find(|&s| max_particles(limit, s, f64) >= n as u64);
+    let fewer = (8..k).rev().find(|&s| max_particles(limit, s, p) >= n as u64);
     Err(GpuError(format!(
         "{n} particles x {k} slots need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
-        (binding_bytes_per_particle(k, f64) * n as u64) >> 20,
+        (binding_bytes_per_particle(k, p) * n as u64) >> 20,
         ctx.adapter.name,
         limit >> 20,
         fewer.map(|s| format!("lower numerics.gpu_slots to {s} or ")).unwrap_or_default(),
-        if f64 { " (f64 kernels: f32 holds twice as many)" } else { "" }
+        if p == Precision::F64 { " (f64 kernels: f32 and mixed hold twice as many)" } else { "" }
     )))
 }
 
@@ -217,10 +221,11 @@ fn turn_table(drum: Option<&Drum>) -> Vec<[f64; 2]> {
 
 /// Every buffer of the bind groups, by its WGSL name, filled from `e`. Longer than the
 /// rest: it is the one table of the device's buffers, kept whole to be read as one.
-fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k: u32, f64: bool) -> Buffers {
+fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k: u32, p: Precision) -> Buffers {
     let dev = &ctx.device;
     let n = e.len();
-    let (rs, slots) = (if f64 { 8 } else { 4 }, (n * k as usize) as u64);
+    let (f64, pf64) = (p.reals_f64(), p.positions_f64());
+    let (rs, ps, slots) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 }, (n * k as usize) as u64);
     let ncell = (u.dims[0] * u.dims[1] * u.dims[2]) as u64;
     let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let init = |label: &str, contents: &[u8]| {
@@ -235,7 +240,7 @@ fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k:
             mapped_at_creation: false,
         })
     };
-    let b = |x: &[[f64; 4]]| pack(x, f64);
+    let (b, bp) = (|x: &[[f64; 4]]| pack(x, f64), |x: &[[f64; 4]]| pack(x, pf64));
     let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
     let (force, torque) = e.forces();
     let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
@@ -258,16 +263,16 @@ fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k:
             "P",
             dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("P"),
-                contents: &u.bytes(f64),
+                contents: &u.bytes(pf64),
                 usage: uniform,
             }),
         ),
-        ("pos", init("pos", &b(&pos))),
+        ("pos", init("pos", &bp(&pos))),
         ("vel", init("vel", &b(&vel))),
         ("omg", init("omg", &b(&omg))),
         ("frc", init("frc", &b(&force.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
         ("trq", init("trq", &b(&torque.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
-        ("refp", init("refp", &b(&pos))),
+        ("refp", init("refp", &bp(&pos))),
         ("props", init("props", &b(&props))),
         ("ctrl", init("ctrl", bytemuck::cast_slice(&ctrl))),
         ("cell_count", zeros("cell_count", 4 * (ncell + 1))),
@@ -279,10 +284,10 @@ fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k:
         ("new_count", zeros("new_count", 4 * n as u64)),
         ("new_nbr", zeros("new_nbr", 4 * slots)),
         ("new_hist", zeros("new_hist", 4 * rs * slots)),
-        ("turn", init("turn", &pack(&turn_table(e.drum.as_ref()), f64))),
+        ("turn", init("turn", &pack(&turn_table(e.drum.as_ref()), pf64))),
         // The re-sort's room: 10 vec4s a particle (reorder.wgsl's PERMUTED), two u32s,
         // and each particle's index at creation.
-        ("moved", zeros("moved", 10 * 4 * rs * n as u64)),
+        ("moved", zeros("moved", 10 * 4 * ps * n as u64)),
         ("nbonds", init("nbonds", bytemuck::cast_slice(&e.nbonds))),
         ("wall_hist", init("wall_hist", &b(&wall))),
         ("moved_u", zeros("moved_u", 8 * n as u64)),
@@ -367,7 +372,11 @@ fn pipelines(
         })
     };
     let (one, two) = (pl(&[Some(step)]), pl(&[Some(step), Some(args)]));
-    let source = if opt.f64 { layout::STEP_SOURCE_F64 } else { layout::STEP_SOURCE_F32 };
+    let source = match opt.precision {
+        Precision::F32 => layout::STEP_SOURCE_F32,
+        Precision::Mixed => layout::STEP_SOURCE_MIXED,
+        Precision::F64 => layout::STEP_SOURCE_F64,
+    };
     let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("step"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -430,11 +439,11 @@ impl GpuEngine {
     /// (0 = never), with a build, as the CPU engine.
     pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         check_options(&ctx, opt)?;
-        check_capacity(&ctx, e.len(), opt.slots, opt.f64)?;
+        check_capacity(&ctx, e.len(), opt.slots, opt.precision)?;
         let wet = opt.all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
         let params = uniforms(e);
         let rows = initial_rows(e, opt.slots)?;
-        let bufs = create_buffers(&ctx, e, &params, &rows, opt.slots, opt.f64);
+        let bufs = create_buffers(&ctx, e, &params, &rows, opt.slots, opt.precision);
         let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
         let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);
         let pipes = pipelines(&ctx, e, opt, wet, &step_layout, &args_layout);
@@ -449,7 +458,7 @@ impl GpuEngine {
             k: opt.slots,
             wg: opt.workgroup,
             wet,
-            f64: opt.f64,
+            precision: opt.precision,
             reorder_steps: e.config().reorder_steps,
             step: e.step,
             dt: e.params.dt,

@@ -99,13 +99,18 @@ impl AdapterSummary {
             ),
             {
                 let limit = self.max_storage_binding_bytes.min(self.max_buffer_bytes);
-                let fit = |k, f64| super::engine::max_particles(limit, k, f64);
+                use super::engine::Precision;
+                let fit = |k, p| super::engine::max_particles(limit, k, p);
                 format!(
                     "  the GPU engine's bindings hold up to {} particles at 32 slots, {} at 16 (f32){}; {} bytes a particle at 32 slots",
-                    fit(32, false),
-                    fit(16, false),
-                    if self.shader_f64 { format!(", {} at 32 slots (f64)", fit(32, true)) } else { String::new() },
-                    super::engine::bytes_per_particle(32, false)
+                    fit(32, Precision::F32),
+                    fit(16, Precision::F32),
+                    if self.shader_f64 {
+                        format!(", {} (mixed) and {} (f64) at 32 slots", fit(32, Precision::Mixed), fit(32, Precision::F64))
+                    } else {
+                        String::new()
+                    },
+                    super::engine::bytes_per_particle(32, Precision::F32)
                 )
             },
         ]

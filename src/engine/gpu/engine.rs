@@ -24,24 +24,64 @@ pub(super) const JMASK: u32 = 0x3fff_ffff;
 /// Where the facets' angles start in the `turn` table (`TURN_FACETS` in drum.wgsl).
 pub(super) const TURN_FACETS: usize = 256;
 
-/// Device bytes a particle with `k` neighbour slots: 21 vec4s of reals (state, wall
-/// springs, the re-sort's room), 7 u32s, and per slot two list entries, two springs
-/// and a compacted bond (docs/gpu.md, Memory per particle).
-pub fn bytes_per_particle(k: u32, f64: bool) -> u64 {
-    let rs: u64 = if f64 { 8 } else { 4 };
-    21 * 4 * rs + 28 + k as u64 * (12 + 8 * rs)
+/// The kernels' arithmetic (docs/gpu.md, Precision): `real` for forces, velocities and
+/// springs, `preal` for positions and what is taken from them (distances, wall gaps, the
+/// drift) with the uniform block and the drum's turn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// f32 everywhere (every adapter)
+    #[default]
+    F32,
+    /// f64 positions, f32 forces (SHADER_F64): resolves the paper's 10 um contacts
+    Mixed,
+    /// f64 everywhere (SHADER_F64)
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::Mixed => "mixed",
+            Precision::F64 => "f64",
+        }
+    }
+
+    /// `real` is f64
+    pub fn reals_f64(self) -> bool {
+        self == Precision::F64
+    }
+
+    /// `preal` is f64 (the adapter needs SHADER_F64)
+    pub fn positions_f64(self) -> bool {
+        self != Precision::F32
+    }
+
+    /// Bytes of a `real` and of a `preal`.
+    fn sizes(self) -> (u64, u64) {
+        (if self.reals_f64() { 8 } else { 4 }, if self.positions_f64() { 8 } else { 4 })
+    }
+}
+
+/// Device bytes a particle with `k` neighbour slots: 21 vec4s (positions, reference
+/// positions and the re-sort's room of 10 in `preal`; velocities, spins, forces,
+/// torques, properties and 4 wall springs in `real`), 7 u32s, and per slot two list
+/// entries, two springs and a compacted bond (docs/gpu.md, Memory per particle).
+pub fn bytes_per_particle(k: u32, p: Precision) -> u64 {
+    let (rs, ps) = p.sizes();
+    12 * 4 * ps + 9 * 4 * rs + 28 + k as u64 * (12 + 8 * rs)
 }
 
 /// The largest binding's bytes a particle: one list's springs, or the re-sort's room
 /// (10 vec4s) at few slots.
-pub fn binding_bytes_per_particle(k: u32, f64: bool) -> u64 {
-    let rs: u64 = if f64 { 8 } else { 4 };
-    (4 * rs * k as u64).max(40 * rs)
+pub fn binding_bytes_per_particle(k: u32, p: Precision) -> u64 {
+    let (rs, ps) = p.sizes();
+    (4 * rs * k as u64).max(40 * ps)
 }
 
 /// The most particles an adapter's binding and buffer limits allow at `k` slots.
-pub fn max_particles(limit_bytes: u64, k: u32, f64: bool) -> u64 {
-    (limit_bytes / binding_bytes_per_particle(k, f64)).min(1 << 30)
+pub fn max_particles(limit_bytes: u64, k: u32, p: Precision) -> u64 {
+    (limit_bytes / binding_bytes_per_particle(k, p)).min(1 << 30)
 }
 
 /// How the engine is built: the knobs of the benchmark and the precision.
@@ -51,8 +91,9 @@ pub struct GpuOptions {
     pub slots: u32,
     /// invocations a workgroup of the per-particle kernels (32 to 256, a power of two)
     pub workgroup: u32,
-    /// the f64 kernels (the adapter needs SHADER_F64, requested by `GpuContext::new`)
-    pub f64: bool,
+    /// the kernels' arithmetic (Mixed and F64 need SHADER_F64, requested by
+    /// `GpuContext::new`)
+    pub precision: Precision,
     /// the liquid passes compiled in even for a dry bed (they then find nothing): only to
     /// measure what the WET = false specialisation saves
     pub all_passes: bool,
@@ -60,7 +101,7 @@ pub struct GpuOptions {
 
 impl Default for GpuOptions {
     fn default() -> Self {
-        GpuOptions { slots: 32, workgroup: 64, f64: false, all_passes: false }
+        GpuOptions { slots: 32, workgroup: 64, precision: Precision::F32, all_passes: false }
     }
 }
 
@@ -106,8 +147,8 @@ pub struct GpuEngine {
     /// invocations a workgroup of the per-particle kernels
     pub(super) wg: u32,
     pub(super) wet: bool,
-    /// the kernels' reals are f64
-    pub(super) f64: bool,
+    /// the kernels' arithmetic
+    pub(super) precision: Precision,
     /// steps between re-sorts on the device (the CPU engine's configuration; 0 = never)
     pub(super) reorder_steps: u64,
     /// steps done (the CPU engine's count at creation plus ours)
@@ -177,7 +218,7 @@ impl GpuEngine {
                 let i = (unstable >> 2) as usize;
                 // The particle's state at the submission's end (a failure is rare: the
                 // whole arrays are read).
-                let (p, v) = (self.read_vec4(self.bufs.get("pos"))[i], self.read_vec4(self.bufs.get("vel"))[i]);
+                let (p, v) = (self.read_positions()[i], self.read_vec4(self.bufs.get("vel"))[i]);
                 let reason = crate::engine::unstable_reason(unstable as u64, p[3], xyz(p), xyz(v));
                 // The submission ran to its end; the step is that of its last.
                 self.step += m;
@@ -212,9 +253,9 @@ impl GpuEngine {
                     [a.cos(), a.sin()]
                 })
                 .collect();
-            self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.f64));
+            self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.precision.positions_f64()));
         }
-        self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.f64));
+        self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.precision.positions_f64()));
         // The submission's step count starts at zero (bindings.wgsl's `clock`).
         self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::bytes_of(&0u32));
     }
@@ -363,11 +404,8 @@ impl GpuEngine {
     /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
     /// step and time.
     pub fn download(&self, e: &mut CpuEngine) {
-        let (p, v, w) = (
-            self.read_vec4(self.bufs.get("pos")),
-            self.read_vec4(self.bufs.get("vel")),
-            self.read_vec4(self.bufs.get("omg")),
-        );
+        let (p, v, w) =
+            (self.read_positions(), self.read_vec4(self.bufs.get("vel")), self.read_vec4(self.bufs.get("omg")));
         for (i, &o) in self.order().iter().enumerate() {
             let o = o as usize;
             e.p.pos[o] = xyz(p[i]);
@@ -473,15 +511,24 @@ impl GpuEngine {
         (DVec3::new(g[0], g[1], g[2]), g[3], [d[0], d[1], d[2]], start, items)
     }
 
-    /// A per-particle vec4 array of reals, in f64 whatever the kernels' precision.
+    /// A per-particle vec4 array of `real`s, in f64 whatever the kernels' precision.
     fn read_vec4(&self, buf: &wgpu::Buffer) -> Vec<[f64; 4]> {
-        let rs = if self.f64 { 8 } else { 4 };
-        unpack(&self.read::<u8>(buf, 0, 4 * rs * self.n as u64), self.f64)
+        self.read_reals(buf, self.precision.reals_f64())
     }
 
-    /// Whether the kernels run in f64.
-    pub fn is_f64(&self) -> bool {
-        self.f64
+    /// The positions (xyz, radius), `preal`s, in f64.
+    fn read_positions(&self) -> Vec<[f64; 4]> {
+        self.read_reals(self.bufs.get("pos"), self.precision.positions_f64())
+    }
+
+    fn read_reals(&self, buf: &wgpu::Buffer, f64: bool) -> Vec<[f64; 4]> {
+        let rs = if f64 { 8 } else { 4 };
+        unpack(&self.read::<u8>(buf, 0, 4 * rs * self.n as u64), f64)
+    }
+
+    /// The kernels' arithmetic.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     pub fn len(&self) -> usize {
@@ -500,14 +547,18 @@ mod tests {
     /// The figures docs/gpu.md gives (Memory per particle).
     #[test]
     fn memory_per_particle_is_what_the_docs_say() {
-        assert_eq!(bytes_per_particle(32, false), 364 + 44 * 32);
-        assert_eq!(bytes_per_particle(32, true), 700 + 76 * 32);
+        use Precision::*;
+        assert_eq!(bytes_per_particle(32, F32), 364 + 44 * 32);
+        assert_eq!(bytes_per_particle(32, F64), 700 + 76 * 32);
+        assert_eq!(bytes_per_particle(32, Mixed), 556 + 44 * 32);
         // lavapipe's 128 MiB binding: 262 144 particles at 32 slots, 524 288 at 16,
-        // 131 072 in f64 at 32.
-        assert_eq!(max_particles(128 << 20, 32, false), 262_144);
-        assert_eq!(max_particles(128 << 20, 16, false), 524_288);
-        assert_eq!(max_particles(128 << 20, 32, true), 131_072);
-        // At 8 slots the re-sort's room (160 B a particle) is the larger binding.
-        assert_eq!(binding_bytes_per_particle(8, false), 160);
+        // 131 072 in f64 at 32; mixed as f32 at 32 (the springs are f32).
+        assert_eq!(max_particles(128 << 20, 32, F32), 262_144);
+        assert_eq!(max_particles(128 << 20, 16, F32), 524_288);
+        assert_eq!(max_particles(128 << 20, 32, F64), 131_072);
+        assert_eq!(max_particles(128 << 20, 32, Mixed), 262_144);
+        // At 8 slots the re-sort's room (160 B a particle, 320 B mixed) is the larger.
+        assert_eq!(binding_bytes_per_particle(8, F32), 160);
+        assert_eq!(binding_bytes_per_particle(8, Mixed), 320);
     }
 }

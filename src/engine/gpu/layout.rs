@@ -4,33 +4,33 @@
 //! name in shaders/step/bindings.wgsl (`CTRL_*`, `ARGS_*`, `@binding(N) var ... name`);
 //! the test below reads the WGSL and holds the two equal.
 
-/// The step kernels in f32: the prelude that makes `real` f32, the laws' library, the
-/// drum's walls, the step's interface and its phases, one file each.
-pub const STEP_SOURCE_F32: &str = concat!(
-    include_str!("../../../shaders/real_f32.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
-    include_str!("../../../shaders/drum.wgsl"),
-    include_str!("../../../shaders/step/bindings.wgsl"),
-    include_str!("../../../shaders/step/integrate.wgsl"),
-    include_str!("../../../shaders/step/lists.wgsl"),
-    include_str!("../../../shaders/step/binning.wgsl"),
-    include_str!("../../../shaders/step/reorder.wgsl"),
-    include_str!("../../../shaders/step/bonds.wgsl"),
-    include_str!("../../../shaders/step/forces.wgsl"),
-);
+/// The step's source after its two precision preludes (`preal` for positions, `real`
+/// for the rest): the laws' library, the drum's walls, the step's interface and its
+/// phases, one file each.
+macro_rules! step_source {
+    ($position:literal, $real:literal) => {
+        concat!(
+            include_str!(concat!("../../../shaders/", $position)),
+            include_str!(concat!("../../../shaders/", $real)),
+            include_str!("../../../shaders/laws.wgsl"),
+            include_str!("../../../shaders/drum.wgsl"),
+            include_str!("../../../shaders/step/bindings.wgsl"),
+            include_str!("../../../shaders/step/integrate.wgsl"),
+            include_str!("../../../shaders/step/lists.wgsl"),
+            include_str!("../../../shaders/step/binning.wgsl"),
+            include_str!("../../../shaders/step/reorder.wgsl"),
+            include_str!("../../../shaders/step/bonds.wgsl"),
+            include_str!("../../../shaders/step/forces.wgsl"),
+        )
+    };
+}
+
+/// The step kernels in f32 (every adapter).
+pub const STEP_SOURCE_F32: &str = step_source!("position_f32.wgsl", "real_f32.wgsl");
+/// The same kernels with f64 positions and f32 forces (adapters with SHADER_F64).
+pub const STEP_SOURCE_MIXED: &str = step_source!("position_f64.wgsl", "real_f32.wgsl");
 /// The same kernels in f64 (adapters with SHADER_F64).
-pub const STEP_SOURCE_F64: &str = concat!(
-    include_str!("../../../shaders/real_f64.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
-    include_str!("../../../shaders/drum.wgsl"),
-    include_str!("../../../shaders/step/bindings.wgsl"),
-    include_str!("../../../shaders/step/integrate.wgsl"),
-    include_str!("../../../shaders/step/lists.wgsl"),
-    include_str!("../../../shaders/step/binning.wgsl"),
-    include_str!("../../../shaders/step/reorder.wgsl"),
-    include_str!("../../../shaders/step/bonds.wgsl"),
-    include_str!("../../../shaders/step/forces.wgsl"),
-);
+pub const STEP_SOURCE_F64: &str = step_source!("position_f64.wgsl", "real_f64.wgsl");
 
 /// How a binding is declared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

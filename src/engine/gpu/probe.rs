@@ -7,6 +7,7 @@ use wgpu::util::DeviceExt;
 
 /// The f32 prelude, the laws' library and the probe kernel (static text: no templating).
 pub const PROBE_SOURCE_F32: &str = concat!(
+    include_str!("../../../shaders/position_f32.wgsl"),
     include_str!("../../../shaders/real_f32.wgsl"),
     include_str!("../../../shaders/laws.wgsl"),
     include_str!("../../../shaders/drum.wgsl"),
@@ -14,6 +15,7 @@ pub const PROBE_SOURCE_F32: &str = concat!(
 );
 /// The same in f64.
 pub const PROBE_SOURCE_F64: &str = concat!(
+    include_str!("../../../shaders/position_f64.wgsl"),
     include_str!("../../../shaders/real_f64.wgsl"),
     include_str!("../../../shaders/laws.wgsl"),
     include_str!("../../../shaders/drum.wgsl"),

@@ -10,8 +10,9 @@ use super::{
     RunOptions, RunReport, Setup, Status,
 };
 use crate::engine::cpu::{liquid_in_bonds_and_films, CpuEngine, Energy, PhaseTimes};
-use crate::engine::gpu::engine::GpuOptions;
-use crate::engine::gpu::{AdapterChoice, GpuContext};
+use crate::engine::gpu::context::choose_adapter;
+use crate::engine::gpu::engine::{GpuOptions, Precision};
+use crate::engine::gpu::{AdapterChoice, AdapterSummary, GpuContext};
 use crate::engine::{Simulation, Stop};
 use crate::experiment::granule::{label_components, GranuleTracker};
 use crate::experiment::output::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
@@ -33,31 +34,92 @@ struct EngineLabel {
     threads: usize,
 }
 
-/// The GPU context a run uses, if any, and the f32 note (docs/gpu.md, "Precision").
-fn choose_backend(
-    scene: &Scene,
-    e: &CpuEngine,
-    opts: &RunOptions,
-) -> Result<(Option<GpuContext>, Option<String>), RunError> {
-    let f64 = scene.numerics.gpu_precision == GpuPrecision::F64;
-    let f32_note = if f64 { None } else { f32_resolution_note(e) };
-    let ctx = match &opts.backend {
-        BackendChoice::Cpu => None,
-        // With f32 kernels auto takes the GPU only where f32 resolves the contacts.
-        BackendChoice::Auto if f32_note.is_some() => None,
-        BackendChoice::Auto => GpuContext::new(&AdapterChoice { name: None, allow_software: false }, f64).ok(),
-        BackendChoice::Gpu { adapter } => {
-            Some(GpuContext::new(&AdapterChoice { name: adapter.clone(), allow_software: true }, f64).map_err(|e| {
-                let hint = if f64 {
-                    " (numerics.gpu_precision = \"f64\" needs SHADER_F64; \"f32\" runs anywhere)"
-                } else {
-                    ""
-                };
-                RunError::BadInput(format!("error: --backend gpu: {e}{hint}"))
-            })?)
-        }
+/// What a run steps on (docs/gpu.md, "Which backend and precision"): a GPU context and
+/// its kernels' arithmetic, or the CPU engine; with what the start-up report says why.
+struct Pick {
+    ctx: Option<GpuContext>,
+    precision: Precision,
+    /// why auto chose as it did
+    reason: Option<String>,
+    /// f32 kernels on a scene whose resting contacts f32 does not resolve (logged and
+    /// kept in summary.json)
+    warning: Option<String>,
+}
+
+impl Pick {
+    fn cpu(reason: Option<String>) -> Pick {
+        Pick { ctx: None, precision: Precision::F64, reason, warning: None }
+    }
+}
+
+/// The rule: `numerics.gpu_precision = "auto"` takes f32 kernels where f32 positions
+/// resolve the resting contacts and the mixed ones (f64 positions) where they do not;
+/// `--backend auto` takes a hardware GPU that runs those kernels, else the CPU engine;
+/// `--backend gpu` any adapter, falling back to f32 with a warning where it lacks the
+/// SHADER_F64 that mixed needs.
+fn choose_backend(scene: &Scene, e: &CpuEngine, opts: &RunOptions) -> Result<Pick, RunError> {
+    let unresolved = f32_resolution_note(e);
+    let asked = scene.numerics.gpu_precision;
+    let wanted = match asked {
+        GpuPrecision::Auto if unresolved.is_some() => Precision::Mixed,
+        GpuPrecision::Auto | GpuPrecision::F32 => Precision::F32,
+        GpuPrecision::Mixed => Precision::Mixed,
+        GpuPrecision::F64 => Precision::F64,
     };
-    Ok((ctx, f32_note))
+    let f32_warning = || {
+        (wanted == Precision::F32)
+            .then(|| unresolved.as_ref().map(|n| format!("{n} (numerics.gpu_precision = \"mixed\" resolves them)")))
+            .flatten()
+    };
+    let mixed_reason = || {
+        (asked == GpuPrecision::Auto && wanted == Precision::Mixed).then(|| {
+            format!("mixed precision (f64 positions, f32 forces), since {}", unresolved.clone().unwrap_or_default())
+        })
+    };
+    let gpu = |ctx, precision, warning| Pick { ctx: Some(ctx), precision, reason: mixed_reason(), warning };
+    match &opts.backend {
+        BackendChoice::Cpu => Ok(Pick::cpu(None)),
+        BackendChoice::Auto => {
+            let hardware = AdapterChoice { name: None, allow_software: false };
+            if let Some(note) = f32_warning() {
+                // f32 asked for on a scene it does not resolve: the CPU engine.
+                return Ok(Pick::cpu(Some(format!("CPU engine, since {note}"))));
+            }
+            let Ok(adapter) = choose_adapter(&hardware) else { return Ok(Pick::cpu(None)) };
+            let name = adapter.get_info().name;
+            if wanted.positions_f64() && !AdapterSummary::of(&adapter).shader_f64 {
+                let why = format!("the {} kernels this scene needs use SHADER_F64, which {name} lacks", wanted.name());
+                return Ok(Pick::cpu(Some(format!("CPU engine, since {why}"))));
+            }
+            Ok(match GpuContext::new(&hardware, wanted.positions_f64()) {
+                Ok(ctx) => gpu(ctx, wanted, None),
+                Err(_) => Pick::cpu(None),
+            })
+        }
+        BackendChoice::Gpu { adapter } => {
+            let choice = AdapterChoice { name: adapter.clone(), allow_software: true };
+            match GpuContext::new(&choice, wanted.positions_f64()) {
+                Ok(ctx) => Ok(gpu(ctx, wanted, f32_warning())),
+                Err(err) if asked == GpuPrecision::Auto && wanted == Precision::Mixed => {
+                    let ctx = GpuContext::new(&choice, false)
+                        .map_err(|e| RunError::BadInput(format!("error: --backend gpu: {e}")))?;
+                    let note = format!("{} ({err}: the mixed kernels cannot run)", unresolved.unwrap_or_default());
+                    Ok(Pick { ctx: Some(ctx), precision: Precision::F32, reason: None, warning: Some(note) })
+                }
+                Err(err) => {
+                    let hint = if wanted.positions_f64() {
+                        format!(
+                            " (numerics.gpu_precision = \"{}\" needs SHADER_F64; \"f32\" runs anywhere)",
+                            wanted.name()
+                        )
+                    } else {
+                        String::new()
+                    };
+                    Err(RunError::BadInput(format!("error: --backend gpu: {err}{hint}")))
+                }
+            }
+        }
+    }
 }
 
 /// The output directory: made ready for a new run (refusing results unless --force),
@@ -104,7 +166,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     };
     let mut st = setup(scene, src)?;
     st.engine.set_threads(threads);
-    let (ctx, f32_note) = choose_backend(scene, &st.engine, opts)?;
+    let Pick { ctx, precision, reason, warning } = choose_backend(scene, &st.engine, opts)?;
     if opts.resume && ctx.is_some() {
         return Err(RunError::BadInput(
             "error: --resume continues a run on the CPU engine only (GPU runs keep no checkpoint, docs/scene.md); add --backend cpu"
@@ -123,16 +185,12 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     };
     let label = EngineLabel {
         backend: if ctx.is_some() { "gpu" } else { "cpu" },
-        precision: if ctx.is_some() && scene.numerics.gpu_precision == GpuPrecision::F32 { "f32" } else { "f64" },
+        precision: precision.name(),
         adapter: ctx.as_ref().map(|c| c.adapter.name.clone()),
         threads,
     };
-    report_start(scene, src, &mut st, &dir, &label, f32_note, opts);
-    let gpu_options = GpuOptions {
-        slots: scene.numerics.gpu_slots,
-        f64: scene.numerics.gpu_precision == GpuPrecision::F64,
-        ..Default::default()
-    };
+    report_start(scene, src, &mut st, &dir, &label, (reason, warning), opts);
+    let gpu_options = GpuOptions { slots: scene.numerics.gpu_slots, precision, ..Default::default() };
     let Setup { mut engine, margins, dt, steps, steps_per_rotation, sample_every, bed, .. } = st;
     let checkpoint_every = match (scene.output.checkpoint_every, steps_per_rotation) {
         (Some(0), _) => u64::MAX,
@@ -183,7 +241,7 @@ fn report_start(
     st: &mut Setup,
     dir: &Path,
     label: &EngineLabel,
-    f32_note: Option<String>,
+    (reason, warning): (Option<String>, Option<String>),
     opts: &RunOptions,
 ) {
     let quiet = opts.quiet;
@@ -201,13 +259,12 @@ fn report_start(
             ),
         );
     }
-    if let Some(note) = f32_note {
-        if label.adapter.is_some() {
-            st.margins.warnings.push(format!("GPU engine (f32): {note}"));
-            log(quiet, format!("  warning: GPU engine (f32): {note}"));
-        } else if opts.backend == BackendChoice::Auto {
-            log(quiet, format!("  backend auto: CPU engine, since {note}"));
-        }
+    if let Some(why) = reason {
+        log(quiet, format!("  {}: {why}", if label.adapter.is_some() { "precision auto" } else { "backend auto" }));
+    }
+    if let Some(note) = warning {
+        st.margins.warnings.push(format!("GPU engine (f32): {note}"));
+        log(quiet, format!("  warning: GPU engine (f32): {note}"));
     }
 }
 

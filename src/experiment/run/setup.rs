@@ -311,7 +311,7 @@ pub fn f32_resolution_note(e: &CpuEngine) -> Option<String> {
     (g > 0.0 && resolution > 0.1 * overlap).then(|| {
         format!(
             "f32 positions resolve {resolution:.1e} m here, more than a tenth of the overlap under a particle's weight ({overlap:.1e} m): \
-             resting contacts are not resolved (use the CPU engine)"
+             resting contacts are not resolved in f32"
         )
     })
 }

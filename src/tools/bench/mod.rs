@@ -18,7 +18,7 @@ pub use report::*;
 pub use skips::*;
 
 use crate::engine::cpu::{CpuEngine, Particles};
-use crate::engine::gpu::engine::GpuOptions;
+use crate::engine::gpu::engine::{GpuOptions, Precision};
 use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::engine::EngineConfig;
 use crate::engine::{Simulation, Stop};
@@ -54,6 +54,8 @@ pub struct BenchOptions {
 pub enum Backend {
     CpuF64,
     GpuF32,
+    /// f64 positions and f32 forces (adapters with SHADER_F64)
+    GpuMixed,
     /// the f64 kernels (adapters with SHADER_F64)
     GpuF64,
 }
@@ -63,12 +65,23 @@ impl Backend {
         match self {
             Backend::CpuF64 => "cpu-f64",
             Backend::GpuF32 => "gpu-f32",
+            Backend::GpuMixed => "gpu-mixed",
             Backend::GpuF64 => "gpu-f64",
         }
     }
 
     pub fn is_gpu(self) -> bool {
         self != Backend::CpuF64
+    }
+
+    /// The GPU kernels' arithmetic (None: the CPU engine).
+    pub fn precision(self) -> Option<Precision> {
+        match self {
+            Backend::CpuF64 => None,
+            Backend::GpuF32 => Some(Precision::F32),
+            Backend::GpuMixed => Some(Precision::Mixed),
+            Backend::GpuF64 => Some(Precision::F64),
+        }
     }
 }
 
@@ -153,7 +166,7 @@ impl Variant {
 }
 
 /// The variants of one scene. The reference comes first, then the chaos-floor copies.
-/// `gpu`: GPU rows; `gpu_f64`: the f64 kernels' rows too.
+/// `gpu`: GPU rows; `gpu_f64`: the mixed and f64 kernels' rows too.
 pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, big: bool) -> Vec<Variant> {
     let base = Variant {
         label: String::new(),
@@ -213,10 +226,15 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
         if gpu_f64 {
             // The precision knob of the runtime-versus-error study: f64 kernels at the
             // default dt and at the finest dt of the f32 rows' comparison.
-            let g = Variant { backend: Backend::GpuF64, ..base.clone() };
-            push(g.clone());
+            // Mixed (f64 positions) beside them: at the default dt and the finest.
+            for backend in [Backend::GpuMixed, Backend::GpuF64] {
+                let g = Variant { backend, ..base.clone() };
+                push(g.clone());
+                if !big {
+                    push(Variant { steps_per_collision: 50, ..g.clone() });
+                }
+            }
             if !big {
-                push(Variant { steps_per_collision: 50, ..g.clone() });
                 push(Variant { steps_per_collision: 50, backend: Backend::GpuF32, ..base.clone() });
             }
         }

@@ -138,10 +138,14 @@ pub fn run_variant(
     let mut out = Outcome { particles: n, refused: pr.refusal(v), ..Default::default() };
     let gpu_ctx = match v.backend {
         Backend::CpuF64 => None,
-        Backend::GpuF32 | Backend::GpuF64 => Some(ctx.take().ok_or("no GPU adapter")?),
+        Backend::GpuF32 | Backend::GpuMixed | Backend::GpuF64 => Some(ctx.take().ok_or("no GPU adapter")?),
     };
-    let opt =
-        GpuOptions { slots: v.slots, workgroup: v.workgroup, f64: v.backend == Backend::GpuF64, ..Default::default() };
+    let opt = GpuOptions {
+        slots: v.slots,
+        workgroup: v.workgroup,
+        precision: v.backend.precision().unwrap_or_default(),
+        ..Default::default()
+    };
     let mut tracker = pr.seed.as_ref().map(|s| GranuleTracker::new(n, s));
     let wet = e.wet_by_id();
     let mut sim = Simulation::new(&mut e, gpu_ctx, opt).map_err(|e| e.to_string())?;

@@ -183,6 +183,7 @@ fn draw_panel(
         let r = &rows[i];
         let color = match (r.variant.backend, r.variant.viscous) {
             (Backend::GpuF32, _) => GREEN.to_rgba(),
+            (Backend::GpuMixed, _) => RGBColor(230, 120, 0).to_rgba(),
             (Backend::GpuF64, _) => CYAN.to_rgba(),
             (_, Viscous::Explicit) => MAGENTA.to_rgba(),
             _ => BLUE.to_rgba(),
