@@ -15,9 +15,11 @@
 //! file is unchanged, so that a profiler (`valgrind --tool=callgrind`) sees the timed
 //! steps only; delete the folder to settle afresh.
 
+mod common;
+
+use common::settled;
 use std::time::Instant;
 use wetdem::experiment::granule::label_components;
-use wetdem::experiment::scene;
 
 struct Args {
     only: Vec<String>,
@@ -45,33 +47,6 @@ fn args() -> Args {
         }
     }
     a
-}
-
-/// The scene's engine after settling and wetting, from the cache when its key matches.
-fn settled(path: &str, sets: &[String]) -> wetdem::engine::cpu::CpuEngine {
-    let (sc, src) = scene::load_scene(std::path::Path::new(path), sets).expect("benchmark scene");
-    let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
-    let e = &mut st.engine;
-    e.set_threads(2);
-    e.set_reorder_steps(sc.numerics.reorder_steps);
-    let text = std::fs::read_to_string(path).expect("scene file") + &sets.join("\n");
-    let key = text.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3));
-    let cache = std::path::PathBuf::from(format!("target/cpu_step-beds/{key:016x}.bin"));
-    if let Some(state) = std::fs::read(&cache).ok().and_then(|b| postcard::from_bytes(&b).ok()) {
-        e.restore(state).expect("cached bed");
-        return st.engine;
-    }
-    let settle = st.bed.as_ref().map(|b| b.settle_steps).unwrap_or(0);
-    e.run(settle).expect("settle");
-    if let Some(b) = &st.bed {
-        wetdem::experiment::run::wet_bed(e, b);
-    }
-    e.run(500).expect("warm-up");
-    std::fs::create_dir_all("target/cpu_step-beds").expect("cache folder");
-    let tmp = cache.with_extension("tmp");
-    std::fs::write(&tmp, postcard::to_stdvec(&e.snapshot()).expect("encode")).expect("write cache");
-    std::fs::rename(&tmp, &cache).expect("rename cache");
-    st.engine
 }
 
 fn main() {

@@ -99,9 +99,9 @@ fn main() {
         println!(
             "| {n} | {settle} | {steps} | {c:.3e} | {g:.3e} | {:.2} | {} | {sorted:.3e} | {f64_cell} | {mixed_cell} |",
             g / c,
-            gpu.builds
+            gpu.builds()
         );
-        let b0 = gpu.builds;
+        let b0 = gpu.builds();
         match gpu.profile(steps) {
             Ok(times) => profiles.push((n, steps, times, b0)),
             Err(e) => println!("(no kernel timings: {e})"),

@@ -4,7 +4,7 @@
 // ((cos, sin) of the drum's phase, and of facet k's own angle at TURN_FACETS + k: a
 // facet's frame is their product, so no sine or cosine is evaluated here).
 
-// Where the facets' own angles start in `turn`.
+// Where the facets' own angles start in `turn` (in a member's rows of it).
 const TURN_FACETS: u32 = 256u;
 
 struct DrumShape {
@@ -51,14 +51,15 @@ fn facet_index(d: DrumShape, k0: i32, dk: i32) -> u32 {
 
 // The gap from a sphere to facet k and the normal from the centre towards it
 // (`Drum::facet_gap`): the facet's plane inside its strip, else its nearer edge; the
-// facet's frame from the turn table and the drum's (cos, sin) of its phase, `rot`.
+// facet's frame from the turn table (its facets' angles from index `facets`) and the
+// drum's (cos, sin) of its phase, `rot`.
 struct FacetGap {
     delta: preal,
     n: vec3<preal>,
 }
 
-fn facet_gap(d: DrumShape, x: vec3<preal>, radius: preal, k: u32, rot: vec2<preal>) -> FacetGap {
-    let fk = turn[TURN_FACETS + k];
+fn facet_gap(d: DrumShape, x: vec3<preal>, radius: preal, k: u32, rot: vec2<preal>, facets: u32) -> FacetGap {
+    let fk = turn[facets + k];
     let ca = fk.x * rot.x - fk.y * rot.y;
     let sa = fk.y * rot.x + fk.x * rot.y;
     let o = vec3<preal>(ca, 0.0, -sa);

@@ -114,7 +114,7 @@ fn probe_drum(@builtin(global_invocation_id) id: vec3<u32>) {
         let k0 = nearest_facet(d, x, c.phase.x);
         for (var dk = -1; dk <= 1; dk++) {
             let kk = facet_index(d, k0, dk);
-            let g = facet_gap(d, x, radius, kk, c.phase.yz);
+            let g = facet_gap(d, x, radius, kk, c.phase.yz, TURN_FACETS);
             if (g.delta < 0.0 && m < WALL_SLOTS) {
                 r.wall[m] = real(kk);
                 r.n[m] = vec4<real>(g.n, g.delta);

@@ -50,12 +50,12 @@ fn the_gpu_follows_the_cpu_from_the_same_state() {
         w200 / d_min,
         chaos / d_min,
         cpu.bonds().len(),
-        gpu.builds
+        gpu.builds()
     );
     assert!(w20 < 1e-5 * d_min, "after 20 steps positions differ by {:e} d_min", w20 / d_min);
     assert!(w200 < 5e-3 * d_min, "after 200 steps {:e} d_min, chaos reference {:e}", w200 / d_min, chaos / d_min);
     assert_eq!(gpu.bonds(), cpu.bonds());
-    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+    assert!(gpu.builds() > 2, "the run must rebuild the GPU lists");
 }
 
 /// The mixed kernels (f64 positions, f32 forces) on the same dense wet bed: positions no
@@ -106,7 +106,7 @@ fn the_f64_gpu_follows_the_cpu_closely() {
     let (w200, gpu, bonds) = f64_against_cpu(0);
     println!("f64 GPU vs CPU: {w200:.2e} d_min after 200 steps; {bonds} bonds");
     assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
-    assert!(gpu.builds > 2, "the run must rebuild the GPU lists");
+    assert!(gpu.builds() > 2, "the run must rebuild the GPU lists");
 }
 
 /// The criterion, 200 steps within 1e-4 d_min, on a calmer small wet drum: the same
@@ -127,11 +127,11 @@ fn the_gpu_follows_the_cpu_on_a_calm_drum() {
     println!(
         "calm drum: GPU (f32) vs CPU {w200:.2e} d_min after 200 steps; {} bonds; {} builds",
         cpu.bonds().len(),
-        gpu.builds
+        gpu.builds()
     );
     assert!(w200 < 1e-4, "after 200 steps positions differ by {w200:e} d_min");
     assert_eq!(gpu.bonds(), cpu.bonds());
-    assert!(cpu.bonds().len() > 100 && gpu.builds > 2, "the bed must be wet and the lists rebuilt");
+    assert!(cpu.bonds().len() > 100 && gpu.builds() > 2, "the bed must be wet and the lists rebuilt");
 }
 
 /// 200 steps of the wet drum on the f64 kernels (re-sorting every `reorder` builds) and
@@ -162,9 +162,14 @@ fn the_gpu_resort_keeps_the_physics() {
     let (w200, gpu, bonds) = f64_against_cpu(1);
     println!(
         "f64 GPU re-sorting at each of {} builds vs CPU: {w200:.2e} d_min after 200 steps; {bonds} bonds",
-        gpu.builds
+        gpu.builds()
     );
-    assert!(gpu.resorts > 2 && gpu.resorts == gpu.builds, "{} re-sorts in {} builds", gpu.resorts, gpu.builds);
+    assert!(
+        gpu.resorts() > 2 && gpu.resorts() == gpu.builds(),
+        "{} re-sorts in {} builds",
+        gpu.resorts(),
+        gpu.builds()
+    );
     assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
 }
 
@@ -175,9 +180,13 @@ fn the_gpu_resort_keeps_the_physics() {
 #[test]
 fn the_gpu_resorts_on_fixed_steps() {
     let (w200, gpu, _) = f64_against_cpu(50);
-    println!("f64 GPU re-sorting every 50 steps: {} re-sorts, {} builds, {w200:.2e} d_min", gpu.resorts, gpu.builds);
-    assert_eq!(gpu.resorts, 4);
-    assert!(gpu.builds >= 4, "{} builds", gpu.builds);
+    println!(
+        "f64 GPU re-sorting every 50 steps: {} re-sorts, {} builds, {w200:.2e} d_min",
+        gpu.resorts(),
+        gpu.builds()
+    );
+    assert_eq!(gpu.resorts(), 4);
+    assert!(gpu.builds() >= 4, "{} builds", gpu.builds());
     assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
 }
 
@@ -191,7 +200,7 @@ fn the_gpu_is_deterministic() {
     let run = || {
         let mut gpu = GpuEngine::new(gpu_context(), &start, 32).unwrap();
         gpu.run(300).unwrap();
-        assert!(gpu.resorts > 2, "the run must re-sort ({} re-sorts)", gpu.resorts);
+        assert!(gpu.resorts() > 2, "the run must re-sort ({} re-sorts)", gpu.resorts());
         let mut e = wet_drum(300);
         gpu.download(&mut e);
         (e.p.pos, e.p.vel, e.p.omega, gpu.bonds())
@@ -201,6 +210,63 @@ fn the_gpu_is_deterministic() {
     assert_eq!(a.1, b.1);
     assert_eq!(a.2, b.2);
     assert_eq!(a.3, b.3);
+}
+
+/// Three different scenes as one ensemble (different drums, facet counts, sizes, speeds,
+/// step counts and re-sort intervals, so that they re-sort at different steps of a
+/// submission): each member ends bit-identical to the same scene run alone on the GPU
+/// (positions, velocities, spins, bonds, list builds), after 300 steps (two
+/// submissions). Nothing is shared between members but the dispatches: the kernels read
+/// each particle's member's parameters, cells, turn table and list decisions.
+#[test]
+fn ensemble_members_equal_solo_runs() {
+    let scenes = || {
+        let small = {
+            let drum = wetdem::model::drum::Drum::new(0.012, 0.006, 32, 8.0);
+            let p = in_drum(&drum, 200, 4e-4, 2.0, 2, 3, 0.05);
+            let mut prm = params(1.2e-5);
+            prm.gravity = glam::DVec3::new(0.0, 0.0, -9.81);
+            prm.viscous = Viscous::Exponential;
+            let mut e = engine(p, prm, Some(drum));
+            e.run(1300).unwrap();
+            e
+        };
+        let mut v = vec![wet_drum(400), wet_drum_with(300, 5.0, 2000, 2e-2), small];
+        for (e, every) in v.iter_mut().zip([50, 70, 30]) {
+            e.set_reorder_steps(every);
+        }
+        v
+    };
+    let state = |e: &wetdem::engine::cpu::CpuEngine| (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone());
+    let mut ctx = Some(gpu_context());
+    let mut solo = Vec::new();
+    for e in scenes() {
+        let mut g = GpuEngine::new(ctx.take().unwrap(), &e, 32).unwrap();
+        g.run(300).unwrap();
+        let mut out = e;
+        g.download(&mut out);
+        solo.push((state(&out), g.bonds(), g.builds(), g.resorts(), out.step));
+        ctx = Some(g.ctx);
+    }
+    let mut members = scenes();
+    let refs: Vec<&wetdem::engine::cpu::CpuEngine> = members.iter().collect();
+    let mut ens = GpuEngine::ensemble(ctx.take().unwrap(), &refs, &GpuOptions::default()).unwrap();
+    assert_eq!(ens.members(), 3);
+    ens.run(300).unwrap();
+    for (k, e) in members.iter_mut().enumerate() {
+        ens.download_member(k, e);
+        let (st, bonds, builds, resorts, step) = &solo[k];
+        println!(
+            "member {k}: {} particles, {} bonds, {builds} builds, {resorts} re-sorts, step {step}",
+            e.len(),
+            bonds.len()
+        );
+        assert!(state(e) == *st, "member {k}: state differs from its solo run");
+        assert_eq!(&ens.bonds_of(k), bonds, "member {k}: bonds");
+        assert_eq!(ens.builds_of(k), *builds, "member {k}: builds");
+        assert_eq!(e.step, *step);
+        assert!(*resorts >= 4, "member {k} must re-sort ({resorts})");
+    }
 }
 
 /// Granular flow is chaotic, so over a longer run the GPU (f32) cannot follow the CPU

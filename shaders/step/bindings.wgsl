@@ -18,6 +18,13 @@
 // half kick is fused into the next step's kick_drift (and a submission ends with
 // `kick`). No float atomics: forces are gathered per particle from full neighbour lists
 // sorted by index, so the sums have a fixed order.
+//
+// An ensemble: the engine holds one or more independent scenes (members), their particles
+// one after another in every array, each member with its own parameters (`PM[m]`), cell
+// grid (its cells one after another too), turn table rows, list decisions and re-sorts.
+// Every per-particle kernel starts by loading its particle's member's parameters into
+// `P` (`enter`); no pair, cell or list crosses members, so a member steps exactly as it
+// would alone.
 
 override WET: bool = true;
 override DRUM: bool = true;
@@ -32,8 +39,8 @@ override EXPONENTIAL: bool = true;
 // numerics.reorder_steps steps): it rebuilds whatever moved and re-sorts first.
 override RESORT: bool = false;
 
-// In the positions' precision: the drum's geometry and dt meet positions there (the
-// laws take theirs through law_params, in `real`).
+// One member's parameters, in the positions' precision: the drum's geometry and dt meet
+// positions there (the laws take theirs through law_params, in `real`).
 struct Uniforms {
     gravity: vec4<preal>,     // xyz
     // kn, kt, gamma_n, gamma_t
@@ -50,12 +57,25 @@ struct Uniforms {
     grid: vec4<preal>,
     // unused, skin, unused, unused
     reach: vec4<preal>,
-    // grid dims xyz, number of particles (last: the same offsets in f32 and f64)
+    // grid dims xyz, the member's particles (the same offsets in f32 and f64)
     dims: vec4<u32>,
+    // the member's first particle, its first cell, its rows of `turn`, its index
+    ens: vec4<u32>,
 }
 
+// The whole engine: particles and cells of all members, members.
+struct Ensemble {
+    n: u32,
+    cells: u32,
+    members: u32,
+    unused: u32,
+}
 
-@group(0) @binding(0) var<uniform> P: Uniforms;
+const MEMBERS_MAX: u32 = 64u;
+
+@group(0) @binding(0) var<uniform> PM: array<Uniforms, MEMBERS_MAX>;
+// The current particle's member's parameters (set by `enter`).
+var<private> P: Uniforms;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<preal>>;   // xyz, radius
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;    // xyz, 1/m
 @group(0) @binding(3) var<storage, read_write> omg: array<vec4<real>>;    // xyz, 1/I
@@ -65,13 +85,18 @@ struct Uniforms {
 @group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
 // The control block, 16 u32s (64 bytes), its slots by name (mirrored by
 // src/engine/gpu/layout.rs `ctrl`; the host reads it back after each submission).
-const CTRL_MOVED: u32 = 0u;       // some particle moved past half the skin (1) or not (0)
 const CTRL_UNSTABLE: u32 = 1u;    // the first unstable particle: index << 2 | code, or ~0
 const CTRL_OVERFLOW: u32 = 2u;    // particles whose rows ran out of slots
 const CTRL_BONDS: u32 = 4u;       // bonds compacted for the host
-const CTRL_RESORTING: u32 = 5u;   // this build re-sorts the particles (1) or not (0)
-const CTRL_RESORTS: u32 = 6u;     // re-sorts so far
-const CTRL_BUILDS: u32 = 13u;     // list builds so far
+const CTRL_RESORTS: u32 = 6u;     // steps with a re-sort (of some member) so far
+const CTRL_BUILDS: u32 = 13u;     // steps with a list build (of some member) so far
+// Then MEMBER_WORDS words a member from CTRL_MEMBERS (read back with the block):
+const CTRL_MEMBERS: u32 = 16u;
+const MEMBER_WORDS: u32 = 4u;
+const M_MOVED: u32 = 0u;          // some particle moved past half the skin since the build
+const M_BUILD: u32 = 1u;          // this step: 0 no build, 1 a build, 2 a re-sort and a build
+const M_BUILDS: u32 = 2u;         // list builds so far
+const M_RESORTS: u32 = 3u;        // re-sorts so far
 
 @group(0) @binding(8) var<storage, read_write> ctrl: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
@@ -104,7 +129,13 @@ const CTRL_BUILDS: u32 = 13u;     // list builds so far
 const PERMUTED: u32 = 10u;
 // Steps of the submission done (written by `decide` alone, zeroed by the host at each
 // submission): a plain load for every invocation, where an atomic one cost more.
+// From CLOCK_DUE, written by the host: for each step s of the submission two u32s whose
+// bit m says member m re-sorts at that step (`decide`'s RESORT variant reads them).
 @group(0) @binding(24) var<storage, read_write> clock: array<u32>;
+const CLOCK_DUE: u32 = 4u;
+@group(0) @binding(25) var<uniform> E: Ensemble;
+// Each particle's member (the re-sort moves particles within their member only).
+@group(0) @binding(26) var<storage, read> member_of: array<u32>;
 
 // The rebuild's indirect dispatch arguments (x, 1, 1 workgroups each), at these u32
 // indices (mirrored by src/engine/gpu/layout.rs `args`): a group per WG particles, the
@@ -129,7 +160,22 @@ const JMASK: u32 = 0x3fffffffu;
 const NO_WALL: real = -1.0;
 
 fn n_particles() -> u32 {
-    return P.dims.w;
+    return E.n;
+}
+
+// Particle i's member's parameters into P: the first thing of every per-particle kernel.
+fn enter(i: u32) {
+    P = PM[member_of[i]];
+}
+
+// Member m's control word `what` (M_*).
+fn member_slot(m: u32, what: u32) -> u32 {
+    return CTRL_MEMBERS + MEMBER_WORDS * m + what;
+}
+
+// This step's build of the current particle's member (M_BUILD: 0, 1 or 2).
+fn build_mode() -> u32 {
+    return atomicLoad(&ctrl[member_slot(P.ens.w, M_BUILD)]);
 }
 
 // First slot of particle i's row.

@@ -1,5 +1,7 @@
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 
+// In the current member's grid (P), its cells after the earlier members'.
+
 fn cell_coord(x: vec3<preal>) -> vec3<u32> {
     let c = (x - P.grid.xyz) / P.grid.w;
     let d = P.dims.xyz;
@@ -7,7 +9,7 @@ fn cell_coord(x: vec3<preal>) -> vec3<u32> {
 }
 
 fn cell_index(c: vec3<u32>) -> u32 {
-    return (c.z * P.dims.y + c.y) * P.dims.x + c.x;
+    return P.ens.y + (c.z * P.dims.y + c.y) * P.dims.x + c.x;
 }
 
 @compute @workgroup_size(WG)
@@ -16,6 +18,7 @@ fn count_cells(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
     atomicAdd(&cell_count[cell_index(cell_coord(pos[i].xyz))], 1u);
 }
 
@@ -25,7 +28,7 @@ var<workgroup> partial: array<u32, 256>;
 // the scatter cursors.
 @compute @workgroup_size(256)
 fn scan_cells(@builtin(local_invocation_id) lid: vec3<u32>) {
-    let ncell = P.dims.x * P.dims.y * P.dims.z;
+    let ncell = E.cells;
     let per = (ncell + 255u) / 256u;
     let a = min(lid.x * per, ncell);
     let b = min(a + per, ncell);
@@ -63,6 +66,7 @@ fn scatter(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
     let slot = atomicAdd(&cell_count[cell_index(cell_coord(pos[i].xyz))], 1u);
     cell_items[slot] = i;
 }

@@ -111,9 +111,10 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     var nw = 0u;
     if (near_mantle(d, x, radius)) {
         let k0 = nearest_facet(d, x, P.drum2.y + preal(s_now) * P.drum2.z);
+        let turn_at = P.ens.z;
         for (var dk = -1; dk <= 1; dk++) {
             let k = facet_index(d, k0, dk);
-            let g = facet_gap(d, x, radius, k, turn[s_now]);
+            let g = facet_gap(d, x, radius, k, turn[turn_at + s_now], turn_at + TURN_FACETS);
             if (g.delta < 0.0 && nw < WALL_SLOTS) {
                 let wf = wall_contact(i, law, k, vec3<real>(g.n), real(g.delta), xr, vr, wr, rr, nw);
                 out.f += wf.f;
@@ -158,6 +159,7 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
     let law = law_params();
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
     let pairs = pair_forces(i, law, ForceTorque(props[i].x * vec3<real>(P.gravity.xyz), vec3<real>(0.0)));

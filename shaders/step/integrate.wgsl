@@ -6,6 +6,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
     let dt = P.misc.z;
     let half = real(0.5 * dt);
     var v = vel[i];
@@ -38,12 +39,12 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     if (code != 0u) {
         atomicMin(&ctrl[CTRL_UNSTABLE], (i << 2u) | code);
     }
-    // Some particle moved past half the skin since the build: rebuild. Rare, so a
-    // store only then (atomics on one address from every invocation were a tenth of
-    // the step on lavapipe).
+    // Some particle moved past half the skin since the build: rebuild its member. Rare,
+    // so a store only then (atomics on one address from every invocation were a tenth
+    // of the step on lavapipe).
     let m = x - refp[i].xyz;
     if (dot(m, m) > P.misc.w) {
-        atomicStore(&ctrl[CTRL_MOVED], 1u);
+        atomicStore(&ctrl[member_slot(P.ens.w, M_MOVED)], 1u);
     }
 }
 
@@ -56,6 +57,7 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
     let half = real(0.5 * P.misc.z);
     let v = vel[i];
     let w = omg[i];

@@ -1,32 +1,45 @@
 // ---- neighbour lists with a Verlet skin, history carried over ----
 
-// One thread: whether to rebuild, as indirect dispatch arguments.
+// One thread: which members rebuild (those with a particle past half the skin, and at
+// the steps of `decide`'s RESORT variant those the host marked as due to re-sort, which
+// rebuild whatever moved, as on the CPU), and the rebuild's indirect dispatch arguments.
 @compute @workgroup_size(1)
 fn decide() {
-    // A re-sort step (RESORT) rebuilds whatever moved, as on the CPU.
-    let rebuild = atomicLoad(&ctrl[CTRL_MOVED]) != 0u || RESORT;
-    atomicStore(&ctrl[CTRL_MOVED], 0u);
     clock[0] += 1u;
+    let s = clock[0];
+    var rebuild = false;
+    var resort = false;
+    for (var m = 0u; m < E.members; m++) {
+        let due = RESORT && ((clock[CLOCK_DUE + 2u * s + m / 32u] >> (m % 32u)) & 1u) != 0u;
+        let moved = atomicLoad(&ctrl[member_slot(m, M_MOVED)]) != 0u;
+        atomicStore(&ctrl[member_slot(m, M_MOVED)], 0u);
+        var mode = 0u;
+        if (moved || due) {
+            mode = select(1u, 2u, due);
+            atomicAdd(&ctrl[member_slot(m, M_BUILDS)], 1u);
+            atomicAdd(&ctrl[member_slot(m, M_RESORTS)], select(0u, 1u, due));
+        }
+        atomicStore(&ctrl[member_slot(m, M_BUILD)], mode);
+        rebuild = rebuild || moved || due;
+        resort = resort || due;
+    }
     var groups = 0u;
     var cells = 0u;
     var one = 0u;
     if (rebuild) {
         groups = (n_particles() + WG - 1u) / WG;
-        cells = (P.dims.x * P.dims.y * P.dims.z + 64u) / 64u;
+        cells = (E.cells + 64u) / 64u;
         one = 1u;
         atomicAdd(&ctrl[CTRL_BUILDS], 1u);
     }
     // Then the build re-sorts the particles by cell first.
     var sort_groups = 0u;
     var cell_groups = 0u;
-    var reorder = 0u;
-    if (RESORT) {
+    if (resort) {
         sort_groups = groups;
         cell_groups = cells;
-        reorder = 1u;
         atomicAdd(&ctrl[CTRL_RESORTS], 1u);
     }
-    atomicStore(&ctrl[CTRL_RESORTING], reorder);
     set_groups(ARGS_PARTICLES, groups);
     set_groups(ARGS_CELLS, cells);
     set_groups(ARGS_ONE, one);
@@ -73,15 +86,27 @@ fn insert_sorted(list: ptr<function, array<u32, KMAX>>, n: ptr<function, u32>, j
     return true;
 }
 
+// Each particle's new row, for the members that rebuild at this step (every particle is
+// binned whenever some member rebuilds, so each member's cell items fill its own range
+// of particle indices, and the cells of every member are sound).
 @compute @workgroup_size(WG)
 fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
         return;
     }
+    enter(i);
+    // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
+    for (var c = i; c <= E.cells; c += n_particles()) {
+        atomicStore(&cell_count[c], 0u);
+    }
+    let mode = build_mode();
+    if (mode == 0u) {
+        return;
+    }
     // After a re-sort the cells hold the new indices in order, and cell_items[s] is the
     // old index of particle s: the old rows are found through it.
-    let reordering = atomicLoad(&ctrl[CTRL_RESORTING]) == 1u;
+    let reordering = mode == 2u;
     let xi = pos[i].xyz;
     let c = vec3<i32>(cell_coord(xi));
     let d = vec3<i32>(P.dims.xyz);
@@ -147,13 +172,7 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         }
     }
     new_count[i] = n;
-
     refp[i] = pos[i];
-    // Leave the cell counts at zero for the next rebuild (a cell per thread, strided).
-    let ncell = P.dims.x * P.dims.y * P.dims.z;
-    for (var c = i; c <= ncell; c += n_particles()) {
-        atomicStore(&cell_count[c], 0u);
-    }
 }
 
 // The rebuilt rows become the current ones (after every row was built from the old).
@@ -161,6 +180,10 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
 fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= n_particles()) {
+        return;
+    }
+    enter(i);
+    if (build_mode() == 0u) {
         return;
     }
     let base = row_base(i);

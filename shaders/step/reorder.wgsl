@@ -5,7 +5,7 @@
 @compute @workgroup_size(64)
 fn sort_cells(@builtin(global_invocation_id) id: vec3<u32>) {
     let c = id.x;
-    if (c >= P.dims.x * P.dims.y * P.dims.z) {
+    if (c >= E.cells) {
         return;
     }
     let a = cell_start[c];
@@ -21,7 +21,9 @@ fn sort_cells(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-// Particle s of the new order is cell_items[s] of the old: its state into `moved`.
+// Particle s of the new order is cell_items[s] of the old (its member's items fill its
+// own range of indices): its state into `moved`. A member that does not re-sort at this
+// step keeps its order.
 @compute @workgroup_size(WG)
 fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
     let s = id.x;
@@ -29,7 +31,8 @@ fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
     if (s >= n) {
         return;
     }
-    let o = cell_items[s];
+    enter(s);
+    let o = select(s, cell_items[s], build_mode() == 2u);
     let m = s * PERMUTED;
     moved[m] = pos[o];
     moved[m + 1u] = vec4<preal>(vel[o]);

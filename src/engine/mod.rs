@@ -115,7 +115,7 @@ impl<'a> Simulation<'a> {
     /// Neighbour-list builds so far.
     pub fn builds(&self) -> u64 {
         match &self.gpu {
-            Some(g) => g.builds,
+            Some(g) => g.builds(),
             None => self.cpu.list.builds,
         }
     }

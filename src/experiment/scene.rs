@@ -263,8 +263,9 @@ pub struct Numerics {
     #[serde(default, skip_serializing)]
     pub reorder_every: Option<toml::Value>,
     /// neighbour slots per particle of the GPU engine's lists (8 to 64)
-    #[serde(default = "default_gpu_slots")]
-    pub gpu_slots: u32,
+    /// (default: `gpu_slots_for`, from the bed's size ratio)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gpu_slots: Option<u32>,
     /// the GPU kernels' arithmetic: auto (f32 where it resolves the scene's contacts,
     /// else mixed), f32 (every adapter), mixed or f64 (adapters with SHADER_F64)
     #[serde(default)]
@@ -284,8 +285,17 @@ pub enum GpuPrecision {
     F64,
 }
 
-fn default_gpu_slots() -> u32 {
-    32
+/// The GPU lists' slots a particle where the scene does not say: 32, or 64 where the
+/// largest radius is 2.5 or more times the smallest (a large sphere's row in a dense bed
+/// then holds over 30 small neighbours: measured, the paper-mm drum at alpha 3 overflows
+/// 32 slots within the first rotation).
+pub fn gpu_slots_for(radii: &[f64]) -> u32 {
+    let (lo, hi) = radii.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+    if hi >= 2.5 * lo {
+        64
+    } else {
+        32
+    }
 }
 
 fn default_reorder() -> u64 {
@@ -299,7 +309,7 @@ impl Default for Numerics {
             threads: 0,
             reorder_steps: default_reorder(),
             reorder_every: None,
-            gpu_slots: default_gpu_slots(),
+            gpu_slots: None,
             gpu_precision: GpuPrecision::Auto,
         }
     }
@@ -738,8 +748,9 @@ fn validate_numerics_and_output(s: &Scene, src: &Source) -> Result<(), SceneErro
     check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
         format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
     })?;
-    check((8..=64).contains(&s.numerics.gpu_slots), src, "numerics.gpu_slots", || {
-        format!("must be in 8..=64 (neighbour slots a particle on the GPU), got {}", s.numerics.gpu_slots)
+    let slots = s.numerics.gpu_slots.unwrap_or(32);
+    check((8..=64).contains(&slots), src, "numerics.gpu_slots", || {
+        format!("must be in 8..=64 (neighbour slots a particle on the GPU), got {slots}")
     })?;
     check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
         "must be at least 1 (docs/model.md 9 asks for 10 or more)".into()

@@ -1,10 +1,12 @@
-//! Building the GPU engine from a CPU engine's state, in the order a reader follows it:
-//! check the options against the adapter, the uniform block, the initial rows (the CPU's
-//! history as the current list), the buffers, the bind groups (by name, from
-//! `layout`), the pipelines.
+//! Building the GPU engine from one CPU engine's state, or an ensemble from several
+//! (their particles one after another), in the order a reader follows it: check the
+//! options against the adapter, each member's uniform block, the initial rows (the CPU's
+//! history as the current list), the buffers, the bind groups (by name, from `layout`),
+//! the pipelines.
 
 use super::engine::{
-    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Precision, JMASK, NO_WALL,
+    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Member, Precision, JMASK, NO_WALL,
+    TURN_FACETS,
 };
 use super::layout::{self, Access, GROUP0, GROUP1};
 use super::{GpuContext, GpuError};
@@ -14,9 +16,8 @@ use glam::DVec3;
 use std::collections::BTreeMap;
 use wgpu::util::DeviceExt;
 
-/// The uniform block of bindings.wgsl (`Uniforms`), its reals in f64 here and in the
-/// positions' precision (`preal`)
-/// kernels' precision on the device (`bytes`).
+/// A member's block of bindings.wgsl's `PM` (`Uniforms`), its reals in f64 here and in
+/// the positions' precision (`preal`) on the device (`bytes`).
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Uniforms {
     pub gravity: [f64; 4],
@@ -28,15 +29,18 @@ pub(super) struct Uniforms {
     pub grid: [f64; 4],
     pub reach: [f64; 4],
     pub dims: [u32; 4],
+    /// the member's first particle, first cell, first row of `turn`, index
+    pub ens: [u32; 4],
 }
 
 impl Uniforms {
-    /// The WGSL layout: eight vec4<real>, then vec4<u32>, the struct rounded up to its
-    /// alignment (32 bytes in f64).
+    /// The WGSL layout: eight vec4<preal>, then two vec4<u32>, the struct rounded up to
+    /// its alignment (32 bytes in f64): an element of `PM`.
     pub fn bytes(&self, f64: bool) -> Vec<u8> {
         let reals = [self.gravity, self.contact, self.liquid, self.misc, self.drum, self.drum2, self.grid, self.reach];
         let mut b = pack(&reals, f64);
         b.extend_from_slice(bytemuck::cast_slice(&self.dims));
+        b.extend_from_slice(bytemuck::cast_slice(&self.ens));
         b.resize(b.len().next_multiple_of(if f64 { 32 } else { 16 }), 0);
         b
     }
@@ -103,7 +107,7 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
         )));
     }
     // Group 0's storage bindings and group 1's, in decide's and compact_bonds' layouts.
-    let storage = (GROUP0.len() - 1 + GROUP1.len()) as u32;
+    let storage = GROUP0.iter().chain(&GROUP1).filter(|b| b.1 != Access::Uniform).count() as u32;
     if a.max_storage_buffers_per_stage < storage {
         return Err(GpuError(format!(
             "the GPU engine binds {storage} storage buffers in a compute stage; {} allows {}: use the CPU engine (--backend cpu)",
@@ -172,12 +176,32 @@ fn uniforms(e: &CpuEngine) -> Uniforms {
         grid: v4(lo, cell),
         dims: [dims.x, dims.y, dims.z, e.len() as u32],
         reach: [0.0, skin, 0.0, 0.0],
+        ens: [0; 4],
     }
 }
 
-/// The CPU's history as the current rows (sorted by j); the first step rebuilds and
-/// carries it over.
-fn initial_rows(e: &CpuEngine, k: u32) -> Result<Rows, GpuError> {
+/// Cells of a member's grid.
+fn cells(u: &Uniforms) -> u32 {
+    u.dims[0] * u.dims[1] * u.dims[2]
+}
+
+/// The members' CPU histories as the current rows (sorted by j, partners at their device
+/// index: after the earlier members'); the first step rebuilds and carries them over.
+fn initial_rows(members: &[&CpuEngine], k: u32) -> Result<Rows, GpuError> {
+    let mut out = Rows { count: Vec::new(), nbr: Vec::new(), hist: Vec::new() };
+    let mut first = 0u32;
+    for e in members {
+        let r = member_rows(e, k, first)?;
+        out.count.extend(r.count);
+        out.nbr.extend(r.nbr);
+        out.hist.extend(r.hist);
+        first += e.len() as u32;
+    }
+    Ok(out)
+}
+
+/// One member's rows, its partners `first` on.
+fn member_rows(e: &CpuEngine, k: u32, first: u32) -> Result<Rows, GpuError> {
     let n = e.len();
     let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
     for (i, j, xi, vb, contact, bond) in e.pair_history() {
@@ -196,8 +220,8 @@ fn initial_rows(e: &CpuEngine, k: u32) -> Result<Rows, GpuError> {
             )));
         }
         for (q, (&j, &(h, f))) in row.iter().enumerate() {
-            debug_assert!(j <= JMASK);
-            out.nbr[i * ku + q] = j | (f << 30);
+            debug_assert!(first + j <= JMASK);
+            out.nbr[i * ku + q] = (first + j) | (f << 30);
             out.hist[i * ku + q] = h;
         }
         out.count[i] = row.len() as u32;
@@ -205,28 +229,49 @@ fn initial_rows(e: &CpuEngine, k: u32) -> Result<Rows, GpuError> {
     Ok(out)
 }
 
-/// The drum's turn table: the phases are written at each submission, the facets' own
-/// angles (docs/model.md: facet k's centre at (k + 1/2) times the facet angle) once.
-fn turn_table(drum: Option<&Drum>) -> Vec<[f64; 2]> {
-    let nf = drum.map(|d| d.facets as usize).unwrap_or(0);
-    let mut turn = vec![[0.0f64; 2]; super::engine::TURN_FACETS + nf];
-    if let Some(d) = drum {
-        for (k, t) in turn[super::engine::TURN_FACETS..].iter_mut().enumerate() {
-            let a = (k as f64 + 0.5) * d.facet_angle;
-            *t = [a.cos(), a.sin()];
+/// The drums' turn table, `stride` rows a member: the phases are written at each
+/// submission, the facets' own angles (docs/model.md: facet k's centre at (k + 1/2)
+/// times the facet angle) once, from row TURN_FACETS of the member's.
+fn turn_table(drums: &[Option<&Drum>], stride: usize) -> Vec<[f64; 2]> {
+    let mut turn = vec![[0.0f64; 2]; stride * drums.len()];
+    for (m, drum) in drums.iter().enumerate() {
+        if let Some(d) = drum {
+            let rows = &mut turn[m * stride + TURN_FACETS..][..d.facets as usize];
+            for (k, t) in rows.iter_mut().enumerate() {
+                let a = (k as f64 + 0.5) * d.facet_angle;
+                *t = [a.cos(), a.sin()];
+            }
         }
     }
     turn
 }
 
+/// Rows of `turn` a member: the steps of a submission, then the facets of the drum with
+/// the most.
+pub(super) fn turn_stride(members: &[&CpuEngine]) -> usize {
+    TURN_FACETS + members.iter().filter_map(|e| e.drum.as_ref()).map(|d| d.facets as usize).max().unwrap_or(0)
+}
+
+/// The members' per-particle arrays one after another.
+fn concat<T: Clone>(members: &[&CpuEngine], f: impl Fn(&CpuEngine) -> Vec<T>) -> Vec<T> {
+    members.iter().flat_map(|e| f(e)).collect()
+}
+
 /// Every buffer of the bind groups, by its WGSL name, filled from `e`. Longer than the
 /// rest: it is the one table of the device's buffers, kept whole to be read as one.
-fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k: u32, p: Precision) -> Buffers {
+fn create_buffers(
+    ctx: &GpuContext,
+    members: &[&CpuEngine],
+    us: &[Uniforms],
+    rows: &Rows,
+    k: u32,
+    p: Precision,
+) -> Buffers {
     let dev = &ctx.device;
-    let n = e.len();
+    let n: usize = members.iter().map(|e| e.len()).sum();
     let (f64, pf64) = (p.reals_f64(), p.positions_f64());
     let (rs, ps, slots) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 }, (n * k as usize) as u64);
-    let ncell = (u.dims[0] * u.dims[1] * u.dims[2]) as u64;
+    let ncell: u64 = us.iter().map(|u| cells(u) as u64).sum();
     let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let init = |label: &str, contents: &[u8]| {
         dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: storage })
@@ -241,37 +286,60 @@ fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k:
         })
     };
     let (b, bp) = (|x: &[[f64; 4]]| pack(x, f64), |x: &[[f64; 4]]| pack(x, pf64));
-    let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
-    let (force, torque) = e.forces();
-    let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
-    let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
-    let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
-    let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
-    let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
-    for i in 0..n {
-        for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
-            wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
+    let pos = concat(members, |e| (0..e.len()).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect());
+    let vel = concat(members, |e| {
+        let inv_mass = e.particle_constants().1;
+        (0..e.len()).map(|i| v4(e.p.vel[i], inv_mass[i])).collect()
+    });
+    let omg = concat(members, |e| {
+        let inv_inertia = e.particle_constants().2;
+        (0..e.len()).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect()
+    });
+    let props = concat(members, |e| {
+        let (mass, _, _, wall_gn, wall_gt) = e.particle_constants();
+        (0..e.len()).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect()
+    });
+    let wall = concat(members, |e| {
+        let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * e.len()];
+        for i in 0..e.len() {
+            for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
+                wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
+            }
         }
-    }
+        wall
+    });
+    let force = concat(members, |e| e.forces().0.iter().map(|f| v4(*f, 0.0)).collect());
+    let torque = concat(members, |e| e.forces().1.iter().map(|f| v4(*f, 0.0)).collect());
+    let nbonds = concat(members, |e| e.nbonds.clone());
+    let member_of: Vec<u32> = members.iter().enumerate().flat_map(|(m, e)| vec![m as u32; e.len()]).collect();
     let mut ctrl = vec![0u32; layout::ctrl::WORDS];
-    ctrl[layout::ctrl::MOVED] = 1; // rebuild at the first step
     ctrl[layout::ctrl::UNSTABLE] = u32::MAX;
+    for m in 0..members.len() {
+        ctrl[layout::ctrl::member(m) + layout::ctrl::M_MOVED] = 1; // rebuild at the first step
+    }
     let identity: Vec<u32> = (0..n as u32).collect();
     let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+    let uniform_init = |label: &str, contents: &[u8]| {
+        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: uniform })
+    };
+    let ensemble = [n as u32, ncell as u32, members.len() as u32, 0];
+    let stride = us[0].bytes(pf64).len();
+    let mut pm = vec![0u8; stride * layout::MEMBERS_MAX];
+    for (m, u) in us.iter().enumerate() {
+        pm[m * stride..(m + 1) * stride].copy_from_slice(&u.bytes(pf64));
+    }
+    let drums: Vec<Option<&Drum>> = members.iter().map(|e| e.drum.as_ref()).collect();
+    let turn = turn_table(&drums, turn_stride(members));
+    let clock_bytes = 4 * (layout::CLOCK_DUE + 2 * (TURN_FACETS + 1)) as u64;
     let named: BTreeMap<&'static str, wgpu::Buffer> = [
-        (
-            "P",
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("P"),
-                contents: &u.bytes(pf64),
-                usage: uniform,
-            }),
-        ),
+        ("PM", uniform_init("PM", &pm)),
+        ("E", uniform_init("E", bytemuck::cast_slice(&ensemble))),
+        ("member_of", init("member_of", bytemuck::cast_slice(&member_of))),
         ("pos", init("pos", &bp(&pos))),
         ("vel", init("vel", &b(&vel))),
         ("omg", init("omg", &b(&omg))),
-        ("frc", init("frc", &b(&force.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
-        ("trq", init("trq", &b(&torque.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>()))),
+        ("frc", init("frc", &b(&force))),
+        ("trq", init("trq", &b(&torque))),
         ("refp", init("refp", &bp(&pos))),
         ("props", init("props", &b(&props))),
         ("ctrl", init("ctrl", bytemuck::cast_slice(&ctrl))),
@@ -284,15 +352,15 @@ fn create_buffers(ctx: &GpuContext, e: &CpuEngine, u: &Uniforms, rows: &Rows, k:
         ("new_count", zeros("new_count", 4 * n as u64)),
         ("new_nbr", zeros("new_nbr", 4 * slots)),
         ("new_hist", zeros("new_hist", 4 * rs * slots)),
-        ("turn", init("turn", &pack(&turn_table(e.drum.as_ref()), pf64))),
+        ("turn", init("turn", &pack(&turn, pf64))),
         // The re-sort's room: 10 vec4s a particle (reorder.wgsl's PERMUTED), two u32s,
         // and each particle's index at creation.
         ("moved", zeros("moved", 10 * 4 * ps * n as u64)),
-        ("nbonds", init("nbonds", bytemuck::cast_slice(&e.nbonds))),
+        ("nbonds", init("nbonds", bytemuck::cast_slice(&nbonds))),
         ("wall_hist", init("wall_hist", &b(&wall))),
         ("moved_u", zeros("moved_u", 8 * n as u64)),
         ("orig", init("orig", bytemuck::cast_slice(&identity))),
-        ("clock", zeros("clock", 16)),
+        ("clock", zeros("clock", clock_bytes)),
         ("args", {
             let usage = wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE;
             dev.create_buffer(&wgpu::BufferDescriptor {
@@ -438,34 +506,93 @@ impl GpuEngine {
     /// device re-sorts the particles every `reorder_steps` steps of `e`'s configuration
     /// (0 = never), with a build, as the CPU engine.
     pub fn with_options(ctx: GpuContext, e: &CpuEngine, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+        Self::ensemble(ctx, &[e], opt)
+    }
+
+    /// An ensemble: the independent scenes `members` in one engine, stepped together
+    /// (each kernel dispatched once a step over all of them), each as it would step alone
+    /// (its own parameters, drum, cells, list decisions and re-sort schedule). They must
+    /// agree in what the kernels are specialised for (a drum or none, the viscous
+    /// treatment, the normal clamp); the liquid passes run if any member is wet.
+    pub fn ensemble(ctx: GpuContext, members: &[&CpuEngine], opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
         check_options(&ctx, opt)?;
-        check_capacity(&ctx, e.len(), opt.slots, opt.precision)?;
-        let wet = opt.all_passes || e.p.wet.iter().filter(|&&w| w).count() >= 2;
-        let params = uniforms(e);
-        let rows = initial_rows(e, opt.slots)?;
-        let bufs = create_buffers(&ctx, e, &params, &rows, opt.slots, opt.precision);
+        check_members(members)?;
+        let n: usize = members.iter().map(|e| e.len()).sum();
+        check_capacity(&ctx, n, opt.slots, opt.precision)?;
+        let wet = opt.all_passes || members.iter().any(|e| e.p.wet.iter().filter(|&&w| w).count() >= 2);
+        let stride = turn_stride(members);
+        let (mut first, mut first_cell) = (0, 0);
+        let mut params = Vec::new();
+        for (m, e) in members.iter().enumerate() {
+            let mut u = uniforms(e);
+            u.ens = [first as u32, first_cell, (m * stride) as u32, m as u32];
+            first += e.len();
+            first_cell += cells(&u);
+            params.push(u);
+        }
+        let rows = initial_rows(members, opt.slots)?;
+        let bufs = create_buffers(&ctx, members, &params, &rows, opt.slots, opt.precision);
         let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
         let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);
-        let pipes = pipelines(&ctx, e, opt, wet, &step_layout, &args_layout);
+        let pipes = pipelines(&ctx, members[0], opt, wet, &step_layout, &args_layout);
+        let members = members
+            .iter()
+            .zip(params)
+            .map(|(e, u)| Member {
+                first: u.ens[0] as usize,
+                n: e.len(),
+                params: u,
+                reorder_steps: e.config().reorder_steps,
+                step: e.step,
+                dt: e.params.dt,
+                drum: e.drum.clone(),
+                ids: e.p.id.clone(),
+                builds: 0,
+                resorts: 0,
+            })
+            .collect();
         Ok(GpuEngine {
             ctx,
             pipes,
             bufs,
             bind,
             args_bind,
-            params,
-            n: e.len(),
+            members,
+            turn_stride: stride,
+            n,
             k: opt.slots,
             wg: opt.workgroup,
             wet,
             precision: opt.precision,
-            reorder_steps: e.config().reorder_steps,
-            step: e.step,
-            dt: e.params.dt,
-            drum: e.drum.clone(),
-            ids: e.p.id.clone(),
-            builds: 0,
-            resorts: 0,
+            unstable_member: None,
         })
     }
+}
+
+/// Members of one ensemble: at least one, at most MEMBERS_MAX, agreeing in what the
+/// kernels are specialised for.
+fn check_members(members: &[&CpuEngine]) -> Result<(), GpuError> {
+    let Some(a) = members.first() else { return Err(GpuError("an ensemble needs at least one member".into())) };
+    if members.len() > layout::MEMBERS_MAX {
+        return Err(GpuError(format!(
+            "an ensemble holds at most {} members, asked for {}",
+            layout::MEMBERS_MAX,
+            members.len()
+        )));
+    }
+    for (m, e) in members.iter().enumerate().skip(1) {
+        let differ = |what: &str| {
+            Err(GpuError(format!("ensemble member {m} differs from member 0 in {what}: they need separate engines")))
+        };
+        if e.drum.is_some() != a.drum.is_some() {
+            return differ("having a drum");
+        }
+        if e.params.viscous != a.params.viscous {
+            return differ("the viscous treatment (time.viscous)");
+        }
+        if e.params.clamp_normal != a.params.clamp_normal {
+            return differ("the normal force clamp");
+        }
+    }
+    Ok(())
 }

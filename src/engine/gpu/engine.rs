@@ -6,7 +6,7 @@
 //! block per submission, particle states only when asked.
 
 use super::build::{Buffers, Pipelines, Uniforms};
-use super::layout::{args, ctrl};
+use super::layout::{self, args, ctrl};
 use super::{GpuContext, GpuError};
 use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::Stop;
@@ -135,13 +135,38 @@ enum Dispatch {
     Indirect(u64),
 }
 
+/// One scene of the engine: a run alone, or a member of an ensemble (the members'
+/// particles one after another on the device, each with its own parameters, cells, list
+/// decisions and re-sort schedule).
+pub(super) struct Member {
+    /// its first device index (a re-sort moves its particles within its range)
+    pub first: usize,
+    pub n: usize,
+    /// its parameters (`PM[m]` in bindings.wgsl)
+    pub params: Uniforms,
+    /// steps between its re-sorts (its CPU engine's configuration; 0 = never)
+    pub reorder_steps: u64,
+    /// steps done (its CPU engine's count at creation plus ours)
+    pub step: u64,
+    pub dt: f64,
+    /// the drum, for its phase at a step (None without one)
+    pub drum: Option<Drum>,
+    pub ids: Vec<u32>,
+    /// list builds and re-sorts on the device
+    pub builds: u64,
+    pub resorts: u64,
+}
+
 pub struct GpuEngine {
     pub ctx: GpuContext,
     pub(super) pipes: Pipelines,
     pub(super) bufs: Buffers,
     pub(super) bind: wgpu::BindGroup,
     pub(super) args_bind: wgpu::BindGroup,
-    pub(super) params: Uniforms,
+    pub(super) members: Vec<Member>,
+    /// rows of the turn table a member
+    pub(super) turn_stride: usize,
+    /// particles of all members
     pub(super) n: usize,
     pub(super) k: u32,
     /// invocations a workgroup of the per-particle kernels
@@ -149,18 +174,8 @@ pub struct GpuEngine {
     pub(super) wet: bool,
     /// the kernels' arithmetic
     pub(super) precision: Precision,
-    /// steps between re-sorts on the device (the CPU engine's configuration; 0 = never)
-    pub(super) reorder_steps: u64,
-    /// steps done (the CPU engine's count at creation plus ours)
-    pub step: u64,
-    pub(super) dt: f64,
-    /// the drum, for its phase at a step (None without one)
-    pub(super) drum: Option<Drum>,
-    pub(super) ids: Vec<u32>,
-    /// list builds on the device
-    pub builds: u64,
-    /// re-sorts of the particles by cell on the device (every `reorder_steps` steps)
-    pub resorts: u64,
+    /// the member of the last instability `run` reported
+    pub(super) unstable_member: Option<usize>,
 }
 
 fn xyz(a: [f64; 4]) -> DVec3 {
@@ -168,8 +183,8 @@ fn xyz(a: [f64; 4]) -> DVec3 {
 }
 
 impl GpuEngine {
-    /// Run `n` steps, in submissions of up to 200; stops at the end of the submission in
-    /// which a particle went unstable.
+    /// Run `n` steps of every member, in submissions of up to 200; stops at the end of
+    /// the submission in which a particle went unstable (`unstable_member` says whose).
     pub fn run(&mut self, steps: u64) -> Result<(), Stop> {
         let mut done = 0;
         while done < steps {
@@ -183,7 +198,7 @@ impl GpuEngine {
                 let mut pass = self.pass(&mut enc, "steps", None);
                 let (plain, resorting) = (self.step_kernels(false), self.step_kernels(true));
                 for s in 1..=m {
-                    for &(_, pipe, d) in if self.resorts_at(self.step + s) { &resorting } else { &plain } {
+                    for &(_, pipe, d) in if self.resorts_at(s) { &resorting } else { &plain } {
                         self.dispatch(&mut pass, pipe, d);
                     }
                 }
@@ -208,56 +223,87 @@ impl GpuEngine {
                     "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
                     block[ctrl::OVERFLOW],
                     self.k,
-                    self.step + m
+                    self.step() + m
                 )));
             }
-            self.builds = block[ctrl::BUILDS] as u64;
-            self.resorts = block[ctrl::RESORTS] as u64;
+            for (k, mb) in self.members.iter_mut().enumerate() {
+                mb.builds = block[ctrl::member(k) + ctrl::M_BUILDS] as u64;
+                mb.resorts = block[ctrl::member(k) + ctrl::M_RESORTS] as u64;
+                // The submission ran to its end.
+                mb.step += m;
+            }
             let unstable = block[ctrl::UNSTABLE];
             if unstable != u32::MAX {
-                let i = (unstable >> 2) as usize;
-                // The particle's state at the submission's end (a failure is rare: the
-                // whole arrays are read).
-                let (p, v) = (self.read_positions()[i], self.read_vec4(self.bufs.get("vel"))[i]);
-                let reason = crate::engine::unstable_reason(unstable as u64, p[3], xyz(p), xyz(v));
-                // The submission ran to its end; the step is that of its last.
-                self.step += m;
-                return Err(Stop::Unstable(Instability {
-                    step: self.step,
-                    time: self.step as f64 * self.dt,
-                    particle: self.ids[self.order()[i] as usize],
-                    reason,
-                }));
+                return Err(Stop::Unstable(self.instability(unstable)));
             }
-            self.step += m;
             done += m;
         }
         Ok(())
     }
 
-    /// Before a submission of `m` steps: its step count zeroed, the parameters with the
-    /// drum's phase at its first step (the drum's own `phase`, exact from the step count
-    /// in f64, its starting angle included) and the turn table's (cos, sin) of the phase
-    /// at each of its steps (drum.wgsl's `turn`).
-    fn upload_params(&mut self, m: u64) {
-        self.upload_params_from(self.step as i64, m);
+    /// The instability the control block reports (`index << 2 | code`): the particle's
+    /// state at the submission's end (a failure is rare: the whole arrays are read), its
+    /// member's step and its id there.
+    fn instability(&mut self, code: u32) -> Instability {
+        let i = (code >> 2) as usize;
+        let (p, v) = (self.read_positions()[i], self.read_vec4(self.bufs.get("vel"))[i]);
+        let reason = crate::engine::unstable_reason(code as u64, p[3], xyz(p), xyz(v));
+        let k = self.member_at(i);
+        self.unstable_member = Some(k);
+        let mb = &self.members[k];
+        Instability {
+            step: mb.step,
+            time: mb.step as f64 * mb.dt,
+            particle: mb.ids[self.order()[i] as usize - mb.first],
+            reason,
+        }
     }
 
-    /// `upload_params` with the clock's zero at step `first` (not the current step).
-    fn upload_params_from(&mut self, first: i64, m: u64) {
-        if let Some(d) = &self.drum {
-            self.params.drum2[1] = d.phase(first as f64 * self.dt);
-            let turn: Vec<[f64; 2]> = (0..=m)
-                .map(|s| {
-                    let a = d.phase((first + s as i64) as f64 * self.dt);
-                    [a.cos(), a.sin()]
-                })
-                .collect();
-            self.ctx.queue.write_buffer(self.bufs.get("turn"), 0, &pack(&turn, self.precision.positions_f64()));
+    /// The member whose range holds device index `i`.
+    fn member_at(&self, i: usize) -> usize {
+        self.members.iter().rposition(|mb| mb.first <= i).expect("member 0 starts at 0")
+    }
+
+    /// Before a submission of `m` steps: its step count zeroed, each member's parameters
+    /// with its drum's phase at its first step (the drum's own `phase`, exact from the
+    /// step count in f64, its starting angle included), its rows of the turn table
+    /// ((cos, sin) of the phase at each of the submission's steps, drum.wgsl's `turn`),
+    /// and for each step the members due to re-sort.
+    fn upload_params(&mut self, m: u64) {
+        self.upload_params_from(0, m);
+    }
+
+    /// `upload_params` with the clock's zero `back` steps before each member's current step.
+    fn upload_params_from(&mut self, back: i64, m: u64) {
+        let pf64 = self.precision.positions_f64();
+        let mut pm = Vec::new();
+        for (k, mb) in self.members.iter_mut().enumerate() {
+            let first = mb.step as i64 - back;
+            if let Some(d) = &mb.drum {
+                mb.params.drum2[1] = d.phase(first as f64 * mb.dt);
+                let turn: Vec<[f64; 2]> = (0..=m)
+                    .map(|s| {
+                        let a = d.phase((first + s as i64) as f64 * mb.dt);
+                        [a.cos(), a.sin()]
+                    })
+                    .collect();
+                let at = (k * self.turn_stride * 2 * if pf64 { 8 } else { 4 }) as u64;
+                self.ctx.queue.write_buffer(self.bufs.get("turn"), at, &pack(&turn, pf64));
+            }
+            pm.extend(mb.params.bytes(pf64));
         }
-        self.ctx.queue.write_buffer(self.bufs.get("P"), 0, &self.params.bytes(self.precision.positions_f64()));
-        // The submission's step count starts at zero (bindings.wgsl's `clock`).
-        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::bytes_of(&0u32));
+        self.ctx.queue.write_buffer(self.bufs.get("PM"), 0, &pm);
+        // The submission's step count starts at zero (bindings.wgsl's `clock`), then
+        // each step's members due to re-sort.
+        let mut clock = vec![0u32; layout::CLOCK_DUE + 2 * (m as usize + 1)];
+        for s in 1..=m {
+            for (k, mb) in self.members.iter().enumerate() {
+                if crate::engine::resort_due(mb.reorder_steps, mb.step + s) {
+                    clock[layout::CLOCK_DUE + 2 * s as usize + k / 32] |= 1 << (k % 32);
+                }
+            }
+        }
+        self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&clock));
     }
 
     /// A compute pass on `enc` with the engine's two bind groups set.
@@ -282,9 +328,10 @@ impl GpuEngine {
         }
     }
 
-    /// Whether step `step` re-sorts (`engine::resort_due`, the CPU engine's schedule).
-    fn resorts_at(&self, step: u64) -> bool {
-        crate::engine::resort_due(self.reorder_steps, step)
+    /// Whether step `s` of the next submission re-sorts some member (`engine::resort_due`
+    /// at the member's step, the CPU engine's schedule).
+    fn resorts_at(&self, s: u64) -> bool {
+        self.members.iter().any(|mb| crate::engine::resort_due(mb.reorder_steps, mb.step + s))
     }
 
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
@@ -354,7 +401,7 @@ impl GpuEngine {
             // The name's row of each timed pass, in order.
             let mut rows = Vec::new();
             for s in 1..=m {
-                let kernels = if self.resorts_at(self.step + s) { &resorting } else { &plain };
+                let kernels = if self.resorts_at(s) { &resorting } else { &plain };
                 for &(name, pipe, d) in kernels {
                     rows.push(names.iter().position(|&x| x == name).expect("a named kernel"));
                     let stamps = wgpu::ComputePassTimestampWrites {
@@ -377,7 +424,9 @@ impl GpuEngine {
             for (&row, pair) in rows.iter().zip(t.chunks(2)) {
                 total[row] += pair[1].saturating_sub(pair[0]) as f64 * period;
             }
-            self.step += m;
+            for mb in &mut self.members {
+                mb.step += m;
+            }
             done += m;
         }
         Ok(names.into_iter().zip(total).collect())
@@ -402,23 +451,34 @@ impl GpuEngine {
     }
 
     /// Positions, velocities and spins into `e`'s particle arrays (same order), and its
-    /// step and time.
+    /// step and time: of the engine's first (a single scene's only) member.
     pub fn download(&self, e: &mut CpuEngine) {
+        self.download_member(0, e);
+    }
+
+    /// `download` of member `k` into its CPU engine `e`.
+    pub fn download_member(&self, k: usize, e: &mut CpuEngine) {
         let (p, v, w) =
             (self.read_positions(), self.read_vec4(self.bufs.get("vel")), self.read_vec4(self.bufs.get("omg")));
-        for (i, &o) in self.order().iter().enumerate() {
-            let o = o as usize;
+        let (order, mb) = (self.order(), &self.members[k]);
+        for i in mb.first..mb.first + mb.n {
+            let o = order[i] as usize - mb.first;
             e.p.pos[o] = xyz(p[i]);
             e.p.vel[o] = xyz(v[i]);
             e.p.omega[o] = xyz(w[i]);
         }
-        e.step = self.step;
-        e.time = self.step as f64 * self.dt;
+        e.step = mb.step;
+        e.time = mb.step as f64 * mb.dt;
     }
 
-    /// Bonds as pairs of particle ids (smaller first), sorted: read from the rows (each
-    /// bond is held by both its ends; the smaller index reports it).
+    /// The first (a single scene's only) member's bonds (`bonds_of`).
     pub fn bonds(&self) -> Vec<(u32, u32)> {
+        self.bonds_of(0)
+    }
+
+    /// Member `k`'s bonds as pairs of particle ids (smaller first), sorted: read from the
+    /// rows (each bond is held by both its ends; the smaller index reports it).
+    pub fn bonds_of(&self, k: usize) -> Vec<(u32, u32)> {
         // Compacted on the device: the host reads 8 bytes a bond, not the rows.
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::BONDS), bytemuck::bytes_of(&0u32));
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bonds") });
@@ -429,11 +489,14 @@ impl GpuEngine {
         self.ctx.queue.submit([enc.finish()]);
         let count = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::BONDS), 4)[0] as u64;
         let pairs: Vec<u32> = if count > 0 { self.read(self.bufs.get("bond_out"), 0, 8 * count) } else { Vec::new() };
-        let order = self.order();
+        let (order, mb) = (self.order(), &self.members[k]);
+        let id = |i: u32| mb.ids[order[i as usize] as usize - mb.first];
+        let mine = |i: u32| (mb.first..mb.first + mb.n).contains(&(i as usize));
         let mut out: Vec<(u32, u32)> = pairs
             .chunks(2)
+            .filter(|p| mine(p[0]))
             .map(|p| {
-                let (a, b) = (self.ids[order[p[0] as usize] as usize], self.ids[order[p[1] as usize] as usize]);
+                let (a, b) = (id(p[0]), id(p[1]));
                 (a.min(b), a.max(b))
             })
             .collect();
@@ -441,7 +504,8 @@ impl GpuEngine {
         out
     }
 
-    /// Forces and torques of the last force pass (engine order), for tests.
+    /// Forces and torques of the last force pass (engine order), for tests of a single
+    /// scene's engine (as `forces_now`, `pairs` and `cells`).
     pub fn forces(&self) -> (Vec<DVec3>, Vec<DVec3>) {
         let (f, t) = (self.read_vec4(self.bufs.get("frc")), self.read_vec4(self.bufs.get("trq")));
         let (mut fo, mut to) = (vec![DVec3::ZERO; self.n], vec![DVec3::ZERO; self.n]);
@@ -464,8 +528,11 @@ impl GpuEngine {
     /// The tangential springs advance as in a step. Panics if a row overflowed.
     pub fn forces_now(&mut self) -> (Vec<DVec3>, Vec<DVec3>) {
         // `decide` counts the clock to 1 before the force pass: its phase is the current one.
-        self.upload_params_from(self.step as i64 - 1, 1);
-        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), ctrl::offset(ctrl::MOVED), bytemuck::bytes_of(&1u32));
+        self.upload_params_from(1, 1);
+        for k in 0..self.members.len() {
+            let at = ctrl::offset(ctrl::member(k) + ctrl::M_MOVED);
+            self.ctx.queue.write_buffer(self.bufs.get("ctrl"), at, bytemuck::bytes_of(&1u32));
+        }
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("forces") });
         {
             let mut pass = self.pass(&mut enc, "forces", None);
@@ -475,7 +542,9 @@ impl GpuEngine {
             }
         }
         self.ctx.queue.submit([enc.finish()]);
-        self.builds += 1;
+        for mb in &mut self.members {
+            mb.builds += 1;
+        }
         let overflowed = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::OVERFLOW), 4)[0];
         assert_eq!(overflowed, 0, "{overflowed} rows overflowed the {} GPU slots", self.k);
         self.forces()
@@ -487,7 +556,7 @@ impl GpuEngine {
         let order = self.order();
         let count: Vec<u32> = self.read(self.bufs.get("nbr_count"), 0, 4 * self.n as u64);
         let rows: Vec<u32> = self.read(self.bufs.get("nbr"), 0, 4 * (self.n * self.k as usize) as u64);
-        let id = |i: u32| self.ids[order[i as usize] as usize];
+        let id = |i: u32| self.members[0].ids[order[i as usize] as usize];
         let mut seen: BTreeMap<(u32, u32), u32> = BTreeMap::new();
         for i in 0..self.n {
             for q in 0..count[i] as usize {
@@ -503,11 +572,11 @@ impl GpuEngine {
     /// dimensions, each cell's first item (one more entry: the end), and the items (the
     /// particles' device indices, by cell).
     pub fn cells(&self) -> (DVec3, f64, [u32; 3], Vec<u32>, Vec<u32>) {
-        let d = self.params.dims;
+        let d = self.members[0].params.dims;
         let ncell = (d[0] * d[1] * d[2]) as u64;
         let start: Vec<u32> = self.read(self.bufs.get("cell_start"), 0, 4 * (ncell + 1));
         let items: Vec<u32> = self.read(self.bufs.get("cell_items"), 0, 4 * self.n as u64);
-        let g = self.params.grid;
+        let g = self.members[0].params.grid;
         (DVec3::new(g[0], g[1], g[2]), g[3], [d[0], d[1], d[2]], start, items)
     }
 
@@ -529,6 +598,37 @@ impl GpuEngine {
     /// The kernels' arithmetic.
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+
+    /// Members (independent scenes) the engine steps together; 1 for a single scene.
+    pub fn members(&self) -> usize {
+        self.members.len()
+    }
+
+    /// Steps done by the first (a single scene's only) member, its CPU engine's count at
+    /// creation included.
+    pub fn step(&self) -> u64 {
+        self.members[0].step
+    }
+
+    /// Member `k`'s list builds on the device so far.
+    pub fn builds_of(&self, k: usize) -> u64 {
+        self.members[k].builds
+    }
+
+    /// The first member's list builds (`builds_of`).
+    pub fn builds(&self) -> u64 {
+        self.builds_of(0)
+    }
+
+    /// The first member's re-sorts by cell on the device (every `reorder_steps` steps).
+    pub fn resorts(&self) -> u64 {
+        self.members[0].resorts
+    }
+
+    /// The member of the instability the last `run` stopped at.
+    pub fn unstable_member(&self) -> Option<usize> {
+        self.unstable_member
     }
 
     pub fn len(&self) -> usize {

@@ -41,8 +41,8 @@ pub enum Access {
 }
 
 /// Group 0: every kernel's bindings, by name (the WGSL variable's), in binding order.
-pub const GROUP0: [(&str, Access); 25] = [
-    ("P", Access::Uniform),
+pub const GROUP0: [(&str, Access); 27] = [
+    ("PM", Access::Uniform),
     ("pos", Access::ReadWrite),
     ("vel", Access::ReadWrite),
     ("omg", Access::ReadWrite),
@@ -67,7 +67,17 @@ pub const GROUP0: [(&str, Access); 25] = [
     ("moved_u", Access::ReadWrite),
     ("orig", Access::ReadWrite),
     ("clock", Access::ReadWrite),
+    ("E", Access::Uniform),
+    ("member_of", Access::ReadOnly),
 ];
+
+/// Most members of an ensemble (`MEMBERS_MAX` in bindings.wgsl: the size of the
+/// parameters' uniform array).
+pub const MEMBERS_MAX: usize = 64;
+
+/// Where the host writes, in the `clock` buffer, each step's members due to re-sort
+/// (`CLOCK_DUE`: two u32 bit masks a step of the submission).
+pub const CLOCK_DUE: usize = 4;
 
 /// Group 1, in the layouts of `decide` and `compact_bonds` only: the indirect arguments
 /// (never storage and indirect in one dispatch) and the bonds compacted for the host.
@@ -75,11 +85,10 @@ pub const GROUP1: [(&str, Access); 2] = [("args", Access::ReadWrite), ("bond_out
 
 /// The control block's slots (u32 indices; `CTRL_*` in bindings.wgsl).
 pub mod ctrl {
-    /// u32s in the block (64 bytes, read back after every submission)
-    pub const WORDS: usize = 16;
+    /// u32s in the block (the engine's 16 and MEMBER_WORDS a member, read back after
+    /// every submission)
+    pub const WORDS: usize = MEMBERS + MEMBER_WORDS * super::MEMBERS_MAX;
     pub const BYTES: u64 = 4 * WORDS as u64;
-    /// some particle moved past half the skin (1: rebuild at the next `decide`)
-    pub const MOVED: usize = 0;
     /// the first unstable particle, `index << 2 | code` (1 non-finite, 2 moved more than
     /// its radius, 3 left the drum), or `u32::MAX`
     pub const UNSTABLE: usize = 1;
@@ -87,12 +96,25 @@ pub mod ctrl {
     pub const OVERFLOW: usize = 2;
     /// bonds compacted for the host by `compact_bonds`
     pub const BONDS: usize = 4;
-    /// this build re-sorts the particles (1) or not (0)
-    pub const RESORTING: usize = 5;
-    /// re-sorts so far
+    /// steps with a re-sort (of some member) so far
     pub const RESORTS: usize = 6;
-    /// list builds so far
+    /// steps with a list build (of some member) so far
     pub const BUILDS: usize = 13;
+    /// where the members' words start
+    pub const MEMBERS: usize = 16;
+    pub const MEMBER_WORDS: usize = 4;
+    /// a member's words (from `member(m)`): some particle moved past half the skin (1:
+    /// rebuild at the next `decide`), this step's build (0, 1, 2: with a re-sort), its
+    /// builds and re-sorts so far
+    pub const M_MOVED: usize = 0;
+    pub const M_BUILD: usize = 1;
+    pub const M_BUILDS: usize = 2;
+    pub const M_RESORTS: usize = 3;
+
+    /// Member m's first word.
+    pub const fn member(m: usize) -> usize {
+        MEMBERS + MEMBER_WORDS * m
+    }
 
     /// A slot's byte offset, for writes and reads of one slot.
     pub const fn offset(slot: usize) -> u64 {
@@ -170,13 +192,19 @@ mod tests {
     #[test]
     fn the_control_slots_and_arguments_are_the_kernels() {
         for (name, slot) in [
-            ("CTRL_MOVED", ctrl::MOVED),
             ("CTRL_UNSTABLE", ctrl::UNSTABLE),
             ("CTRL_OVERFLOW", ctrl::OVERFLOW),
             ("CTRL_BONDS", ctrl::BONDS),
-            ("CTRL_RESORTING", ctrl::RESORTING),
             ("CTRL_RESORTS", ctrl::RESORTS),
             ("CTRL_BUILDS", ctrl::BUILDS),
+            ("CTRL_MEMBERS", ctrl::MEMBERS),
+            ("MEMBER_WORDS", ctrl::MEMBER_WORDS),
+            ("M_MOVED", ctrl::M_MOVED),
+            ("M_BUILD", ctrl::M_BUILD),
+            ("M_BUILDS", ctrl::M_BUILDS),
+            ("M_RESORTS", ctrl::M_RESORTS),
+            ("MEMBERS_MAX", MEMBERS_MAX),
+            ("CLOCK_DUE", CLOCK_DUE),
             ("ARGS_PARTICLES", args::PARTICLES),
             ("ARGS_CELLS", args::CELLS),
             ("ARGS_ONE", args::ONE),

@@ -17,7 +17,7 @@ use crate::engine::{Simulation, Stop};
 use crate::experiment::granule::{label_components, GranuleTracker};
 use crate::experiment::output::analytics::{self, CsvLog, GRANULES_HEADER, THERMO_HEADER};
 use crate::experiment::output::{self, GranuleLog};
-use crate::experiment::scene::{GpuPrecision, Scene, Source};
+use crate::experiment::scene::{gpu_slots_for, GpuPrecision, Scene, Source};
 use crate::model::stability::Margins;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -190,7 +190,8 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         threads,
     };
     report_start(scene, src, &mut st, &dir, &label, (reason, warning), opts);
-    let gpu_options = GpuOptions { slots: scene.numerics.gpu_slots, precision, ..Default::default() };
+    let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
+    let gpu_options = GpuOptions { slots, precision, ..Default::default() };
     let Setup { mut engine, margins, dt, steps, steps_per_rotation, sample_every, bed, .. } = st;
     let checkpoint_every = match (scene.output.checkpoint_every, steps_per_rotation) {
         (Some(0), _) => u64::MAX,
@@ -255,7 +256,8 @@ fn report_start(
             quiet,
             format!(
                 "  GPU engine on {a} ({}; {} neighbour slots a particle)",
-                label.precision, scene.numerics.gpu_slots
+                label.precision,
+                scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius))
             ),
         );
     }

@@ -25,7 +25,7 @@ use crate::engine::{Simulation, Stop};
 use crate::experiment::granule::{label_components, GranuleTracker};
 use crate::experiment::output;
 use crate::experiment::run::{setup, wet_bed, RunError};
-use crate::experiment::scene::{load_scene_or_preset, Scene};
+use crate::experiment::scene::{gpu_slots_for, load_scene_or_preset, Scene};
 use crate::model::drum::Drum;
 use crate::model::laws::LawParams;
 use crate::model::laws::{self, Viscous};
@@ -316,7 +316,7 @@ fn scene_rows(
     let f64 = ctx.as_ref().is_some_and(|c| c.device.features().contains(wgpu::Features::SHADER_F64));
     let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), f64, big);
     for v in vs.iter_mut().filter(|v| v.slots == 32) {
-        v.slots = pr.scene.numerics.gpu_slots;
+        v.slots = pr.scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&pr.p.radius));
     }
     let mut rows = Vec::new();
     let mut reference: Option<Outcome> = None;

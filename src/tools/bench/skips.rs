@@ -1,6 +1,7 @@
 //! What skipping unneeded work saves: the same run with and without each skip.
 
 use super::*;
+use crate::experiment::scene::gpu_slots_for;
 
 /// One skip measured: the same bed and steps with and without it.
 pub struct SkipRow {
@@ -36,7 +37,8 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
             },
             false => None,
         };
-        let opt = GpuOptions { slots: pr.scene.numerics.gpu_slots, all_passes: all, ..Default::default() };
+        let slots = pr.scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&pr.p.radius));
+        let opt = GpuOptions { slots, all_passes: all, ..Default::default() };
         let Ok(mut sim) = Simulation::new(&mut e, c, opt) else { return (f64::NAN, None) };
         let t = Instant::now();
         let ok = sim.run(steps).is_ok();
