@@ -216,8 +216,10 @@ fn the_gpu_is_deterministic() {
 /// step counts and re-sort intervals, so that they re-sort at different steps of a
 /// submission): each member ends bit-identical to the same scene run alone on the GPU
 /// (positions, velocities, spins, bonds, list builds), after 300 steps (two
-/// submissions). Nothing is shared between members but the dispatches: the kernels read
-/// each particle's member's parameters, cells, turn table and list decisions.
+/// submissions); then with the third retired (its run over) the other two go on equal to
+/// their solo runs for 100 more steps and the retired one stays as it was. Nothing is
+/// shared between members but the dispatches: the kernels read each particle's member's
+/// parameters, cells, turn table and list decisions.
 #[test]
 fn ensemble_members_equal_solo_runs() {
     let scenes = || {
@@ -237,15 +239,22 @@ fn ensemble_members_equal_solo_runs() {
         }
         v
     };
-    let state = |e: &wetdem::engine::cpu::CpuEngine| (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone());
+    type State = (Vec<glam::DVec3>, Vec<glam::DVec3>, Vec<glam::DVec3>, Vec<(u32, u32)>, u64, u64);
+    let state = |e: &wetdem::engine::cpu::CpuEngine, g: &GpuEngine, k: usize| -> State {
+        (e.p.pos.clone(), e.p.vel.clone(), e.p.omega.clone(), g.bonds_of(k), g.builds_of(k), e.step)
+    };
     let mut ctx = Some(gpu_context());
-    let mut solo = Vec::new();
-    for e in scenes() {
+    // Each scene alone: its state after 300 and after 400 steps.
+    let mut solo: Vec<[State; 2]> = Vec::new();
+    for mut e in scenes() {
         let mut g = GpuEngine::new(ctx.take().unwrap(), &e, 32).unwrap();
         g.run(300).unwrap();
-        let mut out = e;
-        g.download(&mut out);
-        solo.push((state(&out), g.bonds(), g.builds(), g.resorts(), out.step));
+        g.download(&mut e);
+        let at300 = state(&e, &g, 0);
+        assert!(g.resorts() >= 4, "the scene must re-sort ({})", g.resorts());
+        g.run(100).unwrap();
+        g.download(&mut e);
+        solo.push([at300, state(&e, &g, 0)]);
         ctx = Some(g.ctx);
     }
     let mut members = scenes();
@@ -255,17 +264,21 @@ fn ensemble_members_equal_solo_runs() {
     ens.run(300).unwrap();
     for (k, e) in members.iter_mut().enumerate() {
         ens.download_member(k, e);
-        let (st, bonds, builds, resorts, step) = &solo[k];
         println!(
-            "member {k}: {} particles, {} bonds, {builds} builds, {resorts} re-sorts, step {step}",
+            "member {k}: {} particles, {} bonds, {} builds, step {}",
             e.len(),
-            bonds.len()
+            solo[k][0].3.len(),
+            solo[k][0].4,
+            e.step
         );
-        assert!(state(e) == *st, "member {k}: state differs from its solo run");
-        assert_eq!(&ens.bonds_of(k), bonds, "member {k}: bonds");
-        assert_eq!(ens.builds_of(k), *builds, "member {k}: builds");
-        assert_eq!(e.step, *step);
-        assert!(*resorts >= 4, "member {k} must re-sort ({resorts})");
+        assert!(state(e, &ens, k) == solo[k][0], "member {k}: after 300 steps it differs from its solo run");
+    }
+    ens.retire(2);
+    ens.run(100).unwrap();
+    for (k, e) in members.iter_mut().enumerate() {
+        ens.download_member(k, e);
+        let want = &solo[k][if k == 2 { 0 } else { 1 }];
+        assert!(state(e, &ens, k) == *want, "member {k}: after 100 more steps (member 2 retired) it differs");
     }
 }
 

@@ -139,3 +139,47 @@ fn list_only_report_and_a_resumed_study() {
         "the resumed study differs from the uninterrupted one"
     );
 }
+
+/// `wetdem study --backend gpu` (lavapipe in CI) runs the study's runs as one GPU
+/// ensemble (docs/gpu.md, Ensembles): three size ratios of a 300-particle bed, each
+/// settled, wetted and sampled on its own schedule while the ensemble steps them
+/// together. Each run's summary records its ensemble (3 members, its index), and each run
+/// is bit-identical to the same scene run alone with `wetdem run --backend gpu`: its
+/// final state, granule log, granule samples and thermo log (but the timing columns).
+#[test]
+fn a_gpu_study_runs_as_one_ensemble_equal_to_solo_runs() {
+    let d = tmp("ensemble");
+    let text = STUDY
+        .replace("rotations = 2.0", "rotations = 0.05")
+        .replace("\"bed.count\" = 400", "\"bed.count\" = 300")
+        .replace("[1.0, 3.0]", "[1.0, 3.0, 5.0]");
+    let (code, _, err) = study(&write_study(&d, &text), &d.join("o"), &["--backend", "gpu", "-q"]);
+    assert_eq!(code, 0, "{err}");
+    let thermo = |p: &Path| -> Vec<String> {
+        // All but the last two columns (particle-steps per second, seconds left).
+        let t = std::fs::read_to_string(p).unwrap();
+        t.lines().map(|l| l.rsplitn(3, ',').nth(2).unwrap_or("").to_string()).collect()
+    };
+    for (k, run) in ["000_size_ratio=1_r0", "001_size_ratio=3_r0", "002_size_ratio=5_r0"].iter().enumerate() {
+        let dir = d.join("o").join(run);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["backend"], "gpu");
+        assert_eq!(summary["ensemble"]["members"], 3, "{run}");
+        assert_eq!(summary["ensemble"]["index"], k, "{run}");
+        let solo = d.join(format!("solo-{k}"));
+        let out = wetdem()
+            .args(["run", "-q", "--backend", "gpu", "--threads", "1"])
+            .arg(dir.join("scene.toml"))
+            .arg("--out")
+            .arg(&solo)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        for f in ["state_final.csv", "granules.csv", "granule.csv"] {
+            let (a, b) = (std::fs::read(dir.join(f)).unwrap(), std::fs::read(solo.join(f)).unwrap());
+            assert!(a == b, "{run}: {f} differs from the solo run's");
+        }
+        assert_eq!(thermo(&dir.join("thermo.csv")), thermo(&solo.join("thermo.csv")), "{run}: thermo.csv");
+    }
+}

@@ -168,6 +168,12 @@ fn enter(i: u32) {
     P = PM[member_of[i]];
 }
 
+// Whether the current particle's member still steps (the host retires a member whose
+// run is over by giving it no particles: its own are left as they are).
+fn stepping() -> bool {
+    return P.dims.w != 0u;
+}
+
 // Member m's control word `what` (M_*).
 fn member_slot(m: u32, what: u32) -> u32 {
     return CTRL_MEMBERS + MEMBER_WORDS * m + what;

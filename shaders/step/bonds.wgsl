@@ -7,6 +7,9 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     enter(i);
+    if (!stepping()) {
+        return;
+    }
     // Each particle's bond count (docs/model.md 4 b) in the same pass: its row is its own, and
     // both ends of a pair take the same decision.
     if (props[i].y == 0.0) {

@@ -160,6 +160,9 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     enter(i);
+    if (!stepping()) {
+        return;
+    }
     let law = law_params();
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
     let pairs = pair_forces(i, law, ForceTorque(props[i].x * vec3<real>(P.gravity.xyz), vec3<real>(0.0)));

@@ -7,6 +7,9 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     enter(i);
+    if (!stepping()) {
+        return;
+    }
     let dt = P.misc.z;
     let half = real(0.5 * dt);
     var v = vel[i];
@@ -58,6 +61,9 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     enter(i);
+    if (!stepping()) {
+        return;
+    }
     let half = real(0.5 * P.misc.z);
     let v = vel[i];
     let w = omg[i];

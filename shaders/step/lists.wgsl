@@ -10,6 +10,7 @@ fn decide() {
     var rebuild = false;
     var resort = false;
     for (var m = 0u; m < E.members; m++) {
+        // A retired member (no particles) neither moves nor is due.
         let due = RESORT && ((clock[CLOCK_DUE + 2u * s + m / 32u] >> (m % 32u)) & 1u) != 0u;
         let moved = atomicLoad(&ctrl[member_slot(m, M_MOVED)]) != 0u;
         atomicStore(&ctrl[member_slot(m, M_MOVED)], 0u);

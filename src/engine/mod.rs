@@ -4,6 +4,7 @@
 //! `Stop`. The run and the bench drive it and never branch on the backend.
 
 use crate::engine::cpu::{CpuEngine, Instability};
+use crate::engine::ensemble::Seat;
 use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
 use crate::engine::gpu::{GpuContext, GpuError};
 
@@ -67,10 +68,12 @@ impl std::fmt::Display for Stop {
     }
 }
 
-/// The engine that steps a run.
+/// The engine that steps a run: the CPU engine, a GPU engine of its own, or a seat in a
+/// GPU ensemble shared with other runs (`ensemble::Seat`).
 pub struct Simulation<'a> {
     pub cpu: &'a mut CpuEngine,
     gpu: Option<GpuEngine>,
+    seat: Option<Seat>,
     /// how the GPU engine is built (again after wetting)
     gpu_options: GpuOptions,
 }
@@ -82,41 +85,51 @@ impl<'a> Simulation<'a> {
             Some(c) => Some(GpuEngine::with_options(c, cpu, &gpu_options)?),
             None => None,
         };
-        Ok(Simulation { cpu, gpu, gpu_options })
+        Ok(Simulation { cpu, gpu, seat: None, gpu_options })
+    }
+
+    /// A member of an ensemble (joined: the engine has its state).
+    pub fn seated(cpu: &'a mut CpuEngine, seat: Seat, gpu_options: GpuOptions) -> Self {
+        Simulation { cpu, gpu: None, seat: Some(seat), gpu_options }
     }
 
     pub fn is_gpu(&self) -> bool {
-        self.gpu.is_some()
+        self.gpu.is_some() || self.seat.is_some()
     }
 
     /// `n` steps, stopping at the first instability.
     pub fn run(&mut self, n: u64) -> Result<(), Stop> {
-        match &mut self.gpu {
-            Some(g) => g.run(n),
-            None => self.cpu.run(n).map_err(Stop::Unstable),
+        match (&mut self.gpu, &self.seat) {
+            (Some(g), _) => g.run(n),
+            (None, Some(s)) => s.run(n),
+            (None, None) => self.cpu.run(n).map_err(Stop::Unstable),
         }
     }
 
     /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
     pub fn sync(&mut self) {
-        if let Some(g) = &self.gpu {
-            g.download(self.cpu);
+        match (&self.gpu, &self.seat) {
+            (Some(g), _) => g.download(self.cpu),
+            (None, Some(s)) => s.with(|m, g| g.download_member(m, self.cpu)),
+            (None, None) => {}
         }
     }
 
     /// The bonds as particle-id pairs (smaller first), sorted.
     pub fn bonds(&self) -> Vec<(u32, u32)> {
-        match &self.gpu {
-            Some(g) => g.bonds(),
-            None => self.cpu.bonds(),
+        match (&self.gpu, &self.seat) {
+            (Some(g), _) => g.bonds(),
+            (None, Some(s)) => s.with(|m, g| g.bonds_of(m)),
+            (None, None) => self.cpu.bonds(),
         }
     }
 
     /// Neighbour-list builds so far.
     pub fn builds(&self) -> u64 {
-        match &self.gpu {
-            Some(g) => g.builds(),
-            None => self.cpu.list.builds,
+        match (&self.gpu, &self.seat) {
+            (Some(g), _) => g.builds(),
+            (None, Some(s)) => s.with(|m, g| g.builds_of(m)),
+            (None, None) => self.cpu.list.builds,
         }
     }
 
@@ -125,14 +138,23 @@ impl<'a> Simulation<'a> {
         if let Some(g) = self.gpu.take() {
             self.gpu = Some(GpuEngine::with_options(g.ctx, self.cpu, &self.gpu_options)?);
         }
+        if let Some(s) = &self.seat {
+            s.with(|m, g| g.set_member(m, self.cpu))?;
+        }
         Ok(())
     }
 
-    /// The GPU context back, for the next run.
+    /// The ensemble this run steps in: its members and this run's index there.
+    pub fn ensemble(&self) -> Option<(usize, usize)> {
+        self.seat.as_ref().map(|s| s.place())
+    }
+
+    /// The GPU context back, for the next run (none from an ensemble's seat).
     pub fn into_context(self) -> Option<GpuContext> {
         self.gpu.map(|g| g.ctx)
     }
 }
 
 pub mod cpu;
+pub mod ensemble;
 pub mod gpu;

@@ -5,8 +5,8 @@
 //! the pipelines.
 
 use super::engine::{
-    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Member, Precision, JMASK, NO_WALL,
-    TURN_FACETS,
+    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Member, MemberShape, Precision, JMASK,
+    NO_WALL, TURN_FACETS,
 };
 use super::layout::{self, Access, GROUP0, GROUP1};
 use super::{GpuContext, GpuError};
@@ -185,21 +185,6 @@ fn cells(u: &Uniforms) -> u32 {
     u.dims[0] * u.dims[1] * u.dims[2]
 }
 
-/// The members' CPU histories as the current rows (sorted by j, partners at their device
-/// index: after the earlier members'); the first step rebuilds and carries them over.
-fn initial_rows(members: &[&CpuEngine], k: u32) -> Result<Rows, GpuError> {
-    let mut out = Rows { count: Vec::new(), nbr: Vec::new(), hist: Vec::new() };
-    let mut first = 0u32;
-    for e in members {
-        let r = member_rows(e, k, first)?;
-        out.count.extend(r.count);
-        out.nbr.extend(r.nbr);
-        out.hist.extend(r.hist);
-        first += e.len() as u32;
-    }
-    Ok(out)
-}
-
 /// One member's rows, its partners `first` on.
 fn member_rows(e: &CpuEngine, k: u32, first: u32) -> Result<Rows, GpuError> {
     let n = e.len();
@@ -248,30 +233,21 @@ fn turn_table(drums: &[Option<&Drum>], stride: usize) -> Vec<[f64; 2]> {
 
 /// Rows of `turn` a member: the steps of a submission, then the facets of the drum with
 /// the most.
-pub(super) fn turn_stride(members: &[&CpuEngine]) -> usize {
-    TURN_FACETS + members.iter().filter_map(|e| e.drum.as_ref()).map(|d| d.facets as usize).max().unwrap_or(0)
+fn turn_stride(members: &[Member]) -> usize {
+    TURN_FACETS + members.iter().filter_map(|m| m.drum.as_ref()).map(|d| d.facets as usize).max().unwrap_or(0)
 }
 
-/// The members' per-particle arrays one after another.
-fn concat<T: Clone>(members: &[&CpuEngine], f: impl Fn(&CpuEngine) -> Vec<T>) -> Vec<T> {
-    members.iter().flat_map(|e| f(e)).collect()
-}
-
-/// Every buffer of the bind groups, by its WGSL name, filled from `e`. Longer than the
-/// rest: it is the one table of the device's buffers, kept whole to be read as one.
-fn create_buffers(
-    ctx: &GpuContext,
-    members: &[&CpuEngine],
-    us: &[Uniforms],
-    rows: &Rows,
-    k: u32,
-    p: Precision,
-) -> Buffers {
+/// Every buffer of the bind groups, by its WGSL name, sized for `members` (their
+/// particles one after another) and zeroed but for what the members' shapes fix: their
+/// parameters, `member_of`, the facets' rows of the turn table, the control block. Each
+/// member's state then comes from `GpuEngine::set_member`. Longer than the rest: it is
+/// the one table of the device's buffers, kept whole to be read as one.
+fn create_buffers(ctx: &GpuContext, members: &[Member], k: u32, p: Precision, turn_stride: usize) -> Buffers {
     let dev = &ctx.device;
-    let n: usize = members.iter().map(|e| e.len()).sum();
+    let n: usize = members.iter().map(|m| m.n).sum();
     let (f64, pf64) = (p.reals_f64(), p.positions_f64());
     let (rs, ps, slots) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 }, (n * k as usize) as u64);
-    let ncell: u64 = us.iter().map(|u| cells(u) as u64).sum();
+    let ncell: u64 = members.iter().map(|m| cells(&m.params) as u64).sum();
     let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let init = |label: &str, contents: &[u8]| {
         dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: storage })
@@ -285,81 +261,48 @@ fn create_buffers(
             mapped_at_creation: false,
         })
     };
-    let (b, bp) = (|x: &[[f64; 4]]| pack(x, f64), |x: &[[f64; 4]]| pack(x, pf64));
-    let pos = concat(members, |e| (0..e.len()).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect());
-    let vel = concat(members, |e| {
-        let inv_mass = e.particle_constants().1;
-        (0..e.len()).map(|i| v4(e.p.vel[i], inv_mass[i])).collect()
-    });
-    let omg = concat(members, |e| {
-        let inv_inertia = e.particle_constants().2;
-        (0..e.len()).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect()
-    });
-    let props = concat(members, |e| {
-        let (mass, _, _, wall_gn, wall_gt) = e.particle_constants();
-        (0..e.len()).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect()
-    });
-    let wall = concat(members, |e| {
-        let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * e.len()];
-        for i in 0..e.len() {
-            for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
-                wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
-            }
-        }
-        wall
-    });
-    let force = concat(members, |e| e.forces().0.iter().map(|f| v4(*f, 0.0)).collect());
-    let torque = concat(members, |e| e.forces().1.iter().map(|f| v4(*f, 0.0)).collect());
-    let nbonds = concat(members, |e| e.nbonds.clone());
-    let member_of: Vec<u32> = members.iter().enumerate().flat_map(|(m, e)| vec![m as u32; e.len()]).collect();
+    let member_of: Vec<u32> = members.iter().enumerate().flat_map(|(m, mb)| vec![m as u32; mb.n]).collect();
     let mut ctrl = vec![0u32; layout::ctrl::WORDS];
     ctrl[layout::ctrl::UNSTABLE] = u32::MAX;
-    for m in 0..members.len() {
-        ctrl[layout::ctrl::member(m) + layout::ctrl::M_MOVED] = 1; // rebuild at the first step
-    }
-    let identity: Vec<u32> = (0..n as u32).collect();
     let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
     let uniform_init = |label: &str, contents: &[u8]| {
         dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: uniform })
     };
     let ensemble = [n as u32, ncell as u32, members.len() as u32, 0];
-    let stride = us[0].bytes(pf64).len();
-    let mut pm = vec![0u8; stride * layout::MEMBERS_MAX];
-    for (m, u) in us.iter().enumerate() {
-        pm[m * stride..(m + 1) * stride].copy_from_slice(&u.bytes(pf64));
-    }
-    let drums: Vec<Option<&Drum>> = members.iter().map(|e| e.drum.as_ref()).collect();
-    let turn = turn_table(&drums, turn_stride(members));
+    let stride = members[0].params.bytes(pf64).len();
+    let drums: Vec<Option<&Drum>> = members.iter().map(|m| m.drum.as_ref()).collect();
+    let turn = turn_table(&drums, turn_stride);
     let clock_bytes = 4 * (layout::CLOCK_DUE + 2 * (TURN_FACETS + 1)) as u64;
+    let vec4s = |label: &str, count: usize, size: u64| zeros(label, 4 * size * count as u64);
     let named: BTreeMap<&'static str, wgpu::Buffer> = [
-        ("PM", uniform_init("PM", &pm)),
+        ("PM", uniform_init("PM", &vec![0u8; stride * layout::MEMBERS_MAX])),
         ("E", uniform_init("E", bytemuck::cast_slice(&ensemble))),
         ("member_of", init("member_of", bytemuck::cast_slice(&member_of))),
-        ("pos", init("pos", &bp(&pos))),
-        ("vel", init("vel", &b(&vel))),
-        ("omg", init("omg", &b(&omg))),
-        ("frc", init("frc", &b(&force))),
-        ("trq", init("trq", &b(&torque))),
-        ("refp", init("refp", &bp(&pos))),
-        ("props", init("props", &b(&props))),
+        ("pos", vec4s("pos", n, ps)),
+        ("vel", vec4s("vel", n, rs)),
+        ("omg", vec4s("omg", n, rs)),
+        ("frc", vec4s("frc", n, rs)),
+        ("trq", vec4s("trq", n, rs)),
+        ("refp", vec4s("refp", n, ps)),
+        ("props", vec4s("props", n, rs)),
         ("ctrl", init("ctrl", bytemuck::cast_slice(&ctrl))),
         ("cell_count", zeros("cell_count", 4 * (ncell + 1))),
         ("cell_start", zeros("cell_start", 4 * (ncell + 1))),
         ("cell_items", zeros("cell_items", 4 * n as u64)),
-        ("nbr_count", init("nbr_count", bytemuck::cast_slice(&rows.count))),
-        ("nbr", init("nbr", bytemuck::cast_slice(&rows.nbr))),
-        ("hist", init("hist", &b(&rows.hist))),
+        ("nbr_count", zeros("nbr_count", 4 * n as u64)),
+        ("nbr", zeros("nbr", 4 * slots)),
+        ("hist", zeros("hist", 4 * rs * slots)),
         ("new_count", zeros("new_count", 4 * n as u64)),
         ("new_nbr", zeros("new_nbr", 4 * slots)),
         ("new_hist", zeros("new_hist", 4 * rs * slots)),
         ("turn", init("turn", &pack(&turn, pf64))),
         // The re-sort's room: 10 vec4s a particle (reorder.wgsl's PERMUTED), two u32s,
         // and each particle's index at creation.
-        ("moved", zeros("moved", 10 * 4 * ps * n as u64)),
-        ("nbonds", init("nbonds", bytemuck::cast_slice(&nbonds))),
-        ("wall_hist", init("wall_hist", &b(&wall))),
+        ("moved", vec4s("moved", 10 * n, ps)),
+        ("nbonds", zeros("nbonds", 4 * n as u64)),
+        ("wall_hist", vec4s("wall_hist", 4 * n, rs)),
         ("moved_u", zeros("moved_u", 8 * n as u64)),
-        ("orig", init("orig", bytemuck::cast_slice(&identity))),
+        ("orig", zeros("orig", 4 * n as u64)),
         ("clock", zeros("clock", clock_bytes)),
         ("args", {
             let usage = wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE;
@@ -424,14 +367,13 @@ fn bind_group(
 /// `compact_bonds` also see group 1.
 fn pipelines(
     ctx: &GpuContext,
-    e: &CpuEngine,
+    e: &Member,
     opt: &GpuOptions,
     wet: bool,
     step: &wgpu::BindGroupLayout,
     args: &wgpu::BindGroupLayout,
 ) -> Pipelines {
     let dev = &ctx.device;
-    let prm = &e.params;
     let pl = |groups: &[Option<&wgpu::BindGroupLayout>]| {
         dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("step"),
@@ -455,8 +397,8 @@ fn pipelines(
             ("DRUM", e.drum.is_some() as u32 as f64),
             ("K", opt.slots as f64),
             ("WG", opt.workgroup as f64),
-            ("CLAMP_NORMAL", prm.clamp_normal as u32 as f64),
-            ("EXPONENTIAL", (prm.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
+            ("CLAMP_NORMAL", e.clamp_normal as u32 as f64),
+            ("EXPONENTIAL", (e.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
             ("RESORT", resort as u32 as f64),
         ]
     };
@@ -515,42 +457,56 @@ impl GpuEngine {
     /// agree in what the kernels are specialised for (a drum or none, the viscous
     /// treatment, the normal clamp); the liquid passes run if any member is wet.
     pub fn ensemble(ctx: GpuContext, members: &[&CpuEngine], opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
-        check_options(&ctx, opt)?;
-        check_members(members)?;
-        let n: usize = members.iter().map(|e| e.len()).sum();
-        check_capacity(&ctx, n, opt.slots, opt.precision)?;
-        let wet = opt.all_passes || members.iter().any(|e| e.p.wet.iter().filter(|&&w| w).count() >= 2);
-        let stride = turn_stride(members);
-        let (mut first, mut first_cell) = (0, 0);
-        let mut params = Vec::new();
-        for (m, e) in members.iter().enumerate() {
-            let mut u = uniforms(e);
-            u.ens = [first as u32, first_cell, (m * stride) as u32, m as u32];
-            first += e.len();
-            first_cell += cells(&u);
-            params.push(u);
+        let wet = members.iter().any(|e| e.p.wet.iter().filter(|&&w| w).count() >= 2);
+        let opt = GpuOptions { all_passes: opt.all_passes || wet, ..*opt };
+        let mut g = Self::allocate(ctx, members.iter().map(|e| Self::shape(e)).collect(), &opt)?;
+        for (k, e) in members.iter().enumerate() {
+            g.set_member(k, e)?;
         }
-        let rows = initial_rows(members, opt.slots)?;
-        let bufs = create_buffers(&ctx, members, &params, &rows, opt.slots, opt.precision);
+        Ok(g)
+    }
+
+    /// What an ensemble's buffers are sized by for the scene of `e` (its particles, its
+    /// grid, its drum), for `allocate`; its state comes with `set_member`.
+    pub fn shape(e: &CpuEngine) -> MemberShape {
+        MemberShape(Member {
+            first: 0,
+            n: e.len(),
+            params: uniforms(e),
+            reorder_steps: e.config().reorder_steps,
+            step: e.step,
+            dt: e.params.dt,
+            drum: e.drum.clone(),
+            ids: e.p.id.clone(),
+            builds: 0,
+            resorts: 0,
+            viscous: e.params.viscous,
+            clamp_normal: e.params.clamp_normal,
+            active: true,
+        })
+    }
+
+    /// An ensemble's engine for these members' shapes, its particle states zeroed until
+    /// `set_member` gives each its own. The liquid passes are compiled in when
+    /// `opt.all_passes` says so (members wetted later need them).
+    pub fn allocate(ctx: GpuContext, shapes: Vec<MemberShape>, opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+        check_options(&ctx, opt)?;
+        let mut members: Vec<Member> = shapes.into_iter().map(|s| s.0).collect();
+        check_members(&members)?;
+        let n: usize = members.iter().map(|m| m.n).sum();
+        check_capacity(&ctx, n, opt.slots, opt.precision)?;
+        let stride = turn_stride(&members);
+        let (mut first, mut first_cell) = (0, 0);
+        for (m, mb) in members.iter_mut().enumerate() {
+            mb.first = first;
+            mb.params.ens = [first as u32, first_cell, (m * stride) as u32, m as u32];
+            first += mb.n;
+            first_cell += cells(&mb.params);
+        }
+        let bufs = create_buffers(&ctx, &members, opt.slots, opt.precision, stride);
         let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
         let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);
-        let pipes = pipelines(&ctx, members[0], opt, wet, &step_layout, &args_layout);
-        let members = members
-            .iter()
-            .zip(params)
-            .map(|(e, u)| Member {
-                first: u.ens[0] as usize,
-                n: e.len(),
-                params: u,
-                reorder_steps: e.config().reorder_steps,
-                step: e.step,
-                dt: e.params.dt,
-                drum: e.drum.clone(),
-                ids: e.p.id.clone(),
-                builds: 0,
-                resorts: 0,
-            })
-            .collect();
+        let pipes = pipelines(&ctx, &members[0], opt, opt.all_passes, &step_layout, &args_layout);
         Ok(GpuEngine {
             ctx,
             pipes,
@@ -562,16 +518,76 @@ impl GpuEngine {
             n,
             k: opt.slots,
             wg: opt.workgroup,
-            wet,
+            wet: opt.all_passes,
             precision: opt.precision,
             unstable_member: None,
         })
+    }
+
+    /// Member `k`'s state from its CPU engine `e` (the scene it was shaped from, or the
+    /// same scene later: after wetting): particles, springs, bonds and lists, its step;
+    /// its cell grid and place stay. It rebuilds its lists at the next step.
+    pub fn set_member(&mut self, k: usize, e: &CpuEngine) -> Result<(), GpuError> {
+        let mb = &self.members[k];
+        if e.len() != mb.n {
+            return Err(GpuError(format!("member {k} holds {} particles, the engine given {}", mb.n, e.len())));
+        }
+        let (first, n, kk) = (mb.first, mb.n, self.k as usize);
+        let (f64, pf64) = (self.precision.reals_f64(), self.precision.positions_f64());
+        let (rs, ps) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 });
+        let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
+        let (force, torque) = e.forces();
+        let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
+        let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
+        let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
+        let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
+        let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
+        for i in 0..n {
+            for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
+                wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
+            }
+        }
+        let rows = member_rows(e, self.k, first as u32)?;
+        let v4s = |v: &[DVec3]| v.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>();
+        let identity: Vec<u32> = (first as u32..(first + n) as u32).collect();
+        let at = |size: usize| (first * size) as u64;
+        let q = &self.ctx.queue;
+        let put = |name: &str, offset: u64, bytes: &[u8]| q.write_buffer(self.bufs.get(name), offset, bytes);
+        put("pos", at(4 * ps), &pack(&pos, pf64));
+        put("refp", at(4 * ps), &pack(&pos, pf64));
+        put("vel", at(4 * rs), &pack(&vel, f64));
+        put("omg", at(4 * rs), &pack(&omg, f64));
+        put("frc", at(4 * rs), &pack(&v4s(force), f64));
+        put("trq", at(4 * rs), &pack(&v4s(torque), f64));
+        put("props", at(4 * rs), &pack(&props, f64));
+        put("wall_hist", at(16 * rs), &pack(&wall, f64));
+        put("nbr_count", at(4), bytemuck::cast_slice(&rows.count));
+        put("nbr", at(4 * kk), bytemuck::cast_slice(&rows.nbr));
+        put("hist", at(4 * rs * kk), &pack(&rows.hist, f64));
+        put("nbonds", at(4), bytemuck::cast_slice(&e.nbonds));
+        put("orig", at(4), bytemuck::cast_slice(&identity));
+        // Rebuild at the next step; its counts start again.
+        let words = layout::ctrl::offset(layout::ctrl::member(k));
+        put("ctrl", words, bytemuck::cast_slice(&[1u32, 0, 0, 0]));
+        let mut shape = Self::shape(e).0;
+        let mb = &mut self.members[k];
+        // The grid and the place stay (the buffers are laid out by them).
+        (shape.first, shape.params.grid, shape.params.dims, shape.params.ens) =
+            (mb.first, mb.params.grid, mb.params.dims, mb.params.ens);
+        // Its counts start again, as a new engine's would (`Simulation::restart_gpu`).
+        *mb = shape;
+        Ok(())
+    }
+
+    /// Member `k` takes no more steps (its run is over): the kernels skip its particles.
+    pub fn retire(&mut self, k: usize) {
+        self.members[k].active = false;
     }
 }
 
 /// Members of one ensemble: at least one, at most MEMBERS_MAX, agreeing in what the
 /// kernels are specialised for.
-fn check_members(members: &[&CpuEngine]) -> Result<(), GpuError> {
+fn check_members(members: &[Member]) -> Result<(), GpuError> {
     let Some(a) = members.first() else { return Err(GpuError("an ensemble needs at least one member".into())) };
     if members.len() > layout::MEMBERS_MAX {
         return Err(GpuError(format!(
@@ -587,10 +603,10 @@ fn check_members(members: &[&CpuEngine]) -> Result<(), GpuError> {
         if e.drum.is_some() != a.drum.is_some() {
             return differ("having a drum");
         }
-        if e.params.viscous != a.params.viscous {
+        if e.viscous != a.viscous {
             return differ("the viscous treatment (time.viscous)");
         }
-        if e.params.clamp_normal != a.params.clamp_normal {
+        if e.clamp_normal != a.clamp_normal {
             return differ("the normal force clamp");
         }
     }

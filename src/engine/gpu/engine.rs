@@ -155,7 +155,15 @@ pub(super) struct Member {
     /// list builds and re-sorts on the device
     pub builds: u64,
     pub resorts: u64,
+    /// what the kernels are specialised for (members must agree)
+    pub viscous: crate::model::laws::Viscous,
+    pub clamp_normal: bool,
+    /// still stepping (a retired member's particles are skipped)
+    pub active: bool,
 }
+
+/// What `GpuEngine::allocate` sizes an ensemble's member by (`GpuEngine::shape`).
+pub struct MemberShape(pub(super) Member);
 
 pub struct GpuEngine {
     pub ctx: GpuContext,
@@ -230,7 +238,7 @@ impl GpuEngine {
                 mb.builds = block[ctrl::member(k) + ctrl::M_BUILDS] as u64;
                 mb.resorts = block[ctrl::member(k) + ctrl::M_RESORTS] as u64;
                 // The submission ran to its end.
-                mb.step += m;
+                mb.step += if mb.active { m } else { 0 };
             }
             let unstable = block[ctrl::UNSTABLE];
             if unstable != u32::MAX {
@@ -290,7 +298,10 @@ impl GpuEngine {
                 let at = (k * self.turn_stride * 2 * if pf64 { 8 } else { 4 }) as u64;
                 self.ctx.queue.write_buffer(self.bufs.get("turn"), at, &pack(&turn, pf64));
             }
-            pm.extend(mb.params.bytes(pf64));
+            // A retired member's block says it has no particles: the kernels skip them.
+            let mut u = mb.params;
+            u.dims[3] = if mb.active { u.dims[3] } else { 0 };
+            pm.extend(u.bytes(pf64));
         }
         self.ctx.queue.write_buffer(self.bufs.get("PM"), 0, &pm);
         // The submission's step count starts at zero (bindings.wgsl's `clock`), then
@@ -298,7 +309,7 @@ impl GpuEngine {
         let mut clock = vec![0u32; layout::CLOCK_DUE + 2 * (m as usize + 1)];
         for s in 1..=m {
             for (k, mb) in self.members.iter().enumerate() {
-                if crate::engine::resort_due(mb.reorder_steps, mb.step + s) {
+                if mb.active && crate::engine::resort_due(mb.reorder_steps, mb.step + s) {
                     clock[layout::CLOCK_DUE + 2 * s as usize + k / 32] |= 1 << (k % 32);
                 }
             }
@@ -331,7 +342,7 @@ impl GpuEngine {
     /// Whether step `s` of the next submission re-sorts some member (`engine::resort_due`
     /// at the member's step, the CPU engine's schedule).
     fn resorts_at(&self, s: u64) -> bool {
-        self.members.iter().any(|mb| crate::engine::resort_due(mb.reorder_steps, mb.step + s))
+        self.members.iter().any(|mb| mb.active && crate::engine::resort_due(mb.reorder_steps, mb.step + s))
     }
 
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
@@ -424,7 +435,7 @@ impl GpuEngine {
             for (&row, pair) in rows.iter().zip(t.chunks(2)) {
                 total[row] += pair[1].saturating_sub(pair[0]) as f64 * period;
             }
-            for mb in &mut self.members {
+            for mb in self.members.iter_mut().filter(|mb| mb.active) {
                 mb.step += m;
             }
             done += m;
@@ -456,13 +467,19 @@ impl GpuEngine {
         self.download_member(0, e);
     }
 
-    /// `download` of member `k` into its CPU engine `e`.
+    /// `download` of member `k` into its CPU engine `e` (its range of the arrays alone).
     pub fn download_member(&self, k: usize, e: &mut CpuEngine) {
-        let (p, v, w) =
-            (self.read_positions(), self.read_vec4(self.bufs.get("vel")), self.read_vec4(self.bufs.get("omg")));
-        let (order, mb) = (self.order(), &self.members[k]);
-        for i in mb.first..mb.first + mb.n {
-            let o = order[i] as usize - mb.first;
+        let mb = &self.members[k];
+        let range = mb.first..mb.first + mb.n;
+        let (pf64, f64) = (self.precision.positions_f64(), self.precision.reals_f64());
+        let (p, v, w) = (
+            self.read_range(self.bufs.get("pos"), pf64, range.clone()),
+            self.read_range(self.bufs.get("vel"), f64, range.clone()),
+            self.read_range(self.bufs.get("omg"), f64, range.clone()),
+        );
+        let order: Vec<u32> = self.read(self.bufs.get("orig"), 4 * range.start as u64, 4 * mb.n as u64);
+        for (i, &o) in order.iter().enumerate() {
+            let o = o as usize - mb.first;
             e.p.pos[o] = xyz(p[i]);
             e.p.vel[o] = xyz(v[i]);
             e.p.omega[o] = xyz(w[i]);
@@ -591,13 +608,23 @@ impl GpuEngine {
     }
 
     fn read_reals(&self, buf: &wgpu::Buffer, f64: bool) -> Vec<[f64; 4]> {
+        self.read_range(buf, f64, 0..self.n)
+    }
+
+    /// Particles `range`'s vec4s of reals (f64 or f32 on the device) in f64.
+    fn read_range(&self, buf: &wgpu::Buffer, f64: bool, range: std::ops::Range<usize>) -> Vec<[f64; 4]> {
         let rs = if f64 { 8 } else { 4 };
-        unpack(&self.read::<u8>(buf, 0, 4 * rs * self.n as u64), f64)
+        unpack(&self.read::<u8>(buf, 4 * rs * range.start as u64, 4 * rs * range.len() as u64), f64)
     }
 
     /// The kernels' arithmetic.
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+
+    /// Neighbour slots a particle of the lists.
+    pub fn slots(&self) -> u32 {
+        self.k
     }
 
     /// Members (independent scenes) the engine steps together; 1 for a single scene.
@@ -609,6 +636,19 @@ impl GpuEngine {
     /// creation included.
     pub fn step(&self) -> u64 {
         self.members[0].step
+    }
+
+    /// Member `k`'s steps done.
+    pub fn step_of(&self, k: usize) -> u64 {
+        self.members[k].step
+    }
+
+    /// After an instability that retired its member, the others may go on: the report
+    /// cleared.
+    pub fn clear_unstable(&mut self) {
+        self.unstable_member = None;
+        let at = ctrl::offset(ctrl::UNSTABLE);
+        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), at, bytemuck::bytes_of(&u32::MAX));
     }
 
     /// Member `k`'s list builds on the device so far.

@@ -10,6 +10,7 @@ use super::{
     RunOptions, RunReport, Setup, Status,
 };
 use crate::engine::cpu::{liquid_in_bonds_and_films, CpuEngine, Energy, PhaseTimes};
+use crate::engine::ensemble::Seat;
 use crate::engine::gpu::context::choose_adapter;
 use crate::engine::gpu::engine::{GpuOptions, Precision};
 use crate::engine::gpu::{AdapterChoice, AdapterSummary, GpuContext};
@@ -32,6 +33,37 @@ struct EngineLabel {
     precision: &'static str,
     adapter: Option<String>,
     threads: usize,
+    /// the GPU ensemble the run stepped in (a study's runs, docs/gpu.md)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ensemble: Option<EnsembleEntry>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+struct EnsembleEntry {
+    members: usize,
+    index: usize,
+}
+
+/// The kernels a scene asks for: auto takes f32 where f32 positions resolve its resting
+/// contacts (`unresolved` false), mixed where not.
+fn wanted_precision(asked: GpuPrecision, unresolved: bool) -> Precision {
+    match asked {
+        GpuPrecision::Auto if unresolved => Precision::Mixed,
+        GpuPrecision::Auto | GpuPrecision::F32 => Precision::F32,
+        GpuPrecision::Mixed => Precision::Mixed,
+        GpuPrecision::F64 => Precision::F64,
+    }
+}
+
+/// A study's run in a GPU ensemble (`RunOptions::ensemble`): joined with the bed's state
+/// and the kernels the scene asks for; the ensemble runs in the most its members ask for.
+fn join_ensemble(scene: &Scene, e: &CpuEngine, seat: &mut Seat) -> Result<Pick, RunError> {
+    let unresolved = f32_resolution_note(e);
+    let wanted = wanted_precision(scene.numerics.gpu_precision, unresolved.is_some());
+    let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&e.p.radius));
+    let (precision, _) = seat.join(e, wanted, slots).map_err(|err| RunError::BadInput(format!("error: {err}")))?;
+    let warning = (precision == Precision::F32).then_some(unresolved).flatten();
+    Ok(Pick { ctx: None, precision, reason: None, warning })
 }
 
 /// What a run steps on (docs/gpu.md, "Which backend and precision"): a GPU context and
@@ -60,12 +92,7 @@ impl Pick {
 fn choose_backend(scene: &Scene, e: &CpuEngine, opts: &RunOptions) -> Result<Pick, RunError> {
     let unresolved = f32_resolution_note(e);
     let asked = scene.numerics.gpu_precision;
-    let wanted = match asked {
-        GpuPrecision::Auto if unresolved.is_some() => Precision::Mixed,
-        GpuPrecision::Auto | GpuPrecision::F32 => Precision::F32,
-        GpuPrecision::Mixed => Precision::Mixed,
-        GpuPrecision::F64 => Precision::F64,
-    };
+    let wanted = wanted_precision(asked, unresolved.is_some());
     let f32_warning = || {
         (wanted == Precision::F32)
             .then(|| unresolved.as_ref().map(|n| format!("{n} (numerics.gpu_precision = \"mixed\" resolves them)")))
@@ -164,10 +191,16 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         t => t,
     };
+    // A study's ensemble seat first: whatever stops this run before it joins lets the
+    // others go on without it.
+    let mut seat = opts.ensemble.as_ref().map(|(hub, k)| hub.seat(*k));
     let mut st = setup(scene, src)?;
     st.engine.set_threads(threads);
-    let Pick { ctx, precision, reason, warning } = choose_backend(scene, &st.engine, opts)?;
-    if opts.resume && ctx.is_some() {
+    let Pick { ctx, precision, reason, warning } = match &mut seat {
+        Some(s) => join_ensemble(scene, &st.engine, s)?,
+        None => choose_backend(scene, &st.engine, opts)?,
+    };
+    if opts.resume && (ctx.is_some() || seat.is_some()) {
         return Err(RunError::BadInput(
             "error: --resume continues a run on the CPU engine only (GPU runs keep no checkpoint, docs/scene.md); add --backend cpu"
                 .into(),
@@ -184,10 +217,11 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         RunBook::default()
     };
     let label = EngineLabel {
-        backend: if ctx.is_some() { "gpu" } else { "cpu" },
+        backend: if ctx.is_some() || seat.is_some() { "gpu" } else { "cpu" },
         precision: precision.name(),
-        adapter: ctx.as_ref().map(|c| c.adapter.name.clone()),
+        adapter: ctx.as_ref().map(|c| c.adapter.name.clone()).or(opts.ensemble.as_ref().map(|(h, _)| h.adapter())),
         threads,
+        ensemble: seat.as_ref().map(|s| s.place()).map(|(members, index)| EnsembleEntry { members, index }),
     };
     report_start(scene, src, &mut st, &dir, &label, (reason, warning), opts);
     let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
@@ -207,7 +241,12 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         }
     };
     let mut r = Runner {
-        sim: Simulation::new(&mut engine, ctx, gpu_options).map_err(|e| RunError::BadInput(format!("error: {e}")))?,
+        sim: match seat {
+            Some(s) => Simulation::seated(&mut engine, s, gpu_options),
+            None => {
+                Simulation::new(&mut engine, ctx, gpu_options).map_err(|e| RunError::BadInput(format!("error: {e}")))?
+            }
+        },
         plan: bed,
         steps,
         steps_per_rotation,

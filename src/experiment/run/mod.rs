@@ -82,6 +82,8 @@ pub struct RunOptions {
     pub stop_after: Option<u64>,
     /// a study's display
     pub observer: Option<Observer>,
+    /// a study's GPU ensemble and this run's seat number in it (docs/gpu.md, Ensembles)
+    pub ensemble: Option<(Arc<crate::engine::ensemble::Hub>, usize)>,
 }
 
 /// Which engine steps the run (docs/scene.md).

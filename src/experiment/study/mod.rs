@@ -11,6 +11,9 @@ pub mod report;
 
 pub use plan::{load_study, RunSpec, Study};
 
+use crate::engine::ensemble::Hub;
+use crate::engine::gpu::engine::{max_particles, GpuOptions, Precision};
+use crate::engine::gpu::{AdapterChoice, GpuContext};
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions, Status};
 use crate::experiment::scene::{load_scene, parse_scene};
 use std::path::{Path, PathBuf};
@@ -146,29 +149,35 @@ fn check_same_scene(dir: &Path, scene: &crate::experiment::scene::Scene) -> Resu
     Ok(())
 }
 
-/// Run one run of the study in `out/<name>`: afresh, or resumed from its checkpoint.
+/// Run one run of the study in `out/<name>`: afresh, or resumed from its checkpoint; in
+/// `ensemble`'s seat when given (it leaves the ensemble however this returns).
 fn run_one(
     study: &Study,
     r: &RunSpec,
     out: &Path,
     opts: &StudyOptions,
     display: &Arc<Display>,
+    ensemble: Option<(Arc<Hub>, usize)>,
 ) -> Result<(), RunError> {
-    let dir = out.join(&r.name);
-    let state = run_state(&dir);
-    let (scene, src) = parse_scene(&study.base_name, &study.base_text, &r.overrides)?;
-    if state != RunState::New {
-        check_same_scene(&dir, &scene)?;
-    }
-    if matches!(state, RunState::Finished | RunState::Unstable) {
-        return Ok(());
-    }
-    let resume = state == RunState::Interrupted;
-    let (scene, src) = if resume { load_scene(&dir.join("scene.toml"), &[])? } else { (scene, src) };
+    // Held until execute has its own seat: an early return leaves the ensemble.
+    let placeholder = ensemble.as_ref().map(|(h, k)| (h.clone(), *k));
+    let leave = || {
+        if let Some((h, k)) = &placeholder {
+            drop(h.seat(*k));
+        }
+    };
+    let ready = prepare_one(study, r, out);
+    let (scene, src, resume) = match ready {
+        Ok(Some(v)) => v,
+        other => {
+            leave();
+            return other.map(|_| ());
+        }
+    };
     let name = r.name.clone();
     let d = display.clone();
     let run_opts = RunOptions {
-        out: Some(dir),
+        out: Some(out.join(&r.name)),
         // an unfinished run without a checkpoint starts again
         force: !resume,
         quiet: true,
@@ -178,6 +187,7 @@ fn run_one(
         stop: opts.stop.clone(),
         stop_after: None,
         observer: Some(Arc::new(move |s| d.update(&name, s))),
+        ensemble,
     };
     let result = execute(&scene, &src, &run_opts).map(|_| ());
     display.finished(&r.name);
@@ -188,6 +198,26 @@ fn run_one(
         }
         other => other,
     }
+}
+
+/// A run's scene and whether it resumes, or None when it has finished already.
+fn prepare_one(
+    study: &Study,
+    r: &RunSpec,
+    out: &Path,
+) -> Result<Option<(crate::experiment::scene::Scene, crate::experiment::scene::Source, bool)>, RunError> {
+    let dir = out.join(&r.name);
+    let state = run_state(&dir);
+    let (scene, src) = parse_scene(&study.base_name, &study.base_text, &r.overrides)?;
+    if state != RunState::New {
+        check_same_scene(&dir, &scene)?;
+    }
+    if matches!(state, RunState::Finished | RunState::Unstable) {
+        return Ok(None);
+    }
+    let resume = state == RunState::Interrupted;
+    let (scene, src) = if resume { load_scene(&dir.join("scene.toml"), &[])? } else { (scene, src) };
+    Ok(Some((scene, src, resume)))
 }
 
 /// Run the study (all runs, or `--only K`), then write the aggregate of what has
@@ -235,22 +265,27 @@ pub fn study(study: &Study, opts: &StudyOptions) -> Result<String, RunError> {
             opts.threads.max(1)
         );
     }
-    let next = AtomicUsize::new(0);
     let errors: Mutex<Vec<RunError>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(r) = picked.get(k) else { break };
-                if opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
-                    break;
-                }
-                if let Err(e) = run_one(study, r, &opts.out, opts, &display) {
-                    errors.lock().unwrap().push(e);
+    match gpu_context(&opts.backend)? {
+        Some(ctx) => run_ensembles(study, &picked, ctx, opts, &display, &errors)?,
+        None => {
+            let next = AtomicUsize::new(0);
+            std::thread::scope(|s| {
+                for _ in 0..jobs {
+                    s.spawn(|| loop {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(r) = picked.get(k) else { break };
+                        if opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+                            break;
+                        }
+                        if let Err(e) = run_one(study, r, &opts.out, opts, &display, None) {
+                            errors.lock().unwrap().push(e);
+                        }
+                    });
                 }
             });
         }
-    });
+    }
     if let Some(b) = &display.bar {
         b.finish_and_clear();
     }
@@ -266,6 +301,83 @@ pub fn study(study: &Study, opts: &StudyOptions) -> Result<String, RunError> {
         )));
     }
     Ok(md)
+}
+
+/// The device a GPU study runs its ensembles on: `--backend gpu` any adapter (an error
+/// without one), auto a hardware one (else the CPU engine, None); with SHADER_F64 where
+/// the adapter has it (members may need the mixed kernels).
+fn gpu_context(backend: &BackendChoice) -> Result<Option<GpuContext>, RunError> {
+    let choice = match backend {
+        BackendChoice::Cpu => return Ok(None),
+        BackendChoice::Auto => AdapterChoice { name: None, allow_software: false },
+        BackendChoice::Gpu { adapter } => AdapterChoice { name: adapter.clone(), allow_software: true },
+    };
+    match GpuContext::new(&choice, true).or_else(|_| GpuContext::new(&choice, false)) {
+        Ok(ctx) => Ok(Some(ctx)),
+        Err(_) if *backend == BackendChoice::Auto => Ok(None),
+        Err(e) => Err(RunError::BadInput(format!("error: --backend gpu: {e}"))),
+    }
+}
+
+/// Particles of a run's scene and its GPU slots (64 where the scene leaves them to the
+/// radii: the size of the largest rows), for sizing the ensembles.
+fn particles_and_slots(study: &Study, r: &RunSpec) -> (usize, u32) {
+    let Ok((scene, _)) = parse_scene(&study.base_name, &study.base_text, &r.overrides) else { return (1, 64) };
+    let n = scene
+        .bed
+        .as_ref()
+        .map(|b| b.count)
+        .or(scene.cluster.as_ref().map(|c| c.count))
+        .unwrap_or(scene.particles.len());
+    (n.max(1), scene.numerics.gpu_slots.unwrap_or(64))
+}
+
+/// The runs that still need running, in ensembles of as many as the adapter's largest
+/// binding holds (and at most 64, `layout::MEMBERS_MAX`), one ensemble after another;
+/// each run on a thread of its own (the ensemble steps when all of them wait).
+fn run_ensembles(
+    study: &Study,
+    picked: &[&RunSpec],
+    ctx: GpuContext,
+    opts: &StudyOptions,
+    display: &Arc<Display>,
+    errors: &Mutex<Vec<RunError>>,
+) -> Result<(), RunError> {
+    let todo: Vec<&RunSpec> = picked
+        .iter()
+        .copied()
+        .filter(|r| matches!(run_state(&opts.out.join(&r.name)), RunState::New | RunState::Interrupted))
+        .collect();
+    let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
+    let (n, slots) = todo.first().map(|r| particles_and_slots(study, r)).unwrap_or((1, 64));
+    let fit = (max_particles(limit, slots, Precision::F32) as usize / n).max(1);
+    let size = fit.min(crate::engine::gpu::layout::MEMBERS_MAX);
+    if !opts.quiet {
+        eprintln!(
+            "study: GPU ensembles of up to {size} runs on {} ({n} particles a run, {slots} slots: {fit} fit its {} MiB binding)",
+            ctx.adapter.name,
+            limit >> 20
+        );
+    }
+    let mut ctx = Some(ctx);
+    for batch in todo.chunks(size) {
+        if opts.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            break;
+        }
+        let hub = Hub::new(ctx.take().expect("the device between ensembles"), GpuOptions::default(), batch.len());
+        std::thread::scope(|s| {
+            for (k, r) in batch.iter().enumerate() {
+                let hub = hub.clone();
+                s.spawn(move || {
+                    if let Err(e) = run_one(study, r, &opts.out, opts, display, Some((hub, k))) {
+                        errors.lock().unwrap().push(e);
+                    }
+                });
+            }
+        });
+        ctx = Some(hub.into_context().ok_or_else(|| RunError::Other("the GPU ensemble is still held".into()))?);
+    }
+    Ok(())
 }
 
 /// The study's default output directory: `runs/study-<file stem>`.
