@@ -229,6 +229,7 @@ fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
             println!("{}: ok", src.name);
             for l in wetdem::experiment::run::startup_report(
                 &st,
+                "cpu",
                 std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
             ) {
                 println!("{l}");

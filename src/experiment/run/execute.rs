@@ -33,6 +33,9 @@ struct EngineLabel {
     precision: &'static str,
     adapter: Option<String>,
     threads: usize,
+    /// the GPU lists' neighbour slots a particle
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gpu_slots: Option<u32>,
     /// the GPU ensemble the run stepped in (a study's runs, docs/gpu.md)
     #[serde(skip_serializing_if = "Option::is_none")]
     ensemble: Option<EnsembleEntry>,
@@ -57,13 +60,14 @@ fn wanted_precision(asked: GpuPrecision, unresolved: bool) -> Precision {
 
 /// A study's run in a GPU ensemble (`RunOptions::ensemble`): joined with the bed's state
 /// and the kernels the scene asks for; the ensemble runs in the most its members ask for.
-fn join_ensemble(scene: &Scene, e: &CpuEngine, seat: &mut Seat) -> Result<Pick, RunError> {
+/// Returns the ensemble's slots too (the most any member asks for).
+fn join_ensemble(scene: &Scene, e: &CpuEngine, seat: &mut Seat) -> Result<(Pick, u32), RunError> {
     let unresolved = f32_resolution_note(e);
     let wanted = wanted_precision(scene.numerics.gpu_precision, unresolved.is_some());
     let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&e.p.radius));
-    let (precision, _) = seat.join(e, wanted, slots).map_err(|err| RunError::BadInput(format!("error: {err}")))?;
+    let (precision, slots) = seat.join(e, wanted, slots).map_err(|err| RunError::BadInput(format!("error: {err}")))?;
     let warning = (precision == Precision::F32).then_some(unresolved).flatten();
-    Ok(Pick { ctx: None, precision, reason: None, warning })
+    Ok((Pick { ctx: None, precision, reason: None, warning }, slots))
 }
 
 /// What a run steps on (docs/gpu.md, "Which backend and precision"): a GPU context and
@@ -196,9 +200,10 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     let mut seat = opts.ensemble.as_ref().map(|(hub, k)| hub.seat(*k));
     let mut st = setup(scene, src)?;
     st.engine.set_threads(threads);
-    let Pick { ctx, precision, reason, warning } = match &mut seat {
+    let own_slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
+    let (Pick { ctx, precision, reason, warning }, slots) = match &mut seat {
         Some(s) => join_ensemble(scene, &st.engine, s)?,
-        None => choose_backend(scene, &st.engine, opts)?,
+        None => (choose_backend(scene, &st.engine, opts)?, own_slots),
     };
     if opts.resume && (ctx.is_some() || seat.is_some()) {
         return Err(RunError::BadInput(
@@ -221,10 +226,10 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         precision: precision.name(),
         adapter: ctx.as_ref().map(|c| c.adapter.name.clone()).or(opts.ensemble.as_ref().map(|(h, _)| h.adapter())),
         threads,
+        gpu_slots: (ctx.is_some() || seat.is_some()).then_some(slots),
         ensemble: seat.as_ref().map(|s| s.place()).map(|(members, index)| EnsembleEntry { members, index }),
     };
-    report_start(scene, src, &mut st, &dir, &label, (reason, warning), opts);
-    let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
+    report_start(src, &mut st, &dir, &label, (reason, warning), opts);
     let gpu_options = GpuOptions { slots, precision, ..Default::default() };
     let Setup { mut engine, margins, dt, steps, steps_per_rotation, sample_every, bed, .. } = st;
     let checkpoint_every = match (scene.output.checkpoint_every, steps_per_rotation) {
@@ -276,7 +281,6 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
 
 /// The start-up report (and the f32 note as a warning where the GPU runs in f32).
 fn report_start(
-    scene: &Scene,
     src: &Source,
     st: &mut Setup,
     dir: &Path,
@@ -287,7 +291,7 @@ fn report_start(
     let quiet = opts.quiet;
     let verb = if opts.resume { "resuming" } else { "" };
     log(quiet, format!("wetdem: {verb}{}{} -> {}", if verb.is_empty() { "" } else { " " }, src.name, dir.display()));
-    for line in startup_report(st, label.threads) {
+    for line in startup_report(st, label.backend, label.threads) {
         log(quiet, line);
     }
     if let Some(a) = &label.adapter {
@@ -296,7 +300,7 @@ fn report_start(
             format!(
                 "  GPU engine on {a} ({}; {} neighbour slots a particle)",
                 label.precision,
-                scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius))
+                label.gpu_slots.unwrap_or_default()
             ),
         );
     }

@@ -260,10 +260,10 @@ fn time_plan(
 
 /// The start-up report: particles, drum, Omega, steps per rotation, stability margins
 /// and warnings (docs/model.md 6).
-pub fn startup_report(st: &Setup, threads: usize) -> Vec<String> {
+pub fn startup_report(st: &Setup, backend: &str, threads: usize) -> Vec<String> {
     let e = &st.engine;
     let mut v = vec![format!(
-        "  backend cpu, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
+        "  backend {backend}, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
         e.len(),
         e.p.wet.iter().filter(|&&w| w).count(),
         st.d_min,
