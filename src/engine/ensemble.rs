@@ -34,8 +34,9 @@ struct HubState {
 
 impl Hub {
     /// A hub for `members` runs on `ctx` (with SHADER_F64 where the adapter has it: the
-    /// members may need the mixed kernels); `opt`'s precision is the least the ensemble
-    /// runs in, raised to what any member asks for.
+    /// members may need the mixed kernels). The ensemble runs in `opt`'s workgroup size,
+    /// in its precision or the most any member asks for, and with the most slots any
+    /// member asks for.
     pub fn new(ctx: GpuContext, opt: GpuOptions, members: usize) -> Arc<Hub> {
         Arc::new(Hub {
             state: Mutex::new(HubState {
@@ -90,7 +91,8 @@ impl HubState {
             return;
         }
         // The ensemble holds the joined members in their order.
-        let precision = self.shapes.iter().flatten().map(|s| s.1).max_by_key(|p| rank(*p)).unwrap_or_default();
+        let asked = self.shapes.iter().flatten().map(|s| s.1);
+        let precision = asked.chain([self.opt.precision]).max_by_key(|p| rank(*p)).unwrap_or_default();
         let slots = self.shapes.iter().flatten().map(|s| s.2).max().unwrap_or(self.opt.slots);
         // The liquid passes always: members are wetted after settling.
         let opt = GpuOptions { precision, slots, all_passes: true, ..self.opt };
