@@ -12,8 +12,8 @@
 //
 // Per step: kick_drift -> decide -> [count_cells -> scan_cells -> scatter ->
 // [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
-// workgroups unless some particle moved half the skin or it is a re-sort step, where
-// the host records `decide` with RESORT and the re-sort's kernels) -> bond_update (WET:
+// workgroups unless some member's particle moved half the skin or a member re-sorts at
+// this step, where the host records `decide` with RESORT and the re-sort's kernels) -> bond_update (WET:
 // bonds and their counts) -> forces (gather per particle, walls, gravity); the second
 // half kick is fused into the next step's kick_drift (and a submission ends with
 // `kick`). No float atomics: forces are gathered per particle from full neighbour lists
@@ -83,7 +83,7 @@ var<private> P: Uniforms;
 @group(0) @binding(5) var<storage, read_write> trq: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> refp: array<vec4<preal>>;
 @group(0) @binding(7) var<storage, read_write> props: array<vec4<real>>; // mass, liquid, wall gn, wall gt
-// The control block, 16 u32s (64 bytes), its slots by name (mirrored by
+// The control block, 16 u32s and MEMBER_WORDS a member (1 KB), its slots by name (mirrored by
 // src/engine/gpu/layout.rs `ctrl`; the host reads it back after each submission).
 const CTRL_UNSTABLE: u32 = 1u;    // the first unstable particle: index << 2 | code, or ~0
 const CTRL_OVERFLOW: u32 = 2u;    // particles whose rows ran out of slots

@@ -2,8 +2,8 @@
 //! engine's state (the bed is poured, settled and wetted by the same code as on the CPU).
 //!
 //! Data stays on the device; many steps go in one submission (the rebuild is decided on
-//! the device and dispatched indirectly), and the host reads back a 64-byte control (16 u32)
-//! block per submission, particle states only when asked.
+//! the device and dispatched indirectly), and the host reads back the control block (16
+//! u32s and 4 a member, 1 KB) per submission, particle states only when asked.
 
 use super::build::{Buffers, Pipelines, Uniforms};
 use super::layout::{self, args, ctrl};
