@@ -77,6 +77,47 @@ fn a_resumed_run_is_bit_identical_to_the_uninterrupted_one() {
     }
 }
 
+/// A GPU run (lavapipe in CI, f32 kernels) interrupted in settling and between granule
+/// samples, resumed twice, ends byte-identical to the uninterrupted GPU run: the
+/// checkpoint holds the device's state of the run (positions, springs, lists and the
+/// order it re-sorted the particles into), which the resumed engine takes up. A GPU
+/// checkpoint is refused on the CPU engine, naming the backend that goes on with it.
+#[test]
+fn a_resumed_gpu_run_is_bit_identical_to_the_uninterrupted_one() {
+    let mut sets: Vec<String> = SETS.map(String::from).to_vec();
+    sets[4] = "time.rotations=0.3".into();
+    let (scene, src) = parse_scene("quick", QUICK_SCENE, &sets).unwrap();
+    let gpu = |out: &Path| RunOptions { backend: BackendChoice::Gpu { adapter: None }, ..opts(out) };
+    let whole = tmp("gpu-whole");
+    let r = execute(&scene, &src, &gpu(&whole)).unwrap();
+    assert_eq!(r.summary["backend"], "gpu");
+    let settle = r.summary["settle_steps"].as_u64().unwrap();
+    let steps = r.summary["steps"].as_u64().unwrap();
+    let reference = files(&whole);
+    let dir = tmp("gpu-cut");
+    let mut o = gpu(&dir);
+    for (k, at) in [settle / 2, settle + steps / 2 + 7].into_iter().enumerate() {
+        o.stop_after = Some(at);
+        o.resume = k > 0;
+        let (s, src) =
+            if k > 0 { load_scene(&dir.join("scene.toml"), &[]).unwrap() } else { (scene.clone(), src.clone()) };
+        match execute(&s, &src, &o) {
+            Err(RunError::Interrupted(m)) => assert!(m.contains("--resume") && m.contains("--backend gpu"), "{m}"),
+            other => panic!("stop at {at}: expected an interruption, got {:?}", other.map(|r| r.dir)),
+        }
+    }
+    let (s2, src2) = load_scene(&dir.join("scene.toml"), &[]).unwrap();
+    let on_cpu = RunOptions { resume: true, ..opts(&dir) };
+    match execute(&s2, &src2, &on_cpu) {
+        Err(RunError::BadInput(m)) => assert!(m.contains("GPU engine") && m.contains("--backend gpu"), "{m}"),
+        other => panic!("a GPU checkpoint resumed on the CPU: {:?}", other.map(|r| r.dir)),
+    }
+    o.stop_after = None;
+    o.resume = true;
+    execute(&s2, &src2, &o).unwrap();
+    assert!(files(&dir) == reference, "the resumed GPU run differs from the uninterrupted one");
+}
+
 fn wetdem() -> Command {
     Command::new(env!("CARGO_BIN_EXE_wetdem"))
 }

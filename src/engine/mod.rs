@@ -5,7 +5,7 @@
 
 use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::ensemble::Seat;
-use crate::engine::gpu::engine::{GpuEngine, GpuOptions};
+use crate::engine::gpu::engine::{GpuEngine, GpuOptions, MemberState};
 use crate::engine::gpu::{GpuContext, GpuError};
 
 /// How an engine is set up beside the laws and the drum (as rapier's
@@ -142,6 +142,24 @@ impl<'a> Simulation<'a> {
             s.with(|m, g| g.set_member(m, self.cpu))?;
         }
         Ok(())
+    }
+
+    /// The GPU engine's state of this run, for a checkpoint (None on the CPU engine).
+    pub fn save_gpu(&self) -> Option<MemberState> {
+        match (&self.gpu, &self.seat) {
+            (Some(g), _) => Some(g.save_member(0)),
+            (None, Some(s)) => Some(s.with(|m, g| g.save_member(m))),
+            (None, None) => None,
+        }
+    }
+
+    /// This run's GPU state from a checkpoint (`save_gpu`).
+    pub fn load_gpu(&mut self, st: &MemberState) -> Result<(), GpuError> {
+        match (&mut self.gpu, &self.seat) {
+            (Some(g), _) => g.load_member(0, st),
+            (None, Some(s)) => s.with(|m, g| g.load_member(m, st)),
+            (None, None) => Err(GpuError("a GPU checkpoint needs the GPU engine".into())),
+        }
     }
 
     /// The ensemble this run steps in: its members and this run's index there.

@@ -58,7 +58,7 @@ impl Precision {
     }
 
     /// Bytes of a `real` and of a `preal`.
-    fn sizes(self) -> (u64, u64) {
+    pub(super) fn sizes(self) -> (u64, u64) {
         (if self.reals_f64() { 8 } else { 4 }, if self.positions_f64() { 8 } else { 4 })
     }
 }
@@ -160,6 +160,63 @@ pub(super) struct Member {
     pub clamp_normal: bool,
     /// still stepping (a retired member's particles are skipped)
     pub active: bool,
+}
+
+/// A member's device state for a checkpoint (`GpuEngine::save_member`): its ranges of
+/// the state buffers, partners and creation indices relative to its first particle (so
+/// that it loads into another ensemble's place too), its control words and counts, in
+/// the kernels' precision and slots, which a resume must use again.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct MemberState {
+    pub precision: String,
+    pub slots: u32,
+    pub step: u64,
+    pub builds: u64,
+    pub resorts: u64,
+    pub ctrl: [u32; 4],
+    pub buffers: Vec<(String, Vec<u8>)>,
+}
+
+/// The state buffers a member's checkpoint holds, with their bytes a particle as
+/// (positions' reals, other reals, slots) weigh them: vec4s of `preal`, of `real`, four
+/// wall springs, one u32, a row of u32s, a row of springs.
+const STATE_BUFFERS: [(&str, Weight); 13] = [
+    ("pos", Weight::Positions(1)),
+    ("refp", Weight::Positions(1)),
+    ("vel", Weight::Reals(1)),
+    ("omg", Weight::Reals(1)),
+    ("frc", Weight::Reals(1)),
+    ("trq", Weight::Reals(1)),
+    ("props", Weight::Reals(1)),
+    ("wall_hist", Weight::Reals(4)),
+    ("nbr_count", Weight::Word),
+    ("nbonds", Weight::Word),
+    ("orig", Weight::Word),
+    ("nbr", Weight::Row),
+    ("hist", Weight::RowOfReals),
+];
+
+#[derive(Clone, Copy)]
+enum Weight {
+    Positions(u64),
+    Reals(u64),
+    Word,
+    Row,
+    RowOfReals,
+}
+
+/// A state buffer's particle indices (the partners in `nbr`, below the flag bits, and
+/// `orig`) moved by `by` (mod 2^32; slots past a row's count hold stale values, which the
+/// wrapping keeps as they are); other buffers as they are.
+fn shift_indices(name: &str, bytes: Vec<u8>, by: u32) -> Vec<u8> {
+    if name != "nbr" && name != "orig" {
+        return bytes;
+    }
+    let mut v: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+    for x in &mut v {
+        *x = if name == "nbr" { ((*x & JMASK).wrapping_add(by) & JMASK) | (*x & !JMASK) } else { x.wrapping_add(by) };
+    }
+    bytemuck::cast_slice(&v).to_vec()
 }
 
 /// What `GpuEngine::allocate` sizes an ensemble's member by (`GpuEngine::shape`).
@@ -636,6 +693,77 @@ impl GpuEngine {
     /// creation included.
     pub fn step(&self) -> u64 {
         self.members[0].step
+    }
+
+    /// Bytes a particle of a state buffer.
+    fn weight(&self, w: Weight) -> u64 {
+        let (rs, ps) = self.precision.sizes();
+        match w {
+            Weight::Positions(v) => 4 * ps * v,
+            Weight::Reals(v) => 4 * rs * v,
+            Weight::Word => 4,
+            Weight::Row => 4 * self.k as u64,
+            Weight::RowOfReals => 4 * rs * self.k as u64,
+        }
+    }
+
+    /// Member `k`'s device state, for a checkpoint.
+    pub fn save_member(&self, k: usize) -> MemberState {
+        let mb = &self.members[k];
+        let first = mb.first as u32;
+        let buffers = STATE_BUFFERS
+            .iter()
+            .map(|&(name, w)| {
+                let per = self.weight(w);
+                let bytes: Vec<u8> = self.read(self.bufs.get(name), per * first as u64, per * mb.n as u64);
+                // Partners and creation indices relative to the member's first particle.
+                (name.to_string(), shift_indices(name, bytes, first.wrapping_neg()))
+            })
+            .collect();
+        let words: Vec<u32> = self.read(self.bufs.get("ctrl"), ctrl::offset(ctrl::member(k)), 16);
+        MemberState {
+            precision: self.precision.name().to_string(),
+            slots: self.k,
+            step: mb.step,
+            builds: mb.builds,
+            resorts: mb.resorts,
+            ctrl: [words[0], words[1], words[2], words[3]],
+            buffers,
+        }
+    }
+
+    /// Member `k`'s device state from a checkpoint (`save_member`, of the same scene: its
+    /// particles, in the same precision and slots), so that it goes on bit for bit.
+    pub fn load_member(&mut self, k: usize, st: &MemberState) -> Result<(), GpuError> {
+        if st.precision != self.precision.name() || st.slots != self.k {
+            return Err(GpuError(format!(
+                "the checkpoint was written by the {} kernels with {} slots, this engine runs {} with {}: resume with numerics.gpu_precision = \"{}\" and numerics.gpu_slots = {}",
+                st.precision,
+                st.slots,
+                self.precision.name(),
+                self.k,
+                st.precision,
+                st.slots
+            )));
+        }
+        let first = self.members[k].first as u32;
+        for (name, bytes) in &st.buffers {
+            let &(_, w) = STATE_BUFFERS
+                .iter()
+                .find(|b| b.0 == name)
+                .ok_or_else(|| GpuError(format!("the checkpoint holds an unknown buffer {name}")))?;
+            let per = self.weight(w);
+            if bytes.len() as u64 != per * self.members[k].n as u64 {
+                return Err(GpuError(format!("the checkpoint's {name} does not fit member {k}")));
+            }
+            let bytes = shift_indices(name, bytes.clone(), first);
+            self.ctx.queue.write_buffer(self.bufs.get(name), per * first as u64, &bytes);
+        }
+        let at = ctrl::offset(ctrl::member(k));
+        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), at, bytemuck::cast_slice(&st.ctrl));
+        let mb = &mut self.members[k];
+        (mb.step, mb.builds, mb.resorts) = (st.step, st.builds, st.resorts);
+        Ok(())
     }
 
     /// Member `k`'s steps done.

@@ -3,9 +3,11 @@
 //! directory: the CPU engine's state (positions, velocities, spins, forces, the
 //! neighbour list with its contact and wall springs, bonds and their liquid, the step
 //! count that times the re-sorts), the run's books (stage, steps done, the granule
-//! tracker and its samples, the liquid's drift) and the scene it belongs to. No random
+//! tracker and its samples, the liquid's drift) and the scene it belongs to; for a GPU
+//! run also the device's state of it (`MemberState`: positions, springs, lists, bonds,
+//! the order it re-sorted them into), over the CPU engine's synced copy. No random
 //! state is needed: the bed's generator is used only before settling. From it
-//! `wetdem run --resume DIR` continues bit for bit.
+//! `wetdem run --resume DIR` continues bit for bit, on the engine that wrote it.
 //!
 //! The file is an 8-byte magic, the format version (u32, little end) and the rest in
 //! postcard (serde): the version is read first so that a checkpoint of another layout is
@@ -21,8 +23,8 @@ use std::path::Path;
 pub const FILE: &str = "checkpoint.bin";
 /// Raised whenever `Checkpoint`, `RunBook` or `EngineState` change layout or meaning
 /// (2: re-sorts every `reorder_steps` steps instead of every so many builds, so a
-/// format-1 run would not continue with its own bits).
-pub const FORMAT: u32 = 2;
+/// format-1 run would not continue with its own bits; 3: the GPU engine's state).
+pub const FORMAT: u32 = 3;
 const MAGIC: &[u8; 8] = b"WETDEMCK";
 
 /// What a run has done so far, besides the engine's state.
@@ -55,6 +57,8 @@ pub struct Checkpoint {
     pub dt: f64,
     pub book: RunBook,
     pub engine: EngineState,
+    /// a GPU run's device state (None: written by the CPU engine)
+    pub gpu: Option<crate::engine::gpu::engine::MemberState>,
 }
 
 /// Write `ck` to `dir/checkpoint.bin`, whole.

@@ -205,21 +205,23 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         Some(s) => join_ensemble(scene, &st.engine, s)?,
         None => (choose_backend(scene, &st.engine, opts)?, own_slots),
     };
-    if opts.resume && (ctx.is_some() || seat.is_some()) {
-        return Err(RunError::BadInput(
-            "error: --resume continues a run on the CPU engine only (GPU runs keep no checkpoint, docs/scene.md); add --backend cpu"
-                .into(),
-        ));
-    }
     let dir = output_dir(scene, src, opts)?;
     let scene_text = toml::to_string(scene).map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
-    let book = if opts.resume {
+    let (book, gpu_state) = if opts.resume {
         let ck = checkpoint::load(&dir, &scene_text, st.dt).map_err(|m| RunError::BadInput(format!("error: {m}")))?;
+        let on_gpu = ctx.is_some() || seat.is_some();
+        if ck.gpu.is_some() != on_gpu {
+            let (wrote, flag) = if on_gpu { ("CPU", "cpu") } else { ("GPU", "gpu") };
+            return Err(RunError::BadInput(format!(
+                "error: --resume {}: the checkpoint was written by the {wrote} engine; resume it there (--backend {flag}) to go on with its own bits",
+                dir.display()
+            )));
+        }
         st.engine.restore(ck.engine).map_err(|m| RunError::BadInput(format!("error: {}: {m}", dir.display())))?;
-        ck.book
+        (ck.book, ck.gpu)
     } else {
         record_scene(&dir, src, &scene_text, st.dt)?;
-        RunBook::default()
+        (RunBook::default(), None)
     };
     let label = EngineLabel {
         backend: if ctx.is_some() || seat.is_some() { "gpu" } else { "cpu" },
@@ -273,6 +275,9 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         book,
         label,
     };
+    if let Some(st) = &gpu_state {
+        r.sim.load_gpu(st).map_err(|e| RunError::BadInput(format!("error: --resume {}: {e}", r.dir.display())))?;
+    }
     r.settle()?;
     r.wet()?;
     r.measure()?;
@@ -393,33 +398,27 @@ impl Runner<'_> {
             || self.opts.stop_after.is_some_and(|s| self.total_done() >= s)
     }
 
-    fn checkpoint(&self) -> Result<(), RunError> {
-        if self.sim.is_gpu() {
-            return Ok(()); // GPU runs keep no checkpoint (docs/scene.md)
-        }
+    fn checkpoint(&mut self) -> Result<(), RunError> {
+        // A GPU run: the device's state, over the CPU engine's synced copy.
+        self.sim.sync();
         let ck = Checkpoint {
             scene: self.scene_text.clone(),
             dt: self.dt,
             book: self.book.clone(),
             engine: self.sim.cpu.snapshot(),
+            gpu: self.sim.save_gpu(),
         };
         checkpoint::save(&self.dir, &ck).map_err(|m| RunError::Other(format!("error: {m}")))
     }
 
     /// Stop on request: write the checkpoint and say how to continue (exit 130).
     fn interrupt(&mut self) -> RunError {
-        if self.sim.is_gpu() {
-            return RunError::Interrupted(format!(
-                "interrupted at step {} (GPU runs keep no checkpoint; what was written is in {})",
-                self.total_done(),
-                self.dir.display()
-            ));
-        }
         match self.checkpoint() {
             Ok(()) => RunError::Interrupted(format!(
-                "interrupted at step {}: checkpoint written; continue with `wetdem run --resume {}`",
+                "interrupted at step {}: checkpoint written; continue with `wetdem run --resume {}{}`",
                 self.total_done(),
-                self.dir.display()
+                self.dir.display(),
+                if self.sim.is_gpu() { " --backend gpu" } else { "" }
             )),
             Err(e) => e,
         }
