@@ -1,13 +1,13 @@
 // ---- binning: count -> prefix sum -> scatter (a counting sort by cell) ----
 
-// In the current member's grid (P), its cells after the earlier members'.
-
+// A position's cell in the current member's grid (P) ...
 fn cell_coord(x: vec3<preal>) -> vec3<u32> {
     let c = (x - P.grid.xyz) / P.grid.w;
     let d = P.dims.xyz;
     return vec3<u32>(clamp(vec3<i32>(floor(c)), vec3<i32>(0), vec3<i32>(d) - vec3<i32>(1)));
 }
 
+// ... and the cell's index: the member's cells come after the earlier members'.
 fn cell_index(c: vec3<u32>) -> u32 {
     return P.ens.y + (c.z * P.dims.y + c.y) * P.dims.x + c.x;
 }

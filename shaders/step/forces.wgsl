@@ -67,10 +67,15 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
 }
 
 // One wall contact (docs/model.md 8: the contact law with the wall's velocity at the
-// contact point and m_eff = m_i), its spring from the previous step's entry of this wall.
-fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, x: vec3<real>, v: vec3<real>,
-                w: vec3<real>, radius: real, out_slot: u32) -> ForceTorque {
-    let lever = radius * n;
+// contact point and m_eff = m_i), its spring from the previous step's entry of this wall;
+// the particle's state read here, in `real`, so that particles away from the walls read
+// none of it.
+fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, out_slot: u32) -> ForceTorque {
+    let p = pos[i];
+    let x = vec3<real>(p.xyz);
+    let v = vel[i].xyz;
+    let w = omg[i].xyz;
+    let lever = real(p.w) * n;
     let cp = x + lever;
     let omega = real(P.drum2.x);
     let vw = vec3<real>(omega * cp.z, 0.0, -omega * cp.x);
@@ -100,11 +105,6 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let p = pos[i];
     let x = p.xyz;
     let radius = p.w;
-    // What the contact law takes, in `real`.
-    let xr = vec3<real>(x);
-    let vr = vel[i].xyz;
-    let wr = omg[i].xyz;
-    let rr = real(radius);
     let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
     let s_now = clock[0];
     var out = acc;
@@ -116,7 +116,7 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
             let k = facet_index(d, k0, dk);
             let g = facet_gap(d, x, radius, k, turn[turn_at + s_now], turn_at + TURN_FACETS);
             if (g.delta < 0.0 && nw < WALL_SLOTS) {
-                let wf = wall_contact(i, law, k, vec3<real>(g.n), real(g.delta), xr, vr, wr, rr, nw);
+                let wf = wall_contact(i, law, k, vec3<real>(g.n), real(g.delta), nw);
                 out.f += wf.f;
                 out.t += wf.t;
                 nw += 1u;
@@ -126,14 +126,14 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let nf = u32(facet_count(d));
     let dp = d.half_len - x.y - radius;
     if (dp < 0.0 && nw < WALL_SLOTS) {
-        let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), real(dp), xr, vr, wr, rr, nw);
+        let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), real(dp), nw);
         out.f += wf.f;
         out.t += wf.t;
         nw += 1u;
     }
     let dm = d.half_len + x.y - radius;
     if (dm < 0.0 && nw < WALL_SLOTS) {
-        let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), real(dm), xr, vr, wr, rr, nw);
+        let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), real(dm), nw);
         out.f += wf.f;
         out.t += wf.t;
         nw += 1u;

@@ -74,6 +74,18 @@ impl Hub {
         s.ctx.or(s.engine.map(|g| g.ctx))
     }
 
+    /// Member `k` leaves before taking its seat (its run ends early): it is not waited
+    /// for, nor given an index in the ensemble.
+    pub fn leave(&self, k: usize) {
+        let mut s = self.lock();
+        s.running[k] = false;
+        s.want[k] = 0;
+        s.seated[k] = false;
+        s.build_if_ready();
+        s.step_if_all_wait();
+        self.turn.notify_all();
+    }
+
     /// Member `k`'s seat (dropping it leaves the ensemble).
     pub fn seat(self: &Arc<Self>, k: usize) -> Seat {
         Seat { hub: self.clone(), k, joined: false }
@@ -92,7 +104,7 @@ impl HubState {
         }
         // The ensemble holds the joined members in their order.
         let asked = self.shapes.iter().flatten().map(|s| s.1);
-        let precision = asked.chain([self.opt.precision]).max_by_key(|p| rank(*p)).unwrap_or_default();
+        let precision = asked.chain([self.opt.precision]).max().unwrap_or_default();
         let slots = self.shapes.iter().flatten().map(|s| s.2).max().unwrap_or(self.opt.slots);
         // The liquid passes always: members are wetted after settling.
         let opt = GpuOptions { precision, slots, all_passes: true, ..self.opt };
@@ -150,15 +162,6 @@ impl HubState {
 /// Member `k`'s index among the seated.
 fn slot_of(seated: &[bool], k: usize) -> usize {
     seated[..k].iter().filter(|&&s| s).count()
-}
-
-/// f32 < mixed < f64: the ensemble runs in the most any member asks for.
-fn rank(p: Precision) -> u8 {
-    match p {
-        Precision::F32 => 0,
-        Precision::Mixed => 1,
-        Precision::F64 => 2,
-    }
 }
 
 /// A run's place in a hub's ensemble.
@@ -227,17 +230,15 @@ impl Drop for Seat {
     /// Leaving: a member that never joined is not waited for (nor given an index); one
     /// that did takes no more steps (its particles stay as they are).
     fn drop(&mut self) {
+        if !self.joined {
+            return self.hub.leave(self.k);
+        }
         let mut s = self.hub.lock();
         s.running[self.k] = false;
         s.want[self.k] = 0;
-        if self.joined {
-            let m = s.slot(self.k);
-            if let Some(g) = s.engine.as_mut() {
-                g.retire(m);
-            }
-        } else {
-            s.seated[self.k] = false;
-            s.build_if_ready();
+        let m = s.slot(self.k);
+        if let Some(g) = s.engine.as_mut() {
+            g.retire(m);
         }
         s.step_if_all_wait();
         self.hub.turn.notify_all();

@@ -74,7 +74,7 @@ pub struct Simulation<'a> {
     pub cpu: &'a mut CpuEngine,
     gpu: Option<GpuEngine>,
     seat: Option<Seat>,
-    /// how the GPU engine is built (again after wetting)
+    /// how the run's own GPU engine is built (again after wetting; unused in a seat)
     gpu_options: GpuOptions,
 }
 
@@ -89,8 +89,8 @@ impl<'a> Simulation<'a> {
     }
 
     /// A member of an ensemble (joined: the engine has its state).
-    pub fn seated(cpu: &'a mut CpuEngine, seat: Seat, gpu_options: GpuOptions) -> Self {
-        Simulation { cpu, gpu: None, seat: Some(seat), gpu_options }
+    pub fn seated(cpu: &'a mut CpuEngine, seat: Seat) -> Self {
+        Simulation { cpu, gpu: None, seat: Some(seat), gpu_options: GpuOptions::default() }
     }
 
     pub fn is_gpu(&self) -> bool {

@@ -245,8 +245,8 @@ fn turn_stride(members: &[Member]) -> usize {
 fn create_buffers(ctx: &GpuContext, members: &[Member], k: u32, p: Precision, turn_stride: usize) -> Buffers {
     let dev = &ctx.device;
     let n: usize = members.iter().map(|m| m.n).sum();
-    let (f64, pf64) = (p.reals_f64(), p.positions_f64());
-    let (rs, ps, slots) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 }, (n * k as usize) as u64);
+    let pf64 = p.positions_f64();
+    let ((rs, ps), slots) = (p.sizes(), (n * k as usize) as u64);
     let ncell: u64 = members.iter().map(|m| cells(&m.params) as u64).sum();
     let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let init = |label: &str, contents: &[u8]| {
@@ -532,9 +532,8 @@ impl GpuEngine {
         if e.len() != mb.n {
             return Err(GpuError(format!("member {k} holds {} particles, the engine given {}", mb.n, e.len())));
         }
-        let (first, n, kk) = (mb.first, mb.n, self.k as usize);
+        let (first, n) = (mb.first, mb.n);
         let (f64, pf64) = (self.precision.reals_f64(), self.precision.positions_f64());
-        let (rs, ps) = (if f64 { 8 } else { 4 }, if pf64 { 8 } else { 4 });
         let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
         let (force, torque) = e.forces();
         let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
@@ -550,25 +549,26 @@ impl GpuEngine {
         let rows = member_rows(e, self.k, first as u32)?;
         let v4s = |v: &[DVec3]| v.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>();
         let identity: Vec<u32> = (first as u32..(first + n) as u32).collect();
-        let at = |size: usize| (first * size) as u64;
-        let q = &self.ctx.queue;
-        let put = |name: &str, offset: u64, bytes: &[u8]| q.write_buffer(self.bufs.get(name), offset, bytes);
-        put("pos", at(4 * ps), &pack(&pos, pf64));
-        put("refp", at(4 * ps), &pack(&pos, pf64));
-        put("vel", at(4 * rs), &pack(&vel, f64));
-        put("omg", at(4 * rs), &pack(&omg, f64));
-        put("frc", at(4 * rs), &pack(&v4s(force), f64));
-        put("trq", at(4 * rs), &pack(&v4s(torque), f64));
-        put("props", at(4 * rs), &pack(&props, f64));
-        put("wall_hist", at(16 * rs), &pack(&wall, f64));
-        put("nbr_count", at(4), bytemuck::cast_slice(&rows.count));
-        put("nbr", at(4 * kk), bytemuck::cast_slice(&rows.nbr));
-        put("hist", at(4 * rs * kk), &pack(&rows.hist, f64));
-        put("nbonds", at(4), bytemuck::cast_slice(&e.nbonds));
-        put("orig", at(4), bytemuck::cast_slice(&identity));
+        for (name, bytes) in [
+            ("pos", pack(&pos, pf64)),
+            ("refp", pack(&pos, pf64)),
+            ("vel", pack(&vel, f64)),
+            ("omg", pack(&omg, f64)),
+            ("frc", pack(&v4s(force), f64)),
+            ("trq", pack(&v4s(torque), f64)),
+            ("props", pack(&props, f64)),
+            ("wall_hist", pack(&wall, f64)),
+            ("nbr_count", bytemuck::cast_slice(&rows.count).to_vec()),
+            ("nbr", bytemuck::cast_slice(&rows.nbr).to_vec()),
+            ("hist", pack(&rows.hist, f64)),
+            ("nbonds", bytemuck::cast_slice(&e.nbonds).to_vec()),
+            ("orig", bytemuck::cast_slice(&identity).to_vec()),
+        ] {
+            self.put_state(k, name, &bytes)?;
+        }
         // Rebuild at the next step; its counts start again.
         let words = layout::ctrl::offset(layout::ctrl::member(k));
-        put("ctrl", words, bytemuck::cast_slice(&[1u32, 0, 0, 0]));
+        self.ctx.queue.write_buffer(self.bufs.get("ctrl"), words, bytemuck::cast_slice(&[1u32, 0, 0, 0]));
         let mut shape = Self::shape(e).0;
         let mb = &mut self.members[k];
         // The grid and the place stay (the buffers are laid out by them).

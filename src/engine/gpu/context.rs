@@ -200,7 +200,12 @@ impl GpuContext {
     /// Create a device on the chosen adapter with the features and limits a run needs.
     /// `f64` asks for SHADER_F64.
     pub fn new(choice: &AdapterChoice, f64: bool) -> Result<GpuContext, GpuError> {
-        let adapter = choose_adapter(choice)?;
+        Self::open(choose_adapter(choice)?, f64)
+    }
+
+    /// `new` on an adapter already chosen (`choose_adapter`, whose `AdapterSummary::of`
+    /// says what it has).
+    pub fn open(adapter: wgpu::Adapter, f64: bool) -> Result<GpuContext, GpuError> {
         let summary = AdapterSummary::of(&adapter);
         let mut features = wgpu::Features::empty();
         if f64 {

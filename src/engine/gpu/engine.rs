@@ -26,8 +26,9 @@ pub(super) const TURN_FACETS: usize = 256;
 
 /// The kernels' arithmetic (docs/gpu.md, Precision): `real` for forces, velocities and
 /// springs, `preal` for positions and what is taken from them (distances, wall gaps, the
-/// drift) with the uniform block and the drum's turn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// drift) with the uniform block and the drum's turn. Ordered F32 < Mixed < F64 (an
+/// ensemble runs in the most any member asks for).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, serde::Serialize, serde::Deserialize)]
 pub enum Precision {
     /// f32 everywhere (every adapter)
     #[default]
@@ -94,8 +95,9 @@ pub struct GpuOptions {
     /// the kernels' arithmetic (Mixed and F64 need SHADER_F64, requested by
     /// `GpuContext::new`)
     pub precision: Precision,
-    /// the liquid passes compiled in even for a dry bed (they then find nothing): only to
-    /// measure what the WET = false specialisation saves
+    /// the liquid passes compiled in even for a dry bed (they then find nothing): for an
+    /// ensemble whose members are wetted later, and to measure what the WET = false
+    /// specialisation saves
     pub all_passes: bool,
 }
 
@@ -164,25 +166,24 @@ pub(super) struct Member {
 
 /// A member's device state for a checkpoint (`GpuEngine::save_member`): its ranges of
 /// the state buffers, partners and creation indices relative to its first particle (so
-/// that it loads into another ensemble's place too), its control words and counts, in
-/// the kernels' precision and slots, which a resume must use again.
+/// that it loads into another ensemble's place too), and its control words (its builds
+/// and re-sorts among them), in the kernels' precision and slots, which a resume must
+/// use again.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct MemberState {
-    pub precision: String,
+    pub precision: Precision,
     pub slots: u32,
     pub step: u64,
-    pub builds: u64,
-    pub resorts: u64,
     pub ctrl: [u32; 4],
     pub buffers: Vec<(String, Vec<u8>)>,
 }
 
-/// The state buffers a member's checkpoint holds, with their bytes a particle as
-/// (positions' reals, other reals, slots) weigh them: vec4s of `preal`, of `real`, four
-/// wall springs, one u32, a row of u32s, a row of springs.
+/// A member's state on the device: the buffers `set_member` fills and a checkpoint
+/// holds, with their bytes a particle: a vec4 of `preal`, n vec4s of `real`, one u32, a
+/// row of u32s, a row of springs.
 const STATE_BUFFERS: [(&str, Weight); 13] = [
-    ("pos", Weight::Positions(1)),
-    ("refp", Weight::Positions(1)),
+    ("pos", Weight::Positions),
+    ("refp", Weight::Positions),
     ("vel", Weight::Reals(1)),
     ("omg", Weight::Reals(1)),
     ("frc", Weight::Reals(1)),
@@ -198,7 +199,7 @@ const STATE_BUFFERS: [(&str, Weight); 13] = [
 
 #[derive(Clone, Copy)]
 enum Weight {
-    Positions(u64),
+    Positions,
     Reals(u64),
     Word,
     Row,
@@ -255,7 +256,7 @@ impl GpuEngine {
         while done < steps {
             let m = (steps - done).min(STEPS_PER_SUBMIT);
             // Phase at the submission's first step, exact from the step count (f64).
-            self.upload_params(m);
+            let due = self.upload_params(m);
             let mut enc =
                 self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let groups = (self.n as u32).div_ceil(self.wg);
@@ -263,7 +264,7 @@ impl GpuEngine {
                 let mut pass = self.pass(&mut enc, "steps", None);
                 let (plain, resorting) = (self.step_kernels(false), self.step_kernels(true));
                 for s in 1..=m {
-                    for &(_, pipe, d) in if self.resorts_at(s) { &resorting } else { &plain } {
+                    for &(_, pipe, d) in if due[s as usize] { &resorting } else { &plain } {
                         self.dispatch(&mut pass, pipe, d);
                     }
                 }
@@ -307,21 +308,18 @@ impl GpuEngine {
     }
 
     /// The instability the control block reports (`index << 2 | code`): the particle's
-    /// state at the submission's end (a failure is rare: the whole arrays are read), its
-    /// member's step and its id there.
+    /// state at the submission's end, its member's step and its id there.
     fn instability(&mut self, code: u32) -> Instability {
         let i = (code >> 2) as usize;
-        let (p, v) = (self.read_positions()[i], self.read_vec4(self.bufs.get("vel"))[i]);
+        let (pf64, f64) = (self.precision.positions_f64(), self.precision.reals_f64());
+        let p = self.read_range(self.bufs.get("pos"), pf64, i..i + 1)[0];
+        let v = self.read_range(self.bufs.get("vel"), f64, i..i + 1)[0];
         let reason = crate::engine::unstable_reason(code as u64, p[3], xyz(p), xyz(v));
         let k = self.member_at(i);
         self.unstable_member = Some(k);
+        let orig = self.read::<u32>(self.bufs.get("orig"), 4 * i as u64, 4)[0] as usize;
         let mb = &self.members[k];
-        Instability {
-            step: mb.step,
-            time: mb.step as f64 * mb.dt,
-            particle: mb.ids[self.order()[i] as usize - mb.first],
-            reason,
-        }
+        Instability { step: mb.step, time: mb.step as f64 * mb.dt, particle: mb.ids[orig - mb.first], reason }
     }
 
     /// The member whose range holds device index `i`.
@@ -333,13 +331,16 @@ impl GpuEngine {
     /// with its drum's phase at its first step (the drum's own `phase`, exact from the
     /// step count in f64, its starting angle included), its rows of the turn table
     /// ((cos, sin) of the phase at each of the submission's steps, drum.wgsl's `turn`),
-    /// and for each step the members due to re-sort.
-    fn upload_params(&mut self, m: u64) {
-        self.upload_params_from(0, m);
+    /// and for each step the members due to re-sort (`engine::resort_due` at the member's
+    /// step, the CPU engine's schedule). Returns for each step s (1..=m; 0 unused)
+    /// whether some member re-sorts there: those steps record `decide`'s RESORT variant
+    /// and the re-sort's kernels.
+    fn upload_params(&mut self, m: u64) -> Vec<bool> {
+        self.upload_params_from(0, m)
     }
 
     /// `upload_params` with the clock's zero `back` steps before each member's current step.
-    fn upload_params_from(&mut self, back: i64, m: u64) {
+    fn upload_params_from(&mut self, back: i64, m: u64) -> Vec<bool> {
         let pf64 = self.precision.positions_f64();
         let mut pm = Vec::new();
         for (k, mb) in self.members.iter_mut().enumerate() {
@@ -352,7 +353,7 @@ impl GpuEngine {
                         [a.cos(), a.sin()]
                     })
                     .collect();
-                let at = (k * self.turn_stride * 2 * if pf64 { 8 } else { 4 }) as u64;
+                let at = k as u64 * self.turn_stride as u64 * 2 * self.precision.sizes().1;
                 self.ctx.queue.write_buffer(self.bufs.get("turn"), at, &pack(&turn, pf64));
             }
             // A retired member's block says it has no particles: the kernels skip them.
@@ -364,14 +365,18 @@ impl GpuEngine {
         // The submission's step count starts at zero (bindings.wgsl's `clock`), then
         // each step's members due to re-sort.
         let mut clock = vec![0u32; layout::CLOCK_DUE + 2 * (m as usize + 1)];
+        let mut due = vec![false; m as usize + 1];
         for s in 1..=m {
             for (k, mb) in self.members.iter().enumerate() {
-                if mb.active && crate::engine::resort_due(mb.reorder_steps, mb.step + s) {
+                let step = (mb.step as i64 - back) as u64 + s;
+                if mb.active && crate::engine::resort_due(mb.reorder_steps, step) {
                     clock[layout::CLOCK_DUE + 2 * s as usize + k / 32] |= 1 << (k % 32);
+                    due[s as usize] = true;
                 }
             }
         }
         self.ctx.queue.write_buffer(self.bufs.get("clock"), 0, bytemuck::cast_slice(&clock));
+        due
     }
 
     /// A compute pass on `enc` with the engine's two bind groups set.
@@ -396,15 +401,9 @@ impl GpuEngine {
         }
     }
 
-    /// Whether step `s` of the next submission re-sorts some member (`engine::resort_due`
-    /// at the member's step, the CPU engine's schedule).
-    fn resorts_at(&self, s: u64) -> bool {
-        self.members.iter().any(|mb| mb.active && crate::engine::resort_due(mb.reorder_steps, mb.step + s))
-    }
-
     /// One step's kernels in order, with their dispatch sizes (the rebuild's decided on
-    /// the device: zero workgroups unless `decide` said so). With `resort` (the steps of
-    /// `resorts_at`), `decide`'s RESORT variant and the re-sort's three kernels; the other
+    /// the device: zero workgroups unless `decide` said so). With `resort` (the steps
+    /// `upload_params` marks), `decide`'s RESORT variant and the re-sort's three kernels; the other
     /// steps do not pay for three empty dispatches. The second half kick is fused into
     /// the next step's `kick_drift`.
     fn step_kernels(&self, resort: bool) -> Vec<(&'static str, &wgpu::ComputePipeline, Dispatch)> {
@@ -462,14 +461,14 @@ impl GpuEngine {
         let mut done = 0;
         while done < steps {
             let m = (steps - done).min(per_batch);
-            self.upload_params(m);
+            let due = self.upload_params(m);
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             let (plain, resorting) = (self.step_kernels(false), self.step_kernels(true));
             let mut q = 0u32;
             // The name's row of each timed pass, in order.
             let mut rows = Vec::new();
             for s in 1..=m {
-                let kernels = if self.resorts_at(s) { &resorting } else { &plain };
+                let kernels = if due[s as usize] { &resorting } else { &plain };
                 for &(name, pipe, d) in kernels {
                     rows.push(names.iter().position(|&x| x == name).expect("a named kernel"));
                     let stamps = wgpu::ComputePassTimestampWrites {
@@ -656,16 +655,7 @@ impl GpuEngine {
 
     /// A per-particle vec4 array of `real`s, in f64 whatever the kernels' precision.
     fn read_vec4(&self, buf: &wgpu::Buffer) -> Vec<[f64; 4]> {
-        self.read_reals(buf, self.precision.reals_f64())
-    }
-
-    /// The positions (xyz, radius), `preal`s, in f64.
-    fn read_positions(&self) -> Vec<[f64; 4]> {
-        self.read_reals(self.bufs.get("pos"), self.precision.positions_f64())
-    }
-
-    fn read_reals(&self, buf: &wgpu::Buffer, f64: bool) -> Vec<[f64; 4]> {
-        self.read_range(buf, f64, 0..self.n)
+        self.read_range(buf, self.precision.reals_f64(), 0..self.n)
     }
 
     /// Particles `range`'s vec4s of reals (f64 or f32 on the device) in f64.
@@ -695,16 +685,34 @@ impl GpuEngine {
         self.members[0].step
     }
 
-    /// Bytes a particle of a state buffer.
-    fn weight(&self, w: Weight) -> u64 {
+    /// Bytes a particle of state buffer `name` (`STATE_BUFFERS`).
+    fn weight(&self, name: &str) -> Result<u64, GpuError> {
         let (rs, ps) = self.precision.sizes();
-        match w {
-            Weight::Positions(v) => 4 * ps * v,
+        let Some(&(_, w)) = STATE_BUFFERS.iter().find(|b| b.0 == name) else {
+            return Err(GpuError(format!("{name} is not a state buffer")));
+        };
+        Ok(match w {
+            Weight::Positions => 4 * ps,
             Weight::Reals(v) => 4 * rs * v,
             Weight::Word => 4,
             Weight::Row => 4 * self.k as u64,
             Weight::RowOfReals => 4 * rs * self.k as u64,
+        })
+    }
+
+    /// Member `k`'s range of state buffer `name` written from `bytes`, a particle's worth
+    /// each (partners and creation indices already at the member's device indices).
+    pub(super) fn put_state(&self, k: usize, name: &str, bytes: &[u8]) -> Result<(), GpuError> {
+        let (per, mb) = (self.weight(name)?, &self.members[k]);
+        if bytes.len() as u64 != per * mb.n as u64 {
+            return Err(GpuError(format!(
+                "{} bytes of {name} do not fit member {k} ({} particles)",
+                bytes.len(),
+                mb.n
+            )));
         }
+        self.ctx.queue.write_buffer(self.bufs.get(name), per * mb.first as u64, bytes);
+        Ok(())
     }
 
     /// Member `k`'s device state, for a checkpoint.
@@ -713,8 +721,8 @@ impl GpuEngine {
         let first = mb.first as u32;
         let buffers = STATE_BUFFERS
             .iter()
-            .map(|&(name, w)| {
-                let per = self.weight(w);
+            .map(|&(name, _)| {
+                let per = self.weight(name).expect("a state buffer");
                 let bytes: Vec<u8> = self.read(self.bufs.get(name), per * first as u64, per * mb.n as u64);
                 // Partners and creation indices relative to the member's first particle.
                 (name.to_string(), shift_indices(name, bytes, first.wrapping_neg()))
@@ -722,11 +730,9 @@ impl GpuEngine {
             .collect();
         let words: Vec<u32> = self.read(self.bufs.get("ctrl"), ctrl::offset(ctrl::member(k)), 16);
         MemberState {
-            precision: self.precision.name().to_string(),
+            precision: self.precision,
             slots: self.k,
             step: mb.step,
-            builds: mb.builds,
-            resorts: mb.resorts,
             ctrl: [words[0], words[1], words[2], words[3]],
             buffers,
         }
@@ -735,34 +741,27 @@ impl GpuEngine {
     /// Member `k`'s device state from a checkpoint (`save_member`, of the same scene: its
     /// particles, in the same precision and slots), so that it goes on bit for bit.
     pub fn load_member(&mut self, k: usize, st: &MemberState) -> Result<(), GpuError> {
-        if st.precision != self.precision.name() || st.slots != self.k {
+        if st.precision != self.precision || st.slots != self.k {
             return Err(GpuError(format!(
                 "the checkpoint was written by the {} kernels with {} slots, this engine runs {} with {}: resume with numerics.gpu_precision = \"{}\" and numerics.gpu_slots = {}",
-                st.precision,
+                st.precision.name(),
                 st.slots,
                 self.precision.name(),
                 self.k,
-                st.precision,
+                st.precision.name(),
                 st.slots
             )));
         }
         let first = self.members[k].first as u32;
         for (name, bytes) in &st.buffers {
-            let &(_, w) = STATE_BUFFERS
-                .iter()
-                .find(|b| b.0 == name)
-                .ok_or_else(|| GpuError(format!("the checkpoint holds an unknown buffer {name}")))?;
-            let per = self.weight(w);
-            if bytes.len() as u64 != per * self.members[k].n as u64 {
-                return Err(GpuError(format!("the checkpoint's {name} does not fit member {k}")));
-            }
-            let bytes = shift_indices(name, bytes.clone(), first);
-            self.ctx.queue.write_buffer(self.bufs.get(name), per * first as u64, &bytes);
+            self.put_state(k, name, &shift_indices(name, bytes.clone(), first))
+                .map_err(|e| GpuError(format!("the checkpoint: {e}")))?;
         }
         let at = ctrl::offset(ctrl::member(k));
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), at, bytemuck::cast_slice(&st.ctrl));
         let mb = &mut self.members[k];
-        (mb.step, mb.builds, mb.resorts) = (st.step, st.builds, st.resorts);
+        mb.step = st.step;
+        (mb.builds, mb.resorts) = (st.ctrl[ctrl::M_BUILDS] as u64, st.ctrl[ctrl::M_RESORTS] as u64);
         Ok(())
     }
 

@@ -122,7 +122,7 @@ fn choose_backend(scene: &Scene, e: &CpuEngine, opts: &RunOptions) -> Result<Pic
                 let why = format!("the {} kernels this scene needs use SHADER_F64, which {name} lacks", wanted.name());
                 return Ok(Pick::cpu(Some(format!("CPU engine, since {why}"))));
             }
-            Ok(match GpuContext::new(&hardware, wanted.positions_f64()) {
+            Ok(match GpuContext::open(adapter, wanted.positions_f64()) {
                 Ok(ctx) => gpu(ctx, wanted, None),
                 Err(_) => Pick::cpu(None),
             })
@@ -200,16 +200,18 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     let mut seat = opts.ensemble.as_ref().map(|(hub, k)| hub.seat(*k));
     let mut st = setup(scene, src)?;
     st.engine.set_threads(threads);
-    let own_slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
     let (Pick { ctx, precision, reason, warning }, slots) = match &mut seat {
         Some(s) => join_ensemble(scene, &st.engine, s)?,
-        None => (choose_backend(scene, &st.engine, opts)?, own_slots),
+        None => {
+            let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
+            (choose_backend(scene, &st.engine, opts)?, slots)
+        }
     };
+    let on_gpu = ctx.is_some() || seat.is_some();
     let dir = output_dir(scene, src, opts)?;
     let scene_text = toml::to_string(scene).map_err(|e| RunError::Other(format!("cannot record the scene: {e}")))?;
     let (book, gpu_state) = if opts.resume {
         let ck = checkpoint::load(&dir, &scene_text, st.dt).map_err(|m| RunError::BadInput(format!("error: {m}")))?;
-        let on_gpu = ctx.is_some() || seat.is_some();
         if ck.gpu.is_some() != on_gpu {
             let (wrote, flag) = if on_gpu { ("CPU", "cpu") } else { ("GPU", "gpu") };
             return Err(RunError::BadInput(format!(
@@ -224,11 +226,11 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         (RunBook::default(), None)
     };
     let label = EngineLabel {
-        backend: if ctx.is_some() || seat.is_some() { "gpu" } else { "cpu" },
+        backend: if on_gpu { "gpu" } else { "cpu" },
         precision: precision.name(),
         adapter: ctx.as_ref().map(|c| c.adapter.name.clone()).or(opts.ensemble.as_ref().map(|(h, _)| h.adapter())),
         threads,
-        gpu_slots: (ctx.is_some() || seat.is_some()).then_some(slots),
+        gpu_slots: on_gpu.then_some(slots),
         ensemble: seat.as_ref().map(|s| s.place()).map(|(members, index)| EnsembleEntry { members, index }),
     };
     report_start(src, &mut st, &dir, &label, (reason, warning), opts);
@@ -249,7 +251,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     };
     let mut r = Runner {
         sim: match seat {
-            Some(s) => Simulation::seated(&mut engine, s, gpu_options),
+            Some(s) => Simulation::seated(&mut engine, s),
             None => {
                 Simulation::new(&mut engine, ctx, gpu_options).map_err(|e| RunError::BadInput(format!("error: {e}")))?
             }

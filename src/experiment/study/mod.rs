@@ -12,8 +12,9 @@ pub mod report;
 pub use plan::{load_study, RunSpec, Study};
 
 use crate::engine::ensemble::Hub;
+use crate::engine::gpu::context::choose_adapter;
 use crate::engine::gpu::engine::{max_particles, GpuOptions, Precision};
-use crate::engine::gpu::{AdapterChoice, GpuContext};
+use crate::engine::gpu::{AdapterChoice, AdapterSummary, GpuContext};
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions, Status};
 use crate::experiment::scene::{load_scene, parse_scene};
 use std::path::{Path, PathBuf};
@@ -159,18 +160,13 @@ fn run_one(
     display: &Arc<Display>,
     ensemble: Option<(Arc<Hub>, usize)>,
 ) -> Result<(), RunError> {
-    // Held until execute has its own seat: an early return leaves the ensemble.
-    let placeholder = ensemble.as_ref().map(|(h, k)| (h.clone(), *k));
-    let leave = || {
-        if let Some((h, k)) = &placeholder {
-            drop(h.seat(*k));
-        }
-    };
-    let ready = prepare_one(study, r, out);
-    let (scene, src, resume) = match ready {
+    let (scene, src, resume) = match prepare_one(study, r, out) {
         Ok(Some(v)) => v,
         other => {
-            leave();
+            // The run will not take its seat (execute's): the ensemble goes on without it.
+            if let Some((hub, k)) = &ensemble {
+                hub.leave(*k);
+            }
             return other.map(|_| ());
         }
     };
@@ -312,7 +308,11 @@ fn gpu_context(backend: &BackendChoice) -> Result<Option<GpuContext>, RunError> 
         BackendChoice::Auto => AdapterChoice { name: None, allow_software: false },
         BackendChoice::Gpu { adapter } => AdapterChoice { name: adapter.clone(), allow_software: true },
     };
-    match GpuContext::new(&choice, true).or_else(|_| GpuContext::new(&choice, false)) {
+    let opened = choose_adapter(&choice).and_then(|a| {
+        let f64 = AdapterSummary::of(&a).shader_f64;
+        GpuContext::open(a, f64)
+    });
+    match opened {
         Ok(ctx) => Ok(Some(ctx)),
         Err(_) if *backend == BackendChoice::Auto => Ok(None),
         Err(e) => Err(RunError::BadInput(format!("error: --backend gpu: {e}"))),
