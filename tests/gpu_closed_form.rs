@@ -155,20 +155,24 @@ fn gpu_mixed_resolves_a_10um_collision() {
             got.push(rebound(&e));
         }
         println!(
-            "10 um, zeta {zeta}: closed form {expected:.5}, CPU {on_cpu:.5}, GPU f32 {:.5}, mixed {:.5}",
+            "10 um, zeta {zeta}: closed form {expected:.5}, CPU {on_cpu:.8}, GPU f32 {:.5}, mixed {:.8}",
             got[0], got[1]
         );
         assert!((on_cpu - expected).abs() < 1e-2 * expected, "CPU: {on_cpu} vs {expected}");
         assert!((got[1] - expected).abs() < 1e-2 * expected, "mixed: {} vs {expected}", got[1]);
+        // And mixed follows the CPU itself: only its f32 forces round (6e-8 relative a
+        // step, a random walk over the collision's ~1000 steps: ~2e-6); measured 8e-7.
+        assert!((got[1] / on_cpu - 1.0).abs() < 1e-5, "mixed {} vs CPU {on_cpu}", got[1]);
     }
 }
 
 /// A 10 um sphere settling on a facet of the paper's 0.42 mm drum: the overlap under its
 /// weight, m g / kn = 1.8e-13 m, is below f32's resolution of its position (1.3e-11 m).
 /// In the mixed kernels the gap is taken in f64 and the damped spring settles at that
-/// overlap: held to 1e-3 of it after 40 damped oscillations (the f32 force sum's own
-/// rounding is 1e-7 relative; the remaining ringing exp(-40 pi zeta) is nothing). The
-/// CPU engine is held to the same, and f32 is printed beside them.
+/// overlap after 40 damped oscillations (the remaining ringing exp(-40 pi zeta) is
+/// nothing): what is left is f32's rounding of the spring force, the weight and the
+/// tiny residual velocity, a few 1e-7 relative; measured 1.2e-6 (the CPU 1.8e-7). Both
+/// held to 1e-5; f32 is printed beside them.
 #[test]
 fn gpu_mixed_resolves_the_resting_overlap() {
     let steps = 50 * 40;
@@ -183,7 +187,7 @@ fn gpu_mixed_resolves_the_resting_overlap() {
         got.push(overlap(&e));
     }
     let c = overlap(&cpu);
-    println!("resting overlap: m g/kn {expected:.4e} m, CPU {c:.4e}, GPU f32 {:.4e}, mixed {:.4e}", got[0], got[1]);
-    assert!((c / expected - 1.0).abs() < 1e-3, "CPU: {c:e} vs {expected:e}");
-    assert!((got[1] / expected - 1.0).abs() < 1e-3, "mixed: {:e} vs {expected:e}", got[1]);
+    println!("resting overlap: m g/kn {expected:.8e} m, CPU {c:.8e}, GPU f32 {:.4e}, mixed {:.8e}", got[0], got[1]);
+    assert!((c / expected - 1.0).abs() < 1e-5, "CPU: {c:e} vs {expected:e}");
+    assert!((got[1] / expected - 1.0).abs() < 1e-5, "mixed: {:e} vs {expected:e}", got[1]);
 }
