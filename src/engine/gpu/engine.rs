@@ -562,8 +562,10 @@ impl GpuEngine {
         self.ctx.queue.submit([enc.finish()]);
         let count = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::BONDS), 4)[0] as u64;
         let pairs: Vec<u32> = if count > 0 { self.read(self.bufs.get("bond_out"), 0, 8 * count) } else { Vec::new() };
-        let (order, mb) = (self.order(), &self.members[k]);
-        let id = |i: u32| mb.ids[order[i as usize] as usize - mb.first];
+        let mb = &self.members[k];
+        // Its range of the creation indices alone (a bond's ends are of one member).
+        let order: Vec<u32> = self.read(self.bufs.get("orig"), 4 * mb.first as u64, 4 * mb.n as u64);
+        let id = |i: u32| mb.ids[order[i as usize - mb.first] as usize - mb.first];
         let mine = |i: u32| (mb.first..mb.first + mb.n).contains(&(i as usize));
         let mut out: Vec<(u32, u32)> = pairs
             .chunks(2)
