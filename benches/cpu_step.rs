@@ -8,7 +8,7 @@
 //! displacement check + binning + list build, bonds, pairs = pair forces, gather = walls
 //! + gather + gravity + second half kick; and the granule labelling of one sample.
 //!
-//! Arguments: scene names to run (substrings of the paths), `--steps N` (timed steps per
+//! Arguments: the scenes to run (dry-5k, all-wet, quick, paper-mm; default all four), `--steps N` (timed steps per
 //! thread count), `--threads T` (only that count), `--skin F` (the Verlet skin as a
 //! fraction of the smallest diameter, set on the settled bed: the same bed for every skin). The settled, wetted bed is kept in
 //! `target/cpu_step-beds/` (postcard of the engine's state) and reused while the scene
@@ -52,15 +52,23 @@ fn args() -> Args {
 fn main() {
     let a = args();
     let only = a.only;
-    let cases: [(&str, &str, &[&str], u64); 3] = [
-        ("dry drum 5000 (LIGGGHTS's)", "configs/bench/dry-5k.toml", &["bed.settle_rotations=0.3"], 5000),
-        ("quick (wet, 3000)", "configs/quick.toml", &[], 4000),
-        ("paper-mm (wet, 5000, alpha 3)", "configs/paper-mm.toml", &["bed.settle_rotations=0.3"], 3000),
+    // (key for the command line, name, scene, settings, default timed steps)
+    let cases: [(&str, &str, &str, &[&str], u64); 4] = [
+        ("dry-5k", "dry drum 5000 (LIGGGHTS's)", "configs/bench/dry-5k.toml", &["bed.settle_rotations=0.3"], 5000),
+        (
+            "all-wet",
+            "all-wet drum 5000 (the peer script's --wet)",
+            "configs/bench/dry-5k.toml",
+            &["bed.settle_rotations=0.3", "bed.granule=100", "bed.free_wet=4900"],
+            2000,
+        ),
+        ("quick", "quick (wet, 3000)", "configs/quick.toml", &[], 4000),
+        ("paper-mm", "paper-mm (wet, 5000, alpha 3)", "configs/paper-mm.toml", &["bed.settle_rotations=0.3"], 3000),
     ];
     println!("| scene | particles | threads | particle-steps/s | list builds per 100 steps | drift | lists | bonds | pairs | gather (walls) | labelling (ms a sample) |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    for (name, path, sets, steps) in cases {
-        if !only.is_empty() && !only.iter().any(|o| path.contains(o.as_str())) {
+    for (key, name, path, sets, steps) in cases {
+        if !only.is_empty() && !only.iter().any(|o| o == key) {
             continue;
         }
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();

@@ -26,17 +26,22 @@ fn momentum_is_conserved_in_a_free_cluster() {
     assert!(!e.bonds().is_empty());
 }
 
+/// 80 wet spheres of a cluster, fast enough to form and break bonds on impact.
+fn impact_cluster() -> CpuEngine {
+    let mut p = cluster(80, 5e-4, 1.5, 1, 5);
+    for v in &mut p.vel {
+        *v *= 30.0;
+    }
+    let prm = params(laws::collision_time(0.5 * laws::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
+    engine(p, prm, None)
+}
+
 /// docs/model.md 4: bond liquid `L_i/n_i + L_j/n_j` summed over bonds, plus the films of
 /// unbonded wet particles, is `sum L_i` at every step while bonds form and break.
 /// Each V_b is two divisions and an add; the sum over ~100 terms: relative 1e-13.
 #[test]
 fn liquid_is_conserved_while_bonds_form_and_break() {
-    let mut p = cluster(80, 5e-4, 1.5, 1, 5);
-    for v in &mut p.vel {
-        *v *= 30.0; // fast enough to break bonds on impact
-    }
-    let prm = params(laws::collision_time(0.5 * laws::sphere_mass(DENSITY, 5e-4), 100.0) / 30.0);
-    let mut e = engine(p, prm, None);
+    let mut e = impact_cluster();
     let total = e.liquid_total();
     let (mut formed, mut broken) = (0, 0);
     let mut prev: std::collections::BTreeSet<(u32, u32)> = e.bonds().into_iter().collect();
@@ -51,6 +56,40 @@ fn liquid_is_conserved_while_bonds_form_and_break() {
     }
     println!("bonds formed {formed}, broken {broken}");
     assert!(formed > 20 && broken > 0, "formed {formed}, broken {broken}");
+}
+
+/// Between list builds the engine recounts the bonds of only the particles whose bonds
+/// formed or broke in the step (`bond_recount`); the counts must stay those of a full
+/// count. Runs of 25 steps (the first step of a run counts afresh, the other 24 do
+/// not) through impacts that form and break bonds: after each run every particle's
+/// count equals its bonds in `bonds()`, exactly (integers), and the liquid held (each
+/// `V_b` from the counts' shares) stays `sum L_i` to the 1e-13 of the test above.
+#[test]
+fn bond_counts_kept_between_builds_equal_a_full_count() {
+    let mut e = impact_cluster();
+    e.set_skin(2e-3); // builds rare enough for runs without one
+    let total = e.liquid_total();
+    let mut changes = 0;
+    let mut prev = e.bonds();
+    for _ in 0..160 {
+        let builds = e.list.builds;
+        e.run(25).unwrap();
+        let bonds = e.bonds();
+        if bonds != prev && e.list.builds == builds {
+            changes += 1; // bonds changed in a run without a build: only recounts kept them
+        }
+        prev = bonds;
+        let idx = e.index_of_id();
+        let mut want = vec![0u32; e.len()];
+        for &(a, b) in &prev {
+            want[idx[a as usize]] += 1;
+            want[idx[b as usize]] += 1;
+        }
+        assert_eq!(e.nbonds, want, "bond counts at step {}", e.step);
+        let err = (e.liquid_held() - total).abs() / total;
+        assert!(err < 1e-13, "liquid drift {err:e} at step {}", e.step);
+    }
+    assert!(changes > 5, "only {changes} runs changed bonds between builds");
 }
 
 /// Without damping, friction or liquid, contacts are linear springs and velocity Verlet

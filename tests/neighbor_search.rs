@@ -63,3 +63,21 @@ fn history_map_finds_every_pair_kept_across_builds() {
         }
     }
 }
+
+/// The thermo line counts the pairs in contact from the list (`overlapping_pairs`), no
+/// longer by a cell search of the positions (`vtk::contact_counts`, kept for GPU runs):
+/// the list holds every pair within contact range, so the two counts are equal, in a
+/// settled wet drum (many contacts, bonds listed beyond the cutoff) and after it has
+/// turned for a while with list builds in between (measured 329, 351, 377 contacts).
+#[test]
+fn contacts_from_the_list_equal_the_cell_search() {
+    let mut e = common::wet_drum(300);
+    for _ in 0..3 {
+        let by_search = wetdem::experiment::output::vtk::contact_counts(&e).iter().sum::<i32>() / 2;
+        assert!(by_search > 150, "a settled bed has contacts ({by_search})");
+        assert_eq!(e.overlapping_pairs(), by_search as usize);
+        let builds = e.list.builds;
+        e.run(400).unwrap();
+        assert!(e.list.builds > builds);
+    }
+}

@@ -214,7 +214,15 @@ pub fn lubrication_coefficient(rg: f64, viscosity: f64, delta: f64, delta0: f64)
 /// docs/model.md 4: the liquid of a bond, `L_i/n_i + L_j/n_j` (m^3).
 #[inline(always)]
 pub fn bond_volume(li: f64, ni: u32, lj: f64, nj: u32) -> f64 {
-    li / ni as f64 + lj / nj as f64
+    liquid_share(li, ni) + liquid_share(lj, nj)
+}
+
+/// docs/model.md 4: what each of a particle's `n` bonds takes of its liquid `L`, `L/n`
+/// (m^3; the CPU engine keeps it per particle, so a bond's volume is the sum of its
+/// ends' shares, the bits of `bond_volume`).
+#[inline(always)]
+pub fn liquid_share(l: f64, n: u32) -> f64 {
+    l / n as f64
 }
 
 /// Static radii of a pair (docs/model.md 2): geometric mean, harmonic mean and ratio >= 1.

@@ -2,7 +2,7 @@
 //! skin), its installation with the history carried over, and the re-sort of the
 //! particles in space every `reorder_steps` steps.
 
-use super::neighbor::{CellGrid, NeighborList, SearchInput};
+use super::neighbor::{CellGrid, NeighborList, SearchGrid, SearchInput};
 use super::*;
 
 impl CpuEngine {
@@ -14,7 +14,7 @@ impl CpuEngine {
     }
 
     /// Row i of the next list: the cell search, plus the bonds of the current row i.
-    pub(super) fn row(&self, grid: &CellGrid, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
+    pub(super) fn row(&self, grid: &SearchGrid, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
         let first = out.len();
         grid.row(input, i, out);
         if !self.any_wet || !self.p.wet[i] || i + 1 >= self.list.start.len() {
@@ -34,7 +34,7 @@ impl CpuEngine {
     /// re-sorts, the team's rebuild at the steps of `reorder_due` does.
     pub(super) fn rebuild_serial(&mut self) {
         let input = self.search_input();
-        let grid = CellGrid::new(&input);
+        let grid = SearchGrid::new(&input);
         let mut nbr = Vec::new();
         let mut lens = Vec::with_capacity(self.len());
         for i in 0..self.len() {
@@ -57,9 +57,18 @@ impl CpuEngine {
 
     /// Carry springs and bonds from the current list to `list`, and make it current.
     pub(super) fn install_list(&mut self, list: NeighborList) {
-        let (mut slots, mut flags) = (vec![Slot::default(); list.len()], vec![0u8; list.len()]);
+        let (mut slots, mut flags) = self.spare_slots(list.len());
         let counts = self.carry_rows(&list, 0..self.len(), &mut slots, &mut flags);
         self.finish_install(list, slots, flags, counts);
+    }
+
+    /// Room for the slots and flags of a list of `len` slots: the arrays of the list
+    /// before the current one, their stale contents left for `carry_rows` to overwrite.
+    pub(super) fn spare_slots(&mut self, len: usize) -> (Vec<Slot>, Vec<u8>) {
+        let (mut slots, mut flags) = std::mem::take(&mut self.spare);
+        slots.resize(len, Slot::default());
+        flags.resize(len, 0);
+        (slots, flags)
     }
 
     /// The slots and flags of rows `rows` of the next `list` (`slots`/`flags` hold just
@@ -124,9 +133,10 @@ impl CpuEngine {
     ) {
         list.builds = self.list.builds + 1;
         self.lost_history += counts.0.saturating_sub(counts.1) as u64;
-        self.slots = slots;
-        self.flags = flags;
-        self.out = vec![SlotOut::default(); list.len()];
+        self.spare = (std::mem::replace(&mut self.slots, slots), std::mem::replace(&mut self.flags, flags));
+        // Every slot starts as OUT_ZERO, which the gather skips: the outputs need no
+        // clearing, only the room.
+        self.out.resize(list.len(), SlotOut::default());
 
         let n = self.len();
         let t = self.config.threads.max(1);
@@ -170,6 +180,7 @@ impl CpuEngine {
         apply(&mut self.force, &perm);
         apply(&mut self.torque, &perm);
         apply(&mut self.nbonds, &perm);
+        apply(&mut self.share, &perm);
         apply(&mut self.wall_hist, &perm);
         if !self.pair_table.class.is_empty() {
             apply(&mut self.pair_table.class, &perm);

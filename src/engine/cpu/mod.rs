@@ -5,7 +5,8 @@
 //! One step (docs/model.md 7), its phases named as the GPU's (docs/gpu.md): `kick_drift`
 //! (half kick with the previous forces, drift, stability checks), the list rebuild if
 //! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`),
-//! `bond_update` and `bond_count` (docs/model.md 4 a-c), `pair_forces` (the combined pair law per slot), `gather` (per
+//! `bond_update` and `bond_count` (docs/model.md 4 a-c; after the first step of a run
+//! and between rebuilds only the ends of changed bonds are recounted), `pair_forces` (the combined pair law per slot), `gather` (per
 //! particle: walls, the pair sums, gravity, half kick); in `phases.rs`.
 //!
 //! `run` (`step.rs`) executes them on a fixed team of threads (`team.rs`), each owning
@@ -236,6 +237,12 @@ pub struct CpuEngine {
     torque: Vec<DVec3>,
     /// bonds per particle after the last update (docs/model.md 4 b)
     pub nbonds: Vec<u32>,
+    /// each particle's share of its liquid per bond, `L_i / n_i` (`laws::liquid_share`),
+    /// kept with `nbonds` so that a bond's `V_b` costs an addition, not two divisions
+    share: Vec<f64>,
+    /// the slot arrays of the list before the current one, reused by the next build
+    /// (written whole by `carry_rows`, so never cleared)
+    spare: (Vec<Slot>, Vec<u8>),
     wall_hist: Vec<WallHistory>,
     pub time: f64,
     pub step: u64,
@@ -268,6 +275,7 @@ struct View {
     flags: Raw<u8>,
     out: Raw<SlotOut>,
     nbonds: Raw<u32>,
+    share: Raw<f64>,
     wall_hist: Raw<WallHistory>,
 }
 
@@ -327,6 +335,8 @@ impl CpuEngine {
             force: vec![DVec3::ZERO; n],
             torque: vec![DVec3::ZERO; n],
             nbonds: vec![0; n],
+            share: vec![0.0; n],
+            spare: (Vec::new(), Vec::new()),
             wall_hist: vec![WallHistory::default(); n],
             time: 0.0,
             step: 0,
@@ -388,7 +398,7 @@ impl CpuEngine {
         let v = self.view();
         if self.any_wet {
             unsafe {
-                self.bond_update(v, 0..n);
+                self.bond_update(v, 0..n, &mut Vec::new());
                 self.bond_count(v, 0..n);
             }
         }
@@ -495,6 +505,7 @@ impl CpuEngine {
             (s.time, s.step, s.any_wet, s.lost_history, s.timings);
         // Derived from the radii alone, in the restored order.
         self.pair_table = PairTable::new(self);
+        self.share = self.liquid.iter().zip(&self.nbonds).map(|(&l, &n)| laws::liquid_share(l, n)).collect();
         let list = std::mem::take(&mut self.list);
         self.install_list_keeping(list);
         Ok(())
@@ -525,6 +536,7 @@ impl CpuEngine {
             flags: Raw::of(&mut self.flags),
             out: Raw::of(&mut self.out),
             nbonds: Raw::of(&mut self.nbonds),
+            share: Raw::of(&mut self.share),
             wall_hist: Raw::of(&mut self.wall_hist),
         }
     }
@@ -699,6 +711,25 @@ impl CpuEngine {
     /// Number of contacts (pairs with overlap at the last force pass).
     pub fn contacts(&self) -> usize {
         self.flags.iter().filter(|&&f| f & CONTACT != 0).count()
+    }
+
+    /// Pairs overlapping now (`|r_j - r_i|^2 < (R_i + R_j)^2`, the test of
+    /// `output::vtk::contact_counts`), from the listed pairs: the list holds every pair
+    /// within contact range, so this equals the cell search of the positions at a
+    /// fraction of its cost (the thermo line's contacts, every hundredth of a run).
+    /// Valid only while this engine steps the particles (not after a GPU download).
+    pub fn overlapping_pairs(&self) -> usize {
+        let (pos, radius) = (&self.p.pos, &self.p.radius);
+        let list = &self.list;
+        list.owner
+            .iter()
+            .zip(&list.nbr)
+            .filter(|&(&i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                let cut = radius[i] + radius[j];
+                (pos[j] - pos[i]).length_squared() < cut * cut
+            })
+            .count()
     }
 }
 

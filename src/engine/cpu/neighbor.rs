@@ -8,8 +8,8 @@
 //! reverse adjacency (the slots where a particle is the second member) lets each
 //! particle gather its forces without atomics.
 //!
-//! The build is split so that a team of threads can share it: `CellGrid::new` (serial,
-//! O(N)), `CellGrid::row` per particle (parallel), `NeighborList::assemble` (serial).
+//! The build is split so that a team of threads can share it: `SearchGrid::new` (serial,
+//! O(N)), `SearchGrid::row` per particle (parallel), `NeighborList::assemble` (serial).
 
 use glam::DVec3;
 
@@ -62,7 +62,8 @@ impl SearchInput<'_> {
 /// Particles sorted into cubic cells. Cells are sized for the smallest pair (at least a
 /// quarter of the largest cutoff), and each particle searches as many cells around it
 /// as its own largest cutoff needs: with several sizes a small particle then looks at a
-/// few small cells instead of 27 cells sized for the largest pair.
+/// few small cells instead of 27 cells sized for the largest pair. (The list builds use
+/// `SearchGrid`, one such grid per size; this one also keys the re-sort.)
 pub struct CellGrid {
     lo: DVec3,
     cell: f64,
@@ -74,16 +75,31 @@ pub struct CellGrid {
 
 impl CellGrid {
     pub fn new(input: &SearchInput) -> CellGrid {
-        let n = input.pos.len();
         let rmin = input.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-        let mut cell = (2.0 * rmin + input.skin).max(0.25 * input.max_cutoff());
+        let cell = (2.0 * rmin + input.skin).max(0.25 * input.max_cutoff());
+        let rmax = input.radius.iter().cloned().fold(0.0, f64::max);
+        CellGrid::of(input, None, cell, rmax)
+    }
+
+    /// The grid of `members` (every particle if `None`) with cells of `cell` (grown while
+    /// there would be more than ~8 a member), for partners of radius at most `rmax`.
+    fn of(input: &SearchInput, members: Option<&[u32]>, mut cell: f64, rmax: f64) -> CellGrid {
+        let all: Vec<u32>;
+        let members = match members {
+            Some(m) => m,
+            None => {
+                all = (0..input.pos.len() as u32).collect();
+                &all
+            }
+        };
+        let n = members.len();
         if !cell.is_finite() {
             cell = 1.0;
         }
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for p in input.pos {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
+        for &i in members {
+            lo = lo.min(input.pos[i as usize]);
+            hi = hi.max(input.pos[i as usize]);
         }
         if n == 0 {
             lo = DVec3::ZERO;
@@ -100,10 +116,9 @@ impl CellGrid {
             cell *= 1.5;
         }
         let dims = [(span.x / cell) as usize + 1, (span.y / cell) as usize + 1, (span.z / cell) as usize + 1];
-        let rmax = input.radius.iter().cloned().fold(0.0, f64::max);
         let mut g = CellGrid { lo, cell, dims, cstart: Vec::new(), sorted: vec![0; n], rmax };
         let ncell = dims[0] * dims[1] * dims[2];
-        let cells: Vec<usize> = input.pos.iter().map(|p| g.flat(g.cell_of(*p))).collect();
+        let cells: Vec<usize> = members.iter().map(|&i| g.flat(g.cell_of(input.pos[i as usize]))).collect();
         let mut cstart = vec![0u32; ncell + 1];
         for &c in &cells {
             cstart[c + 1] += 1;
@@ -112,8 +127,8 @@ impl CellGrid {
             cstart[c + 1] += cstart[c];
         }
         let mut fill = cstart.clone();
-        for (i, &c) in cells.iter().enumerate() {
-            g.sorted[fill[c] as usize] = i as u32;
+        for (&i, &c) in members.iter().zip(&cells) {
+            g.sorted[fill[c] as usize] = i;
             fill[c] += 1;
         }
         g.cstart = cstart;
@@ -139,9 +154,15 @@ impl CellGrid {
 
     /// Append row i (every j > i within its cutoff, sorted) to `out`.
     pub fn row(&self, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
+        let first = out.len();
+        self.scan(input, i, out);
+        out[first..].sort_unstable();
+    }
+
+    /// Append every j > i of this grid within its cutoff of i, unsorted.
+    fn scan(&self, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
         let p = input.pos[i];
         let c = self.cell_of(p);
-        let first = out.len();
         // Cells within the particle's reach (a partner's centre can be at most
         // `reach` away, and a cell spans `cell`).
         let reach = input.reach_of(i, self.rmax);
@@ -171,6 +192,56 @@ impl CellGrid {
                 }
             }
         }
+    }
+}
+
+/// The cells of a list build: one `CellGrid` per size of particle (radii within 1.25x
+/// of each other share one), its cells sized for the largest pair of that size, so that
+/// each particle searches 27 cells of its own size and, for the other sizes, only
+/// cells holding those (in a bed of three sizes a small sphere used to examine ~125
+/// cells sized for the smallest pair, most holding small spheres out of its reach). A
+/// bed of one size has one grid, `CellGrid::new`'s. The rows are the same sets either
+/// way, sorted, so the list does not depend on the grid.
+pub struct SearchGrid {
+    bins: Vec<CellGrid>,
+}
+
+impl SearchGrid {
+    /// Radii within this factor of a bin's smallest share its grid.
+    const BIN_RATIO: f64 = 1.25;
+
+    pub fn new(input: &SearchInput) -> SearchGrid {
+        let mut radii: Vec<f64> = input.radius.to_vec();
+        radii.sort_unstable_by(f64::total_cmp);
+        radii.dedup();
+        // The bins' smallest radii, ascending.
+        let mut starts: Vec<f64> = Vec::new();
+        for &r in &radii {
+            if starts.last().is_none_or(|&s| r > s * Self::BIN_RATIO) {
+                starts.push(r);
+            }
+        }
+        if starts.len() <= 1 {
+            return SearchGrid { bins: vec![CellGrid::new(input)] };
+        }
+        let mut members: Vec<Vec<u32>> = vec![Vec::new(); starts.len()];
+        let mut rmax = vec![0.0f64; starts.len()];
+        for (i, &r) in input.radius.iter().enumerate() {
+            let b = starts.partition_point(|&s| s <= r) - 1;
+            members[b].push(i as u32);
+            rmax[b] = rmax[b].max(r);
+        }
+        let bins =
+            members.iter().zip(&rmax).map(|(m, &rm)| CellGrid::of(input, Some(m), 2.0 * rm + input.skin, rm)).collect();
+        SearchGrid { bins }
+    }
+
+    /// Append row i (every j > i within its cutoff, sorted) to `out`.
+    pub fn row(&self, input: &SearchInput, i: usize, out: &mut Vec<u32>) {
+        let first = out.len();
+        for g in &self.bins {
+            g.scan(input, i, out);
+        }
         out[first..].sort_unstable();
     }
 }
@@ -198,7 +269,7 @@ impl NeighborList {
 
     /// Build from scratch on one thread.
     pub fn build(input: &SearchInput) -> NeighborList {
-        let grid = CellGrid::new(input);
+        let grid = SearchGrid::new(input);
         let mut nbr = Vec::new();
         let mut lens = Vec::with_capacity(input.pos.len());
         for i in 0..input.pos.len() {

@@ -52,8 +52,9 @@ impl CpuEngine {
     }
 
     /// docs/model.md 4 (a): form bonds at contact, break them beyond the rupture distance of
-    /// their previous liquid; rows `r`.
-    pub(super) unsafe fn bond_update(&self, v: View, r: Range<usize>) {
+    /// their previous liquid; rows `r`. The two ends of every bond formed or broken are
+    /// appended to `changed`, for `bond_recount`.
+    pub(super) unsafe fn bond_update(&self, v: View, r: Range<usize>, changed: &mut Vec<u32>) {
         let pos = v.pos.all();
         let radius = &self.p.radius;
         let list = &self.list;
@@ -77,35 +78,49 @@ impl CpuEngine {
                     if s.vb > 0.0 && delta > s.bridge.d_rupt {
                         *fl &= !BOND;
                         s.vb = 0.0;
+                        changed.extend([i as u32, j as u32]);
                     }
                 } else if delta <= 0.0 {
                     *fl |= BOND;
                     s.vb = 0.0;
+                    changed.extend([i as u32, j as u32]);
                 }
             }
         }
     }
 
-    /// docs/model.md 4 (b): bonds per particle, particles `r`.
+    /// docs/model.md 4 (b): bonds per particle and their shares of its liquid, particles `r`.
     pub(super) unsafe fn bond_count(&self, v: View, r: Range<usize>) {
-        let flags = v.flags.all();
-        let nb = v.nbonds.part(r.clone());
-        let list = &self.list;
-        for (k, i) in r.enumerate() {
-            if !self.p.wet[i] {
-                nb[k] = 0;
-                continue;
-            }
-            let mut c = 0;
+        for i in r {
+            self.count_bonds(v, i);
+        }
+    }
 
+    /// `bond_count` for the particles of `r` among the ends of the bonds formed or broken
+    /// since the last count (`changed`, every thread's): the others' counts still hold.
+    /// Integer counts, so the result is `bond_count`'s whatever the order.
+    pub(super) unsafe fn bond_recount(&self, v: View, r: Range<usize>, changed: &[u32]) {
+        for &i in changed {
+            if r.contains(&(i as usize)) {
+                self.count_bonds(v, i as usize);
+            }
+        }
+    }
+
+    #[inline]
+    unsafe fn count_bonds(&self, v: View, i: usize) {
+        let (flags, list) = (v.flags.all(), &self.list);
+        let mut c = 0;
+        if self.p.wet[i] {
             for s in list.row(i) {
                 c += (flags[s] & BOND != 0) as u32;
             }
             for &s in list.reverse(i) {
                 c += (flags[s as usize] & BOND != 0) as u32;
             }
-            nb[k] = c;
         }
+        v.nbonds.part(i..i + 1)[0] = c;
+        v.share.part(i..i + 1)[0] = laws::liquid_share(self.liquid[i], c);
     }
 
     /// Pair forces of rows `r` into their slots (docs/model.md 3-6), bond liquid (docs/model.md 4 c).
@@ -153,15 +168,14 @@ impl CpuEngine {
         }
     }
 
-    /// A pair found apart and unbonded whose spring or output is not yet cleared.
+    /// A pair found apart and unbonded whose spring is not yet deleted or whose output
+    /// not yet marked zero (`OUT_ZERO`: the gather then skips the slot, and its `out`
+    /// is never read until the pair next interacts and writes it).
     #[cold]
     #[inline(never)]
     unsafe fn pair_parted(&self, v: &View, k: usize, fl: &mut u8) {
         if *fl & CONTACT != 0 {
             v.slots.part(k..k + 1)[0].xi = DVec3::ZERO;
-        }
-        if *fl & OUT_ZERO == 0 {
-            v.out.part(k..k + 1)[0] = SlotOut::default();
         }
         *fl = (*fl & !CONTACT) | OUT_ZERO;
     }
@@ -172,13 +186,14 @@ impl CpuEngine {
     unsafe fn pair_contact(&self, v: &View, i: usize, j: usize, k: usize, fl: &mut u8) -> SlotOut {
         let prm = &self.params;
         let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
-        let (radius, liquid, nbonds) = (&self.p.radius, &self.liquid, v.nbonds.all());
+        let (radius, share) = (&self.p.radius, v.share.all());
         let s = &mut v.slots.part(k..k + 1)[0];
         let bonded = *fl & BOND != 0;
         *fl &= !OUT_ZERO;
         let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
         let bridge = bonded.then(|| {
-            let vb = laws::bond_volume(liquid[i], nbonds[i], liquid[j], nbonds[j]);
+            // laws::bond_volume, from the shares bond_count keeps (the same bits).
+            let vb = share[i] + share[j];
             if vb != s.vb || s.bridge.d_rupt == 0.0 {
                 let pr = laws::pair_radii(radius[i], radius[j]);
                 s.vb = vb;
@@ -203,7 +218,7 @@ impl CpuEngine {
         let drum = self.drum.as_ref();
         let walls = drum.map(|d| (d, d.pose(d.phase(time))));
         let list = &self.list;
-        let out = v.out.all();
+        let (out, flags) = (v.out.all(), v.flags.all());
 
         let pos = v.pos.part(r.clone());
         let n = pos.len();
@@ -215,11 +230,16 @@ impl CpuEngine {
         for k in 0..n {
             let i = r.start + k;
             // The row's sums from the pair pass (in `force`/`torque`), then the reverse
-            // slots: a fixed order whatever the thread partition.
+            // slots: a fixed order whatever the thread partition. Slots marked zero are
+            // skipped (a byte read instead of 48): subtracting or adding +0 changes no
+            // bit here, as none of these sums can be -0 (they start from +0 or a force).
             let mut f = mass[k] * prm.gravity + force[k];
             let mut tq = torque[k];
             for &s in list.reverse(i) {
                 debug_assert!((s as usize) < out.len());
+                if *flags.get_unchecked(s as usize) & OUT_ZERO != 0 {
+                    continue;
+                }
                 let o = out.get_unchecked(s as usize);
                 f -= o.f;
                 tq += o.tq;

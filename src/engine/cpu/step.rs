@@ -1,7 +1,7 @@
 //! Running steps on the team of threads: `run`, the worker loop that calls the
 //! phases between barriers, and the list rebuild shared by the team.
 
-use super::neighbor::{CellGrid, NeighborList};
+use super::neighbor::{NeighborList, SearchGrid};
 use super::team::SpinBarrier;
 use super::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,6 +32,7 @@ impl CpuEngine {
             row_len: Mutex::new(Vec::new()),
             next: RwLock::new(None),
             counts: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
+            changed: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
         };
         let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
@@ -70,7 +71,7 @@ struct Team {
     /// the arrays' current handles (republished after each rebuild)
     view: Mutex<Option<View>>,
     /// the cells of the rebuild in progress
-    grid: RwLock<Option<CellGrid>>,
+    grid: RwLock<Option<SearchGrid>>,
     /// per thread: rows found in a rebuild
     rows: Vec<Mutex<Vec<u32>>>,
     row_len: Mutex<Vec<u32>>,
@@ -78,6 +79,8 @@ struct Team {
     next: RwLock<Option<NextList>>,
     /// per thread: (carried, kept) history flags of its rows
     counts: Vec<Mutex<(usize, usize)>>,
+    /// per thread: the ends of the bonds its rows formed or broke this step
+    changed: Vec<Mutex<Vec<u32>>>,
 }
 
 /// A list between its assembly and its installation.
@@ -132,7 +135,8 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         }
         let t_drift = clock.elapsed().as_secs_f64();
         let resort = e.reorder_due(step);
-        if moved.exceeds(e.skin()) || resort {
+        let rebuild = moved.exceeds(e.skin()) || resort;
+        if rebuild {
             team_rebuild(me, team, t, threads, resort);
             v = team.view.lock().unwrap().expect("published");
         }
@@ -140,9 +144,20 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         let e = &*me.0;
         let r = e.bounds[t]..e.bounds[t + 1];
         if e.any_wet {
-            e.bond_update(v, r.clone());
+            let mut mine = team.changed[t].lock().unwrap();
+            mine.clear();
+            e.bond_update(v, r.clone(), &mut mine);
+            drop(mine);
             team.barrier.wait();
-            e.bond_count(v, r.clone());
+            // Counted afresh after a rebuild (new slots) and at a run's first step; else
+            // only the ends of this step's new and broken bonds can have new counts.
+            if rebuild || k == 0 {
+                e.bond_count(v, r.clone());
+            } else {
+                for c in &team.changed {
+                    e.bond_recount(v, r.clone(), &c.lock().unwrap());
+                }
+            }
             team.barrier.wait();
         }
         let t_bonds = clock.elapsed().as_secs_f64();
@@ -179,7 +194,7 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize, res
         if resort {
             e.reorder();
         }
-        *team.grid.write().unwrap() = Some(CellGrid::new(&e.search_input()));
+        *team.grid.write().unwrap() = Some(SearchGrid::new(&e.search_input()));
         *team.row_len.lock().unwrap() = vec![0; e.len()];
     }
     team.barrier.wait();
@@ -201,12 +216,12 @@ unsafe fn team_rebuild(me: EnginePtr, team: &Team, t: usize, threads: usize, res
     }
     team.barrier.wait();
     if t == 0 {
-        let e = &*me.0;
+        let e = &mut *me.0;
         let lens = std::mem::take(&mut *team.row_len.lock().unwrap());
         let rows: Vec<Vec<u32>> = team.rows.iter().map(|m| std::mem::take(&mut *m.lock().unwrap())).collect();
         let chunks: Vec<&[u32]> = rows.iter().map(|r| r.as_slice()).collect();
         let list = NeighborList::assemble(&lens, &chunks, &e.p.pos);
-        let (mut slots, mut flags) = (vec![Slot::default(); list.len()], vec![0u8; list.len()]);
+        let (mut slots, mut flags) = e.spare_slots(list.len());
         let raw = (Raw::of(&mut slots), Raw::of(&mut flags));
         *team.next.write().unwrap() = Some(NextList { list, slots, flags, raw });
     }

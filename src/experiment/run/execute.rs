@@ -537,7 +537,11 @@ impl Runner<'_> {
         let bonds = self.bonds();
         let e = &*self.sim.cpu;
         let en = e.energy_without_springs();
-        let contacts: i32 = crate::experiment::output::vtk::contact_counts(e).iter().sum::<i32>() / 2;
+        let contacts = if self.sim.is_gpu() {
+            crate::experiment::output::vtk::contact_counts(e).iter().sum::<i32>() as usize / 2
+        } else {
+            e.overlapping_pairs()
+        };
         let (bridges, films) = crate::engine::cpu::liquid_split(e, &bonds);
         let total = self.book.liquid_total;
         let drift = if total > 0.0 { (bridges + films - total).abs() / total } else { 0.0 };
