@@ -77,8 +77,19 @@ impl Drum {
     /// Whether a particle centre has left the drum (beyond the circle or an end plane).
     #[inline(always)]
     pub fn escaped(&self, r: DVec3) -> bool {
+        Drum::beyond(r, self.escape_limits())
+    }
+
+    /// `escaped`'s bounds, (squared radius, half length), for loops over many centres.
+    pub fn escape_limits(&self) -> (f64, f64) {
         let rr = 0.5 * self.diameter;
-        r.x * r.x + r.z * r.z > rr * rr || r.y.abs() > 0.5 * self.length
+        (rr * rr, 0.5 * self.length)
+    }
+
+    /// `escaped` with its bounds computed once (`escape_limits`).
+    #[inline(always)]
+    pub fn beyond(r: DVec3, (r2, h): (f64, f64)) -> bool {
+        r.x * r.x + r.z * r.z > r2 || r.y.abs() > h
     }
 
     /// The facets' orientation at a phase, computed once per step for every contact test.
@@ -121,7 +132,13 @@ impl Drum {
             let k0 = self.nearest_facet(r, pose.phase);
             let nf = self.facets as i64;
             for dk in [-1i64, 0, 1] {
-                let k = (k0 + dk).rem_euclid(nf) as u32;
+                // `(k0 + dk).rem_euclid(nf)` for k0 in 0..nf, without its integer division
+                // (tens of cycles, three times per sphere at the mantle).
+                let k = match k0 + dk {
+                    k if k < 0 => k + nf,
+                    k if k >= nf => k - nf,
+                    k => k,
+                } as u32;
                 let (o, t) = pose.facets[k as usize];
                 let (delta, n) = self.facet_gap(r, radius, o, t);
                 if delta < 0.0 {

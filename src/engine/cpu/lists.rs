@@ -98,13 +98,13 @@ impl CpuEngine {
         for (q, (slot, flag)) in slots.iter_mut().zip(flags.iter_mut()).enumerate() {
             let s = base + q;
             let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
-            let (meff, gn, gt) = self.pair_table.get(i, j, self);
+            let mut c = self.pair_table.get(i, j, self);
             let wetpair = wet[i] && wet[j];
-            *slot = Slot { c: PairConstants { meff, gn, gt, rg: 0.0 }, ..Default::default() };
-            let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
-            if wetpair {
-                slot.c.rg = laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg;
+            if !wetpair {
+                c.rg = 0.0; // (only wet pairs use it)
             }
+            *slot = Slot { c, ..Default::default() };
+            let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
             let m = map[q];
             if m != u32::MAX {
                 let o = &self.slots[m as usize];
@@ -134,8 +134,8 @@ impl CpuEngine {
         list.builds = self.list.builds + 1;
         self.lost_history += counts.0.saturating_sub(counts.1) as u64;
         self.spare = (std::mem::replace(&mut self.slots, slots), std::mem::replace(&mut self.flags, flags));
-        // Every slot starts as OUT_ZERO, which the gather skips: the outputs need no
-        // clearing, only the room.
+        // Every slot starts as OUT_ZERO, its output zero (the gather adds every slot's).
+        self.out.clear();
         self.out.resize(list.len(), SlotOut::default());
 
         let n = self.len();

@@ -147,13 +147,13 @@ pub struct PhaseTimes {
 }
 
 /// Pair constants by size class: beds have a few sizes, so a rebuild copies them from a
-/// table instead of evaluating two exponentials per listed pair. Scenes with many
+/// table instead of evaluating two exponentials and a root per listed pair. Scenes with many
 /// distinct radii compute them per pair.
 #[derive(Debug, Clone, Default)]
 struct PairTable {
     class: Vec<u16>,
     nclass: usize,
-    table: Vec<(f64, f64, f64)>,
+    table: Vec<PairConstants>,
 }
 
 impl PairTable {
@@ -180,7 +180,7 @@ impl PairTable {
     }
 
     #[inline]
-    fn get(&self, i: usize, j: usize, e: &CpuEngine) -> (f64, f64, f64) {
+    fn get(&self, i: usize, j: usize, e: &CpuEngine) -> PairConstants {
         if self.nclass == 0 {
             e.pair_constants(i, j)
         } else {
@@ -369,15 +369,17 @@ impl CpuEngine {
         self.refresh_wet();
     }
 
-    /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6).
-    fn pair_constants(&self, i: usize, j: usize) -> (f64, f64, f64) {
+    /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6),
+    /// and `sqrt(R_i R_j)`.
+    fn pair_constants(&self, i: usize, j: usize) -> PairConstants {
         let prm = &self.params;
         let meff = laws::effective_mass(self.mass[i], self.mass[j]);
-        (
+        PairConstants {
             meff,
-            laws::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
-            laws::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
-        )
+            gn: laws::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
+            gt: laws::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
+            rg: laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg,
+        }
     }
 
     /// Re-read the wet flags: liquid volumes, lists, initial bonds and forces.

@@ -21,6 +21,8 @@ impl CpuEngine {
         let (vel, omega, force, torque) = (&mut vel[..n], &mut omega[..n], &force[..n], &torque[..n]);
         let (inv_m, inv_i, radius, ref_pos) = (&inv_m[..n], &inv_i[..n], &radius[..n], &ref_pos[..n]);
         let mut report: DriftReport = (u64::MAX, Moved::default());
+        // Without a drum nothing escapes (no finite centre is beyond infinite bounds).
+        let limits = self.drum.as_ref().map_or((f64::INFINITY, f64::INFINITY), Drum::escape_limits);
         for k in 0..n {
             let (x, u, w) = (&mut pos[k], &mut vel[k], &mut omega[k]);
             *u += half * inv_m[k] * force[k];
@@ -31,7 +33,7 @@ impl CpuEngine {
             // so; a sum that overflows is sorted out below), the exact code only then.
             let sum = (x.x + x.y + x.z) + (w.x + w.y + w.z);
             let far = dx.length_squared() > radius[k] * radius[k];
-            let out = self.drum.as_ref().is_some_and(|d| d.escaped(*x));
+            let out = Drum::beyond(*x, limits);
             if (!sum.is_finite() || far || out) && report.0 == u64::MAX {
                 let code = if !(x.is_finite() && w.is_finite()) {
                     1
@@ -168,14 +170,15 @@ impl CpuEngine {
         }
     }
 
-    /// A pair found apart and unbonded whose spring is not yet deleted or whose output
-    /// not yet marked zero (`OUT_ZERO`: the gather then skips the slot, and its `out`
-    /// is never read until the pair next interacts and writes it).
+    /// A pair found apart and unbonded whose spring or output is not yet cleared.
     #[cold]
     #[inline(never)]
     unsafe fn pair_parted(&self, v: &View, k: usize, fl: &mut u8) {
         if *fl & CONTACT != 0 {
             v.slots.part(k..k + 1)[0].xi = DVec3::ZERO;
+        }
+        if *fl & OUT_ZERO == 0 {
+            v.out.part(k..k + 1)[0] = SlotOut::default();
         }
         *fl = (*fl & !CONTACT) | OUT_ZERO;
     }
@@ -184,25 +187,39 @@ impl CpuEngine {
     /// written to the slot and returned for the owner's row sum.
     #[inline(never)]
     unsafe fn pair_contact(&self, v: &View, i: usize, j: usize, k: usize, fl: &mut u8) -> SlotOut {
-        let prm = &self.params;
-        let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
-        let (radius, share) = (&self.p.radius, v.share.all());
         let s = &mut v.slots.part(k..k + 1)[0];
-        let bonded = *fl & BOND != 0;
         *fl &= !OUT_ZERO;
+        // Two copies of the law, each compiled for its case (a dry contact has no
+        // bridge to test for at every turn): the same operations, so the same bits.
+        if *fl & BOND == 0 {
+            return self.pair_output(v, (i, j, k), s, fl, None);
+        }
+        let (radius, share) = (&self.p.radius, v.share.all());
+        // laws::bond_volume, from the shares bond_count keeps (the same bits).
+        let vb = share[i] + share[j];
+        if vb != s.vb || s.bridge.d_rupt == 0.0 {
+            let prm = &self.params;
+            let pr = laws::pair_radii(radius[i], radius[j]);
+            s.vb = vb;
+            s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
+            s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+        }
+        let bridge = s.bridge;
+        self.pair_output(v, (i, j, k), s, fl, Some(bridge))
+    }
+
+    #[inline(always)]
+    unsafe fn pair_output(
+        &self,
+        v: &View,
+        (i, j, k): (usize, usize, usize),
+        s: &mut Slot,
+        fl: &mut u8,
+        bridge: Option<Bridge>,
+    ) -> SlotOut {
+        let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius);
         let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
-        let bridge = bonded.then(|| {
-            // laws::bond_volume, from the shares bond_count keeps (the same bits).
-            let vb = share[i] + share[j];
-            if vb != s.vb || s.bridge.d_rupt == 0.0 {
-                let pr = laws::pair_radii(radius[i], radius[j]);
-                s.vb = vb;
-                s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
-                s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
-            }
-            s.bridge
-        });
-        let pf = laws::pair_force(prm, &kin, &s.c, bridge, s.xi);
+        let pf = laws::pair_force(&self.params, &kin, &s.c, bridge, s.xi);
         s.xi = pf.xi;
         *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
         let o = SlotOut { f: -pf.f_normal * kin.n + pf.ft, tq: kin.n.cross(pf.ft) };
@@ -218,7 +235,7 @@ impl CpuEngine {
         let drum = self.drum.as_ref();
         let walls = drum.map(|d| (d, d.pose(d.phase(time))));
         let list = &self.list;
-        let (out, flags) = (v.out.all(), v.flags.all());
+        let out = v.out.all();
 
         let pos = v.pos.part(r.clone());
         let n = pos.len();
@@ -230,16 +247,12 @@ impl CpuEngine {
         for k in 0..n {
             let i = r.start + k;
             // The row's sums from the pair pass (in `force`/`torque`), then the reverse
-            // slots: a fixed order whatever the thread partition. Slots marked zero are
-            // skipped (a byte read instead of 48): subtracting or adding +0 changes no
-            // bit here, as none of these sums can be -0 (they start from +0 or a force).
+            // slots: a fixed order whatever the thread partition. (Skipping the slots
+            // marked zero, reading a byte instead of 48, measured slower: a branch per slot.)
             let mut f = mass[k] * prm.gravity + force[k];
             let mut tq = torque[k];
             for &s in list.reverse(i) {
                 debug_assert!((s as usize) < out.len());
-                if *flags.get_unchecked(s as usize) & OUT_ZERO != 0 {
-                    continue;
-                }
                 let o = out.get_unchecked(s as usize);
                 f -= o.f;
                 tq += o.tq;
