@@ -78,26 +78,23 @@ impl CellGrid {
         let rmin = input.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         let cell = (2.0 * rmin + input.skin).max(0.25 * input.max_cutoff());
         let rmax = input.radius.iter().cloned().fold(0.0, f64::max);
-        CellGrid::of(input, None, cell, rmax)
+        CellGrid::of(input, 0..input.pos.len() as u32, cell, rmax)
     }
 
-    /// The grid of `members` (every particle if `None`) with cells of `cell` (grown while
-    /// there would be more than ~8 a member), for partners of radius at most `rmax`.
-    fn of(input: &SearchInput, members: Option<&[u32]>, mut cell: f64, rmax: f64) -> CellGrid {
-        let all: Vec<u32>;
-        let members = match members {
-            Some(m) => m,
-            None => {
-                all = (0..input.pos.len() as u32).collect();
-                &all
-            }
-        };
+    /// The grid of `members` (ascending) with cells of `cell` (grown while there would be
+    /// more than ~8 a member), for partners of radius at most `rmax`.
+    fn of(
+        input: &SearchInput,
+        members: impl ExactSizeIterator<Item = u32> + Clone,
+        mut cell: f64,
+        rmax: f64,
+    ) -> CellGrid {
         let n = members.len();
         if !cell.is_finite() {
             cell = 1.0;
         }
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for &i in members {
+        for i in members.clone() {
             lo = lo.min(input.pos[i as usize]);
             hi = hi.max(input.pos[i as usize]);
         }
@@ -118,7 +115,7 @@ impl CellGrid {
         let dims = [(span.x / cell) as usize + 1, (span.y / cell) as usize + 1, (span.z / cell) as usize + 1];
         let mut g = CellGrid { lo, cell, dims, cstart: Vec::new(), sorted: vec![0; n], rmax };
         let ncell = dims[0] * dims[1] * dims[2];
-        let cells: Vec<usize> = members.iter().map(|&i| g.flat(g.cell_of(input.pos[i as usize]))).collect();
+        let cells: Vec<usize> = members.clone().map(|i| g.flat(g.cell_of(input.pos[i as usize]))).collect();
         let mut cstart = vec![0u32; ncell + 1];
         for &c in &cells {
             cstart[c + 1] += 1;
@@ -127,7 +124,7 @@ impl CellGrid {
             cstart[c + 1] += cstart[c];
         }
         let mut fill = cstart.clone();
-        for (&i, &c) in members.iter().zip(&cells) {
+        for (i, &c) in members.zip(&cells) {
             g.sorted[fill[c] as usize] = i;
             fill[c] += 1;
         }
@@ -211,6 +208,11 @@ impl SearchGrid {
     const BIN_RATIO: f64 = 1.25;
 
     pub fn new(input: &SearchInput) -> SearchGrid {
+        let rmin = input.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        let rmax = input.radius.iter().cloned().fold(0.0, f64::max);
+        if rmax <= rmin * Self::BIN_RATIO {
+            return SearchGrid { bins: vec![CellGrid::new(input)] }; // one bin: no sort
+        }
         let mut radii: Vec<f64> = input.radius.to_vec();
         radii.sort_unstable_by(f64::total_cmp);
         radii.dedup();
@@ -231,8 +233,11 @@ impl SearchGrid {
             members[b].push(i as u32);
             rmax[b] = rmax[b].max(r);
         }
-        let bins =
-            members.iter().zip(&rmax).map(|(m, &rm)| CellGrid::of(input, Some(m), 2.0 * rm + input.skin, rm)).collect();
+        let bins = members
+            .iter()
+            .zip(&rmax)
+            .map(|(m, &rm)| CellGrid::of(input, m.iter().copied(), 2.0 * rm + input.skin, rm))
+            .collect();
         SearchGrid { bins }
     }
 
