@@ -30,8 +30,14 @@ fn opts(out: &Path) -> RunOptions {
     RunOptions { out: Some(out.to_path_buf()), quiet: true, backend: BackendChoice::Cpu, ..Default::default() }
 }
 
-fn files(dir: &Path) -> (Vec<u8>, Vec<u8>) {
-    (std::fs::read(dir.join("state_final.csv")).unwrap(), std::fs::read(dir.join("granule.csv")).unwrap())
+/// The final state, the granule log, the granule samples and the thermo log but its
+/// timing columns (thermo.csv and granules.csv are written at most once a second and at
+/// checkpoints: a resumed run continues them from the files).
+fn files(dir: &Path) -> (Vec<u8>, Vec<u8>, Vec<u8>, Vec<String>) {
+    let read = |name: &str| std::fs::read(dir.join(name)).unwrap();
+    let thermo = String::from_utf8(read("thermo.csv")).unwrap();
+    let untimed = thermo.lines().map(|l| l.split(',').take(13).collect::<Vec<_>>().join(",")).collect();
+    (read("state_final.csv"), read("granule.csv"), read("granules.csv"), untimed)
 }
 
 #[test]

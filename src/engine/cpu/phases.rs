@@ -109,6 +109,7 @@ impl CpuEngine {
         }
     }
 
+    /// Particle i's bonds (its row and reverse slots) and its liquid share.
     #[inline]
     unsafe fn count_bonds(&self, v: View, i: usize) {
         let (flags, list) = (v.flags.all(), &self.list);
@@ -208,6 +209,7 @@ impl CpuEngine {
         self.pair_output(v, (i, j, k), s, fl, Some(bridge))
     }
 
+    /// The combined law for slot `k` (pair i, j) with `bridge` (None: a dry contact).
     #[inline(always)]
     unsafe fn pair_output(
         &self,

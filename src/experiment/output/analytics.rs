@@ -67,16 +67,22 @@ pub fn population(e: &CpuEngine, bonds: &[(u32, u32)], labels: &[i64], granule: 
     }
 }
 
-/// A CSV kept in memory and written whole at each row: `thermo.csv`, `granules.csv`.
+/// A CSV kept in memory and written whole (temp + rename): `thermo.csv`, `granules.csv`.
+/// `push` writes it at most once a second (a rewrite costs ~0.5 ms, and thermo lines come
+/// every hundredth of a run); `flush` writes what is not yet written, at the end of a
+/// run, at a checkpoint (a resumed run continues from the file) and at a stop.
 #[derive(Debug, Clone)]
 pub struct CsvLog {
     name: &'static str,
     text: String,
+    /// bytes of `text` in the file, and when they were written
+    written: usize,
+    at: Option<std::time::Instant>,
 }
 
 impl CsvLog {
     pub fn new(name: &'static str, header: &str) -> CsvLog {
-        CsvLog { name, text: format!("{header}\n") }
+        CsvLog { name, text: format!("{header}\n"), written: 0, at: None }
     }
 
     /// The log a resumed run continues: its file in `dir`, without the rows whose first
@@ -97,7 +103,19 @@ impl CsvLog {
     pub fn push(&mut self, dir: &Path, row: &str) -> std::io::Result<()> {
         self.text.push_str(row);
         self.text.push('\n');
-        output::write_atomic(&dir.join(self.name), self.text.as_bytes())
+        if self.at.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {
+            self.flush(dir)?;
+        }
+        Ok(())
+    }
+
+    /// Write the rows not yet in the file.
+    pub fn flush(&mut self, dir: &Path) -> std::io::Result<()> {
+        if self.written != self.text.len() {
+            output::write_atomic(&dir.join(self.name), self.text.as_bytes())?;
+            (self.written, self.at) = (self.text.len(), Some(std::time::Instant::now()));
+        }
+        Ok(())
     }
 }
 

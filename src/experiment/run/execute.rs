@@ -401,6 +401,7 @@ impl Runner<'_> {
     }
 
     fn checkpoint(&mut self) -> Result<(), RunError> {
+        self.flush_logs()?;
         // A GPU run: the device's state, over the CPU engine's synced copy.
         self.sim.sync();
         let ck = Checkpoint {
@@ -411,6 +412,16 @@ impl Runner<'_> {
             gpu: self.sim.save_gpu(),
         };
         checkpoint::save(&self.dir, &ck).map_err(|m| RunError::Other(format!("error: {m}")))
+    }
+
+    /// thermo.csv and granules.csv with every row so far (`CsvLog::push` writes at most
+    /// once a second): at a checkpoint (a resumed run continues them from the files), at
+    /// a stop, at the end.
+    fn flush_logs(&mut self) -> Result<(), RunError> {
+        let dir = &self.dir;
+        let err = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", dir.display()));
+        self.thermo.flush(dir).map_err(err)?;
+        self.granules.flush(dir).map_err(err)
     }
 
     /// Stop on request: write the checkpoint and say how to continue (exit 130).
@@ -560,7 +571,11 @@ impl Runner<'_> {
             last.map(|s| s.n_g.to_string()).unwrap_or_default(),
             last.map(|s| s.free_wet.to_string()).unwrap_or_default(),
         );
-        self.thermo.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing thermo.csv: {e}")))
+        self.thermo.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing thermo.csv: {e}")))?;
+        if done == self.steps {
+            self.flush_logs()?;
+        }
+        Ok(())
     }
 
     fn last_n_g(&self) -> Option<usize> {
@@ -665,6 +680,7 @@ impl Runner<'_> {
             Stop::Capacity(m) => return RunError::Other(format!("error: {m}")),
         };
         self.sim.sync();
+        let _ = self.flush_logs();
         let labels = label_components(self.sim.cpu.len(), &self.sim.bonds());
         let main_step = inst.step.saturating_sub(self.book.step0);
         let dir = &self.dir;
