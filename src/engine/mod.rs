@@ -108,29 +108,17 @@ impl<'a> Simulation<'a> {
 
     /// Bring the particle state (positions, velocities, spins, step) to the CPU side.
     pub fn sync(&mut self) {
-        match (&self.gpu, &self.seat) {
-            (Some(g), _) => g.download(self.cpu),
-            (None, Some(s)) => s.with(|m, g| g.download_member(m, self.cpu)),
-            (None, None) => {}
-        }
+        on_gpu(&self.gpu, &self.seat, |m, g| g.download_member(m, self.cpu));
     }
 
     /// The bonds as particle-id pairs (smaller first), sorted.
     pub fn bonds(&self) -> Vec<(u32, u32)> {
-        match (&self.gpu, &self.seat) {
-            (Some(g), _) => g.bonds(),
-            (None, Some(s)) => s.with(|m, g| g.bonds_of(m)),
-            (None, None) => self.cpu.bonds(),
-        }
+        on_gpu(&self.gpu, &self.seat, |m, g| g.bonds_of(m)).unwrap_or_else(|| self.cpu.bonds())
     }
 
     /// Neighbour-list builds so far.
     pub fn builds(&self) -> u64 {
-        match (&self.gpu, &self.seat) {
-            (Some(g), _) => g.builds(),
-            (None, Some(s)) => s.with(|m, g| g.builds_of(m)),
-            (None, None) => self.cpu.list.builds,
-        }
+        on_gpu(&self.gpu, &self.seat, |m, g| g.builds_of(m)).unwrap_or(self.cpu.list.builds)
     }
 
     /// Restart the GPU engine from the CPU engine's state (after wetting on the CPU).
@@ -146,11 +134,7 @@ impl<'a> Simulation<'a> {
 
     /// The GPU engine's state of this run, for a checkpoint (None on the CPU engine).
     pub fn save_gpu(&self) -> Option<MemberState> {
-        match (&self.gpu, &self.seat) {
-            (Some(g), _) => Some(g.save_member(0)),
-            (None, Some(s)) => Some(s.with(|m, g| g.save_member(m))),
-            (None, None) => None,
-        }
+        on_gpu(&self.gpu, &self.seat, |m, g| g.save_member(m))
     }
 
     /// This run's GPU state from a checkpoint (`save_gpu`).
@@ -170,6 +154,16 @@ impl<'a> Simulation<'a> {
     /// The GPU context back, for the next run (none from an ensemble's seat).
     pub fn into_context(self) -> Option<GpuContext> {
         self.gpu.map(|g| g.ctx)
+    }
+}
+
+/// `f` on a run's GPU engine and the run's index there (its own engine's member 0, or
+/// its seat's place in an ensemble); None on the CPU engine.
+fn on_gpu<T>(gpu: &Option<GpuEngine>, seat: &Option<Seat>, f: impl FnOnce(usize, &GpuEngine) -> T) -> Option<T> {
+    match (gpu, seat) {
+        (Some(g), _) => Some(f(0, g)),
+        (None, Some(s)) => Some(s.with(|m, g| f(m, g))),
+        (None, None) => None,
     }
 }
 

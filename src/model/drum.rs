@@ -74,19 +74,15 @@ impl Drum {
         DVec3::new(self.omega * p.z, 0.0, -self.omega * p.x)
     }
 
-    /// Whether a particle centre has left the drum (beyond the circle or an end plane).
-    #[inline(always)]
-    pub fn escaped(&self, r: DVec3) -> bool {
-        Drum::beyond(r, self.escape_limits())
-    }
-
-    /// `escaped`'s bounds, (squared radius, half length), for loops over many centres.
+    /// The bounds a particle centre leaves the drum past, (squared radius, half length):
+    /// computed once for a loop over many centres (`beyond`).
     pub fn escape_limits(&self) -> (f64, f64) {
         let rr = 0.5 * self.diameter;
         (rr * rr, 0.5 * self.length)
     }
 
-    /// `escaped` with its bounds computed once (`escape_limits`).
+    /// Whether a centre has left the drum (beyond the circle or an end plane) whose
+    /// `escape_limits` are given.
     #[inline(always)]
     pub fn beyond(r: DVec3, (r2, h): (f64, f64)) -> bool {
         r.x * r.x + r.z * r.z > r2 || r.y.abs() > h

@@ -223,9 +223,7 @@ impl SearchGrid {
                 starts.push(r);
             }
         }
-        if starts.len() <= 1 {
-            return SearchGrid { bins: vec![CellGrid::new(input)] };
-        }
+        // (At least two: the largest radius is past 1.25x the smallest.)
         let mut members: Vec<Vec<u32>> = vec![Vec::new(); starts.len()];
         let mut rmax = vec![0.0f64; starts.len()];
         for (i, &r) in input.radius.iter().enumerate() {
