@@ -98,12 +98,8 @@ impl CpuEngine {
         for (q, (slot, flag)) in slots.iter_mut().zip(flags.iter_mut()).enumerate() {
             let s = base + q;
             let (i, j) = (list.owner[s] as usize, list.nbr[s] as usize);
-            let mut c = self.pair_table.get(i, j, self);
             let wetpair = wet[i] && wet[j];
-            if !wetpair {
-                c.rg = 0.0; // (only wet pairs use it)
-            }
-            *slot = Slot { c, ..Default::default() };
+            *slot = Slot { c: self.pair_table.get(i, j, self), ..Default::default() };
             let mut fl = OUT_ZERO | if wetpair { WETPAIR } else { 0 };
             let m = map[q];
             if m != u32::MAX {

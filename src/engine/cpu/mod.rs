@@ -69,7 +69,7 @@ const OUT_ZERO: u8 = 8;
 struct Slot {
     xi: DVec3,
     vb: f64,
-    /// the pair's constants from the size-class table (`rg` for wet pairs only)
+    /// the pair's constants from the size-class table (`rg` is read for bonds only)
     c: PairConstants,
     /// the bridge of the bond's `vb` (recomputed only when `vb` changes: a cube root
     /// and a root saved per bond and step)
