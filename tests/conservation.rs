@@ -189,6 +189,33 @@ fn thread_count_does_not_change_a_bit() {
     }
 }
 
+/// The gather reads the pairs' reverse sides either from the slots the law ran for or
+/// from every reverse slot (those left out hold +0): the same bits, 1 and 2 threads,
+/// while bonds form and break and the particles are re-sorted.
+#[test]
+fn the_two_gathers_give_the_same_bits() {
+    let run = |by_hits: bool, threads: usize| {
+        let mut e = polydisperse_wet_drum(threads);
+        e.set_gather_by_hits(Some(by_hits));
+        e.set_reorder_steps(50);
+        e.set_skin(3e-4); // a build now, so that the choice holds from the first step
+        e.run(1500).unwrap();
+        let idx = e.index_of_id();
+        let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        assert!(e.list.builds > 4, "the run must rebuild and re-sort");
+        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds())
+    };
+    let a = run(false, 1);
+    assert!(!a.3.is_empty(), "the bed must have bonds");
+    for (by_hits, threads) in [(true, 1), (true, 2), (false, 2)] {
+        let b = run(by_hits, threads);
+        assert_eq!(a.0, b.0, "positions, by hits {by_hits}, {threads} threads");
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert_eq!(a.3, b.3);
+    }
+}
+
 /// The skin decides only when the lists are rebuilt and how many apart pairs they hold:
 /// a pair apart contributes an exact zero, and the re-sorts fall on fixed steps
 /// (`numerics.reorder_steps`), so a wet polydisperse drum run with a skin of 0.1 mm and

@@ -130,9 +130,14 @@ impl CpuEngine {
         list.builds = self.list.builds + 1;
         self.lost_history += counts.0.saturating_sub(counts.1) as u64;
         self.spare = (std::mem::replace(&mut self.slots, slots), std::mem::replace(&mut self.flags, flags));
-        // Every slot starts as OUT_ZERO, its output zero (the gather adds every slot's).
+        // Every slot starts as OUT_ZERO, its output zero (the gather may add every slot's).
         self.out.clear();
         self.out.resize(list.len(), SlotOut::default());
+        // The pairs with history (springs, bonds) are about those the law will run for.
+        // Gathering by them pays where they are few (10-14 % of the listed pairs in the
+        // dry, paper-mm and quick drums); in the all-wet drum (93 %) recording them costs
+        // what it saves.
+        self.gather_by_hits = self.gather_override.unwrap_or(2 * counts.1 < list.len());
 
         let n = self.len();
         let t = self.config.threads.max(1);

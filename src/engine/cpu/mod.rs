@@ -6,8 +6,9 @@
 //! (half kick with the previous forces, drift, stability checks), the list rebuild if
 //! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`),
 //! `bond_update` and `bond_count` (docs/model.md 4 a-c; after the first step of a run
-//! and between rebuilds only the ends of changed bonds are recounted), `pair_forces` (the combined pair law per slot), `gather` (per
-//! particle: walls, the pair sums, gravity, half kick); in `phases.rs`.
+//! and between rebuilds only the ends of changed bonds are recounted), `pair_forces`
+//! (the combined pair law per slot, each row's sum after the particle's weight),
+//! `gather` (per particle: the pairs' reverse sides, walls, half kick); in `phases.rs`.
 //!
 //! `run` (`step.rs`) executes them on a fixed team of threads (`team.rs`), each owning
 //! one range, with a barrier wherever a phase reads what another thread's range wrote:
@@ -256,6 +257,11 @@ pub struct CpuEngine {
     pair_table: PairTable,
     /// team partition: thread t owns particles `bounds[t]..bounds[t+1]`
     bounds: Vec<usize>,
+    /// whether the gather reads only the slots the pair law ran for (few pairs in
+    /// contact), or every reverse slot; set at each build, no effect on the bits
+    gather_by_hits: bool,
+    /// `gather_by_hits` fixed by a test (`set_gather_by_hits`), else chosen per build
+    gather_override: Option<bool>,
 }
 
 /// The flags that are history (carried over a rebuild).
@@ -346,6 +352,8 @@ impl CpuEngine {
             timings: PhaseTimes::default(),
             pair_table: PairTable::default(),
             bounds: vec![0, n],
+            gather_by_hits: false,
+            gather_override: None,
             list: NeighborList::default(),
             params,
             drum,
@@ -459,8 +467,9 @@ impl CpuEngine {
         let n = self.len();
         let v = self.view();
         unsafe {
-            self.pair_forces(v, 0..n);
-            self.gather(v, 0..n, self.time, false);
+            let mut hits = Vec::new();
+            self.pair_forces(v, 0..n, &mut hits);
+            self.gather(v, 0..n, self.time, false, &[&hits]);
         }
     }
 
@@ -708,6 +717,14 @@ impl CpuEngine {
     pub fn set_skin(&mut self, skin: f64) {
         self.config.skin = skin;
         self.rebuild_serial();
+    }
+
+    /// Fix how the gather reads the pairs' reverse sides (`Some(true)`: only the slots the
+    /// law ran for; `Some(false)`: every reverse slot; `None`: chosen at each build),
+    /// from the next build on. The bits are the same either way (tests hold them so).
+    #[doc(hidden)]
+    pub fn set_gather_by_hits(&mut self, by_hits: Option<bool>) {
+        self.gather_override = by_hits;
     }
 
     /// Number of contacts (pairs with overlap at the last force pass).

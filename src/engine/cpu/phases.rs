@@ -130,20 +130,23 @@ impl CpuEngine {
     ///
     /// Most listed pairs are apart (95 % in the dry drum): the scan below costs them a
     /// distance test and a flag, and calls `pair_contact` (out of line, so that its
-    /// registers do not spill the scan's) for the others. Rows and flags are walked as
+    /// registers do not spill the scan's) for the others, whose slots and second members
+    /// it appends to `hits` in slot order for the gather. Rows and flags are walked as
     /// slices; `pos`/`radius` are indexed unchecked, as the list holds only particle
     /// indices (`NeighborList::assemble`).
-    pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>) {
+    pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<[u32; 2]>) {
         let (pos, radius) = (v.pos.all(), &self.p.radius[..]);
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
         let flags = v.flags.part(base..end);
         // The owner's side of its row, summed here in row order while the outputs are in
-        // registers (the gather then reads only the reverse slots). `force`/`torque` are
+        // registers (the gather then adds only the reverse sides). `force`/`torque` are
         // free between the drift's half kick and the gather, which completes them.
         let (row_f, row_t) = (v.force.part(r.clone()), v.torque.part(r.clone()));
         let first = r.start;
+        hits.clear();
+        let record = self.gather_by_hits;
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
             let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
@@ -163,6 +166,9 @@ impl CpuEngine {
                     continue;
                 }
                 let o = self.pair_contact(&v, i, j, row.start + q, fl);
+                if record {
+                    hits.push([(row.start + q) as u32, j as u32]);
+                }
                 sf += o.f;
                 st += o.tq;
             }
@@ -229,15 +235,31 @@ impl CpuEngine {
         o
     }
 
-    /// Per particle of `r`: walls, gather of pair forces, gravity; with `kick`, the
-    /// second half kick of velocity Verlet.
-    pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
+    /// Per particle of `r`: its weight, its row's sum from the pair pass, the reverse
+    /// sides of its pairs, walls; with `kick`, the second half kick of velocity Verlet.
+    ///
+    /// The reverse sides come in slot order (`list.reverse`'s), a fixed order whatever
+    /// the thread partition: from every reverse slot, or, where few listed pairs touch
+    /// (`gather_by_hits`), from the slots the law ran for alone (`gather_hits`).
+    pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool, hits: &[&[[u32; 2]]]) {
+        if self.gather_by_hits {
+            let n = r.len();
+            let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
+            gather_hits(r.start, &self.mass[r.clone()], self.params.gravity, v.out.all(), hits, force, torque);
+            self.gather_walls::<true>(v, r, time, kick);
+        } else {
+            self.gather_walls::<false>(v, r, time, kick);
+        }
+    }
+
+    /// `gather` after `gather_hits` (`HITS`), or with the weight and the reverse slots.
+    #[inline(always)]
+    unsafe fn gather_walls<const HITS: bool>(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
         let drum = self.drum.as_ref();
         let walls = drum.map(|d| (d, d.pose(d.phase(time))));
-        let list = &self.list;
-        let out = v.out.all();
+        let (list, out) = (&self.list, v.out.all());
 
         let pos = v.pos.part(r.clone());
         let n = pos.len();
@@ -248,16 +270,15 @@ impl CpuEngine {
         let (inv_m, inv_i) = (&self.inv_mass[r.clone()][..n], &self.inv_inertia[r.clone()][..n]);
         for k in 0..n {
             let i = r.start + k;
-            // The row's sums from the pair pass (in `force`/`torque`), then the reverse
-            // slots: a fixed order whatever the thread partition. (Skipping the slots
-            // marked zero, reading a byte instead of 48, measured slower: a branch per slot.)
-            let mut f = mass[k] * prm.gravity + force[k];
-            let mut tq = torque[k];
-            for &s in list.reverse(i) {
-                debug_assert!((s as usize) < out.len());
-                let o = out.get_unchecked(s as usize);
-                f -= o.f;
-                tq += o.tq;
+            let (mut f, mut tq) = (force[k], torque[k]);
+            if !HITS {
+                f = mass[k] * prm.gravity + f;
+                for &s in list.reverse(i) {
+                    debug_assert!((s as usize) < out.len());
+                    let o = out.get_unchecked(s as usize);
+                    f -= o.f;
+                    tq += o.tq;
+                }
             }
             let mut t = radius[k] * tq;
             if let Some((d, pose)) = &walls {
@@ -275,6 +296,37 @@ impl CpuEngine {
             if kick {
                 vel[k] += half * inv_m[k] * f;
                 omega[k] += half * inv_i[k] * t;
+            }
+        }
+    }
+}
+
+/// The weights and the reverse sides of the pairs in contact onto the row sums
+/// `force`/`torque` of the particles from `first` on: only the slots the law ran for,
+/// from every thread's `hits` in thread order (threads' rows, and so their hits, ascend
+/// in slots, so each particle sees `list.reverse`'s order). The reverse slots left out
+/// hold `+0` (apart pairs), so the bits are those of the walk over all of them: `x - 0 =
+/// x`, and a sum that starts at `+0` never becomes `-0`, so `x + 0 = x` too.
+unsafe fn gather_hits(
+    first: usize,
+    mass: &[f64],
+    gravity: DVec3,
+    out: &[SlotOut],
+    hits: &[&[[u32; 2]]],
+    force: &mut [DVec3],
+    torque: &mut [DVec3],
+) {
+    for (f, &m) in force.iter_mut().zip(mass) {
+        *f = m * gravity + *f;
+    }
+    for h in hits {
+        for &[k, j] in h.iter() {
+            let j = (j as usize).wrapping_sub(first);
+            if j < force.len() {
+                debug_assert!((k as usize) < out.len() && j < torque.len());
+                let o = out.get_unchecked(k as usize);
+                *force.get_unchecked_mut(j) -= o.f;
+                *torque.get_unchecked_mut(j) += o.tq;
             }
         }
     }

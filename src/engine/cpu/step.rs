@@ -33,6 +33,7 @@ impl CpuEngine {
             next: RwLock::new(None),
             counts: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
             changed: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
+            hits: (0..threads).map(|_| RwLock::new(Vec::new())).collect(),
         };
         let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
@@ -81,6 +82,9 @@ struct Team {
     counts: Vec<Mutex<(usize, usize)>>,
     /// per thread: the ends of the bonds its rows formed or broke this step
     changed: Vec<Mutex<Vec<u32>>>,
+    /// per thread: the slots of its rows that the pair law ran for this step, with their
+    /// second members (written by the owner in `pair_forces`, read by all in `gather`)
+    hits: Vec<RwLock<Vec<[u32; 2]>>>,
 }
 
 /// A list between its assembly and its installation.
@@ -161,11 +165,19 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
             team.barrier.wait();
         }
         let t_bonds = clock.elapsed().as_secs_f64();
-        e.pair_forces(v, r.clone());
+        // Filled out of its lock: the team's `hits` headers share cache lines, and a push
+        // a pair into them would bounce those lines between the cores.
+        let mut hits = std::mem::take(&mut *team.hits[t].write().unwrap());
+        e.pair_forces(v, r.clone(), &mut hits);
+        *team.hits[t].write().unwrap() = hits;
         team.barrier.wait();
         let t_pairs = clock.elapsed().as_secs_f64();
         let time = step as f64 * e.params.dt;
-        e.gather(v, r, time, true);
+        {
+            let hits: Vec<_> = team.hits.iter().map(|h| h.read().unwrap()).collect();
+            let hits: Vec<&[[u32; 2]]> = hits.iter().map(|h| h.as_slice()).collect();
+            e.gather(v, r, time, true, &hits);
+        }
         if t == 0 {
             // Only thread 0 writes these scalars; the others never read them mid-run.
             let e = &mut *me.0;
