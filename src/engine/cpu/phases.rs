@@ -152,18 +152,24 @@ impl CpuEngine {
             let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
             let row = list.row(i);
             let (nbr, fl_row) = (&list.nbr[row.clone()], &mut flags[row.start - base..row.end - base]);
-            for (q, (&j, fl)) in nbr.iter().zip(fl_row.iter_mut()).enumerate() {
-                let j = j as usize;
+            debug_assert_eq!(nbr.len(), fl_row.len());
+            for q in 0..nbr.len() {
+                let (j, fl) = (*nbr.get_unchecked(q) as usize, fl_row.get_unchecked_mut(q));
                 debug_assert!(j < pos.len());
                 let rsum = rad_i + *radius.get_unchecked(j);
                 let d2 = (*pos.get_unchecked(j) - ri).length_squared();
-                if d2 >= rsum * rsum && *fl & BOND == 0 {
-                    // Apart and unbonded: the spring is deleted (docs/model.md 3) and the
-                    // output zeroed, once, when the pair leaves contact.
-                    if *fl & (CONTACT | OUT_ZERO) != OUT_ZERO {
-                        self.pair_parted(&v, row.start + q, fl);
+                if d2 >= rsum * rsum {
+                    // Apart: a bond still acts; else the spring is deleted (docs/model.md 3)
+                    // and the output zeroed, once, when the pair leaves contact. One test
+                    // for the many apart pairs with nothing to clear.
+                    let state = *fl & (BOND | CONTACT | OUT_ZERO);
+                    if state == OUT_ZERO {
+                        continue;
                     }
-                    continue;
+                    if state & BOND == 0 {
+                        self.pair_parted(&v, row.start + q, fl);
+                        continue;
+                    }
                 }
                 let o = self.pair_contact(&v, i, j, row.start + q, fl);
                 if record {
