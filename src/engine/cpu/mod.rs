@@ -7,8 +7,8 @@
 //! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`),
 //! `bond_update` and `bond_count` (docs/model.md 4 a-c; after the first step of a run
 //! and between rebuilds only the ends of changed bonds are recounted), `pair_forces`
-//! (the combined pair law per slot, each row's sum after the particle's weight),
-//! `gather` (per particle: the pairs' reverse sides, walls, half kick); in `phases.rs`.
+//! (the combined pair law per slot, each row's sum), `gather` (per particle: its weight,
+//! the pairs' reverse sides, walls, half kick); in `phases.rs`.
 //!
 //! `run` (`step.rs`) executes them on a fixed team of threads (`team.rs`), each owning
 //! one range, with a barrier wherever a phase reads what another thread's range wrote:

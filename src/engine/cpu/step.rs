@@ -165,8 +165,8 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
             team.barrier.wait();
         }
         let t_bonds = clock.elapsed().as_secs_f64();
-        // Filled out of its lock: the team's `hits` headers share cache lines, and a push
-        // a pair into them would bounce those lines between the cores.
+        // Filled out of its lock: the team's `hits` headers share cache lines, which a
+        // push per pair into them would bounce between the cores.
         let mut hits = std::mem::take(&mut *team.hits[t].write().unwrap());
         e.pair_forces(v, r.clone(), &mut hits);
         *team.hits[t].write().unwrap() = hits;
