@@ -264,6 +264,10 @@ pub struct CpuEngine {
     gather_override: Option<bool>,
 }
 
+/// A team thread's slots that the pair law ran for this step (`pair_forces` fills its
+/// own, `gather` reads everyone's).
+type Hits = std::sync::RwLock<Vec<u32>>;
+
 /// The flags that are history (carried over a rebuild).
 const CONTACT_FLAGS: u8 = CONTACT | BOND;
 
@@ -469,7 +473,7 @@ impl CpuEngine {
         unsafe {
             let mut hits = Vec::new();
             self.pair_forces(v, 0..n, &mut hits);
-            self.gather(v, 0..n, self.time, false, &[&hits]);
+            self.gather(v, 0..n, self.time, false, &[Hits::new(hits)]);
         }
     }
 

@@ -130,11 +130,11 @@ impl CpuEngine {
     ///
     /// Most listed pairs are apart (95 % in the dry drum): the scan below costs them a
     /// distance test and a flag, and calls `pair_contact` (out of line, so that its
-    /// registers do not spill the scan's) for the others, whose slots and second members
-    /// it appends to `hits` in slot order for the gather. Rows and flags are walked as
+    /// registers do not spill the scan's) for the others, whose slots it appends to
+    /// `hits` in slot order for the gather. Rows and flags are walked as
     /// slices; `pos`/`radius` are indexed unchecked, as the list holds only particle
     /// indices (`NeighborList::assemble`).
-    pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<[u32; 2]>) {
+    pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
         let (pos, radius) = (v.pos.all(), &self.p.radius[..]);
         let list = &self.list;
         let base = list.start[r.start] as usize;
@@ -173,7 +173,7 @@ impl CpuEngine {
                 }
                 let o = self.pair_contact(&v, i, j, row.start + q, fl);
                 if record {
-                    hits.push([(row.start + q) as u32, j as u32]);
+                    hits.push((row.start + q) as u32);
                 }
                 sf += o.f;
                 st += o.tq;
@@ -246,21 +246,24 @@ impl CpuEngine {
     ///
     /// The reverse sides come in slot order (`list.reverse`'s), a fixed order whatever
     /// the thread partition: from every reverse slot, or, where few listed pairs touch
-    /// (`gather_by_hits`), from the slots the law ran for alone (`gather_hits`).
-    pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool, hits: &[&[[u32; 2]]]) {
+    /// (`gather_by_hits`), from the slots the law ran for alone (`gather_hits`; `hits`
+    /// are every thread's, in thread order).
+    pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool, hits: &[Hits]) {
         if self.gather_by_hits {
             let n = r.len();
             let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
-            gather_hits(r.start, &self.mass[r.clone()], self.params.gravity, v.out.all(), hits, force, torque);
-            self.gather_walls::<true>(v, r, time, kick);
+            let (mass, gravity) = (&self.mass[r.clone()], self.params.gravity);
+            gather_hits(r.start, mass, gravity, &self.list.nbr, v.out.all(), hits, force, torque);
+            self.gather_each::<true>(v, r, time, kick);
         } else {
-            self.gather_walls::<false>(v, r, time, kick);
+            self.gather_each::<false>(v, r, time, kick);
         }
     }
 
-    /// `gather` after `gather_hits` (`HITS`), or with the weight and the reverse slots.
+    /// `gather` per particle, after `gather_hits` (`HITS`) or with the weight and the
+    /// reverse slots.
     #[inline(always)]
-    unsafe fn gather_walls<const HITS: bool>(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
+    unsafe fn gather_each<const HITS: bool>(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
         let drum = self.drum.as_ref();
@@ -310,15 +313,18 @@ impl CpuEngine {
 /// The weights and the reverse sides of the pairs in contact onto the row sums
 /// `force`/`torque` of the particles from `first` on: only the slots the law ran for,
 /// from every thread's `hits` in thread order (threads' rows, and so their hits, ascend
-/// in slots, so each particle sees `list.reverse`'s order). The reverse slots left out
-/// hold `+0` (apart pairs), so the bits are those of the walk over all of them: `x - 0 =
-/// x`, and a sum that starts at `+0` never becomes `-0`, so `x + 0 = x` too.
+/// in slots, so each particle sees `list.reverse`'s order; `nbr` is the list's second
+/// members). The reverse slots left out hold `+0` (apart pairs), so the bits are those of
+/// the walk over all of them: `x - 0 = x`, and a sum that starts at `+0` never becomes
+/// `-0`, so `x + 0 = x` too.
+#[allow(clippy::too_many_arguments)]
 unsafe fn gather_hits(
     first: usize,
     mass: &[f64],
     gravity: DVec3,
+    nbr: &[u32],
     out: &[SlotOut],
-    hits: &[&[[u32; 2]]],
+    hits: &[Hits],
     force: &mut [DVec3],
     torque: &mut [DVec3],
 ) {
@@ -326,8 +332,9 @@ unsafe fn gather_hits(
         *f = m * gravity + *f;
     }
     for h in hits {
-        for &[k, j] in h.iter() {
-            let j = (j as usize).wrapping_sub(first);
+        for &k in h.read().unwrap().iter() {
+            debug_assert!((k as usize) < nbr.len());
+            let j = (*nbr.get_unchecked(k as usize) as usize).wrapping_sub(first);
             if j < force.len() {
                 debug_assert!((k as usize) < out.len() && j < torque.len());
                 let o = out.get_unchecked(k as usize);

@@ -33,7 +33,7 @@ impl CpuEngine {
             next: RwLock::new(None),
             counts: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
             changed: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
-            hits: (0..threads).map(|_| RwLock::new(Vec::new())).collect(),
+            hits: (0..threads).map(|_| Hits::new(Vec::new())).collect(),
         };
         let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
@@ -82,9 +82,8 @@ struct Team {
     counts: Vec<Mutex<(usize, usize)>>,
     /// per thread: the ends of the bonds its rows formed or broke this step
     changed: Vec<Mutex<Vec<u32>>>,
-    /// per thread: the slots of its rows that the pair law ran for this step, with their
-    /// second members (written by the owner in `pair_forces`, read by all in `gather`)
-    hits: Vec<RwLock<Vec<[u32; 2]>>>,
+    /// per thread: the slots of its rows that the pair law ran for this step
+    hits: Vec<Hits>,
 }
 
 /// A list between its assembly and its installation.
@@ -173,11 +172,7 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         team.barrier.wait();
         let t_pairs = clock.elapsed().as_secs_f64();
         let time = step as f64 * e.params.dt;
-        {
-            let hits: Vec<_> = team.hits.iter().map(|h| h.read().unwrap()).collect();
-            let hits: Vec<&[[u32; 2]]> = hits.iter().map(|h| h.as_slice()).collect();
-            e.gather(v, r, time, true, &hits);
-        }
+        e.gather(v, r, time, true, &team.hits);
         if t == 0 {
             // Only thread 0 writes these scalars; the others never read them mid-run.
             let e = &mut *me.0;
