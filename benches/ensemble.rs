@@ -27,8 +27,8 @@ fn main() {
     let n = bed().len();
     let choice = AdapterChoice { allow_software: true, ..Default::default() };
     let mut ctx = Some(GpuContext::new(&choice, precision.positions_f64()).expect("a GPU adapter"));
-    // 64 slots: at alpha 3 a large sphere's row overflows the default 32.
-    let opt = GpuOptions { precision, slots: 64, ..Default::default() };
+    // The scene's default rows (29 slots a smallest particle, the larger in proportion).
+    let opt = GpuOptions { precision, slots: wetdem::engine::gpu::rows::smallest_row(0.2), ..Default::default() };
     let timed = |g: &mut GpuEngine| {
         g.run(20).expect("warm-up");
         let t = Instant::now();

@@ -32,13 +32,19 @@ fn effective_mass(mi: real, mj: real) -> real {
     return mi * mj / (mi + mj);
 }
 
-// docs/model.md 6: the applied damping coefficient; `exponential` is the default treatment.
+// docs/model.md 6's viscous treatments (src/model/laws.rs `Viscous`).
+const VISCOUS_EXPONENTIAL: u32 = 0u;
+const VISCOUS_EXPLICIT: u32 = 1u;
+const VISCOUS_SPLIT: u32 = 2u;
+
+// docs/model.md 6: the applied damping coefficient; exponential is the default treatment,
+// split applies none here (pair_damping does, after the forces).
 // 1 - exp(-x) from the prelude's one_minus_exp_neg (WGSL has no expm1).
-fn effective_damping(c: real, m: real, dt: real, exponential: bool) -> real {
-    if (!exponential) {
+fn effective_damping(c: real, m: real, dt: real, viscous: u32) -> real {
+    if (viscous == VISCOUS_EXPLICIT) {
         return c;
     }
-    if (c <= 0.0) {
+    if (viscous == VISCOUS_SPLIT || c <= 0.0) {
         return 0.0;
     }
     return (m / dt) * one_minus_exp_neg(c * dt / m);
@@ -130,13 +136,14 @@ struct LawParams {
     kn: real,
     kt: real,
     gamma_n: real,
+    gamma_t: real,
     mu: real,
     // 2 pi gamma_s cos(theta)
     kappa: real,
     viscosity: real,
     delta0: real,
     dt: real,
-    exponential: bool,
+    viscous: u32,
     clamp_normal: bool,
 }
 
@@ -175,20 +182,21 @@ struct PairForce {
 
 // docs/model.md 3-6 combined for a listed pair (`bonded`: it holds a bridge): the contact
 // while the spheres overlap; with a bridge the capillary force and the lubrication, whose
-// exponential saturation applies to its sum with the dashpot (section 6).
+// exponential saturation applies to its sum with the dashpot (section 6); under the
+// split treatment the dashpots and the lubrication are pair_damping's.
 fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: bool, bridge: Bridge,
               xi: vec3<real>) -> PairForce {
     var c_lub: real = 0.0;
-    if (bonded && law.viscosity > 0.0) {
+    if (bonded && law.viscosity > 0.0 && law.viscous != VISCOUS_SPLIT) {
         c_lub = lubrication_coefficient(c.rg, law.viscosity, kin.delta, law.delta0);
     }
     var c_lub_eff: real = 0.0;
     var out = PairForce(0.0, vec3<real>(0.0), vec3<real>(0.0), false);
     if (kin.delta < 0.0) {
         var gn = c.gn;
-        if (c_lub > 0.0 && law.exponential) {
+        if (c_lub > 0.0 && law.viscous == VISCOUS_EXPONENTIAL) {
             let sum = law.gamma_n + c_lub;
-            let ce = effective_damping(sum, c.meff, law.dt, true);
+            let ce = effective_damping(sum, c.meff, law.dt, VISCOUS_EXPONENTIAL);
             c_lub_eff = ce * c_lub / sum;
             gn = ce * law.gamma_n / sum;
         } else {
@@ -200,11 +208,73 @@ fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: boo
         out.contact = true;
         out.f_normal += k.fnc;
     } else if (c_lub > 0.0) {
-        c_lub_eff = effective_damping(c_lub, c.meff, law.dt, law.exponential);
+        c_lub_eff = effective_damping(c_lub, c.meff, law.dt, law.viscous);
     }
     if (bonded) {
         out.f_normal += capillary_force(law.kappa, c.rg, kin.delta, bridge.lambda, bridge.d_rupt);
         out.f_normal += c_lub_eff * kin.vn;
     }
     return out;
+}
+
+// ---- the split treatment's damping update (src/model/laws.rs pair_damping, split_mass) ----
+
+struct DampingImpulse {
+    // normal impulse (> 0 repulsive: on i -jn n)
+    jn: real,
+    // tangential impulse on i
+    jt: vec3<real>,
+}
+
+// docs/model.md 6, split: one pair's (or wall contact's) dissipative terms over `dt` as an
+// exact update of its relative velocity (`kin` at full-step velocities, `m` the split
+// effective mass), the tangential impulse within the Coulomb bound left by the spring.
+fn pair_damping(law: LawParams, dt: real, kin: PairKinematics, m: real, bonded: bool, rg: real,
+                spring: real) -> DampingImpulse {
+    let contact = kin.delta < 0.0;
+    var c_dash: real = 0.0;
+    if (contact) {
+        c_dash = law.gamma_n;
+    }
+    var c_lub: real = 0.0;
+    if (bonded && law.viscosity > 0.0) {
+        c_lub = lubrication_coefficient(rg, law.viscosity, kin.delta, law.delta0);
+    }
+    let c = c_dash + c_lub;
+    var out = DampingImpulse(0.0, vec3<real>(0.0));
+    if (c > 0.0) {
+        out.jn = (m * kin.vn) * one_minus_exp_neg(c * dt / m);
+    }
+    if (!contact) {
+        return out;
+    }
+    let fel = law.kn * (-kin.delta) * dt;
+    var jn_dash: real = 0.0;
+    if (c > 0.0) {
+        jn_dash = out.jn * (c_dash / c);
+    }
+    if (law.clamp_normal && fel + jn_dash < 0.0) {
+        out.jn -= fel + jn_dash;
+        jn_dash = -fel;
+    }
+    if (law.gamma_t > 0.0) {
+        let mt = 2.0 / 7.0 * m;
+        let jt = -(mt * one_minus_exp_neg(law.gamma_t * dt / mt)) * kin.ut;
+        let budget = law.mu * max(fel + jn_dash, 0.0) - spring * dt;
+        let j2 = dot(jt, jt);
+        if (budget <= 0.0) {
+            out.jt = vec3<real>(0.0);
+        } else if (j2 > budget * budget) {
+            out.jt = jt * (budget / sqrt(j2));
+        } else {
+            out.jt = jt;
+        }
+    }
+    return out;
+}
+
+// docs/model.md 6, split: the pair's effective mass with each member lending 1/n of its
+// mass to each of its n damped pairs (symmetric in i and j).
+fn split_mass(ni: u32, inv_mi: real, nj: u32, inv_mj: real) -> real {
+    return 1.0 / (real(ni) * inv_mi + real(nj) * inv_mj);
 }

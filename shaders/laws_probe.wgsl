@@ -12,7 +12,8 @@ struct Case {
     c: vec4<real>,
     // vb, lambda_c, viscosity, delta0
     d: vec4<real>,
-    // the combined law's switches (1 or 0): bonded, exponential, clamp_normal, unused
+    // the combined law's switches: bonded (1 or 0), the treatment (VISCOUS_*), clamp_normal
+    // (1 or 0), the split update's counts n_i + 8 n_j
     flags: vec4<real>,
 }
 
@@ -25,6 +26,8 @@ struct Result {
     f: vec4<real>,      // lubrication coefficient, bond volume (1 and 2 bonds), effective mass
     g: vec4<real>,      // pair_force: tangential force, normal force
     h: vec4<real>,      // pair_force: new spring, contact (1 or 0)
+    i: vec4<real>,      // pair_damping: tangential impulse, normal impulse
+    j: vec4<real>,      // split_mass, unused
 }
 
 @group(0) @binding(0) var<storage, read> cases: array<Case>;
@@ -39,9 +42,9 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     let c = cases[k];
     let kin = pair_kinematics(c.ri.xyz, c.rj.xyz, c.vi.xyz, c.vj.xyz, c.wi.xyz, c.wj.xyz, c.a.x, c.a.y);
     let meff = effective_mass(c.a.z, c.a.w);
-    let gn = effective_damping(c.b.z, meff, c.c.y, true);
+    let gn = effective_damping(c.b.z, meff, c.c.y, VISCOUS_EXPONENTIAL);
     let fnc = normal_contact_force(c.b.x, gn, kin.delta, kin.vn, false);
-    let gt = effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, true);
+    let gt = effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, VISCOUS_EXPONENTIAL);
     let t = tangential_force(c.xi.xyz, kin.ut, kin.n, c.c.y, c.b.y, gt, c.c.x, fnc);
     let vb = c.d.x;
     let d_rupt = rupture_distance(c.c.w, vb);
@@ -53,24 +56,35 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     let fc = capillary_force(c.c.z, rg, kin.delta, lambda, d_rupt);
     let lub = lubrication_coefficient(rg, c.d.z, kin.delta, c.d.w);
     let pf = pair_force_case(c, kin, meff, rg, Bridge(d_rupt, lambda));
+    // The split update on the case: its counts, its spring's force as the spring, half
+    // the case's dt.
+    let counts = u32(c.flags.w);
+    let msplit = split_mass(counts % 8u, 1.0 / c.a.z, counts / 8u, 1.0 / c.a.w);
+    let dm = pair_damping(case_law(c), 0.5 * c.c.y, kin, msplit, c.flags.x != 0.0, rg, c.b.y * length(c.xi.xyz));
     results[k] = Result(
         vec4<real>(kin.n, kin.delta),
         vec4<real>(kin.ut, kin.vn),
         vec4<real>(t.ft, fnc),
         vec4<real>(t.xi, fc),
-        vec4<real>(effective_damping(c.b.z, meff, c.c.y, false), gn, d_rupt, lambda),
+        vec4<real>(effective_damping(c.b.z, meff, c.c.y, VISCOUS_EXPLICIT), gn, d_rupt, lambda),
         vec4<real>(lub, bond_volume(vb * 0.5, 1u, vb * 0.5, 1u), bond_volume(vb, 2u, vb, 2u), meff),
         vec4<real>(pf.ft, pf.f_normal),
         vec4<real>(pf.xi, select(real(0.0), real(1.0), pf.contact)),
+        vec4<real>(dm.jt, dm.jn),
+        vec4<real>(msplit, 0.0, 0.0, 0.0),
     );
+}
+
+// The case's laws: its treatment (flags.y: VISCOUS_*), its clamp.
+fn case_law(c: Case) -> LawParams {
+    return LawParams(c.b.x, c.b.y, c.b.z, c.b.w, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, u32(c.flags.y), c.flags.z != 0.0);
 }
 
 // The combined pair law on a case, its dashpots under the case's own treatment.
 fn pair_force_case(c: Case, kin: PairKinematics, meff: real, rg: real, bridge: Bridge) -> PairForce {
-    let exponential = c.flags.y != 0.0;
-    let law = LawParams(c.b.x, c.b.y, c.b.z, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, exponential, c.flags.z != 0.0);
-    let pc = PairConstants(meff, effective_damping(c.b.z, meff, c.c.y, exponential),
-                           effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, exponential), rg);
+    let law = case_law(c);
+    let pc = PairConstants(meff, effective_damping(c.b.z, meff, c.c.y, law.viscous),
+                           effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, law.viscous), rg);
     return pair_force(law, kin, pc, c.flags.x != 0.0, bridge, c.xi.xyz);
 }
 

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use wetdem::experiment::run::{execute, RunError, RunOptions};
 use wetdem::experiment::scene;
+use wetdem::model::laws::{Treatment, Viscous};
 
 #[derive(Parser)]
 #[command(name = "wetdem", version, about = "DEM of wet granular media in a rotating drum")]
@@ -140,6 +141,17 @@ enum Command {
         /// only the long-horizon accuracy check (kinetic energy and bonds over 2000 t_col)
         #[arg(long)]
         horizon: bool,
+        /// only the dt sweep (each bed at dt = t_col/n against the start-up refusal)
+        #[arg(long = "sweep", conflicts_with = "horizon")]
+        sweep_only: bool,
+        /// the long-horizon check's viscous treatments (exponential, explicit, split,
+        /// split:N for N damping sweeps; comma-separated; default exponential and split,
+        /// side by side)
+        #[arg(long, value_delimiter = ',', value_parser = Treatment::parse)]
+        viscous: Vec<Treatment>,
+        /// the long-horizon check's beds by name (wet-10um-1k, paper-mm-1k; default both)
+        #[arg(long = "bed", value_delimiter = ',')]
+        beds: Vec<String>,
         #[command(flatten)]
         sweep: SweepArgs,
     },
@@ -170,7 +182,9 @@ fn main() -> ExitCode {
         Command::Study(a) => cmd_study(a),
         Command::Check { scene, sets } => cmd_check(&scene, &sets),
         Command::Info => cmd_info(),
-        Command::Stress { quick, horizon, sweep } => cmd_stress(quick, horizon, &sweep),
+        Command::Stress { quick, horizon, sweep_only, viscous, beds, sweep } => {
+            cmd_stress(StressParts { quick, horizon, sweep: sweep_only }, viscous, beds, &sweep)
+        }
         Command::Bench { scenes, quick, sweep, no_gpu, adapter } => cmd_bench(scenes, quick, &sweep, no_gpu, adapter),
     }
 }
@@ -224,6 +238,8 @@ fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
         Ok(v) => v,
         Err(code) => return code,
     };
+    // The cost first (no pour): a bed that cannot fit is refused before it is poured.
+    let estimate = wetdem::experiment::run::estimate::estimate(&sc, &src);
     match wetdem::experiment::run::setup(&sc, &src) {
         Ok(st) => {
             println!("{}: ok", src.name);
@@ -233,6 +249,9 @@ fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
                 std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
             ) {
                 println!("{l}");
+            }
+            if let Ok(e) = estimate {
+                println!("  {}", e.line());
             }
             ExitCode::SUCCESS
         }
@@ -273,14 +292,28 @@ fn cmd_info() -> ExitCode {
 }
 
 /// `wetdem stress`.
-fn cmd_stress(quick: bool, horizon: bool, sweep: &SweepArgs) -> ExitCode {
+/// Which parts of `wetdem stress` run, and how long.
+struct StressParts {
+    quick: bool,
+    horizon: bool,
+    sweep: bool,
+}
+
+fn cmd_stress(parts: StressParts, viscous: Vec<Treatment>, beds: Vec<String>, sweep: &SweepArgs) -> ExitCode {
     let (out, threads) = sweep.resolve("runs/stress");
     let opts = wetdem::tools::stress::StressOptions {
-        quick,
-        horizon_only: horizon,
+        quick: parts.quick,
+        horizon_only: parts.horizon,
+        sweep_only: parts.sweep,
         out: out.clone(),
         force: sweep.force,
         threads,
+        horizon_viscous: if viscous.is_empty() {
+            vec![Treatment::of(Viscous::Exponential), Treatment::of(Viscous::Split)]
+        } else {
+            viscous
+        },
+        horizon_scenes: beds,
     };
     finish(wetdem::tools::stress::stress(&opts).map(|md| println!("{md}")), &out)
 }
@@ -321,7 +354,16 @@ fn cmd_study(a: StudyArgs) -> ExitCode {
     };
     let out = out.unwrap_or_else(|| wetdem::experiment::study::default_out(&study));
     if list {
-        print!("{}", wetdem::experiment::study::list(&study, &out));
+        let (lines, total) = wetdem::experiment::study::list(&study, &out);
+        print!("{lines}");
+        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let d = wetdem::experiment::run::estimate::duration;
+        eprintln!(
+            "expected: {} of one core in all; {} with {cores} runs at once on this machine's {cores} cores \
+             (the rates of BENCHMARKS.md's 2-core machine, 2026-12-18; each run prints its own)",
+            d(total),
+            d(total / cores as f64)
+        );
         return ExitCode::SUCCESS;
     }
     if report {

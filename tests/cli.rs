@@ -149,11 +149,14 @@ fn bad_set_overrides_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown field `cuont`"));
 }
 
-/// docs/model.md 6 and docs/stability.md: Table 1's dt = 1e-7 s is refused (explicit: the
-/// dashpot limit; exponential: the tangential index 5.06 >= 4), each naming a dt that
-/// passes; the preset's t_col/10 is refused with explicit dashpots by the combined
-/// dashpot + lubrication limit of wet contacts, and runs with exponential ones.
-/// `allow_unstable` runs Table 1's dt anyway and records why it was unsafe.
+/// docs/model.md 6 and docs/stability.md: Table 1's dt = 1e-7 s is refused with the force
+/// pass's treatments (explicit: the dashpot limit; exponential: the tangential index of
+/// 5.06, at least 4), each naming a dt that passes; t_col/10 is refused with explicit dashpots by the
+/// combined dashpot + lubrication limit of wet contacts. The preset's split treatment runs
+/// Table 1's dt (its index is the spring's alone, 3.06), saying that two sweeps are not
+/// accurate there and four are; the exponential treatment at t_col/10 starts too, saying
+/// that it is inaccurate and which dt is not (docs/stability.md 4). `allow_unstable` runs
+/// Table 1's dt with exponential dashpots anyway and records why it was unsafe.
 #[test]
 fn table1_dt_is_refused_and_the_preset_runs() {
     let scene = repo("configs/paper-table1.toml");
@@ -169,7 +172,7 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     let (code, err) = check(&["time.dt=1e-7", "time.viscous=explicit"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("dashpot limit") && err.contains("would pass"), "{err}");
-    let (code, err) = check(&["time.dt=1e-7"]);
+    let (code, err) = check(&["time.dt=1e-7", "time.viscous=exponential"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("tangential spring-dashpot") && err.contains("5.06") && err.contains("would pass"), "{err}");
     // At t_col/10 (3.0e-8 s) explicit dashpots pass the dashpot (3.7e-8 s) and
@@ -177,11 +180,28 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     let (code, err) = check(&["time.viscous=explicit", "time.steps_per_collision=10"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("wet-contact limit"), "{err}");
+    // Stable but not accurate: said, with the dt that is (exponential: t_col/50, 6.0e-9 s;
+    // split in two sweeps at Table 1's dt: t_col/5, or four sweeps).
+    let (code, out) = check_out(&scene, &["time.viscous=exponential", "time.steps_per_collision=10"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains("heavily damped") && out.contains("dt <= 6.02") && out.contains("damping_sweeps = 1"),
+        "{out}"
+    );
+    let (code, out) = check_out(&scene, &["time.dt=1e-7"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains("split:2") && out.contains("dt <= 6.0") && out.contains("damping_sweeps = 4 at this dt"),
+        "{out}"
+    );
+    let (code, out) = check_out(&scene, &[]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("split:2") && !out.contains("heavily damped"), "{out}");
     // The refusal comes before either engine starts: the GPU backend refuses alike.
     let out = wetdem()
         .args(["run", "-q", "--backend", "gpu"])
         .arg(&scene)
-        .args(["--set", "time.dt=1e-7", "--out"])
+        .args(["--set", "time.dt=1e-7", "--set", "time.viscous=exponential", "--out"])
         .arg(tmp("table1-gpu").join("run"))
         .output()
         .unwrap();
@@ -192,7 +212,8 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     // A small, short version of the preset runs; Table 1's dt with allow_unstable too,
     // recording the refusal it overrode.
     let d = tmp("table1");
-    for (name, extra) in [("preset", None), ("verbatim", Some(["time.dt=1e-7", "time.allow_unstable=true"]))] {
+    let verbatim = ["time.dt=1e-7", "time.allow_unstable=true", "time.viscous=exponential"];
+    for (name, extra) in [("preset", None), ("verbatim", Some(verbatim))] {
         let mut c = wetdem();
         c.args(["run", "-q"]).arg(&scene);
         for s in ["bed.count=400", "bed.granule=20", "bed.free_wet=20", "bed.settle_rotations=0.002"] {
@@ -218,6 +239,18 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     }
 }
 
+/// `wetdem check SCENE --set ...`: its exit code and what it printed (stdout and stderr).
+fn check_out(scene: &std::path::Path, sets: &[&str]) -> (Option<i32>, String) {
+    let mut c = wetdem();
+    c.arg("check").arg(scene);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let out = c.output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.code(), text)
+}
+
 /// The quick scene, shortened: every output of docs/scene.md, the granule bookkeeping
 /// `N_g = seed + N_g+ - N_g-` at every sample, no silent overwrite.
 #[test]
@@ -241,7 +274,10 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     }
     let g = std::fs::read_to_string(d.join("granule.csv")).unwrap();
     let mut lines = g.lines();
-    assert_eq!(lines.next().unwrap(), "step,time,rotations,n_g,accreted,eroded,bonds,free_wet");
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,time,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct"
+    );
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert!(rows.len() >= 3);
     for r in &rows {

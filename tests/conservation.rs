@@ -152,12 +152,12 @@ fn energy_has_no_drift_and_second_order_fluctuation() {
 }
 
 /// 800 particles (radii 0.4-0.8 mm, every third wet) in a turning drum, on `threads`.
-fn polydisperse_wet_drum(threads: usize) -> CpuEngine {
+fn polydisperse_wet_drum(threads: usize, viscous: Viscous) -> CpuEngine {
     let drum = Drum::new(0.016, 0.008, 48, 15.0);
     let p = in_drum(&drum, 800, 4e-4, 2.0, 3, 9, 0.05);
     let mut prm = params(1.5e-5);
     prm.gravity = DVec3::new(0.0, 0.0, -9.81);
-    prm.viscous = Viscous::Exponential;
+    prm.viscous = viscous;
     let mut e = engine(p, prm, Some(drum));
     e.set_threads(threads);
     e
@@ -165,11 +165,19 @@ fn polydisperse_wet_drum(threads: usize) -> CpuEngine {
 
 /// Same scene, 1, 2 and 3 threads, with particles re-sorted in space as they move:
 /// bit-identical states (each slot and each particle is written by exactly one thread,
-/// and every sum has a fixed order whatever the partition).
+/// and every sum has a fixed order whatever the partition), under the exponential
+/// treatment and the split one (whose damping update reads every impulse from the same
+/// velocities and sums each particle's in slot order).
 #[test]
 fn thread_count_does_not_change_a_bit() {
+    for viscous in [Viscous::Exponential, Viscous::Split] {
+        thread_count_keeps_the_bits(viscous);
+    }
+}
+
+fn thread_count_keeps_the_bits(viscous: Viscous) {
     let run = |threads: usize| {
-        let mut e = polydisperse_wet_drum(threads);
+        let mut e = polydisperse_wet_drum(threads, viscous);
         e.set_reorder_steps(50);
         e.run(1500).unwrap();
         let idx = e.index_of_id();
@@ -191,11 +199,18 @@ fn thread_count_does_not_change_a_bit() {
 
 /// The gather reads the pairs' reverse sides either from the slots the law ran for or
 /// from every reverse slot (those left out hold +0): the same bits, 1 and 2 threads,
-/// while bonds form and break and the particles are re-sorted.
+/// while bonds form and break and the particles are re-sorted; the split treatment's
+/// damping gather and its counts of damped pairs read them the same two ways.
 #[test]
 fn the_two_gathers_give_the_same_bits() {
+    for viscous in [Viscous::Exponential, Viscous::Split] {
+        the_gathers_agree(viscous);
+    }
+}
+
+fn the_gathers_agree(viscous: Viscous) {
     let run = |by_hits: bool, threads: usize| {
-        let mut e = polydisperse_wet_drum(threads);
+        let mut e = polydisperse_wet_drum(threads, viscous);
         e.set_gather_by_hits(Some(by_hits));
         e.set_reorder_steps(50);
         e.set_skin(3e-4); // a build now, so that the choice holds from the first step
@@ -224,7 +239,7 @@ fn the_two_gathers_give_the_same_bits() {
 #[test]
 fn the_skin_does_not_change_a_bit() {
     let run = |skin: f64, threads: usize| {
-        let mut e = polydisperse_wet_drum(threads);
+        let mut e = polydisperse_wet_drum(threads, Viscous::Exponential);
         e.set_reorder_steps(100);
         e.set_skin(skin);
         e.run(1500).unwrap();

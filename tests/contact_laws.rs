@@ -18,7 +18,7 @@ use wetdem::model::laws::Viscous;
 /// where e = 0.015, it would be 1.3 %).
 #[test]
 fn restitution_matches_the_damped_oscillator() {
-    for viscous in [Viscous::Explicit, Viscous::Exponential] {
+    for viscous in [Viscous::Explicit, Viscous::Exponential, Viscous::Split] {
         for zeta in [0.05, 0.1, 0.2, 0.35, 0.5] {
             let (mut e, steps, expected) = head_on(zeta, viscous);
             e.run(steps).unwrap();

@@ -69,7 +69,7 @@ fn gpu_momentum_is_conserved_in_a_free_cluster() {
 /// to 0.5 %.
 #[test]
 fn gpu_lubrication_slowdown() {
-    let (mut e, s0, expected) = lubricated_pair(3e-7);
+    let (mut e, s0, expected) = lubricated_pair(3e-7, Viscous::Explicit);
     // The pair separates at about 0.09 m/s: 6.4e-3 s to pass d_rupt = 0.57 mm.
     let g = on_gpu(&mut e, 22_000);
     assert!(g.bonds().is_empty());
@@ -100,7 +100,7 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
         ("restitution", head_on(0.3, Viscous::Exponential).0, head_on(0.3, Viscous::Exponential).1),
         ("bond work", bond_pull().0, 9000),
         ("momentum", colliding_cluster(), 2000),
-        ("lubrication at dt 3e-8 s", lubricated_pair(3e-8).0, 20_000),
+        ("lubrication at dt 3e-8 s", lubricated_pair(3e-8, Viscous::Explicit).0, 20_000),
         ("rolling", sliding_sphere().0, sliding_sphere().1),
     ];
     let mut ctx = Some(gpu_context_f64());
@@ -163,6 +163,34 @@ fn gpu_mixed_resolves_a_10um_collision() {
         // And mixed follows the CPU itself: only its f32 forces round (6e-8 relative a
         // step, a random walk over the collision's ~1000 steps: ~2e-6); measured 8e-7.
         assert!((got[1] / on_cpu - 1.0).abs() < 1e-5, "mixed {} vs CPU {on_cpu}", got[1]);
+    }
+}
+
+/// `numerics.gpu_precision = "auto"` (docs/gpu.md, Precision) decides from the displacement
+/// a step must resolve as well as the resting overlap: two 10 um spheres closing at
+/// 0.01 m/s near the origin at t_col/1000 move 3e-12 m a step, ten f32 roundings of
+/// their 5e-6 m coordinates, where the f32 kernels' restitution comes out wrong (2.9 % at
+/// zeta 0.5 here, 8.6 % in the case). Auto takes the mixed kernels there, whose
+/// restitution is the closed form's within 1 % (measured 0.35 %); the presets keep theirs (f32 for the 1 mm drums, whose steps move
+/// particles 4e-6 m against 1e-9 m of rounding; mixed for the 10 um ones, by their
+/// resting overlap).
+#[test]
+fn auto_precision_resolves_the_steps_of_a_10um_pair() {
+    use wetdem::experiment::run::f32_resolution_note;
+    let (mut e, steps, expected) = head_on_at(5e-6, 0.0, 0.5, Viscous::Exponential);
+    let note = f32_resolution_note(&e).expect("auto must not take f32 for this pair");
+    assert!(note.contains("steps are not resolved"), "{note}");
+    let ctx = on_gpu_in(gpu_context_f64(), &mut e, Precision::Mixed, steps);
+    let mixed = rebound(&e);
+    let mut f = head_on_at(5e-6, 0.0, 0.5, Viscous::Exponential).0;
+    on_gpu_in(ctx, &mut f, Precision::F32, steps);
+    println!("10 um pair at the origin: closed form {expected:.5}, mixed {mixed:.5}, f32 {:.5}", rebound(&f));
+    assert!((mixed - expected).abs() < 1e-2 * expected, "mixed: {mixed} vs {expected}");
+    for (preset, f32) in [("quick", true), ("paper-mm", true), ("paper-table1", false), ("bench/wet-10um-5k", false)] {
+        let (scene, src) = wetdem::experiment::scene::load_scene_or_preset(std::path::Path::new(preset), &[]).unwrap();
+        let st = wetdem::experiment::run::setup(&scene, &src).unwrap();
+        let note = f32_resolution_note(&st.engine);
+        assert_eq!(note.is_none(), f32, "{preset}: {note:?}");
     }
 }
 

@@ -109,6 +109,112 @@ fn the_f64_gpu_follows_the_cpu_closely() {
     assert!(gpu.builds() > 2, "the run must rebuild the GPU lists");
 }
 
+/// The split treatment's damping update (`damp`, shaders/step/damping.wgsl) on the f64
+/// kernels against the CPU's (`damp_pairs`, `damp_gather`) from the same state of the wet
+/// drum, dashpots and lubrication strong enough that the update takes out most of a
+/// contact's relative velocity each step (`gamma_n dt/m_eff` ~ 0.3 for the 1 mm pairs).
+/// The two differ in summation order only (the GPU sums each particle's full row, the CPU
+/// its half row and the reverse sides), so the f64 bound of 1e-11 d_min holds as for the
+/// force pass (above); a wrong split mass, a missed wall or a race on the neighbours'
+/// full-step velocities moves positions by 1e-6 d_min or more (a missing sweep 1e-1).
+/// Bonds identical; the run repeats itself bit for bit. In one sweep and in three (the
+/// GPU's sweeps alternate between two halves of their buffer, the last one read by
+/// `kick`).
+#[test]
+fn the_split_damping_on_the_gpu_follows_the_cpu() {
+    for sweeps in [1, 3] {
+        split_gpu_against_cpu(sweeps);
+    }
+}
+
+fn split_gpu_against_cpu(sweeps: u32) {
+    let d_min = 1e-3;
+    let bed = || {
+        let mut e = wet_drum_treated(400, 15.0, 3000, 4e-2, Viscous::Split);
+        e.params.damping_sweeps = sweeps;
+        e
+    };
+    let start = bed();
+    assert!(start.split() && start.bonds().len() > 10);
+    let opt = GpuOptions { precision: Precision::F64, ..Default::default() };
+    let mut ctx = Some(gpu_context_f64());
+    let mut runs = Vec::new();
+    for _ in 0..2 {
+        let mut gpu = GpuEngine::with_options(ctx.take().unwrap(), &start, &opt).unwrap();
+        let mut g = bed();
+        gpu.run(200).unwrap();
+        gpu.download(&mut g);
+        runs.push((g, gpu.bonds(), gpu.builds()));
+        ctx = Some(gpu.ctx);
+    }
+    let mut cpu = bed();
+    let before = cpu.energy_without_springs();
+    cpu.run(200).unwrap();
+    let w200 = worst(&cpu, &runs[0].0) / d_min;
+    let moved = worst(&cpu, &start) / d_min;
+    println!(
+        "split ({sweeps} sweeps) f64 GPU vs CPU: {w200:.2e} d_min after 200 steps (moved up to {moved:.2e} d_min); {} bonds; kinetic {:.3e} -> {:.3e} J",
+        cpu.bonds().len(),
+        before.kinetic,
+        cpu.energy_without_springs().kinetic
+    );
+    assert!(moved > 1e-2, "the bed must move");
+    assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
+    assert_eq!(runs[0].1, cpu.bonds());
+    assert!(runs[0].2 > 2, "the run must rebuild the GPU lists");
+    assert!(runs[0].0.p.pos == runs[1].0.p.pos && runs[0].0.p.vel == runs[1].0.p.vel, "two GPU runs differ");
+}
+
+/// A bed of size ratio 10, the stress tool's `size-ratio-10` extreme (600 wet and dry
+/// spheres of 1-10 mm in three classes, settled and wetted as `wetdem run` does): the
+/// GPU's rows are sized by the radii (a 10 mm sphere's holds 687 slots at 29 for the
+/// smallest, `rows`), where the fixed 64 slots overflowed. The f32 kernels run the
+/// scene's whole horizon without a capacity stop; the f64 kernels follow the CPU over
+/// 200 steps within 1e-11 d_min and with its bonds (the f64 bound of
+/// `the_f64_gpu_follows_the_cpu_closely`).
+#[test]
+fn the_gpu_runs_a_bed_of_size_ratio_ten() {
+    let (_, _, base, sets) =
+        wetdem::tools::stress::extreme_scenes(1.0).into_iter().find(|x| x.0 == "size-ratio-10").unwrap();
+    let (scene, src) = wetdem::experiment::scene::parse_scene("size-ratio-10", &base, &sets).unwrap();
+    let mut st = wetdem::experiment::run::setup(&scene, &src).unwrap();
+    let plan = st.bed.clone().unwrap();
+    st.engine.set_threads(2);
+    st.engine.run(plan.settle_steps).unwrap();
+    wetdem::experiment::run::wet_bed(&mut st.engine, &plan);
+    let e = &st.engine;
+    let (lo, hi) = e.p.radius.iter().fold((f64::INFINITY, 0.0f64), |a, &r| (a.0.min(r), a.1.max(r)));
+    assert!(hi / lo > 9.99 && e.bonds().len() > 10, "ratio {}, {} bonds", hi / lo, e.bonds().len());
+    let slots = wetdem::experiment::scene::gpu_slots_for(&scene);
+    let opt = GpuOptions { slots, precision: Precision::F32, ..Default::default() };
+    let mut gpu = GpuEngine::with_options(gpu_context(), e, &opt).unwrap();
+    let largest = wetdem::engine::gpu::rows::row_widths(&[lo, hi], e.skin(), slots)[1];
+    gpu.run(st.steps).unwrap();
+    println!(
+        "size ratio 10: {} steps on the f32 kernels, rows of {slots} to {largest} slots ({} in all, {:.1} a particle)",
+        st.steps,
+        gpu.total_slots(),
+        gpu.total_slots() as f64 / e.len() as f64
+    );
+    assert!(largest > 600);
+    let opt = GpuOptions { slots, precision: Precision::F64, ..Default::default() };
+    let mut gpu = GpuEngine::with_options(gpu_context_f64(), e, &opt).unwrap();
+    // The downloaded state in the order the GPU engine was made from.
+    let mut g = wetdem::experiment::run::setup(&scene, &src).unwrap().engine;
+    g.restore(st.engine.snapshot()).unwrap();
+    let mut cpu = st.engine;
+    cpu.run(200).unwrap();
+    gpu.run(200).unwrap();
+    gpu.download(&mut g);
+    // By id: the CPU engine may re-sort within the 200 steps.
+    let (a, b) = (cpu.index_of_id(), g.index_of_id());
+    let w200 = a.iter().zip(&b).map(|(&i, &j)| (cpu.p.pos[i] - g.p.pos[j]).length()).fold(0.0, f64::max)
+        / scene.bed.as_ref().unwrap().d_min;
+    println!("size ratio 10: f64 GPU vs CPU {w200:.2e} d_min after 200 steps, {} bonds", cpu.bonds().len());
+    assert!(w200 < 1e-11, "after 200 steps positions differ by {w200:e} d_min");
+    assert_eq!(gpu.bonds(), cpu.bonds());
+}
+
 /// The criterion, 200 steps within 1e-4 d_min, on a calmer small wet drum: the same
 /// 400 spheres turning at 5 rad/s instead of 15, settled 10 000 steps into a rolling bed
 /// with dashpots 2e-2 (the dense bed above is 15 rad/s and 3000 steps in: flowing, more

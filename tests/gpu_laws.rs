@@ -63,8 +63,14 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             b: [100.0, 80.0, r(5e-5 * rng.range(0.0, 100.0)), r(5e-5)],
             c: [0.5, r(1e-7 * scale / 1e-5), r(0.392), r(std::f64::consts::FRAC_PI_6)],
             d: [r(vb), r(0.9), r(1e-3), r(5e-4 * 2.0 * scale)],
-            // bonded 2 in 3, exponential 4 in 5, clamped 1 in 4
-            flags: [(k % 3 != 1) as u8 as f64, (k % 5 != 0) as u8 as f64, (k % 4 == 3) as u8 as f64, 0.0],
+            // bonded 2 in 3; explicit 1 in 5, exponential 2 in 5, split 2 in 5 (laws.wgsl's
+            // VISCOUS_*); clamped 1 in 4; the split update's counts 1..7 each end
+            flags: [
+                (k % 3 != 1) as u8 as f64,
+                [1.0, 0.0, 0.0, 2.0, 2.0][k % 5],
+                (k % 4 == 3) as u8 as f64,
+                (1 + k % 7 + 8 * (1 + (k / 7) % 7)) as f64,
+            ],
         });
     }
     let out = probe(ctx, &cases, f64).unwrap();
@@ -73,7 +79,7 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     let mut compared = 0;
     let mut clipped = 0;
     let mut pairs_compared = 0;
-    let (mut pair_tangential, mut pair_slipping) = (0, 0);
+    let (mut pair_tangential, mut pair_slipping, mut damping_bounded) = (0, 0, 0);
     for (c, g) in cases.iter().zip(&out) {
         // The CPU laws on exactly the inputs the GPU saw.
         let f = |x: f64| x;
@@ -149,14 +155,25 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
             );
             compared += 1;
         }
-        pairs_compared +=
-            pair_law_agrees(c, g, &kin, tol, eps, &mut worst, &mut pair_tangential, &mut pair_slipping) as usize;
+        pairs_compared += pair_law_agrees(
+            c,
+            g,
+            &kin,
+            tol,
+            eps,
+            &mut worst,
+            &mut pair_tangential,
+            &mut pair_slipping,
+            &mut damping_bounded,
+        ) as usize;
     }
     println!(
         "combined pair law (pair_force) compared in {pairs_compared} of {} cases, its tangential force in {pair_tangential} ({pair_slipping} slipping)",
         cases.len()
     );
     assert!(pairs_compared > 2000, "only {pairs_compared} cases compare the combined law");
+    println!("split damping update: its tangential impulse held at the Coulomb bound in {damping_bounded}");
+    assert!(damping_bounded > 100, "only {damping_bounded} cases exercise the damping's Coulomb bound");
     assert!(
         pair_tangential > 1000 && pair_slipping > 200,
         "too few tangential cases ({pair_tangential}, {pair_slipping} slipping)"
@@ -185,8 +202,9 @@ fn pair_law_agrees(
     worst: &mut f64,
     tangential: &mut usize,
     slipping: &mut usize,
+    bounded: &mut usize,
 ) -> bool {
-    let viscous = if c.flags[1] != 0.0 { Viscous::Exponential } else { Viscous::Explicit };
+    let viscous = [Viscous::Exponential, Viscous::Explicit, Viscous::Split][c.flags[1] as usize];
     let bonded = c.flags[0] != 0.0;
     let (kn, kt, gamma_n, gamma_t) = (c.b[0], c.b[1], c.b[2], c.b[3]);
     let (dt, eta, delta0) = (c.c[1], c.d[2], c.d[3]);
@@ -204,6 +222,7 @@ fn pair_law_agrees(
         lambda_c: c.d[1],
         dt,
         viscous,
+        damping_sweeps: 1,
         gravity: DVec3::ZERO,
     };
     let meff = laws::effective_mass(c.a[2], c.a[3]);
@@ -242,7 +261,49 @@ fn pair_law_agrees(
         *tangential += 1;
         *slipping += (pf.ft != trial_force(&law, kin, &pc, back(c.xi))) as usize;
     }
+    *bounded += damping_agrees(c, g, &law, kin, tol, 4.0 * eps * dist, &mut check) as usize;
     true
+}
+
+/// The split update (`laws::pair_damping` with `laws::split_mass` against laws.wgsl's) on
+/// one case: the case's counts, its spring's force, half its dt. Impulses relative to the
+/// largest momentum the update can take out of the pair, `m |u|`, or to the Coulomb
+/// budget's terms (`mu (kn |delta| dt + |jn|)`, `kt |xi| dt`), whose difference the
+/// tangential bound is and whose rounding it carries, and never finer than the gap resolves
+/// (`mu kn dt` times a few eps of the centre distance, as for the forces); cases within
+/// rounding of the bound's
+/// switches (the budget at zero, or at the unbounded impulse) are skipped, as either side
+/// is right.
+fn damping_agrees(
+    c: &ProbeCase,
+    g: &ProbeResult,
+    law: &LawParams,
+    kin: &laws::PairKinematics,
+    tol: f64,
+    gap: f64,
+    check: &mut dyn FnMut(&str, f64, f64, f64),
+) -> bool {
+    let counts = c.flags[3] as u32;
+    let m = laws::split_mass(counts % 8, 1.0 / c.a[2], counts / 8, 1.0 / c.a[3]);
+    check("split mass", g.j[0], m, m);
+    let (dt, spring) = (0.5 * law.dt, law.kt * back(c.xi).length());
+    let rg = laws::pair_radii(c.a[0], c.a[1]).rg;
+    let imp = laws::pair_damping(law, dt, kin, m, c.flags[0] != 0.0, rg, spring);
+    let pscale = m * (kin.vn.abs() + kin.ut.length()) + law.kn * kin.delta.abs() * dt;
+    check("damping normal impulse", g.i[3], imp.jn, pscale);
+    let fel = law.kn * (-kin.delta) * dt;
+    let c_lub =
+        if c.flags[0] != 0.0 { laws::lubrication_coefficient(rg, law.viscosity, kin.delta, law.delta0) } else { 0.0 };
+    let jn_dash = imp.jn * law.gamma_n / (law.gamma_n + c_lub);
+    let terms = law.friction * (fel.abs() + imp.jn.abs() + law.kn * gap * dt / tol) + spring * dt;
+    let budget = law.friction * (fel + jn_dash).max(0.0) - spring * dt;
+    let unbounded = (2.0 / 7.0 * m * (-law.gamma_t * dt / (2.0 / 7.0 * m)).exp_m1() * kin.ut).length();
+    let near = |a: f64, b: f64| (a - b).abs() <= 10.0 * tol * terms;
+    let compared = kin.delta < 0.0 && !near(budget, 0.0) && !near(unbounded, budget);
+    if compared {
+        check("damping tangential impulse", (back(g.i) - imp.jt).length(), 0.0, pscale.max(terms));
+    }
+    compared && imp.jt.length() < unbounded
 }
 
 /// The tangential trial force of the combined law's contact (no Coulomb limit: an

@@ -3,7 +3,7 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use wetdem::model::laws;
+use wetdem::model::laws::{self, Viscous};
 
 fn volume(r: f64) -> f64 {
     0.09 * laws::sphere_volume(r)
@@ -83,16 +83,18 @@ fn bond_liquid_is_redistributed_when_a_third_particle_joins() {
 /// quadrature error in the logarithm is O(1e-4): tolerance 0.5 % of the slowdown.
 #[test]
 fn lubrication_slows_a_separating_pair_by_the_closed_form() {
-    let (mut e, s0, expected_drop) = lubricated_pair(3e-8);
-    assert_eq!(e.bonds().len(), 1);
-    while !e.bonds().is_empty() {
-        e.step().unwrap();
-        assert!(e.step < 1_000_000);
+    for viscous in [Viscous::Explicit, Viscous::Split] {
+        let (mut e, s0, expected_drop) = lubricated_pair(3e-8, viscous);
+        assert_eq!(e.bonds().len(), 1);
+        while !e.bonds().is_empty() {
+            e.step().unwrap();
+            assert!(e.step < 1_000_000);
+        }
+        let drop = s0 - (e.p.vel[1].x - e.p.vel[0].x);
+        let err = (drop - expected_drop).abs() / expected_drop;
+        println!("{viscous:?}: slowdown {drop:.6e} m/s, closed form {expected_drop:.6e} m/s, error {err:.2e}");
+        assert!(err < 5e-3);
     }
-    let drop = s0 - (e.p.vel[1].x - e.p.vel[0].x);
-    let err = (drop - expected_drop).abs() / expected_drop;
-    println!("slowdown {drop:.6e} m/s, closed form {expected_drop:.6e} m/s, error {err:.2e}");
-    assert!(err < 5e-3);
 }
 
 /// A bonded pair separating slowly across many neighbour-list rebuilds keeps its bond

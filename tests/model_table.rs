@@ -1,6 +1,6 @@
 //! docs/model.md section 6's table: the rebound/approach ratio of a head-on 0.01 m/s collision
 //! of two 10 um Table 1 spheres (overdamped, zeta = 2.6: the exact answer is 0) for the
-//! explicit and exponential dashpots at several steps per collision.
+//! explicit, exponential and split treatments at several steps per collision.
 mod common;
 
 use common::*;
@@ -21,6 +21,18 @@ fn rebound(steps_per_collision: f64, viscous: Viscous) -> f64 {
     );
     e.run(2000).unwrap();
     (e.p.vel[1].x - e.p.vel[0].x) / 0.01 // > 0: separating
+}
+
+/// The split treatment's row: the overdamped pair sticks at every step count, as the
+/// exact answer (each step's update takes `1 - exp(-c dt/m_eff)` of the approach, and the
+/// springs' push never outlasts the damping: measured 0.0000 from 3 steps on).
+#[test]
+fn the_split_treatment_sticks_at_every_step_count() {
+    for spc in [3.0, 5.0, 8.0, 10.0, 20.0] {
+        let r = rebound(spc, Viscous::Split);
+        println!("{spc} steps per collision: split {r:.4}");
+        assert!(r.max(0.0) < 0.005, "split at {spc}: {r}");
+    }
 }
 
 #[test]

@@ -13,7 +13,7 @@ fn repo(p: &str) -> std::path::PathBuf {
 }
 
 /// Velocity Verlet on a packed bed: every dt the start-up check lets through runs 150
-/// collision times without NaN, escape or a tenfold energy peak, for both viscous
+/// collision times without NaN, escape or a tenfold energy peak, for the three viscous
 /// treatments; and the check is not vacuous: some refused dt does blow up (t_col/1.6,
 /// where docs/model.md 6's spring limit alone would allow it, is measured unstable).
 #[test]
@@ -21,7 +21,7 @@ fn refusal_is_on_the_safe_side_of_the_measured_boundary() {
     let sets = ["bed.count=300", "bed.granule=20", "bed.free_wet=40", "bed.settle_rotations=0.2"].map(String::from);
     let pr = prepare_overridden(&repo("configs/quick.toml"), &sets, 2).unwrap();
     let mut rows = Vec::new();
-    for v in [Viscous::Explicit, Viscous::Exponential] {
+    for v in [Viscous::Explicit, Viscous::Exponential, Viscous::Split] {
         rows.extend(dt_sweep(&pr, v, &[1.6, 2.0, 3.0, 10.0], 150, 2));
     }
     for r in &rows {

@@ -97,7 +97,12 @@ fn list_only_report_and_a_resumed_study() {
         assert!(whole.join(f).is_file(), "{f} missing");
     }
     let csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
-    assert!(csv.starts_with("run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet\n"), "{csv}");
+    assert!(
+        csv.starts_with(
+            "run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct\n"
+        ),
+        "{csv}"
+    );
     // Each run: the sample at wetting, 10 a rotation, and the one at the horizon (which
     // may fall on the last tenth): 21 or 22 rows, the last at 2 rotations.
     for run in ["000_", "001_"] {

@@ -13,18 +13,14 @@ use wetdem::tools::bench::prepare_overridden;
 /// Beds of 1000 particles (the presets' physics, drum and fill; 100 seed + 200 free wet as
 /// in the presets), settled for a fifth of a rotation: long enough for the poured
 /// particles to land (the pour fills the drum's lower part; the fall takes a few
-/// hundredths of a rotation), short enough for CI (the 10 um preset settles at t_col/10
-/// instead of its t_col/50 for that).
+/// hundredths of a rotation), short enough for CI (each at its preset's own dt: t_col/20,
+/// and t_col/5 with the split update for the 10 um one).
 fn check(preset: &str, alpha: f64) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(preset);
-    let mut sets = vec![format!("bed.size_ratio={alpha}"), "bed.count=1000".into(), "bed.settle_rotations=0.2".into()];
-    if preset == "paper-table1.toml" {
-        // The preset's t_col/50 would settle 5x longer; wetting depends on the positions only.
-        sets.push("time.steps_per_collision=10".into());
-    }
+    let sets = vec![format!("bed.size_ratio={alpha}"), "bed.count=1000".into(), "bed.settle_rotations=0.2".into()];
     let pr = prepare_overridden(&path, &sets, 2).unwrap();
     let s = &pr.scene;
-    let e = pr.engine_at(pr.t_col / 10.0, s.time.viscous, s.numerics.skin, 0, None, 1);
+    let e = pr.engine_at(pr.t_col / 10.0, pr.treatment.viscous, s.numerics.skin, 0, None, 1);
     let n = e.len();
     let bonds = e.bonds();
     let seed = pr.seed.as_ref().unwrap();

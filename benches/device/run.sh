@@ -53,7 +53,7 @@ timeout "$bench_s" "$bin/gpu_step" $sizes 2>&1 | grep -v XDG_RUNTIME | tee "$out
 BEDS=$bin/beds timeout "$ensemble_s" "$bin/ensemble" ${ENSEMBLES:-1 2 4 8 16 32 64} 2>&1 | grep -v XDG_RUNTIME | tee "$out/ensemble.txt"
 rot=${STUDY_ROTATIONS:-10}
 if [ "$rot" != 0 ]; then
-    printf '[study]\nbase = "quick"\nreplicas = 2\nrotations = %s\n[set]\n"bed.count" = 1000\n"bed.settle_rotations" = 0.5\n"numerics.gpu_slots" = 64\n[sweep]\n"bed.size_ratio" = [1.0, 3.0, 5.0]\n' \
+    printf '[study]\nbase = "quick"\nreplicas = 2\nrotations = %s\n[set]\n"bed.count" = 1000\n"bed.settle_rotations" = 0.5\n[sweep]\n"bed.size_ratio" = [1.0, 3.0, 5.0]\n' \
         "$rot" >"$out/quick-study.toml"
     start=$(date +%s)
     timeout "$study_s" "$bin/wetdem" study "$out/quick-study.toml" --backend gpu --out "$out/study" -q 2>&1 |

@@ -1,12 +1,12 @@
 // The GPU engine's step: the interface of its kernels (override constants, the uniform
 // block, the bindings, the control block), then one file per phase in this folder
-// (integrate, lists, binning, reorder, bonds, forces), appended to laws.wgsl and drum.wgsl
+// (integrate, lists, binning, reorder, bonds, forces, damping), appended to laws.wgsl and drum.wgsl
 // when the module is built (src/engine/gpu/layout.rs: static text, no templating). Forces,
 // velocities and springs in `real`, positions, the uniform block and the drum's turn in
 // `preal` (f32 and f32, mixed f32 and f64, or f64 and f64 where the adapter has
 // SHADER_F64: the preludes position_*.wgsl and real_*.wgsl, chosen at start-up),
 // positions relative to the drum centre.
-// Specialised at pipeline creation by override constants (WET, DRUM, K...) rather than
+// Specialised at pipeline creation by override constants (WET, DRUM, VISCOUS...) rather than
 // by run-time branches. The phases have the CPU engine's names (docs/gpu.md): kick_drift,
 // the list build, bond_update, forces (the CPU's forces and gather in one kernel), kick.
 //
@@ -14,9 +14,9 @@
 // [sort_cells -> permute -> permute_commit] -> build -> commit] (indirect: zero
 // workgroups unless some member's particle moved half the skin or a member re-sorts at
 // this step, where the host records `decide` with RESORT and the re-sort's kernels) -> bond_update (WET:
-// bonds and their counts) -> forces (gather per particle, walls, gravity); the second
-// half kick is fused into the next step's kick_drift (and a submission ends with
-// `kick`). No float atomics: forces are gathered per particle from full neighbour lists
+// bonds and their counts) -> forces (gather per particle, walls, gravity) -> [damp, per
+// sweep (the split treatment's damping update)]; the second half kick is fused into the
+// next step's kick_drift (and a submission ends with `kick`). No float atomics: forces are gathered per particle from full neighbour lists
 // sorted by index, so the sums have a fixed order.
 //
 // An ensemble: the engine holds one or more independent scenes (members), their particles
@@ -28,13 +28,15 @@
 
 override WET: bool = true;
 override DRUM: bool = true;
-// neighbour slots per particle (at most KMAX)
-override K: u32 = 32u;
-const KMAX: u32 = 64u;
 // invocations a workgroup of the per-particle kernels (the host dispatches n / WG groups)
 override WG: u32 = 64u;
 override CLAMP_NORMAL: bool = false;
-override EXPONENTIAL: bool = true;
+// the viscous treatment (laws.wgsl VISCOUS_*)
+override VISCOUS: u32 = 0u;
+// the split treatment's damping sweeps a step, and which half of `damp_dv` a `damp`
+// sweep starts from (0: none, its first sweep; 1: the first half; 2: the second)
+override SWEEPS: u32 = 1u;
+override DAMP_FROM: u32 = 0u;
 // `decide`'s variant for the steps that re-sort (the host's schedule, every
 // numerics.reorder_steps steps): it rebuilds whatever moved and re-sorts first.
 override RESORT: bool = false;
@@ -87,6 +89,7 @@ var<private> P: Uniforms;
 // src/engine/gpu/layout.rs `ctrl`; the host reads it back after each submission).
 const CTRL_UNSTABLE: u32 = 1u;    // the first unstable particle: index << 2 | code, or ~0
 const CTRL_OVERFLOW: u32 = 2u;    // particles whose rows ran out of slots
+const CTRL_NEED: u32 = 3u;        // the most a full row wanted, thousandths of its width
 const CTRL_BONDS: u32 = 4u;       // bonds compacted for the host
 const CTRL_RESORTS: u32 = 6u;     // steps with a re-sort (of some member) so far
 const CTRL_BUILDS: u32 = 13u;     // steps with a list build (of some member) so far
@@ -102,10 +105,11 @@ const M_RESORTS: u32 = 3u;        // re-sorts so far
 @group(0) @binding(9) var<storage, read_write> cell_count: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> cell_start: array<u32>;
 @group(0) @binding(11) var<storage, read_write> cell_items: array<u32>;
-// The lists, K slots a particle: a slot holds j (bits 0-29) and the pair's CONTACT and
-// BOND flags (bits 30, 31). A rebuild writes the new_ arrays from the current ones and
-// `commit` copies them back: two arrays of one list, not one of two, so that no binding
-// is larger than one list's springs (16 K bytes a particle).
+// The lists: each particle's row is its own range of slots, sized by its radius
+// (`row_start`); a slot holds j (bits 0-29) and the pair's CONTACT and BOND flags (bits
+// 30, 31). A rebuild writes the new_ arrays from the current ones and `commit` copies them
+// back: two arrays of one list, not one of two, so that no binding is larger than one
+// list's springs (16 bytes a slot in f32).
 @group(0) @binding(12) var<storage, read_write> nbr_count: array<u32>;
 @group(0) @binding(13) var<storage, read_write> nbr: array<u32>;
 @group(0) @binding(14) var<storage, read_write> hist: array<vec4<real>>;  // spring xyz, bond liquid
@@ -136,6 +140,15 @@ const CLOCK_DUE: u32 = 4u;
 @group(0) @binding(25) var<uniform> E: Ensemble;
 // Each particle's member (the re-sort moves particles within their member only).
 @group(0) @binding(26) var<storage, read> member_of: array<u32>;
+// Each particle's row, by its index at creation (`orig`): slots row_start[c] ..
+// row_start[c + 1] of the lists, sized by the host from its radius (a larger sphere has
+// room for more small neighbours); the rows stay where they are when the particles are
+// re-sorted, so that a row is found through `orig` (src/engine/gpu/build.rs row_widths).
+@group(0) @binding(28) var<storage, read> row_start: array<u32>;
+// The split treatment's damping update of this step (`damp`): four a particle, two
+// halves of Δv, Δω summed over the sweeps so far, each sweep reading one half and
+// writing the other; the next `kick_drift` (or `kick`) adds the last sweep's half.
+@group(0) @binding(27) var<storage, read_write> damp_dv: array<vec4<real>>;
 
 // The rebuild's indirect dispatch arguments (x, 1, 1 workgroups each), at these u32
 // indices (mirrored by src/engine/gpu/layout.rs `args`): a group per WG particles, the
@@ -184,7 +197,13 @@ fn build_mode() -> u32 {
     return atomicLoad(&ctrl[member_slot(P.ens.w, M_BUILD)]);
 }
 
-// First slot of particle i's row.
+// First slot of particle i's row ...
 fn row_base(i: u32) -> u32 {
-    return i * K;
+    return row_start[orig[i]];
+}
+
+// ... and the slots it has.
+fn row_width(i: u32) -> u32 {
+    let c = orig[i];
+    return row_start[c + 1u] - row_start[c];
 }

@@ -46,7 +46,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
 
 
 // The bond list for the host (granule labelling): each bond once, from its smaller end.
-// Room for n K / 2 bonds, the most the rows can hold.
+// Room for half the slots of the rows as bonds, the most they can hold.
 @compute @workgroup_size(WG)
 fn compact_bonds(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;

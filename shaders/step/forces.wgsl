@@ -2,8 +2,8 @@
 
 // The laws' parameters from the uniform block (src/model/laws.rs LawParams), in `real`.
 fn law_params() -> LawParams {
-    return LawParams(real(P.contact.x), real(P.contact.y), real(P.contact.z), real(P.liquid.x), real(P.liquid.y),
-                     real(P.liquid.w), real(P.misc.x), real(P.misc.z), EXPONENTIAL, CLAMP_NORMAL);
+    return LawParams(real(P.contact.x), real(P.contact.y), real(P.contact.z), real(P.contact.w), real(P.liquid.x),
+                     real(P.liquid.y), real(P.liquid.w), real(P.misc.x), real(P.misc.z), VISCOUS, CLAMP_NORMAL);
 }
 
 struct ForceTorque {
@@ -16,6 +16,7 @@ struct ForceTorque {
 // each listed pair within reach, the springs, contact flags and bond volumes written back;
 // summed in the row's order (sorted by j), so the sum is the same at every launch. The
 // normal and the gap come from the positions in their precision, the rest in `real`.
+// Under the split treatment it also counts the row's damped pairs (`damped`).
 fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let pi = pos[i];
     let vi = vel[i];
@@ -44,8 +45,8 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
         let kin = contact_kinematics(vec3<real>(dd / dist), real(dist - pi.w - pj.w), vi.xyz, vel[j].xyz, wi.xyz,
                                      omg[j].xyz, ri, rj);
         let meff = effective_mass(mass, props[j].x);
-        let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, EXPONENTIAL),
-                              effective_damping(real(P.contact.w), 2.0 / 7.0 * meff, law.dt, EXPONENTIAL), sqrt(ri * rj));
+        let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, VISCOUS),
+                              effective_damping(law.gamma_t, 2.0 / 7.0 * meff, law.dt, VISCOUS), sqrt(ri * rj));
         var h = hist[base + k];
         var bridge = Bridge(0.0, 1.0);
         if (bonded) {
@@ -60,6 +61,7 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
         fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
         hist[base + k] = vec4<real>(pf.xi, h.w);
         nbr[base + k] = fl;
+        damped += u32(damps(fl));
         out.f += -pf.f_normal * kin.n + pf.ft;
         out.t += cross(kin.n, pf.ft);
     }
@@ -96,6 +98,9 @@ fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, o
 }
 
 var<private> wall_hist_next: array<vec4<real>, 4>;
+// The split treatment's count of particle i's damped pairs and walls, kept by `forces` in
+// frc[i].w for `damp` (src/model/laws.rs split_mass).
+var<private> damped: u32;
 
 // The walls particle i touches at this step of the submission added to `acc`, in the
 // order of `Drum::contacts` (the three facets nearest its angle, the +y and -y end
@@ -138,6 +143,9 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
         out.t += wf.t;
         nw += 1u;
     }
+    if (law.gamma_n > 0.0 || law.gamma_t > 0.0) {
+        damped += nw;
+    }
     // Entries fill from the first, so the old ones end at the first NO_WALL: a
     // particle away from the walls reads one entry and writes none.
     for (var q = 0u; q < WALL_SLOTS; q++) {
@@ -164,12 +172,13 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let law = law_params();
+    damped = 0u;
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
     let pairs = pair_forces(i, law, ForceTorque(props[i].x * vec3<real>(P.gravity.xyz), vec3<real>(0.0)));
     var ft = ForceTorque(pairs.f, real(pos[i].w) * pairs.t);
     if (DRUM) {
         ft = wall_forces(i, law, ft);
     }
-    frc[i] = vec4<real>(ft.f, 0.0);
+    frc[i] = vec4<real>(ft.f, real(damped));
     trq[i] = vec4<real>(ft.t, 0.0);
 }

@@ -19,6 +19,11 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     if (clock[0] > 0u) {
         v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
         w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+        if (VISCOUS == VISCOUS_SPLIT) {
+            let at = damp_half_last(i);
+            v = vec4<real>(v.xyz + damp_dv[at].xyz, v.w);
+            w = vec4<real>(w.xyz + damp_dv[at + 1u].xyz, w.w);
+        }
     }
     v = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
     w = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
@@ -53,7 +58,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
 
 
 // The second half kick, after every particle's forces (which read the neighbours'
-// half-step velocities) are done.
+// half-step velocities) are done, and the split treatment's damping update.
 @compute @workgroup_size(WG)
 fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
@@ -67,6 +72,13 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let half = real(0.5 * P.misc.z);
     let v = vel[i];
     let w = omg[i];
-    vel[i] = vec4<real>(v.xyz + half * v.w * frc[i].xyz, v.w);
-    omg[i] = vec4<real>(w.xyz + half * w.w * trq[i].xyz, w.w);
+    var vn = v.xyz + half * v.w * frc[i].xyz;
+    var wn = w.xyz + half * w.w * trq[i].xyz;
+    if (VISCOUS == VISCOUS_SPLIT) {
+        let at = damp_half_last(i);
+        vn += damp_dv[at].xyz;
+        wn += damp_dv[at + 1u].xyz;
+    }
+    vel[i] = vec4<real>(vn, v.w);
+    omg[i] = vec4<real>(wn, w.w);
 }

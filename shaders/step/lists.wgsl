@@ -65,24 +65,26 @@ fn cutoff(i: u32, j: u32) -> preal {
     return pos[i].w + pos[j].w + P.reach.y;
 }
 
-// Insert j into the sorted row unless it is there; false when the row is full.
-fn insert_sorted(list: ptr<function, array<u32, KMAX>>, n: ptr<function, u32>, j: u32) -> bool {
+// Insert j into the sorted new row at `base` (its `width` slots of new_nbr) unless it is
+// there; false when the row is full. The row lives in the buffer, not in the invocation's
+// registers: a large sphere's row holds hundreds of small neighbours.
+fn insert_sorted(base: u32, width: u32, n: ptr<function, u32>, j: u32) -> bool {
     var k = *n;
-    while (k > 0u && (*list)[k - 1u] > j) {
+    while (k > 0u && new_nbr[base + k - 1u] > j) {
         k -= 1u;
     }
-    if (k > 0u && (*list)[k - 1u] == j) {
+    if (k > 0u && new_nbr[base + k - 1u] == j) {
         return true;
     }
-    if (*n >= K) {
+    if (*n >= width) {
         return false;
     }
     var m = *n;
     while (m > k) {
-        (*list)[m] = (*list)[m - 1u];
+        new_nbr[base + m] = new_nbr[base + m - 1u];
         m -= 1u;
     }
-    (*list)[k] = j;
+    new_nbr[base + k] = j;
     *n += 1u;
     return true;
 }
@@ -111,9 +113,13 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     let xi = pos[i].xyz;
     let c = vec3<i32>(cell_coord(xi));
     let d = vec3<i32>(P.dims.xyz);
-    var list: array<u32, KMAX>;
+    // The particle's row is the same slots before and after a re-sort (found through its
+    // index at creation): the old row is read there while the new one is built in new_nbr.
+    let base = row_base(i);
+    let width = row_width(i);
     var n = 0u;
-    var overflow = false;
+    // Pairs in reach past the row's end, counted for the capacity message.
+    var missed = 0u;
     for (var z = max(c.z - 1, 0); z <= min(c.z + 1, d.z - 1); z++) {
         for (var y = max(c.y - 1, 0); y <= min(c.y + 1, d.y - 1); y++) {
             for (var x = max(c.x - 1, 0); x <= min(c.x + 1, d.x - 1); x++) {
@@ -126,8 +132,8 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
                     let cut = cutoff(i, j);
                     let dd = pos[j].xyz - xi;
                     // Insertion keeps the row sorted by j (a fixed summation order).
-                    if (dot(dd, dd) < cut * cut && !insert_sorted(&list, &n, j)) {
-                        overflow = true;
+                    if (dot(dd, dd) < cut * cut && !insert_sorted(base, width, &n, j)) {
+                        missed += 1u;
                     }
                 }
             }
@@ -135,24 +141,25 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     // Existing bonds stay listed until they break.
     let old_i = select(i, cell_items[i], reordering);
-    let base = row_base(old_i);
     let old_n = nbr_count[old_i];
     for (var q = 0u; q < old_n; q++) {
         let s = nbr[base + q];
         let j = select(s & JMASK, moved_u[s & JMASK], reordering);
-        if ((s & BOND) != 0u && !insert_sorted(&list, &n, j)) {
-            overflow = true;
+        if ((s & BOND) != 0u && !insert_sorted(base, width, &n, j)) {
+            missed += 1u;
         }
     }
 
-    if (overflow) {
+    if (missed > 0u) {
         atomicAdd(&ctrl[CTRL_OVERFLOW], 1u);
+        // The most any row wanted, in thousandths of its width (the host names the
+        // gpu_slots that would hold it).
+        atomicMax(&ctrl[CTRL_NEED], ((n + missed) * 1000u + width - 1u) / width);
     }
     // Carry springs and bonds over: each new pair looked up (by its old index) in the
     // old row, which is sorted by that index.
-    let new_base = row_base(i);
     for (var k = 0u; k < n; k++) {
-        let j = list[k];
+        let j = new_nbr[base + k];
         let key = select(j, cell_items[j], reordering);
         var lo = 0u;
         var hi = old_n;
@@ -165,11 +172,11 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
             }
         }
         if (lo < old_n && (nbr[base + lo] & JMASK) == key) {
-            new_nbr[new_base + k] = j | (nbr[base + lo] & ~JMASK);
-            new_hist[new_base + k] = hist[base + lo];
+            new_nbr[base + k] = j | (nbr[base + lo] & ~JMASK);
+            new_hist[base + k] = hist[base + lo];
         } else {
-            new_nbr[new_base + k] = j;
-            new_hist[new_base + k] = vec4<real>(0.0);
+            new_nbr[base + k] = j;
+            new_hist[base + k] = vec4<real>(0.0);
         }
     }
     new_count[i] = n;

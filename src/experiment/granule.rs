@@ -69,6 +69,11 @@ pub struct GranuleSample {
     pub free_wet: usize,
     /// label of the tracked granule's component (a particle index)
     pub label: i64,
+    /// distinct particles accreted at least once so far (each counted once however often
+    /// it comes back: unlike `accreted`, not a function of how often the granule is sampled)
+    pub accreted_distinct: usize,
+    /// distinct particles eroded at least once so far
+    pub eroded_distinct: usize,
 }
 
 /// Follows the granule grown from a seed set. Before the first sample the granule is
@@ -79,6 +84,8 @@ pub struct GranuleTracker {
     member: Vec<bool>,
     accreted: usize,
     eroded: usize,
+    /// per particle: ever accreted (bit 0), ever eroded (bit 1)
+    ever: Vec<u8>,
 }
 
 impl GranuleTracker {
@@ -87,7 +94,7 @@ impl GranuleTracker {
         for &s in seed {
             member[s as usize] = true;
         }
-        GranuleTracker { seed: seed.to_vec(), member, accreted: 0, eroded: 0 }
+        GranuleTracker { seed: seed.to_vec(), member, accreted: 0, eroded: 0, ever: vec![0; n] }
     }
 
     pub fn seed_len(&self) -> usize {
@@ -135,8 +142,14 @@ impl GranuleTracker {
             n_g += now as usize;
             free_wet += (wet[i] && labels[i] < 0) as usize;
             match (self.member[i], now) {
-                (false, true) => self.accreted += 1,
-                (true, false) => self.eroded += 1,
+                (false, true) => {
+                    self.accreted += 1;
+                    self.ever[i] |= 1;
+                }
+                (true, false) => {
+                    self.eroded += 1;
+                    self.ever[i] |= 2;
+                }
                 _ => {}
             }
             self.member[i] = now;
@@ -148,6 +161,8 @@ impl GranuleTracker {
             bonds,
             free_wet,
             label: if chosen >= 0 { chosen } else { -chosen - 2 },
+            accreted_distinct: self.ever.iter().filter(|&&e| e & 1 != 0).count(),
+            eroded_distinct: self.ever.iter().filter(|&&e| e & 2 != 0).count(),
         }
     }
 }
@@ -180,5 +195,20 @@ mod tests {
         assert_eq!(s.label, 0);
         assert_eq!(s.n_g, 2);
         assert_eq!(s.n_g, 2 + s.accreted - s.eroded);
+    }
+
+    /// A particle that joins and leaves again and again is booked at every crossing in
+    /// `accreted`/`eroded`, once in the distinct counts.
+    #[test]
+    fn distinct_counts_book_each_particle_once() {
+        let wet = vec![true; 4];
+        let mut t = GranuleTracker::new(4, &[0, 1]);
+        for _ in 0..5 {
+            t.sample(&label_components(4, &[(0, 1), (1, 2)]), &wet, 2);
+            t.sample(&label_components(4, &[(0, 1)]), &wet, 1);
+        }
+        let s = t.sample(&label_components(4, &[(0, 1), (1, 2), (2, 3)]), &wet, 3);
+        assert_eq!((s.accreted, s.eroded), (7, 5));
+        assert_eq!((s.accreted_distinct, s.eroded_distinct), (2, 1));
     }
 }

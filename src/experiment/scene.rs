@@ -106,11 +106,33 @@ pub struct Scene {
     pub particles: Vec<ParticleSpec>,
 }
 
-fn default_spc() -> f64 {
-    20.0
+/// `time.viscous`: a treatment of docs/model.md 6, or `"auto"` (the default): the cheapest
+/// one the long-horizon check finds accurate for the scene's contacts at its dt
+/// (`stability::choose_treatment`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ViscousChoice {
+    #[default]
+    Auto,
+    Exponential,
+    Explicit,
+    Split,
 }
-fn default_viscous() -> Viscous {
-    Viscous::Exponential
+
+impl ViscousChoice {
+    pub fn name(self) -> &'static str {
+        self.fixed().map_or("auto", Viscous::name)
+    }
+
+    /// The treatment asked for, or None for auto.
+    pub fn fixed(self) -> Option<Viscous> {
+        match self {
+            ViscousChoice::Auto => None,
+            ViscousChoice::Exponential => Some(Viscous::Exponential),
+            ViscousChoice::Explicit => Some(Viscous::Explicit),
+            ViscousChoice::Split => Some(Viscous::Split),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -124,15 +146,20 @@ pub struct Time {
     /// drum rotations instead of steps (needs [drum])
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotations: Option<f64>,
-    /// "exponential" or "explicit"
-    #[serde(default = "default_viscous")]
-    pub viscous: Viscous,
+    /// "auto", "exponential", "explicit" or "split"
+    #[serde(default)]
+    pub viscous: ViscousChoice,
+    /// the split treatment's damping sweeps a step, where it is used (default: the fewest
+    /// the long-horizon check finds accurate at the scene's dt, `stability::choose_treatment`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_sweeps: Option<u32>,
     /// run even when dt exceeds a stability limit
     #[serde(default)]
     pub allow_unstable: bool,
-    /// steps per smallest collision time for dt = "auto"
-    #[serde(default = "default_spc")]
-    pub steps_per_collision: f64,
+    /// steps per smallest collision time for dt = "auto" (default:
+    /// `stability::auto_steps_per_collision`, 20, or 5 where the contacts are overdamped)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps_per_collision: Option<f64>,
 }
 
 fn default_facets() -> u32 {
@@ -262,8 +289,8 @@ pub struct Numerics {
     /// `reorder_steps`, never used
     #[serde(default, skip_serializing)]
     pub reorder_every: Option<toml::Value>,
-    /// neighbour slots per particle of the GPU engine's lists (8 to 64)
-    /// (default: `gpu_slots_for`, from the bed's size ratio)
+    /// neighbour slots of a smallest particle's row of the GPU engine's lists (8 to 1024;
+    /// larger particles' rows in proportion; default `gpu_slots_for`)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gpu_slots: Option<u32>,
     /// the GPU kernels' arithmetic: auto (f32 where it resolves the scene's contacts,
@@ -285,17 +312,12 @@ pub enum GpuPrecision {
     F64,
 }
 
-/// The GPU lists' slots a particle where the scene does not say: 32, or 64 where the
-/// largest radius is 2.5 or more times the smallest (a large sphere's row in a dense bed
-/// then holds over 30 small neighbours: measured, the paper-mm drum at alpha 3 overflows
-/// 32 slots within the first rotation).
-pub fn gpu_slots_for(radii: &[f64]) -> u32 {
-    let (lo, hi) = radii.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
-    if hi >= 2.5 * lo {
-        64
-    } else {
-        32
-    }
+/// The slots of a smallest particle's row of the GPU lists where the scene does not say
+/// (`numerics.gpu_slots`): the packing bound of its reach at the scene's skin, 29 at the
+/// default 0.2; every larger particle's row scales by its own bound
+/// (`engine::gpu::rows`).
+pub fn gpu_slots_for(s: &Scene) -> u32 {
+    s.numerics.gpu_slots.unwrap_or_else(|| crate::engine::gpu::rows::smallest_row(s.numerics.skin))
 }
 
 fn default_reorder() -> u64 {
@@ -621,7 +643,14 @@ fn validate_time(s: &Scene, src: &Source) -> Result<(), SceneError> {
     if let Dt::Seconds(dt) = t.dt {
         positive(dt, src, "time.dt", "seconds (or \"auto\")")?;
     }
-    positive(t.steps_per_collision, src, "time.steps_per_collision", "steps")?;
+    if let Some(spc) = t.steps_per_collision {
+        positive(spc, src, "time.steps_per_collision", "steps")?;
+    }
+    if let Some(n) = t.damping_sweeps {
+        check((1..=8).contains(&n), src, "time.damping_sweeps", || {
+            format!("must be in 1..=8 (sweeps of the split damping update a step), got {n}")
+        })?;
+    }
     match (t.steps, t.rotations) {
         (Some(_), Some(_)) => {
             return Err(src.error("time.rotations", "give either time.steps or time.rotations, not both"))
@@ -748,9 +777,13 @@ fn validate_numerics_and_output(s: &Scene, src: &Source) -> Result<(), SceneErro
     check(s.numerics.skin.is_finite() && s.numerics.skin > 0.0, src, "numerics.skin", || {
         format!("must be > 0 (fraction of the smallest diameter; 0.2 is typical), got {}", s.numerics.skin)
     })?;
-    let slots = s.numerics.gpu_slots.unwrap_or(32);
-    check((8..=64).contains(&slots), src, "numerics.gpu_slots", || {
-        format!("must be in 8..=64 (neighbour slots a particle on the GPU), got {slots}")
+    let slots = gpu_slots_for(s);
+    let most = crate::engine::gpu::engine::MAX_SLOTS;
+    check((8..=most).contains(&slots), src, "numerics.gpu_slots", || {
+        format!(
+            "must be in 8..={most} (neighbour slots of a smallest particle's row on the GPU; {} at this skin by default), got {slots}",
+            crate::engine::gpu::rows::smallest_row(s.numerics.skin)
+        )
     })?;
     check(s.output.samples_per_rotation >= 1, src, "output.samples_per_rotation", || {
         "must be at least 1 (docs/model.md 9 asks for 10 or more)".into()

@@ -17,6 +17,56 @@ pub enum Viscous {
     Exponential,
     /// The literal law `c`; stable only for `c dt/m < 2`.
     Explicit,
+    /// The dissipative terms split from the force pass and applied after it as an exact,
+    /// momentum-conserving update of each pair's relative velocity on full-step velocities
+    /// (`pair_damping`; docs/model.md 6, "split").
+    Split,
+}
+
+/// A viscous treatment with its damping sweeps (1 but for the split treatment), as the
+/// tools compare them; written `split:2` (`name`, `parse`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Treatment {
+    pub viscous: Viscous,
+    pub sweeps: u32,
+}
+
+impl Treatment {
+    pub fn of(viscous: Viscous) -> Treatment {
+        Treatment { viscous, sweeps: 1 }
+    }
+
+    /// `exponential`, `explicit`, `split` (one sweep) or `split:N`.
+    pub fn name(&self) -> String {
+        match (self.viscous, self.sweeps) {
+            (Viscous::Split, s) if s > 1 => format!("split:{s}"),
+            (v, _) => v.name().to_string(),
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Treatment, String> {
+        let (name, sweeps) = s.split_once(':').unwrap_or((s, "1"));
+        let viscous = [Viscous::Exponential, Viscous::Explicit, Viscous::Split]
+            .into_iter()
+            .find(|v| v.name() == name)
+            .ok_or_else(|| format!("unknown viscous treatment '{s}': exponential, explicit, split or split:N"))?;
+        let sweeps: u32 = sweeps.parse().map_err(|_| format!("'{s}': the sweeps after ':' must be a whole number"))?;
+        if sweeps == 0 || (sweeps > 1 && viscous != Viscous::Split) {
+            return Err(format!("'{s}': sweeps (1 or more) belong to the split treatment alone"));
+        }
+        Ok(Treatment { viscous, sweeps })
+    }
+}
+
+impl Viscous {
+    /// The scene's name of the treatment (`time.viscous`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Viscous::Exponential => "exponential",
+            Viscous::Explicit => "explicit",
+            Viscous::Split => "split",
+        }
+    }
 }
 
 /// Everything the laws need, in SI units (docs/model.md): the engines' copy of a scene's
@@ -40,6 +90,9 @@ pub struct LawParams {
     pub lambda_c: f64,
     pub dt: f64,
     pub viscous: Viscous,
+    /// the split treatment's damping update in this many sweeps of `dt / damping_sweeps`
+    /// each (docs/model.md 6, split; 1 otherwise)
+    pub damping_sweeps: u32,
     pub gravity: DVec3,
 }
 
@@ -90,10 +143,12 @@ pub fn effective_mass(mi: f64, mj: f64) -> f64 {
 /// docs/model.md 6: the damping coefficient actually applied (N s/m) for a physical
 /// coefficient `c` on a pair of effective mass `m` with time step `dt`.
 /// Exponential: `(m/dt)(1 - exp(-c dt/m))`, equal to `c` to first order in `c dt/m`.
+/// Split: 0, as the force pass applies no dashpot (`pair_damping` does, after it).
 #[inline(always)]
 pub fn effective_damping(c: f64, m: f64, dt: f64, viscous: Viscous) -> f64 {
     match viscous {
         Viscous::Explicit => c,
+        Viscous::Split => 0.0,
         Viscous::Exponential => {
             if c <= 0.0 {
                 0.0
@@ -370,7 +425,9 @@ pub struct PairForce {
 /// the spheres overlap; with a bridge, the capillary force of section 5 and the
 /// lubrication of section 4. Dashpot and lubrication act on the same normal speed, so
 /// under the exponential treatment (section 6) the saturation applies to their sum and
-/// is shared in proportion. Apart, the spring is deleted.
+/// is shared in proportion. Apart, the spring is deleted. Under the split treatment the
+/// dashpots and the lubrication are left out here (`PairConstants` holds no dashpot) and
+/// applied by `pair_damping` after the step's forces.
 #[inline(always)]
 pub fn pair_force(
     prm: &LawParams,
@@ -380,7 +437,9 @@ pub fn pair_force(
     xi: DVec3,
 ) -> PairForce {
     let c_lub = match bridge {
-        Some(_) if prm.viscosity > 0.0 => lubrication_coefficient(c.rg, prm.viscosity, kin.delta, prm.delta0),
+        Some(_) if prm.viscosity > 0.0 && prm.viscous != Viscous::Split => {
+            lubrication_coefficient(c.rg, prm.viscosity, kin.delta, prm.delta0)
+        }
         _ => 0.0,
     };
     let mut c_lub_eff = 0.0;
@@ -408,4 +467,86 @@ pub fn pair_force(
         out.f_normal += c_lub_eff * kin.vn;
     }
     out
+}
+
+/// What the split treatment's damping update gives one pair over a step (docs/model.md 6,
+/// split): the normal impulse `jn` (N s, `> 0` repulsive: on i `-jn n`, on j `+jn n`) and
+/// the tangential impulse on i `jt` (on j `-jt`; the torque impulse on a member is its
+/// radius times `n x jt`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DampingImpulse {
+    pub jn: f64,
+    pub jt: DVec3,
+}
+
+/// docs/model.md 6, split: the dissipative terms of one pair or wall contact over a step,
+/// applied as an exact update of its relative velocity. `kin` is taken at the full-step
+/// velocities; `m` the pair's effective mass (each member lending `m_i/n_i` of its mass, `n_i`
+/// its damped pairs, so that the updates of all pairs added together never add kinetic
+/// energy); `bonded` whether a bridge's lubrication acts; `rg` is `sqrt(R_i R_j)`; `spring`
+/// the magnitude of the tangential spring force `kt |xi|` of the force pass.
+///
+/// Normal: the dashpot (in contact) and the lubrication at the current gap together,
+/// `v_n -> v_n exp(-c dt/m)`. Tangential (in contact): `u_t -> u_t exp(-gamma_t dt/m_t)`,
+/// `m_t = 2/7 m` (solid spheres, rotation included), its impulse bounded so that spring and
+/// dashpot together stay within `mu` times the contact's normal impulse (its spring's
+/// `kn (-delta) dt` plus the dashpot's share of `jn`; section 3's Coulomb limit over a
+/// step). With `clamp_normal` the contact's normal impulse is not attractive.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn pair_damping(
+    prm: &LawParams,
+    dt: f64,
+    kin: &PairKinematics,
+    m: f64,
+    bonded: bool,
+    rg: f64,
+    spring: f64,
+) -> DampingImpulse {
+    let contact = kin.delta < 0.0;
+    let c_dash = if contact { prm.gamma_n } else { 0.0 };
+    let c_lub = if bonded && prm.viscosity > 0.0 {
+        lubrication_coefficient(rg, prm.viscosity, kin.delta, prm.delta0)
+    } else {
+        0.0
+    };
+    let c = c_dash + c_lub;
+    let mut out = DampingImpulse::default();
+    if c > 0.0 {
+        // m v_n (1 - exp(-c dt/m)): -expm1 keeps full precision when c dt/m is tiny.
+        out.jn = -(m * kin.vn) * (-c * dt / m).exp_m1();
+    }
+    if !contact {
+        return out;
+    }
+    let fel = prm.kn * (-kin.delta) * dt;
+    let mut jn_dash = if c > 0.0 { out.jn * (c_dash / c) } else { 0.0 };
+    if prm.clamp_normal && fel + jn_dash < 0.0 {
+        out.jn -= fel + jn_dash;
+        jn_dash = -fel;
+    }
+    if prm.gamma_t > 0.0 {
+        let mt = 2.0 / 7.0 * m;
+        let jt = (mt * (-prm.gamma_t * dt / mt).exp_m1()) * kin.ut;
+        let budget = prm.friction * (fel + jn_dash).max(0.0) - spring * dt;
+        let j2 = jt.length_squared();
+        out.jt = if budget <= 0.0 {
+            DVec3::ZERO
+        } else if j2 > budget * budget {
+            jt * (budget / j2.sqrt())
+        } else {
+            jt
+        };
+    }
+    out
+}
+
+/// The split effective mass of a pair (kg): each member lends `1/n` of its mass to each of
+/// its `n` damped pairs (`1 / (n_i/m_i + n_j/m_j)`, from inverse masses; symmetric in i and
+/// j). A particle's velocity then changes by the mean of what its pairs would give its
+/// shares alone, and a mean never holds more kinetic energy than its parts (Jensen), so the
+/// pairs' updates added together never add kinetic energy (docs/model.md 6, split).
+#[inline(always)]
+pub fn split_mass(ni: u32, inv_mi: f64, nj: u32, inv_mj: f64) -> f64 {
+    1.0 / (ni as f64 * inv_mi + nj as f64 * inv_mj)
 }

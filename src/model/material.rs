@@ -88,6 +88,7 @@ impl LawParams {
             lambda_c: l.lambda_c,
             dt,
             viscous,
+            damping_sweeps: 1,
             gravity,
         }
     }

@@ -8,7 +8,7 @@
 //! is the minimum over the pairs of the smallest and largest wet radius (for one size
 //! it is exactly docs/model.md's `2 m_eff,min / c_lub,max`).
 
-use crate::model::laws::{self, Viscous};
+use crate::model::laws::{self, Treatment, Viscous};
 use crate::model::material::{Liquid, Material};
 use serde::Serialize;
 
@@ -43,6 +43,17 @@ pub struct Margins {
     /// the same for the tangential spring-dashpot, effective mass `2/7 m_eff`; refused
     /// from `INDEX_LIMIT` on
     pub tangential_index: f64,
+    /// the viscous treatment and damping sweeps the run uses (`choose_treatment`)
+    pub treatment: String,
+    /// the damping number of the most damped contact at dt, as the accuracy rule judges it
+    /// (`accuracy_damping`: 0 for a dry bed)
+    pub damping_number: f64,
+    /// the largest damping number at which the long-horizon check found an overdamped
+    /// bed accurate under this treatment (`accurate_damping_number`)
+    pub accurate_damping_number: f64,
+    /// s, the coarsest dt the long-horizon check finds accurate for these contacts under
+    /// this treatment, where dt is coarser (None: dt is within it)
+    pub accurate_dt: Option<f64>,
     pub warnings: Vec<String>,
 }
 
@@ -84,6 +95,7 @@ pub struct StabilityInput<'a> {
     pub delta0: f64,
     pub has_drum: bool,
     pub viscous: Viscous,
+    pub damping_sweeps: u32,
 }
 
 impl<'a> StabilityInput<'a> {
@@ -110,6 +122,7 @@ impl<'a> StabilityInput<'a> {
             delta0: l.asperity * d_min,
             has_drum,
             viscous,
+            damping_sweeps: 1,
         }
     }
 }
@@ -132,15 +145,105 @@ pub fn smallest_collision_time(s: &StabilityInput) -> f64 {
     }
 }
 
-pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
+/// The damping number of the scene's most damped contact at `dt`: the larger of
+/// `gamma_t dt / m_t` (`m_t = 2/7 m_eff`) and `c dt / m_eff` (`c = gamma_n`, plus the
+/// lubrication at contact between wet particles) of the smallest pair, or of the wet pair
+/// with the most lubrication for its mass. It is what a damping update must resolve in one
+/// step: 0.04 for the 1 mm presets at t_col/20 (their lubrication at contact), 57/N for
+/// Table 1's 10 um contacts at t_col/N (the tangential one; zeta 2.6 normal, 5.5
+/// tangential).
+pub fn damping_number(s: &StabilityInput, dt: f64) -> f64 {
     let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
     let m_min = laws::sphere_mass(s.density, rmin);
     let meff_min = if s.radius.len() >= 2 { 0.5 * m_min } else { m_min };
-    let spring_limit = 2.0 * (meff_min / s.kn).sqrt();
-    let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
+    let tangential = s.gamma_t * dt / (2.0 / 7.0 * meff_min);
+    let normal = s.gamma_n * dt / meff_min;
+    let wet = wet_contact_limit(s, s.gamma_n).map_or(0.0, |lim| 2.0 * dt / lim);
+    tangential.max(normal).max(wet)
+}
+
+/// The damping number the accuracy rule judges (`ACCURATE_DAMPING`): `damping_number`'s
+/// for a bed with wet particles, 0 for a dry one. The excess the rule guards against lives
+/// in the capillary-loaded contacts, which stick: the same 10 um bed without wet particles
+/// was exact at t_col/10 under the exponential treatment (1.00x the converged kinetic
+/// energy, docs/stability.md 4).
+pub fn accuracy_damping(s: &StabilityInput, dt: f64) -> f64 {
+    if s.wet.iter().filter(|&&w| w).count() >= 2 {
+        damping_number(s, dt)
+    } else {
+        0.0
+    }
+}
+
+/// Whether the smallest pair's normal contact is overdamped (damping ratio
+/// `gamma_n / (2 sqrt(m_eff kn))` of 1 or more: Table 1 at 10 um, 2.6).
+pub fn overdamped(s: &StabilityInput) -> bool {
+    let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
+    let m_min = laws::sphere_mass(s.density, rmin);
+    let meff_min = if s.radius.len() >= 2 { 0.5 * m_min } else { m_min };
+    s.gamma_n >= 2.0 * (meff_min * s.kn).sqrt()
+}
+
+/// `dt = "auto"`'s steps per collision where the scene does not say
+/// (`time.steps_per_collision`): 20, the cheapest dt within `wetdem bench`'s short-horizon
+/// error for the 1 mm beds (BENCHMARKS.md); where the contacts are overdamped, whose beds
+/// are not chaotic, the long-horizon check decides: 5 for a wet bed (it finds Table 1's
+/// 10 um bed accurate at t_col/5 with the split treatment in two sweeps, docs/stability.md
+/// 4, which `choose_treatment` then picks), 10 for a dry one (the same bed without wet
+/// particles, exact at t_col/10 under the exponential treatment; coarser not measured).
+pub fn auto_steps_per_collision(s: &StabilityInput) -> f64 {
+    match (overdamped(s), accuracy_damping(s, 1.0) > 0.0) {
+        (true, true) => 5.0,
+        (true, false) => 10.0,
+        (false, _) => 20.0,
+    }
+}
+
+/// The largest damping number (`damping_number`) at which the long-horizon check
+/// (docs/stability.md 4: 2000 t_col of Table 1's overdamped 10 um bed against t_col/100)
+/// found the bed accurate under each treatment; beyond it the measured dts were not.
+/// Exponential (and explicit, which is refused long before): t_col/50 (at t_col/20 its bonds
+/// were 5.4 % too many); split in one sweep: t_col/8; in two: t_col/5; in four or more:
+/// t_col/3 (three sweeps: two's, unmeasured). The bed's damping numbers there are 1.149,
+/// 7.179, 11.49 and 19.14, rounded up here.
+pub const ACCURATE_DAMPING: [(Viscous, u32, f64); 4] =
+    [(Viscous::Exponential, 1, 1.15), (Viscous::Split, 1, 7.2), (Viscous::Split, 2, 11.5), (Viscous::Split, 4, 19.2)];
+
+/// `ACCURATE_DAMPING`'s limit of a treatment.
+pub fn accurate_damping_number(t: Treatment) -> f64 {
+    let (viscous, sweeps) = match t.viscous {
+        Viscous::Split => (Viscous::Split, t.sweeps),
+        _ => (Viscous::Exponential, 1),
+    };
+    ACCURATE_DAMPING.iter().filter(|r| r.0 == viscous && r.1 <= sweeps).map(|r| r.2).fold(0.0, f64::max)
+}
+
+/// The treatment a run uses: the one asked for, or for `auto` (`asked` None) the cheapest
+/// the long-horizon check finds accurate at the scene's damping number: exponential
+/// while it is, else split. The split treatment takes `sweeps`, or the fewest found
+/// accurate at `damping` (four where none is: the run then says it is outside what was
+/// found accurate); the others have no damping update and leave `sweeps` unused.
+pub fn choose_treatment(asked: Option<Viscous>, sweeps: Option<u32>, damping: f64) -> Treatment {
+    let split = |sweeps: Option<u32>| {
+        let fewest = ACCURATE_DAMPING.iter().filter(|r| r.0 == Viscous::Split && r.2 >= damping).map(|r| r.1).min();
+        Treatment { viscous: Viscous::Split, sweeps: sweeps.unwrap_or(fewest.unwrap_or(4)) }
+    };
+    match asked {
+        Some(Viscous::Split) => split(sweeps),
+        Some(v) => Treatment::of(v),
+        None if damping <= accurate_damping_number(Treatment::of(Viscous::Exponential)) => {
+            Treatment::of(Viscous::Exponential)
+        }
+        None => split(None),
+    }
+}
+
+/// `2 m_eff / (c_extra + c_lub,max)` over the wet pairs (None without wet pairs or
+/// viscosity): the minimum over the pairs of the smallest and largest wet radius.
+fn wet_contact_limit(s: &StabilityInput, extra: f64) -> Option<f64> {
     let wet_radii = min_max(s.radius.iter().zip(s.wet).filter(|(_, &w)| w).map(|(&r, _)| r));
     let n_wet = s.wet.iter().filter(|&&w| w).count();
-    let wet_limit = |extra: f64| match wet_radii {
+    match wet_radii {
         Some((a, b)) if n_wet >= 2 && s.viscosity > 0.0 => {
             let lim = |ri: f64, rj: f64| {
                 let meff = laws::effective_mass(laws::sphere_mass(s.density, ri), laws::sphere_mass(s.density, rj));
@@ -149,9 +252,17 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
             Some(lim(a, a).min(lim(a, b)).min(lim(b, b)))
         }
         _ => None,
-    };
-    let lubrication_limit = wet_limit(0.0);
-    let wet_contact_limit = wet_limit(s.gamma_n).filter(|_| s.gamma_n > 0.0);
+    }
+}
+
+pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
+    let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
+    let m_min = laws::sphere_mass(s.density, rmin);
+    let meff_min = if s.radius.len() >= 2 { 0.5 * m_min } else { m_min };
+    let spring_limit = 2.0 * (meff_min / s.kn).sqrt();
+    let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
+    let lubrication_limit = wet_contact_limit(s, 0.0);
+    let wet_contact_limit = wet_contact_limit(s, s.gamma_n).filter(|_| s.gamma_n > 0.0);
     let collision_time = laws::collision_time(meff_min, s.kn);
     let wall_collision_time = s.has_drum.then(|| laws::collision_time(m_min, s.kn));
     let steps_per_collision = collision_time / dt;
@@ -159,12 +270,24 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);
     let tangential_index = oscillator_index(s.kt, s.gamma_t, 2.0 / 7.0 * meff_min, dt, s.viscous);
     let mut warnings = Vec::new();
+    let treatment = Treatment { viscous: s.viscous, sweeps: s.damping_sweeps };
+    let damping = accuracy_damping(s, dt);
+    let accurate = accurate_damping_number(treatment);
+    let accurate_dt = (damping > accurate).then(|| dt * accurate / damping);
     // An index at or above its limit is refused (`refusal`); with allow_unstable the
     // run records that refusal's message as its warning.
     if steps_per_collision < 10.0 {
+        // Overdamped contacts stick within a step or two of touching; what was measured
+        // for them over long runs is said beside the warning.
+        let measured = if treatment.viscous == Viscous::Split && accurate_dt.is_none() && overdamped(s) {
+            "; these contacts are overdamped, and the long-horizon check finds such a bed accurate at this dt under this \
+             treatment (docs/stability.md 4), though one collision is resolved coarsely"
+        } else {
+            ""
+        };
         warnings.push(format!(
             "a collision of the smallest pair spans only {steps_per_collision:.2} steps (t_col = {collision_time:.3e} s, dt = {dt:.3e} s); \
-             fewer than 10 steps per collision misrepresents the contact (docs/model.md 6): dt <= {:.3e} s gives 20",
+             fewer than 10 steps per collision misrepresents the contact (docs/model.md 6): dt <= {:.3e} s gives 20{measured}",
             collision_time / 20.0
         ));
     }
@@ -172,6 +295,9 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
         if sw < 10.0 {
             warnings.push(format!("a wall collision spans only {sw:.2} steps"));
         }
+    }
+    if let Some(acc) = accurate_dt {
+        warnings.push(inaccurate_warning(treatment, damping, dt, acc));
     }
     Margins {
         dt,
@@ -185,8 +311,40 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
         steps_per_wall_collision,
         normal_index,
         tangential_index,
+        treatment: treatment.name(),
+        damping_number: damping,
+        accurate_damping_number: accurate,
+        accurate_dt,
         warnings,
     }
+}
+
+/// The warning of a run whose contacts are more damped than its treatment was found
+/// accurate for: the accurate dt, and the split treatment's where it would be coarser.
+fn inaccurate_warning(t: Treatment, damping: f64, dt: f64, accurate_dt: f64) -> String {
+    let best = ACCURATE_DAMPING.last().expect("a row");
+    let alternative = if t.viscous != Viscous::Split || t.sweeps < best.1 {
+        let split = choose_treatment(Some(Viscous::Split), None, damping);
+        let lim = accurate_damping_number(split);
+        if lim >= damping {
+            format!(", or time.viscous = \"split\" with time.damping_sweeps = {} at this dt", split.sweeps)
+        } else {
+            format!(
+                ", or time.viscous = \"split\" with time.damping_sweeps = {} up to dt = {:.3e} s",
+                best.1,
+                dt * best.2 / damping
+            )
+        }
+    } else {
+        String::new()
+    };
+    format!(
+        "the contacts are heavily damped (damping number {damping:.2} at dt = {dt:.3e} s, docs/stability.md 4): the long-horizon check finds \
+         such beds accurate under the {} treatment only up to {:.2}, that is dt <= {accurate_dt:.3e} s{alternative}; this run's kinetic \
+         energy and bond count may be off by more than 10 % and 5 %",
+        t.name(),
+        accurate_damping_number(t)
+    )
 }
 
 /// Refuse a dt beyond the spring limit, (explicit dashpots) a viscous limit, or with a
@@ -262,6 +420,13 @@ impl Margins {
                 "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (refused from {NORMAL_INDEX_LIMIT} and {INDEX_LIMIT})",
                 self.normal_index, self.tangential_index
             ),
+            format!(
+                "viscous treatment {}: damping number {:.3} (found accurate up to {:.2}{})",
+                self.treatment,
+                self.damping_number,
+                self.accurate_damping_number,
+                self.accurate_dt.map(|d| format!("; dt <= {d:.3e} s would be")).unwrap_or_default()
+            ),
         ];
         if let (Some(t), Some(s)) = (self.wall_collision_time, self.steps_per_wall_collision) {
             v.push(format!("wall collision time {t:.3e} s = {s:.1} steps"));
@@ -293,5 +458,74 @@ mod oscillator_tests {
             let index = oscillator_index(w * w, c, 1.0, 1.0, Viscous::Explicit);
             assert_eq!(grows(w, c), index >= 4.0, "w {w}, c {c}: index {index}");
         }
+    }
+}
+
+#[cfg(test)]
+mod accuracy_tests {
+    use super::*;
+    use crate::model::material::{Liquid, Material};
+
+    /// Table 1's material, liquid and dashpots at d_min (two spheres of d_min, wet).
+    fn table1(d_min: f64) -> (Material, Liquid, [f64; 2], [bool; 2]) {
+        let m = Material { gamma_n: 5e-5, gamma_t: 5e-5, ..Material::default() };
+        (m, Liquid::default(), [0.5 * d_min; 2], [true; 2])
+    }
+
+    /// The damping number of Table 1's 10 um pair at t_col/N is its tangential one,
+    /// `gamma_t t_col / (N 2/7 m_eff)` = 57.4/N (m_eff 9.16e-13 kg, t_col 3.007e-7 s), and the
+    /// choice follows `ACCURATE_DAMPING`: exponential at t_col/50, split in 1, 2 and 4 sweeps
+    /// at t_col/8 (and /10, /20), /5 and /3; at 10 um the contacts are overdamped (dt auto:
+    /// t_col/5), at 1 mm not (t_col/20, damping number 0.04: the lubrication at contact of
+    /// two 1 mm spheres, 47 times gamma_n; exponential).
+    #[test]
+    fn table1_at_10um_chooses_the_split_treatment_by_its_damping_number() {
+        let (m, l, r, w) = table1(1e-5);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential);
+        let t_col = smallest_collision_time(&s);
+        assert!((t_col / 3.007e-7 - 1.0).abs() < 1e-3, "{t_col}");
+        assert!(overdamped(&s) && auto_steps_per_collision(&s) == 5.0);
+        let dry = StabilityInput { wet: &[false; 2], ..s };
+        assert!(accuracy_damping(&dry, t_col / 10.0) == 0.0 && auto_steps_per_collision(&dry) == 10.0);
+        for (n, want) in [
+            (50.0, "exponential"),
+            (20.0, "split"),
+            (10.0, "split"),
+            (8.0, "split"),
+            (5.0, "split:2"),
+            (3.0, "split:4"),
+        ] {
+            let d = damping_number(&s, t_col / n);
+            // The tangential number, to the rounding of the constants above (0.1 %).
+            assert!((d * n / 57.4 - 1.0).abs() < 2e-3, "t_col/{n}: damping number {d}");
+            assert_eq!(choose_treatment(None, None, d).name(), want, "t_col/{n}");
+        }
+        // Asked for: split keeps the sweeps given, or takes the fewest accurate.
+        assert_eq!(choose_treatment(Some(Viscous::Split), Some(3), 1.0).name(), "split:3");
+        assert_eq!(choose_treatment(Some(Viscous::Exponential), None, 50.0).name(), "exponential");
+        let (m, l, r, w) = table1(1e-3);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-3, true, Viscous::Exponential);
+        let d = damping_number(&s, smallest_collision_time(&s) / 20.0);
+        assert!(!overdamped(&s) && auto_steps_per_collision(&s) == 20.0);
+        assert!((d / 0.0395 - 1.0).abs() < 0.01, "{d}");
+        assert!(choose_treatment(None, None, d) == Treatment::of(Viscous::Exponential));
+    }
+
+    /// A stable dt coarser than its treatment was found accurate for is reported with the
+    /// accurate dt (the damping number is proportional to dt).
+    #[test]
+    fn an_inaccurate_dt_is_reported_with_the_accurate_one() {
+        let (m, l, r, w) = table1(1e-5);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential);
+        let dt = smallest_collision_time(&s) / 10.0;
+        let mg = margins(&s, dt);
+        let acc = mg.accurate_dt.expect("t_col/10 is coarser than the exponential treatment's t_col/50");
+        assert!((damping_number(&s, acc) / 1.15 - 1.0).abs() < 1e-9);
+        assert!(mg
+            .warnings
+            .iter()
+            .any(|w| w.contains("heavily damped") && w.contains("time.damping_sweeps = 1 at this dt")));
+        let split = StabilityInput { viscous: Viscous::Split, damping_sweeps: 2, ..s };
+        assert!(margins(&split, dt).accurate_dt.is_none());
     }
 }

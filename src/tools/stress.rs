@@ -11,7 +11,7 @@
 use crate::engine::cpu::CpuEngine;
 use crate::experiment::output;
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions};
-use crate::experiment::scene::{parse_scene, Dt};
+use crate::experiment::scene::parse_scene;
 use crate::model::laws::Viscous;
 use crate::model::stability;
 use crate::tools::bench::{prepare_overridden, Prepared};
@@ -253,11 +253,7 @@ fn rss_bytes() -> u64 {
 
 /// Run a prepared wet drum for `steps`, sampling `samples` times.
 pub fn soak(pr: &Prepared, steps: u64, samples: u64, threads: usize) -> Result<Vec<SoakSample>, String> {
-    let dt = match pr.scene.time.dt {
-        Dt::Seconds(s) => s,
-        Dt::Auto => pr.t_col / pr.scene.time.steps_per_collision,
-    };
-    let mut e = pr.engine_at(dt, pr.scene.time.viscous, pr.scene.numerics.skin, 10, None, threads);
+    let mut e = pr.engine_at(pr.dt, pr.treatment.viscous, pr.scene.numerics.skin, 10, None, threads);
     let total = e.liquid_total();
     let every = (steps / samples).max(1);
     let mut out = Vec::new();
@@ -284,9 +280,15 @@ pub struct StressOptions {
     pub quick: bool,
     /// only part 4, the long-horizon check
     pub horizon_only: bool,
+    /// only part 1, the dt sweep
+    pub sweep_only: bool,
     pub out: PathBuf,
     pub force: bool,
     pub threads: usize,
+    /// the viscous treatments of the long-horizon check, side by side
+    pub horizon_viscous: Vec<crate::model::laws::Treatment>,
+    /// the long-horizon check's beds by name (empty: all of `horizon_scenes`)
+    pub horizon_scenes: Vec<String>,
 }
 
 /// The sweep's scenes: (name, scene file, overrides).
@@ -313,10 +315,7 @@ pub fn sweep_scenes() -> Vec<(&'static str, &'static str, Vec<String>)> {
 }
 
 fn viscous_name(v: Viscous) -> &'static str {
-    match v {
-        Viscous::Exponential => "exponential",
-        Viscous::Explicit => "explicit",
-    }
+    v.name()
 }
 
 /// Run the four parts (or the long horizon alone); write `sweep.csv`, `extremes.csv`,
@@ -327,6 +326,11 @@ pub fn stress(opts: &StressOptions) -> Result<String, RunError> {
     let mut md = String::new();
     if opts.horizon_only {
         md.push_str(&horizon_part(opts)?);
+        write(opts, "stress.md", &md)?;
+        return Ok(md);
+    }
+    if opts.sweep_only {
+        sweep_part(opts, &mut md)?;
         write(opts, "stress.md", &md)?;
         return Ok(md);
     }
@@ -357,7 +361,7 @@ fn write(opts: &StressOptions, name: &str, text: &str) -> Result<(), RunError> {
         .map_err(|e| RunError::Other(format!("writing to {}: {e}", opts.out.display())))
 }
 
-/// Part 1, the dt sweep: every sweep scene under both viscous treatments over the
+/// Part 1, the dt sweep: every sweep scene under the three viscous treatments over the
 /// steps-per-collision list; `sweep.csv`, `sweep.png` and its section of the report.
 fn sweep_part(opts: &StressOptions, md: &mut String) -> Result<(), RunError> {
     let ns: Vec<f64> = if opts.quick {
@@ -371,7 +375,7 @@ fn sweep_part(opts: &StressOptions, md: &mut String) -> Result<(), RunError> {
         let mut pr = prepare_overridden(Path::new(file), &sets, opts.threads)?;
         pr.name = name.into();
         eprintln!("stress: dt sweep of {name} ({} particles) prepared in {:.1} s", pr.p.len(), pr.prepare_seconds);
-        for viscous in [Viscous::Explicit, Viscous::Exponential] {
+        for viscous in [Viscous::Explicit, Viscous::Exponential, Viscous::Split] {
             let rows = dt_sweep(&pr, viscous, &ns, tcols, opts.threads);
             for r in &rows {
                 eprintln!(
@@ -624,31 +628,39 @@ pub fn horizon_scenes() -> Vec<(&'static str, &'static str, Vec<String>)> {
     ]
 }
 
-/// Part 4: the long-horizon check of each bed (exponential dashpots, the presets'
-/// treatment); writes horizon.csv and returns its section of stress.md.
+/// Part 4: the long-horizon check of each bed under each of `opts.horizon_viscous`, side
+/// by side; writes horizon.csv and returns its section of stress.md.
 fn horizon_part(opts: &StressOptions) -> Result<String, RunError> {
     let (tcols, ns): (u64, Vec<f64>) = if opts.quick {
-        (300, vec![5.0, 10.0, 20.0, 50.0])
+        (300, vec![5.0, 10.0, 20.0, 100.0])
     } else {
-        (2000, vec![3.0, 5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0])
+        (2000, vec![3.0, 5.0, 8.0, 10.0, 15.0, 20.0, 50.0, 100.0])
     };
     let mut rows = Vec::new();
     for (name, file, sets) in horizon_scenes() {
+        if !opts.horizon_scenes.is_empty() && !opts.horizon_scenes.iter().any(|s| s == name) {
+            continue;
+        }
         let mut pr = prepare_overridden(Path::new(file), &sets, opts.threads)?;
         pr.name = name.into();
         eprintln!("stress: long horizon of {name} prepared in {:.1} s", pr.prepare_seconds);
-        rows.extend(crate::tools::horizon::long_horizon(&pr, Viscous::Exponential, &ns, tcols, opts.threads));
+        for &viscous in &opts.horizon_viscous {
+            rows.extend(crate::tools::horizon::long_horizon(&pr, viscous, &ns, tcols, opts.threads));
+        }
     }
-    let mut csv = String::from("scene,steps_per_collision,sample,kinetic,bonds\n");
+    let mut csv = String::from("scene,viscous,steps_per_collision,sample,kinetic,bonds\n");
     for r in &rows {
         for (k, (e, b)) in r.trace.kinetic.iter().zip(&r.trace.bonds).enumerate() {
-            writeln!(csv, "{},{},{k},{e:e},{b}", r.scene, r.steps_per_collision).unwrap();
+            writeln!(csv, "{},{},{},{k},{e:e},{b}", r.scene, r.treatment.name(), r.steps_per_collision).unwrap();
         }
     }
     output::write_atomic(&opts.out.join("horizon.csv"), csv.as_bytes())
         .map_err(|e| RunError::Other(format!("writing horizon.csv: {e}")))?;
+    let names: Vec<String> = opts.horizon_viscous.iter().map(|v| v.name()).collect();
     Ok(format!(
-        "\n## Long horizon: {tcols} t_col of each wet bed against t_col/50 (exponential dashpots)\n\n{}",
+        "\n## Long horizon: {tcols} t_col of each wet bed against t_col/{} ({})\n\n{}",
+        crate::tools::horizon::REFERENCE,
+        names.join(", "),
         crate::tools::horizon::horizon_table(&rows, tcols)
     ))
 }

@@ -189,13 +189,13 @@ pub fn bond_pull() -> (CpuEngine, f64, f64) {
 }
 
 /// A wet pair at contact separating at 0.05 m/s each with lubrication only (surface
-/// tension 0, explicit dashpots). Returns the engine, the initial separation speed and the
+/// tension 0, `viscous` treatment). Returns the engine, the initial separation speed and the
 /// closed-form slowdown `(C/m_eff) ln((d_rupt + delta0)/delta0)`, `C = 3/2 pi Rg^2 eta`.
-pub fn lubricated_pair(dt: f64) -> (CpuEngine, f64, f64) {
+pub fn lubricated_pair(dt: f64, viscous: Viscous) -> (CpuEngine, f64, f64) {
     let mut prm = params(dt);
     prm.kappa = 0.0;
     prm.gamma_n = 0.0;
-    prm.viscous = Viscous::Explicit;
+    prm.viscous = viscous;
     let v = 0.05;
     let meff = 0.5 * wetdem::model::laws::sphere_mass(DENSITY, R);
     let c = 1.5 * std::f64::consts::PI * R * R * prm.viscosity;
@@ -248,11 +248,16 @@ pub fn wet_drum(n: usize) -> CpuEngine {
 
 /// `wet_drum` turning at `omega` (rad/s), run `settle` steps, with dashpots `gamma`.
 pub fn wet_drum_with(n: usize, omega: f64, settle: u64, gamma: f64) -> CpuEngine {
+    wet_drum_treated(n, omega, settle, gamma, Viscous::Exponential)
+}
+
+/// `wet_drum_with` under the `viscous` treatment.
+pub fn wet_drum_treated(n: usize, omega: f64, settle: u64, gamma: f64, viscous: Viscous) -> CpuEngine {
     let drum = Drum::new(0.016, 0.008, 48, omega);
     let p = in_drum(&drum, n, 5e-4, 1.5, 3, 9, 0.05);
     let mut prm = params(1.5e-5);
     prm.gravity = DVec3::new(0.0, 0.0, -9.81);
-    prm.viscous = Viscous::Exponential;
+    prm.viscous = viscous;
     prm.gamma_n = gamma;
     prm.gamma_t = gamma;
     let mut e = engine(p, prm, Some(drum));

@@ -16,6 +16,7 @@
 //! phases only with wet particles; gather to the next kick_drift needs none, as both
 //! touch only own particles). This file holds the engine's state and its read-outs.
 
+mod damping;
 mod lists;
 pub mod neighbor;
 mod phases;
@@ -95,6 +96,24 @@ struct WallHistory {
     xi: [DVec3; WALL_SLOTS],
 }
 
+/// A wall contact of the force pass as the split damping update reads it: its normal
+/// (from the particle to the wall) and gap.
+type WallGeometry = [(DVec3, f64); WALL_SLOTS];
+
+/// What the split damping update (docs/model.md 6) did, for the stress tool's ledger:
+/// kinetic energy removed (J, translational + rotational, in the drum's turning frame),
+/// summed over the steps since `set_ledger`, and the least removed in one step (a step
+/// that added energy would make it negative); bridges formed and ruptured.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct DampingLedger {
+    pub steps: u64,
+    pub removed: f64,
+    pub least_in_a_step: f64,
+    pub steps_adding_energy: u64,
+    pub bridges_formed: u64,
+    pub bridges_ruptured: u64,
+}
+
 /// Why a run stopped as unstable: which particle, when, what.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Instability {
@@ -145,6 +164,8 @@ pub struct PhaseTimes {
     pub pairs: f64,
     /// walls, gather, gravity, second half kick
     pub gather: f64,
+    /// the split treatment's damping update (docs/model.md 6)
+    pub damping: f64,
 }
 
 /// Pair constants by size class: beds have a few sizes, so a rebuild copies them from a
@@ -262,6 +283,27 @@ pub struct CpuEngine {
     gather_by_hits: bool,
     /// `gather_by_hits` fixed by a test (`set_gather_by_hits`), else chosen per build
     gather_override: Option<bool>,
+    /// the split damping update's scratch of a step, not state between steps (`Damping`)
+    damping: Damping,
+    /// the split damping update's ledger and the bridge counts, when `set_ledger` asked
+    pub ledger: Option<DampingLedger>,
+}
+
+/// The split damping update's per-particle scratch (docs/model.md 6, split): each
+/// particle's damped pairs and walls (`n_i` of `laws::split_mass`), the sums of its row's
+/// impulses, its wall contacts of the force pass, and (with a ledger) the kinetic energy
+/// the update took from it this step. Sized at each build; written and read within a step.
+#[derive(Debug, Clone, Default)]
+struct Damping {
+    count: Vec<u32>,
+    row_f: Vec<DVec3>,
+    row_t: Vec<DVec3>,
+    walls: Vec<WallGeometry>,
+    removed: Vec<f64>,
+    /// whether the contacts and the bonds are damped at all (a pair counts in `n_i` only
+    /// where its update can do something)
+    contacts: bool,
+    bonds: bool,
 }
 
 /// A team thread's slots that the pair law ran for this step (`pair_forces` fills its
@@ -287,6 +329,11 @@ struct View {
     nbonds: Raw<u32>,
     share: Raw<f64>,
     wall_hist: Raw<WallHistory>,
+    damp_count: Raw<u32>,
+    damp_f: Raw<DVec3>,
+    damp_t: Raw<DVec3>,
+    damp_walls: Raw<WallGeometry>,
+    damp_removed: Raw<f64>,
 }
 
 /// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
@@ -358,6 +405,8 @@ impl CpuEngine {
             bounds: vec![0, n],
             gather_by_hits: false,
             gather_override: None,
+            damping: Damping::default(),
+            ledger: None,
             list: NeighborList::default(),
             params,
             drum,
@@ -369,16 +418,37 @@ impl CpuEngine {
 
     /// Set the density (kg/m^3) of every particle and everything derived from masses.
     fn set_density(&mut self, density: f64) {
-        let dt = self.params.dt;
-        let v = self.params.viscous;
         self.mass = self.p.radius.iter().map(|&r| laws::sphere_mass(density, r)).collect();
         self.inv_mass = self.mass.iter().map(|m| 1.0 / m).collect();
         self.inv_inertia = self.mass.iter().zip(&self.p.radius).map(|(m, r)| 1.0 / (0.4 * m * r * r)).collect();
+        self.set_dashpots();
+        self.refresh_wet();
+    }
+
+    /// The dashpots the force pass applies (docs/model.md 6, per the viscous treatment):
+    /// the walls' per particle and the pairs' by size class.
+    fn set_dashpots(&mut self) {
+        let (dt, v) = (self.params.dt, self.params.viscous);
         self.wall_gn = self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_n, m, dt, v)).collect();
         self.wall_gt =
             self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v)).collect();
         self.pair_table = PairTable::new(self);
-        self.refresh_wet();
+    }
+
+    /// Step under another viscous treatment from the next step on (the list is rebuilt so
+    /// that every pair's dashpots are the new treatment's; history kept): for the bench,
+    /// which times both on one settled bed. The next half kick still uses the forces the
+    /// last step computed.
+    pub fn set_viscous(&mut self, viscous: laws::Viscous) {
+        self.set_numerics(self.params.dt, viscous);
+    }
+
+    /// `set_viscous` with a time step too (s): the bench times one settled bed at the dts
+    /// and treatments it compares. The time keeps its value (steps count from it).
+    pub fn set_numerics(&mut self, dt: f64, viscous: laws::Viscous) {
+        (self.params.dt, self.params.viscous) = (dt, viscous);
+        self.set_dashpots();
+        self.rebuild_serial();
     }
 
     /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6),
@@ -541,6 +611,7 @@ impl CpuEngine {
     }
 
     fn view(&mut self) -> View {
+        self.damping.size(self.p.len(), &self.params, self.ledger.is_some());
         View {
             pos: Raw::of(&mut self.p.pos),
             vel: Raw::of(&mut self.p.vel),
@@ -553,6 +624,11 @@ impl CpuEngine {
             nbonds: Raw::of(&mut self.nbonds),
             share: Raw::of(&mut self.share),
             wall_hist: Raw::of(&mut self.wall_hist),
+            damp_count: Raw::of(&mut self.damping.count),
+            damp_f: Raw::of(&mut self.damping.row_f),
+            damp_t: Raw::of(&mut self.damping.row_t),
+            damp_walls: Raw::of(&mut self.damping.walls),
+            damp_removed: Raw::of(&mut self.damping.removed),
         }
     }
 
@@ -731,6 +807,18 @@ impl CpuEngine {
         self.gather_override = by_hits;
     }
 
+    /// Keep a `DampingLedger` from the next step on (`None` stops it): the split damping
+    /// update's removed energy and the bridges formed and ruptured, for the stress tool.
+    /// Costs a serial sum over the particles a step; no effect on the state.
+    pub fn set_ledger(&mut self, on: bool) {
+        self.ledger = on.then(DampingLedger::default);
+    }
+
+    /// Whether the step ends with the split damping update (docs/model.md 6).
+    pub fn split(&self) -> bool {
+        self.params.viscous == laws::Viscous::Split
+    }
+
     /// Number of contacts (pairs with overlap at the last force pass).
     pub fn contacts(&self) -> usize {
         self.flags.iter().filter(|&&f| f & CONTACT != 0).count()
@@ -753,6 +841,28 @@ impl CpuEngine {
                 (pos[j] - pos[i]).length_squared() < cut * cut
             })
             .count()
+    }
+}
+
+impl Damping {
+    /// Size the scratch for `n` particles (when the split update runs at all).
+    fn size(&mut self, n: usize, prm: &LawParams, ledger: bool) {
+        if prm.viscous != laws::Viscous::Split {
+            return;
+        }
+        self.contacts = prm.gamma_n > 0.0 || prm.gamma_t > 0.0;
+        self.bonds = prm.viscosity > 0.0;
+        self.count.resize(n, 0);
+        self.row_f.resize(n, DVec3::ZERO);
+        self.row_t.resize(n, DVec3::ZERO);
+        self.walls.resize(n, [(DVec3::ZERO, 0.0); WALL_SLOTS]);
+        self.removed.resize(if ledger { n } else { 0 }, 0.0);
+    }
+
+    /// Whether a pair whose law ran with flags `fl` is damped.
+    #[inline(always)]
+    fn damps(&self, fl: u8) -> bool {
+        (fl & CONTACT != 0 && self.contacts) || (fl & BOND != 0 && self.bonds)
     }
 }
 

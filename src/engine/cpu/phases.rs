@@ -56,13 +56,14 @@ impl CpuEngine {
     /// docs/model.md 4 (a): form bonds at contact, break them beyond the rupture distance of
     /// their previous liquid; rows `r`. The two ends of every bond formed or broken are
     /// appended to `changed`, for `bond_recount`.
-    pub(super) unsafe fn bond_update(&self, v: View, r: Range<usize>, changed: &mut Vec<u32>) {
+    pub(super) unsafe fn bond_update(&self, v: View, r: Range<usize>, changed: &mut Vec<u32>) -> (u64, u64) {
         let pos = v.pos.all();
         let radius = &self.p.radius;
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
         let (slots, flags) = (v.slots.part(base..end), v.flags.part(base..end));
+        let (mut formed, mut ruptured) = (0, 0);
         for i in r {
             if !self.p.wet[i] {
                 continue; // a dry particle's row has no wet pair
@@ -81,14 +82,17 @@ impl CpuEngine {
                         *fl &= !BOND;
                         s.vb = 0.0;
                         changed.extend([i as u32, j as u32]);
+                        ruptured += 1;
                     }
                 } else if delta <= 0.0 {
                     *fl |= BOND;
                     s.vb = 0.0;
                     changed.extend([i as u32, j as u32]);
+                    formed += 1;
                 }
             }
         }
+        (formed, ruptured)
     }
 
     /// docs/model.md 4 (b): bonds per particle and their shares of its liquid, particles `r`.
@@ -131,7 +135,8 @@ impl CpuEngine {
     /// Most listed pairs are apart (95 % in the dry drum): the scan below costs them a
     /// distance test and a flag, and calls `pair_contact` (out of line, so that its
     /// registers do not spill the scan's) for the others, whose slots it appends to
-    /// `hits` in slot order for the gather. Rows and flags are walked as
+    /// `hits` in slot order for the gather (and the split damping update, which also gets
+    /// each row's damped pairs counted here). Rows and flags are walked as
     /// slices; `pos`/`radius` are indexed unchecked, as the list holds only particle
     /// indices (`NeighborList::assemble`).
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
@@ -146,7 +151,9 @@ impl CpuEngine {
         let (row_f, row_t) = (v.force.part(r.clone()), v.torque.part(r.clone()));
         let first = r.start;
         hits.clear();
-        let record = self.gather_by_hits;
+        let split = self.split();
+        let record = self.gather_by_hits || split;
+        let damp = &self.damping;
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
             let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
@@ -180,6 +187,11 @@ impl CpuEngine {
             }
             row_f[i - first] = sf;
             row_t[i - first] = st;
+            if split {
+                let fl_row = &flags[row.start - base..row.end - base];
+                let c = fl_row.iter().filter(|&&fl| fl & OUT_ZERO == 0 && damp.damps(fl)).count();
+                v.damp_count.part(i..i + 1)[0] = c as u32;
+            }
         }
     }
 
@@ -249,6 +261,9 @@ impl CpuEngine {
     /// (`gather_by_hits`), from the slots the law ran for alone (`gather_hits`; `hits`
     /// are every thread's, in thread order).
     pub(super) unsafe fn gather(&self, v: View, r: Range<usize>, time: f64, kick: bool, hits: &[Hits]) {
+        if self.split() {
+            self.count_damped_reverse(v, r.clone(), hits);
+        }
         if self.gather_by_hits {
             let n = r.len();
             let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
@@ -266,6 +281,7 @@ impl CpuEngine {
     unsafe fn gather_each<const HITS: bool>(&self, v: View, r: Range<usize>, time: f64, kick: bool) {
         let prm = &self.params;
         let half = 0.5 * prm.dt;
+        let split = self.split();
         let drum = self.drum.as_ref();
         let walls = drum.map(|d| (d, d.pose(d.phase(time))));
         let (list, out) = (&self.list, v.out.all());
@@ -294,8 +310,24 @@ impl CpuEngine {
                 // Most spheres touch no wall and remember none: two distance tests.
                 if hist[k].n != 0 || d.may_touch(pos[k], radius[k]) {
                     let (g_n, g_t) = (self.wall_gn[i], self.wall_gt[i]);
-                    let (wf, wt) =
-                        wall_forces(d, pose, prm, pos[k], vel[k], omega[k], radius[k], g_n, g_t, &mut hist[k]);
+                    let mut geo = [(DVec3::ZERO, 0.0); WALL_SLOTS];
+                    let (wf, wt) = wall_forces(
+                        d,
+                        pose,
+                        prm,
+                        pos[k],
+                        vel[k],
+                        omega[k],
+                        radius[k],
+                        g_n,
+                        g_t,
+                        &mut hist[k],
+                        &mut geo,
+                    );
+                    if split && hist[k].n != 0 {
+                        v.damp_walls.part(i..i + 1)[0] = geo;
+                        v.damp_count.part(i..i + 1)[0] += hist[k].n as u32 * self.damping.contacts as u32;
+                    }
                     f += wf;
                     t += wt;
                 }
@@ -360,6 +392,7 @@ fn wall_forces(
     gn: f64,
     gt: f64,
     hist: &mut WallHistory,
+    geo: &mut WallGeometry,
 ) -> (DVec3, DVec3) {
     let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
     let m = d.contacts(r, radius, pose, &mut c);
@@ -383,6 +416,7 @@ fn wall_forces(
         next.wall[q] = wc.wall;
         next.xi[q] = xi;
         next.n += 1;
+        geo[q] = (wc.n, wc.delta);
         f += -fnc * wc.n + ft;
         t += lever.cross(ft);
     }

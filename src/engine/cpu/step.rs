@@ -34,6 +34,7 @@ impl CpuEngine {
             counts: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
             changed: (0..threads).map(|_| Mutex::new(Vec::new())).collect(),
             hits: (0..threads).map(|_| Hits::new(Vec::new())).collect(),
+            bridges: (0..threads).map(|_| Mutex::new((0, 0))).collect(),
         };
         let me = EnginePtr(self as *mut CpuEngine);
         let result = std::thread::scope(|s| {
@@ -84,6 +85,8 @@ struct Team {
     changed: Vec<Mutex<Vec<u32>>>,
     /// per thread: the slots of its rows that the pair law ran for this step
     hits: Vec<Hits>,
+    /// per thread: the bridges its rows formed and ruptured this step (for the ledger)
+    bridges: Vec<Mutex<(u64, u64)>>,
 }
 
 /// A list between its assembly and its installation.
@@ -120,6 +123,10 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         team.reports[t].1.store(rep.1.first.to_bits(), Ordering::Relaxed);
         team.reports[t].2.store(rep.1.second.to_bits(), Ordering::Relaxed);
         team.barrier.wait();
+        if t == 0 && k > 0 {
+            // Every thread's damping update of the previous step is done.
+            (*me.0).fold_ledger();
+        }
         let mut bad = u64::MAX;
         let mut moved = Moved::default();
         for (b, m1, m2) in &team.reports {
@@ -149,9 +156,18 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         if e.any_wet {
             let mut mine = team.changed[t].lock().unwrap();
             mine.clear();
-            e.bond_update(v, r.clone(), &mut mine);
+            *team.bridges[t].lock().unwrap() = e.bond_update(v, r.clone(), &mut mine);
             drop(mine);
             team.barrier.wait();
+            if t == 0 {
+                if let Some(l) = &mut (*me.0).ledger {
+                    for b in &team.bridges {
+                        let (formed, ruptured) = *b.lock().unwrap();
+                        (l.bridges_formed, l.bridges_ruptured) =
+                            (l.bridges_formed + formed, l.bridges_ruptured + ruptured);
+                    }
+                }
+            }
             // Counted afresh after a rebuild (new slots) and at a run's first step; else
             // only the ends of this step's new and broken bonds can have new counts.
             if rebuild || k == 0 {
@@ -172,7 +188,20 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
         team.barrier.wait();
         let t_pairs = clock.elapsed().as_secs_f64();
         let time = step as f64 * e.params.dt;
-        e.gather(v, r, time, true, &team.hits);
+        e.gather(v, r.clone(), time, true, &team.hits);
+        let t_gather = clock.elapsed().as_secs_f64();
+        if e.split() {
+            // docs/model.md 6, split: on the full-step velocities of every particle.
+            // Each sweep from the velocities the last left (`damping_sweeps`, docs/model.md 6).
+            let sweeps = e.params.damping_sweeps.max(1);
+            let h = e.params.dt / sweeps as f64;
+            for sweep in 0..sweeps {
+                team.barrier.wait();
+                e.damp_pairs(v, r.clone(), &team.hits[t].read().unwrap(), h);
+                team.barrier.wait();
+                e.damp_gather(v, r.clone(), &team.hits, h, sweep == 0);
+            }
+        }
         if t == 0 {
             // Only thread 0 writes these scalars; the others never read them mid-run.
             let e = &mut *me.0;
@@ -184,10 +213,14 @@ unsafe fn worker(me: EnginePtr, team: &Team, t: usize, n: u64) -> Result<(), (u6
             tm.neighbor += t_rebuild - t_drift;
             tm.bonds += t_bonds - t_rebuild;
             tm.pairs += t_pairs - t_bonds;
-            tm.gather += t_end - t_pairs;
+            tm.gather += t_gather - t_pairs;
+            tm.damping += t_end - t_gather;
         }
     }
     team.barrier.wait(); // nobody returns while another still gathers
+    if t == 0 && n > 0 {
+        (*me.0).fold_ledger();
+    }
     Ok(())
 }
 

@@ -5,10 +5,10 @@
 //! the pipelines.
 
 use super::engine::{
-    binding_bytes_per_particle, max_particles, pack, GpuEngine, GpuOptions, Member, MemberShape, Precision, JMASK,
-    NO_WALL, TURN_FACETS,
+    max_particles, pack, GpuEngine, GpuOptions, Member, MemberShape, Precision, JMASK, MAX_SLOTS, NO_WALL, TURN_FACETS,
 };
 use super::layout::{self, Access, GROUP0, GROUP1};
+use super::rows;
 use super::{GpuContext, GpuError};
 use crate::engine::cpu::CpuEngine;
 use crate::model::drum::Drum;
@@ -61,6 +61,9 @@ pub(super) struct Pipelines {
     pub commit: wgpu::ComputePipeline,
     pub bond_update: wgpu::ComputePipeline,
     pub forces: wgpu::ComputePipeline,
+    /// the split treatment's damping update: its first sweep, the sweeps from the first
+    /// half of `damp_dv` and from the second (DAMP_FROM 0, 1, 2)
+    pub damp: [wgpu::ComputePipeline; 3],
     pub kick: wgpu::ComputePipeline,
     pub compact_bonds: wgpu::ComputePipeline,
 }
@@ -78,8 +81,9 @@ impl Buffers {
     }
 }
 
-/// The CPU engine's neighbour history as the device's current list: a slot is j with the
-/// CONTACT and BOND flags in bits 30-31, its spring and bond liquid in `hist`.
+/// The CPU engine's neighbour history as the device's current list, a member's rows one
+/// after another (`rows::row_starts`): a slot is j with the CONTACT and BOND flags in bits
+/// 30-31, its spring and bond liquid in `hist`.
 struct Rows {
     count: Vec<u32>,
     nbr: Vec<u32>,
@@ -93,8 +97,8 @@ pub(super) fn v4(v: DVec3, w: f64) -> [f64; 4] {
 /// The options against what the engine supports and the adapter allows.
 fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
     let (k, wg) = (opt.slots, opt.workgroup);
-    if !(8..=64).contains(&k) {
-        return Err(GpuError(format!("neighbour slots per particle must be in 8..=64, got {k}")));
+    if !(8..=MAX_SLOTS).contains(&k) {
+        return Err(GpuError(format!("a smallest particle's neighbour slots must be in 8..={MAX_SLOTS}, got {k}")));
     }
     if !(32..=256).contains(&wg) || !wg.is_power_of_two() {
         return Err(GpuError(format!("workgroup size must be 32, 64, 128 or 256, got {wg}")));
@@ -125,17 +129,21 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
     Ok(())
 }
 
-/// Whether `n` particles at `k` slots fit the adapter's largest binding.
-fn check_capacity(ctx: &GpuContext, n: usize, k: u32, p: Precision) -> Result<(), GpuError> {
+/// Whether `n` particles with `slots` list slots in all fit the adapter's largest binding
+/// (the springs: 4 reals a slot; or the re-sort's room, 10 vec4s of positions a particle).
+fn check_capacity(ctx: &GpuContext, n: usize, slots: u64, k: u32, p: Precision) -> Result<(), GpuError> {
     let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
-    let fits = max_particles(limit, k, p);
-    if n as u64 <= fits {
+    let (rs, ps) = p.sizes();
+    let need = (4 * rs * slots).max(40 * ps * n as u64);
+    if need <= limit {
         return Ok(());
     }
-    let fewer = (8..k).rev().find(|&s| max_particles(limit, s, p) >= n as u64);
+    let mean = slots as f64 / n as f64;
+    let fits = max_particles(limit, mean.ceil() as u32, p);
+    let fewer = (8..k).rev().find(|&s| need as f64 * s as f64 / k as f64 <= limit as f64);
     Err(GpuError(format!(
-        "{n} particles x {k} slots need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
-        (binding_bytes_per_particle(k, p) * n as u64) >> 20,
+        "{n} particles with {mean:.1} list slots each on average need {} MiB in one binding; {} allows {} MiB: {}run at most {fits} particles{}",
+        need >> 20,
         ctx.adapter.name,
         limit >> 20,
         fewer.map(|s| format!("lower numerics.gpu_slots to {s} or ")).unwrap_or_default(),
@@ -185,8 +193,9 @@ fn cells(u: &Uniforms) -> u32 {
     u.dims[0] * u.dims[1] * u.dims[2]
 }
 
-/// One member's rows, its partners `first` on.
-fn member_rows(e: &CpuEngine, k: u32, first: u32) -> Result<Rows, GpuError> {
+/// One member's rows in the layout of `starts` (its rows' first slots relative to the
+/// member's, and the end), its partners `first` on.
+fn member_rows(e: &CpuEngine, starts: &[u32], first: u32) -> Result<Rows, GpuError> {
     let n = e.len();
     let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
     for (i, j, xi, vb, contact, bond) in e.pair_history() {
@@ -194,20 +203,21 @@ fn member_rows(e: &CpuEngine, k: u32, first: u32) -> Result<Rows, GpuError> {
         rows[i as usize].insert(j, (v4(xi, vb), fl));
         rows[j as usize].insert(i, (v4(-xi, vb), fl));
     }
-    let ku = k as usize;
-    let mut out = Rows { count: vec![0; n], nbr: vec![0; n * ku], hist: vec![[0.0; 4]; n * ku] };
+    let slots = starts[n] as usize;
+    let mut out = Rows { count: vec![0; n], nbr: vec![0; slots], hist: vec![[0.0; 4]; slots] };
     for (i, row) in rows.iter().enumerate() {
-        if row.len() > ku {
+        let (base, width) = (starts[i] as usize, (starts[i + 1] - starts[i]) as usize);
+        if row.len() > width {
             let id = e.p.id[i];
             return Err(GpuError(format!(
-                "particle {id} has {} interacting neighbours, more than {k} slots",
+                "particle {id} has {} interacting neighbours, more than its row's {width} slots (raise numerics.gpu_slots)",
                 row.len()
             )));
         }
         for (q, (&j, &(h, f))) in row.iter().enumerate() {
             debug_assert!(first + j <= JMASK);
-            out.nbr[i * ku + q] = (first + j) | (f << 30);
-            out.hist[i * ku + q] = h;
+            out.nbr[base + q] = (first + j) | (f << 30);
+            out.hist[base + q] = h;
         }
         out.count[i] = row.len() as u32;
     }
@@ -242,11 +252,11 @@ fn turn_stride(members: &[Member]) -> usize {
 /// parameters, `member_of`, the facets' rows of the turn table, the control block. Each
 /// member's state then comes from `GpuEngine::set_member`. Longer than the rest: it is
 /// the one table of the device's buffers, kept whole to be read as one.
-fn create_buffers(ctx: &GpuContext, members: &[Member], k: u32, p: Precision, turn_stride: usize) -> Buffers {
+fn create_buffers(ctx: &GpuContext, members: &[Member], p: Precision, turn_stride: usize) -> Buffers {
     let dev = &ctx.device;
     let n: usize = members.iter().map(|m| m.n).sum();
     let pf64 = p.positions_f64();
-    let ((rs, ps), slots) = (p.sizes(), (n * k as usize) as u64);
+    let ((rs, ps), slots) = (p.sizes(), members.iter().map(|m| m.slots() as u64).sum::<u64>());
     let ncell: u64 = members.iter().map(|m| cells(&m.params) as u64).sum();
     let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let init = |label: &str, contents: &[u8]| {
@@ -314,6 +324,8 @@ fn create_buffers(ctx: &GpuContext, members: &[Member], k: u32, p: Precision, tu
             })
         }),
         ("bond_out", zeros("bond_out", 4 * slots)),
+        ("damp_dv", vec4s("damp_dv", 4 * n, rs)),
+        ("row_start", zeros("row_start", 4 * (n as u64 + 1))),
     ]
     .into_iter()
     .collect();
@@ -391,31 +403,35 @@ fn pipelines(
         label: Some("step"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
     });
-    let constants = |resort: bool| {
+    let sweeps = if e.viscous == crate::model::laws::Viscous::Split { e.damping_sweeps.max(1) } else { 1 };
+    let constants = |resort: bool, from: u32| {
         [
             ("WET", wet as u32 as f64),
             ("DRUM", e.drum.is_some() as u32 as f64),
-            ("K", opt.slots as f64),
             ("WG", opt.workgroup as f64),
             ("CLAMP_NORMAL", e.clamp_normal as u32 as f64),
-            ("EXPONENTIAL", (e.viscous == crate::model::laws::Viscous::Exponential) as u32 as f64),
+            ("VISCOUS", viscous_constant(e.viscous)),
             ("RESORT", resort as u32 as f64),
+            ("SWEEPS", sweeps as f64),
+            ("DAMP_FROM", from as f64),
         ]
     };
-    // RESORT is read by `decide` alone (its re-sort steps' variant).
-    let specialised = |entry: &str, layout: &wgpu::PipelineLayout, resort: bool| {
+    // RESORT is read by `decide` alone (its re-sort steps' variant), DAMP_FROM by `damp`.
+    let specialised_with = |entry: &str, layout: &wgpu::PipelineLayout, resort: bool, from: u32| {
         dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(entry),
             layout: Some(layout),
             module: &module,
             entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &constants(resort),
+                constants: &constants(resort, from),
                 ..Default::default()
             },
             cache: None,
         })
     };
+    let specialised =
+        |entry: &str, layout: &wgpu::PipelineLayout, resort: bool| specialised_with(entry, layout, resort, 0);
     let make_with = |entry: &str, layout: &wgpu::PipelineLayout| specialised(entry, layout, false);
     let make = |entry: &str| make_with(entry, &one);
     Pipelines {
@@ -432,8 +448,19 @@ fn pipelines(
         commit: make("commit"),
         bond_update: make("bond_update"),
         forces: make("forces"),
+        damp: [0, 1, 2].map(|from| specialised_with("damp", &one, false, from)),
         kick: make("kick"),
         compact_bonds: make_with("compact_bonds", &two),
+    }
+}
+
+/// The `VISCOUS` override of a treatment (laws.wgsl's `VISCOUS_*`).
+fn viscous_constant(v: crate::model::laws::Viscous) -> f64 {
+    use crate::model::laws::Viscous;
+    match v {
+        Viscous::Exponential => 0.0,
+        Viscous::Explicit => 1.0,
+        Viscous::Split => 2.0,
     }
 }
 
@@ -478,9 +505,12 @@ impl GpuEngine {
             dt: e.params.dt,
             drum: e.drum.clone(),
             ids: e.p.id.clone(),
+            radii: e.p.radius.clone(),
+            row_starts: Vec::new(),
             builds: 0,
             resorts: 0,
             viscous: e.params.viscous,
+            damping_sweeps: e.params.damping_sweeps,
             clamp_normal: e.params.clamp_normal,
             active: true,
         })
@@ -494,19 +524,29 @@ impl GpuEngine {
         let mut members: Vec<Member> = shapes.into_iter().map(|s| s.0).collect();
         check_members(&members)?;
         let n: usize = members.iter().map(|m| m.n).sum();
-        check_capacity(&ctx, n, opt.slots, opt.precision)?;
         let stride = turn_stride(&members);
-        let (mut first, mut first_cell) = (0, 0);
+        let (mut first, mut first_cell, mut first_slot) = (0, 0, 0u64);
         for (m, mb) in members.iter_mut().enumerate() {
             mb.first = first;
             mb.params.ens = [first as u32, first_cell, (m * stride) as u32, m as u32];
+            // Its rows' region: the sum of its widths, whatever order its particles take.
+            let widths = rows::row_widths(&mb.radii, mb.params.reach[1], opt.slots);
+            mb.row_starts = rows::row_starts(&widths, first_slot as u32);
             first += mb.n;
             first_cell += cells(&mb.params);
+            first_slot += widths.iter().map(|&w| w as u64).sum::<u64>();
+            if first_slot > JMASK as u64 {
+                return Err(GpuError(format!("{first_slot} list slots are more than the lists can index")));
+            }
         }
-        let bufs = create_buffers(&ctx, &members, opt.slots, opt.precision, stride);
+        check_capacity(&ctx, n, first_slot, opt.slots, opt.precision)?;
+        let bufs = create_buffers(&ctx, &members, opt.precision, stride);
         let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
         let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);
         let pipes = pipelines(&ctx, &members[0], opt, opt.all_passes, &step_layout, &args_layout);
+        let m0 = &members[0];
+        let damping_sweeps =
+            if m0.viscous == crate::model::laws::Viscous::Split { m0.damping_sweeps.max(1) } else { 0 };
         Ok(GpuEngine {
             ctx,
             pipes,
@@ -519,6 +559,7 @@ impl GpuEngine {
             k: opt.slots,
             wg: opt.workgroup,
             wet: opt.all_passes,
+            damping_sweeps,
             precision: opt.precision,
             unstable_member: None,
         })
@@ -546,7 +587,18 @@ impl GpuEngine {
                 wall[4 * i + q] = [xi.x, xi.y, xi.z, id as f64];
             }
         }
-        let rows = member_rows(e, self.k, first as u32)?;
+        // The rows by this engine's order of the particles (their indices at creation on the
+        // device); the member's region stays (the same radii sum to the same widths).
+        let region = self.members[k].row_starts[0];
+        let widths = rows::row_widths(&e.p.radius, self.members[k].params.reach[1], self.k);
+        let starts = rows::row_starts(&widths, 0);
+        if starts[n] != self.members[k].slots() {
+            return Err(GpuError(format!("member {k}'s particles are not those it was shaped from (other radii)")));
+        }
+        let rows = member_rows(e, &starts, first as u32)?;
+        let absolute: Vec<u32> = starts.iter().map(|s| s + region).collect();
+        self.ctx.queue.write_buffer(self.bufs.get("row_start"), 4 * first as u64, bytemuck::cast_slice(&absolute));
+        self.members[k].row_starts = absolute;
         let v4s = |v: &[DVec3]| v.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>();
         let identity: Vec<u32> = (first as u32..(first + n) as u32).collect();
         for (name, bytes) in [
@@ -571,9 +623,10 @@ impl GpuEngine {
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), words, bytemuck::cast_slice(&[1u32, 0, 0, 0]));
         let mut shape = Self::shape(e).0;
         let mb = &mut self.members[k];
-        // The grid and the place stay (the buffers are laid out by them).
+        // The grid, the place and the rows stay (the buffers are laid out by them).
         (shape.first, shape.params.grid, shape.params.dims, shape.params.ens) =
             (mb.first, mb.params.grid, mb.params.dims, mb.params.ens);
+        shape.row_starts = std::mem::take(&mut mb.row_starts);
         // Its counts start again, as a new engine's would (`Simulation::restart_gpu`).
         *mb = shape;
         Ok(())
@@ -605,6 +658,9 @@ fn check_members(members: &[Member]) -> Result<(), GpuError> {
         }
         if e.viscous != a.viscous {
             return differ("the viscous treatment (time.viscous)");
+        }
+        if e.viscous == crate::model::laws::Viscous::Split && e.damping_sweeps != a.damping_sweeps {
+            return differ("the damping sweeps (time.damping_sweeps)");
         }
         if e.clamp_normal != a.clamp_normal {
             return differ("the normal force clamp");

@@ -85,10 +85,14 @@ pub fn max_particles(limit_bytes: u64, k: u32, p: Precision) -> u64 {
     (limit_bytes / binding_bytes_per_particle(k, p)).min(1 << 30)
 }
 
+/// The most slots a smallest particle's row may be given (`numerics.gpu_slots`).
+pub const MAX_SLOTS: u32 = 1024;
+
 /// How the engine is built: the knobs of the benchmark and the precision.
 #[derive(Debug, Clone, Copy)]
 pub struct GpuOptions {
-    /// neighbour slots per particle (8 to 64)
+    /// neighbour slots of a smallest particle's row (8 to `MAX_SLOTS`; larger particles'
+    /// rows in proportion to their packing bound, `rows`)
     pub slots: u32,
     /// invocations a workgroup of the per-particle kernels (32 to 256, a power of two)
     pub workgroup: u32,
@@ -154,14 +158,27 @@ pub(super) struct Member {
     /// the drum, for its phase at a step (None without one)
     pub drum: Option<Drum>,
     pub ids: Vec<u32>,
+    /// its particles' radii in the order of its indices at creation on the device
+    pub radii: Vec<f64>,
+    /// its rows' first slots by index at creation, and the end (absolute: the member's
+    /// region of the lists, `rows::row_starts`)
+    pub row_starts: Vec<u32>,
     /// list builds and re-sorts on the device
     pub builds: u64,
     pub resorts: u64,
     /// what the kernels are specialised for (members must agree)
     pub viscous: crate::model::laws::Viscous,
+    pub damping_sweeps: u32,
     pub clamp_normal: bool,
     /// still stepping (a retired member's particles are skipped)
     pub active: bool,
+}
+
+impl Member {
+    /// Slots of its rows.
+    pub fn slots(&self) -> u32 {
+        self.row_starts.last().map_or(0, |&end| end - self.row_starts[0])
+    }
 }
 
 /// A member's device state for a checkpoint (`GpuEngine::save_member`): its ranges of
@@ -179,9 +196,9 @@ pub struct MemberState {
 }
 
 /// A member's state on the device: the buffers `set_member` fills and a checkpoint
-/// holds, with their bytes a particle: a vec4 of `preal`, n vec4s of `real`, one u32, a
-/// row of u32s, a row of springs.
-const STATE_BUFFERS: [(&str, Weight); 13] = [
+/// holds, with their bytes a particle (a vec4 of `preal`, n vec4s of `real`, one u32) or a
+/// slot of the member's rows (a u32, a spring).
+const STATE_BUFFERS: [(&str, Weight); 14] = [
     ("pos", Weight::Positions),
     ("refp", Weight::Positions),
     ("vel", Weight::Reals(1)),
@@ -193,6 +210,7 @@ const STATE_BUFFERS: [(&str, Weight); 13] = [
     ("nbr_count", Weight::Word),
     ("nbonds", Weight::Word),
     ("orig", Weight::Word),
+    ("row_start", Weight::Starts),
     ("nbr", Weight::Row),
     ("hist", Weight::RowOfReals),
 ];
@@ -202,14 +220,22 @@ enum Weight {
     Positions,
     Reals(u64),
     Word,
+    /// a u32 a particle and one more (`row_start`)
+    Starts,
+    /// a u32 a slot of the member's rows
     Row,
     RowOfReals,
 }
 
 /// A state buffer's particle indices (the partners in `nbr`, below the flag bits, and
 /// `orig`) moved by `by` (mod 2^32; slots past a row's count hold stale values, which the
-/// wrapping keeps as they are); other buffers as they are.
-fn shift_indices(name: &str, bytes: Vec<u8>, by: u32) -> Vec<u8> {
+/// wrapping keeps as they are), and `row_start`'s slots by `slots`; other buffers as they
+/// are.
+fn shift_indices(name: &str, bytes: Vec<u8>, by: u32, slots: u32) -> Vec<u8> {
+    if name == "row_start" {
+        let v: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+        return bytemuck::cast_slice(&v.iter().map(|x| x.wrapping_add(slots)).collect::<Vec<u32>>()).to_vec();
+    }
     if name != "nbr" && name != "orig" {
         return bytes;
     }
@@ -238,6 +264,9 @@ pub struct GpuEngine {
     /// invocations a workgroup of the per-particle kernels
     pub(super) wg: u32,
     pub(super) wet: bool,
+    /// the sweeps of the split treatment's damping update a step ends with (`damp`; 0:
+    /// another treatment)
+    pub(super) damping_sweeps: u32,
     /// the kernels' arithmetic
     pub(super) precision: Precision,
     /// the member of the last instability `run` reported
@@ -285,11 +314,16 @@ impl GpuEngine {
                 v
             };
             if block[ctrl::OVERFLOW] != 0 {
+                // The fullest row wanted `need` thousandths of its width: the smallest rows
+                // that would hold it, with a tenth to spare.
+                let need = block[ctrl::NEED] as f64 / 1000.0;
+                let fits = ((self.k as f64 * need * 1.1).ceil() as u32).max(self.k + 1);
                 return Err(Stop::Capacity(format!(
-                    "{} particles had more neighbours than the {} slots of the GPU lists near step {}: raise numerics.gpu_slots (at most 64)",
+                    "{} particles had more neighbours than their rows of the GPU lists hold near step {} (the fullest wanted {need:.2} times its slots): \
+                     set numerics.gpu_slots = {fits} (a smallest particle's row; now {}, larger ones in proportion, docs/gpu.md)",
                     block[ctrl::OVERFLOW],
-                    self.k,
-                    self.step() + m
+                    self.step() + m,
+                    self.k
                 )));
             }
             for (k, mb) in self.members.iter_mut().enumerate() {
@@ -427,6 +461,15 @@ impl GpuEngine {
             v.push(("bond_update", &p.bond_update, g));
         }
         v.push(("forces", &p.forces, g));
+        // The sweeps alternate between the two halves of `damp_dv` (shaders/step/damping.wgsl).
+        for sweep in 0..self.damping_sweeps {
+            let (name, pipe) = match sweep {
+                0 => ("damp", &p.damp[0]),
+                s if s % 2 == 1 => ("damp sweep", &p.damp[1]),
+                _ => ("damp sweep", &p.damp[2]),
+            };
+            v.push((name, pipe, g));
+        }
         v
     }
 
@@ -621,7 +664,7 @@ impl GpuEngine {
             mb.builds += 1;
         }
         let overflowed = self.read::<u32>(self.bufs.get("ctrl"), ctrl::offset(ctrl::OVERFLOW), 4)[0];
-        assert_eq!(overflowed, 0, "{overflowed} rows overflowed the {} GPU slots", self.k);
+        assert_eq!(overflowed, 0, "{overflowed} rows overflowed (smallest rows of {} slots)", self.k);
         self.forces()
     }
 
@@ -630,12 +673,15 @@ impl GpuEngine {
     pub fn pairs(&self) -> Vec<((u32, u32), u32)> {
         let order = self.order();
         let count: Vec<u32> = self.read(self.bufs.get("nbr_count"), 0, 4 * self.n as u64);
-        let rows: Vec<u32> = self.read(self.bufs.get("nbr"), 0, 4 * (self.n * self.k as usize) as u64);
+        let starts = &self.members[0].row_starts;
+        let rows: Vec<u32> = self.read(self.bufs.get("nbr"), 0, 4 * starts[self.n] as u64);
         let id = |i: u32| self.members[0].ids[order[i as usize] as usize];
         let mut seen: BTreeMap<(u32, u32), u32> = BTreeMap::new();
         for i in 0..self.n {
+            // A row is found through the particle's index at creation.
+            let base = starts[order[i] as usize] as usize;
             for q in 0..count[i] as usize {
-                let j = rows[i * self.k as usize + q] & JMASK;
+                let j = rows[base + q] & JMASK;
                 let (a, b) = (id(i as u32), id(j));
                 *seen.entry((a.min(b), a.max(b))).or_default() += 1;
             }
@@ -671,9 +717,14 @@ impl GpuEngine {
         self.precision
     }
 
-    /// Neighbour slots a particle of the lists.
+    /// Neighbour slots of a smallest particle's row (larger ones have more, `rows`).
     pub fn slots(&self) -> u32 {
         self.k
+    }
+
+    /// Slots of all rows of the lists (every member's).
+    pub fn total_slots(&self) -> u64 {
+        self.members.iter().map(|m| m.slots() as u64).sum()
     }
 
     /// Members (independent scenes) the engine steps together; 1 for a single scene.
@@ -687,47 +738,53 @@ impl GpuEngine {
         self.members[0].step
     }
 
-    /// Bytes a particle of state buffer `name` (`STATE_BUFFERS`).
-    fn weight(&self, name: &str) -> Result<u64, GpuError> {
+    /// Member `k`'s range of state buffer `name` (`STATE_BUFFERS`): its first byte and
+    /// its bytes, by its particles or by the slots of its rows.
+    fn state_range(&self, k: usize, name: &str) -> Result<(u64, u64), GpuError> {
         let (rs, ps) = self.precision.sizes();
         let Some(&(_, w)) = STATE_BUFFERS.iter().find(|b| b.0 == name) else {
             return Err(GpuError(format!("{name} is not a state buffer")));
         };
+        let mb = &self.members[k];
+        let (first, n) = (mb.first as u64, mb.n as u64);
+        let (slot, slots) = (mb.row_starts[0] as u64, mb.slots() as u64);
         Ok(match w {
-            Weight::Positions => 4 * ps,
-            Weight::Reals(v) => 4 * rs * v,
-            Weight::Word => 4,
-            Weight::Row => 4 * self.k as u64,
-            Weight::RowOfReals => 4 * rs * self.k as u64,
+            Weight::Positions => (4 * ps * first, 4 * ps * n),
+            Weight::Reals(v) => (4 * rs * v * first, 4 * rs * v * n),
+            Weight::Word => (4 * first, 4 * n),
+            Weight::Starts => (4 * first, 4 * (n + 1)),
+            Weight::Row => (4 * slot, 4 * slots),
+            Weight::RowOfReals => (4 * rs * slot, 4 * rs * slots),
         })
     }
 
-    /// Member `k`'s range of state buffer `name` written from `bytes`, a particle's worth
-    /// each (partners and creation indices already at the member's device indices).
+    /// Member `k`'s range of state buffer `name` written from `bytes` (partners, creation
+    /// indices and row starts already at the member's place).
     pub(super) fn put_state(&self, k: usize, name: &str, bytes: &[u8]) -> Result<(), GpuError> {
-        let (per, mb) = (self.weight(name)?, &self.members[k]);
-        if bytes.len() as u64 != per * mb.n as u64 {
+        let (at, len) = self.state_range(k, name)?;
+        if bytes.len() as u64 != len {
             return Err(GpuError(format!(
-                "{} bytes of {name} do not fit member {k} ({} particles)",
+                "{} bytes of {name} do not fit member {k} ({} particles, {} list slots)",
                 bytes.len(),
-                mb.n
+                self.members[k].n,
+                self.members[k].slots()
             )));
         }
-        self.ctx.queue.write_buffer(self.bufs.get(name), per * mb.first as u64, bytes);
+        self.ctx.queue.write_buffer(self.bufs.get(name), at, bytes);
         Ok(())
     }
 
     /// Member `k`'s device state, for a checkpoint.
     pub fn save_member(&self, k: usize) -> MemberState {
         let mb = &self.members[k];
-        let first = mb.first as u32;
+        let (first, slot) = (mb.first as u32, mb.row_starts[0]);
         let buffers = STATE_BUFFERS
             .iter()
             .map(|&(name, _)| {
-                let per = self.weight(name).expect("a state buffer");
-                let bytes: Vec<u8> = self.read(self.bufs.get(name), per * first as u64, per * mb.n as u64);
-                // Partners and creation indices relative to the member's first particle.
-                (name.to_string(), shift_indices(name, bytes, first.wrapping_neg()))
+                let (at, len) = self.state_range(k, name).expect("a state buffer");
+                let bytes: Vec<u8> = self.read(self.bufs.get(name), at, len);
+                // Partners, creation indices and rows relative to the member's place.
+                (name.to_string(), shift_indices(name, bytes, first.wrapping_neg(), slot.wrapping_neg()))
             })
             .collect();
         let words: Vec<u32> = self.read(self.bufs.get("ctrl"), ctrl::offset(ctrl::member(k)), 16);
@@ -754,10 +811,14 @@ impl GpuEngine {
                 st.slots
             )));
         }
-        let first = self.members[k].first as u32;
+        let (first, slot) = (self.members[k].first as u32, self.members[k].row_starts[0]);
         for (name, bytes) in &st.buffers {
-            self.put_state(k, name, &shift_indices(name, bytes.clone(), first))
+            self.put_state(k, name, &shift_indices(name, bytes.clone(), first, slot))
                 .map_err(|e| GpuError(format!("the checkpoint: {e}")))?;
+            if name == "row_start" {
+                let starts: Vec<u32> = bytemuck::pod_collect_to_vec(bytes);
+                self.members[k].row_starts = starts.iter().map(|s| s + slot).collect();
+            }
         }
         let at = ctrl::offset(ctrl::member(k));
         self.ctx.queue.write_buffer(self.bufs.get("ctrl"), at, bytemuck::cast_slice(&st.ctrl));

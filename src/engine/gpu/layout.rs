@@ -21,6 +21,7 @@ macro_rules! step_source {
             include_str!("../../../shaders/step/reorder.wgsl"),
             include_str!("../../../shaders/step/bonds.wgsl"),
             include_str!("../../../shaders/step/forces.wgsl"),
+            include_str!("../../../shaders/step/damping.wgsl"),
         )
     };
 }
@@ -41,7 +42,7 @@ pub enum Access {
 }
 
 /// Group 0: every kernel's bindings, by name (the WGSL variable's), in binding order.
-pub const GROUP0: [(&str, Access); 27] = [
+pub const GROUP0: [(&str, Access); 29] = [
     ("PM", Access::Uniform),
     ("pos", Access::ReadWrite),
     ("vel", Access::ReadWrite),
@@ -69,6 +70,8 @@ pub const GROUP0: [(&str, Access); 27] = [
     ("clock", Access::ReadWrite),
     ("E", Access::Uniform),
     ("member_of", Access::ReadOnly),
+    ("damp_dv", Access::ReadWrite),
+    ("row_start", Access::ReadOnly),
 ];
 
 /// Most members of an ensemble (`MEMBERS_MAX` in bindings.wgsl: the size of the
@@ -94,6 +97,8 @@ pub mod ctrl {
     pub const UNSTABLE: usize = 1;
     /// particles whose rows ran out of slots
     pub const OVERFLOW: usize = 2;
+    /// the most a full row wanted, in thousandths of its width
+    pub const NEED: usize = 3;
     /// bonds compacted for the host by `compact_bonds`
     pub const BONDS: usize = 4;
     /// steps with a re-sort (of some member) so far
@@ -194,6 +199,7 @@ mod tests {
         for (name, slot) in [
             ("CTRL_UNSTABLE", ctrl::UNSTABLE),
             ("CTRL_OVERFLOW", ctrl::OVERFLOW),
+            ("CTRL_NEED", ctrl::NEED),
             ("CTRL_BONDS", ctrl::BONDS),
             ("CTRL_RESORTS", ctrl::RESORTS),
             ("CTRL_BUILDS", ctrl::BUILDS),

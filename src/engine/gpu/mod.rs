@@ -10,5 +10,6 @@ pub mod context;
 pub mod engine;
 pub mod layout;
 pub mod probe;
+pub mod rows;
 
 pub use context::{AdapterChoice, AdapterSummary, GpuContext, GpuError};

@@ -42,7 +42,9 @@ pub struct ProbeCase {
     pub c: [f64; 4],
     /// vb, lambda_c, viscosity, delta0
     pub d: [f64; 4],
-    /// the combined law's switches (1 or 0): bonded, exponential, clamp_normal, unused
+    /// the combined law's switches: bonded (1 or 0), the treatment (laws.wgsl's
+    /// `VISCOUS_*`: 0 exponential, 1 explicit, 2 split), clamp_normal (1 or 0), the split
+    /// update's counts `n_i + 8 n_j`
     pub flags: [f64; 4],
 }
 
@@ -66,6 +68,11 @@ pub struct ProbeResult {
     pub g: [f64; 4],
     /// `pair_force`: new spring, contact (1 or 0)
     pub h: [f64; 4],
+    /// `pair_damping` (at half the case's dt, `split_mass` of its counts, its spring's
+    /// force): tangential impulse, normal impulse
+    pub i: [f64; 4],
+    /// `split_mass`, unused
+    pub j: [f64; 4],
 }
 
 /// A sphere in a drum for the facet search; layout of `DrumCase` in laws_probe.wgsl.

@@ -137,14 +137,17 @@ pub struct GranuleLog {
 
 impl GranuleLog {
     pub fn new() -> GranuleLog {
-        GranuleLog { text: "step,time,rotations,n_g,accreted,eroded,bonds,free_wet\n".into(), rows: Vec::new() }
+        GranuleLog {
+            text: "step,time,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct\n".into(),
+            rows: Vec::new(),
+        }
     }
 
     pub fn push(&mut self, step: u64, time: f64, rotations: f64, s: GranuleSample) {
         let _ = writeln!(
             self.text,
-            "{step},{time:?},{rotations:?},{},{},{},{},{}",
-            s.n_g, s.accreted, s.eroded, s.bonds, s.free_wet
+            "{step},{time:?},{rotations:?},{},{},{},{},{},{},{}",
+            s.n_g, s.accreted, s.eroded, s.bonds, s.free_wet, s.accreted_distinct, s.eroded_distinct
         );
         self.rows.push((step, time, rotations, s));
     }

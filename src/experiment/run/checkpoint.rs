@@ -23,8 +23,9 @@ use std::path::Path;
 pub const FILE: &str = "checkpoint.bin";
 /// Raised whenever `Checkpoint`, `RunBook` or `EngineState` change layout or meaning
 /// (2: re-sorts every `reorder_steps` steps instead of every so many builds, so a
-/// format-1 run would not continue with its own bits; 3: the GPU engine's state).
-pub const FORMAT: u32 = 3;
+/// format-1 run would not continue with its own bits; 3: the GPU engine's state; 4: the
+/// split damping update's phase time).
+pub const FORMAT: u32 = 4;
 const MAGIC: &[u8; 8] = b"WETDEMCK";
 
 /// What a run has done so far, besides the engine's state.

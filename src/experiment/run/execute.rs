@@ -64,7 +64,7 @@ fn wanted_precision(asked: GpuPrecision, unresolved: bool) -> Precision {
 fn join_ensemble(scene: &Scene, e: &CpuEngine, seat: &mut Seat) -> Result<(Pick, u32), RunError> {
     let unresolved = f32_resolution_note(e);
     let wanted = wanted_precision(scene.numerics.gpu_precision, unresolved.is_some());
-    let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&e.p.radius));
+    let slots = gpu_slots_for(scene);
     let (precision, slots) = seat.join(e, wanted, slots).map_err(|err| RunError::BadInput(format!("error: {err}")))?;
     let warning = (precision == Precision::F32).then_some(unresolved).flatten();
     Ok((Pick { ctx: None, precision, reason: None, warning }, slots))
@@ -203,7 +203,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
     let (Pick { ctx, precision, reason, warning }, slots) = match &mut seat {
         Some(s) => join_ensemble(scene, &st.engine, s)?,
         None => {
-            let slots = scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&st.engine.p.radius));
+            let slots = gpu_slots_for(scene);
             (choose_backend(scene, &st.engine, opts)?, slots)
         }
     };
@@ -791,13 +791,21 @@ impl Runner<'_> {
 /// Each phase's share of the CPU engine's stepping time, in percent, largest first (as
 /// LAMMPS's timing breakdown); empty when nothing was timed (a GPU run).
 fn phase_percent(t: &PhaseTimes) -> Vec<(&'static str, f64)> {
-    let parts =
-        [("pairs", t.pairs), ("gather", t.gather), ("drift", t.drift), ("lists", t.neighbor), ("bonds", t.bonds)];
+    let parts = [
+        ("pairs", t.pairs),
+        ("gather", t.gather),
+        ("drift", t.drift),
+        ("lists", t.neighbor),
+        ("bonds", t.bonds),
+        ("damping", t.damping),
+    ];
     let total: f64 = parts.iter().map(|p| p.1).sum();
     if total <= 0.0 {
         return Vec::new();
     }
-    let mut v: Vec<(&'static str, f64)> = parts.iter().map(|&(k, x)| (k, 100.0 * x / total)).collect();
+    // The damping phase only where the split treatment runs it.
+    let mut v: Vec<(&'static str, f64)> =
+        parts.iter().filter(|p| p.0 != "damping" || p.1 > 0.0).map(|&(k, x)| (k, 100.0 * x / total)).collect();
     v.sort_by(|a, b| b.1.total_cmp(&a.1));
     v
 }

@@ -4,6 +4,7 @@
 //! from its checkpoint.
 
 pub mod checkpoint;
+pub mod estimate;
 mod execute;
 mod progress;
 mod setup;

@@ -9,7 +9,7 @@ use crate::experiment::output;
 use crate::experiment::scene::{BedSpec, Dt, Scene, SceneError, Source};
 use crate::model::drum::Drum;
 use crate::model::laws;
-use crate::model::laws::LawParams;
+use crate::model::laws::{LawParams, Treatment};
 use crate::model::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -44,12 +44,25 @@ pub struct Setup {
 pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     let g = DVec3::from_array(s.gravity);
     let (drum, mut bed_plan) = drum_and_bed(s, src, g)?;
+    // Before the pour, which takes minutes for a bed that would not fit anyway.
+    let count = bed_plan.as_ref().map_or(0, |b| b.class_counts.iter().sum())
+        + s.cluster.as_ref().map_or(0, |c| c.count)
+        + s.particles.len();
+    let key = if s.bed.is_some() {
+        "bed.count"
+    } else if s.cluster.is_some() {
+        "cluster.count"
+    } else {
+        "particle"
+    };
+    super::estimate::check_memory(src, key, count)?;
     let particles = particles(s, src, drum.as_ref(), bed_plan.as_ref())?;
     let d_min = 2.0 * particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-    let (dt, margins) = time_step(s, src, &particles, d_min, drum.is_some(), bed_plan.as_ref())?;
+    let (dt, treatment, margins) = time_step(s, src, &particles, d_min, drum.is_some(), bed_plan.as_ref())?;
     let plan = time_plan(s, src, dt, drum.as_ref(), bed_plan.as_mut())?;
     let (m, l) = (&s.material, &s.liquid);
-    let params = LawParams::new(m, l, d_min, dt, s.time.viscous, g);
+    let mut params = LawParams::new(m, l, d_min, dt, treatment.viscous, g);
+    params.damping_sweeps = treatment.sweeps;
     let config = EngineConfig {
         density: m.density,
         liquid_content: l.liquid_content,
@@ -64,7 +77,7 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
 
 /// The drum (its size given, or from the bed's fill; its speed from omega or the Froude
 /// number) and the bed's plan (settling steps are filled in by `time_plan`).
-fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<Drum>, Option<BedPlan>), SceneError> {
+pub(super) fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<Drum>, Option<BedPlan>), SceneError> {
     let Some(ds) = &s.drum else { return Ok((None, None)) };
     let (diameter, length, bed_plan) = match (&s.bed, ds.diameter) {
         (Some(b), d) => {
@@ -179,22 +192,21 @@ fn check_inside(s: &Scene, src: &Source, d: &Drum, particles: &Particles) -> Res
 }
 
 /// The time step (given, or `auto`: the shortest collision time over
-/// `time.steps_per_collision`) and its stability margins; a step the rules refuse is an
-/// error unless `time.allow_unstable`.
-fn time_step(
+/// `time.steps_per_collision`, or `stability::auto_steps_per_collision`), the viscous
+/// treatment (`time.viscous`, `time.damping_sweeps`; `auto`: `stability::choose_treatment`)
+/// and the stability margins; a step the rules refuse is an error unless
+/// `time.allow_unstable`.
+pub(super) fn time_step(
     s: &Scene,
     src: &Source,
     particles: &Particles,
     d_min: f64,
     in_drum: bool,
     plan: Option<&BedPlan>,
-) -> Result<(f64, Margins), SceneError> {
+) -> Result<(f64, Treatment, Margins), SceneError> {
     let (m, l) = (&s.material, &s.liquid);
-    let stab_input = StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, in_drum, s.time.viscous);
-    let dt = match s.time.dt {
-        Dt::Seconds(v) => v,
-        Dt::Auto => stability::smallest_collision_time(&stab_input) / s.time.steps_per_collision,
-    };
+    let stab_input =
+        StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, in_drum, laws::Viscous::Exponential);
     // A bed is dry while it is checked here but will be wet: check as if all were wet.
     let all_wet;
     let stab_input = if plan.is_some_and(|b| b.granule + b.free_wet >= 2) {
@@ -203,20 +215,36 @@ fn time_step(
     } else {
         stab_input
     };
+    let dt = match s.time.dt {
+        Dt::Seconds(v) => v,
+        Dt::Auto => {
+            let spc = s.time.steps_per_collision.unwrap_or_else(|| stability::auto_steps_per_collision(&stab_input));
+            stability::smallest_collision_time(&stab_input) / spc
+        }
+    };
+    let damping = stability::accuracy_damping(&stab_input, dt);
+    let treatment = stability::choose_treatment(s.time.viscous.fixed(), s.time.damping_sweeps, damping);
+    let stab_input = StabilityInput { viscous: treatment.viscous, damping_sweeps: treatment.sweeps, ..stab_input };
     let mut margins = stability::margins(&stab_input, dt);
-    if let Some(msg) = stability::refusal(&margins, s.time.viscous) {
+    if let (Some(n), false) = (s.time.damping_sweeps, treatment.viscous == laws::Viscous::Split) {
+        margins.warnings.push(format!(
+            "time.damping_sweeps = {n} is not used: the {} treatment damps in the force pass (the sweeps are the split treatment's)",
+            treatment.name()
+        ));
+    }
+    if let Some(msg) = stability::refusal(&margins, treatment.viscous) {
         if s.time.allow_unstable {
             margins.warnings.push(format!("allow_unstable: {msg}"));
         } else {
             return Err(src.error("time.dt", msg));
         }
     }
-    Ok((dt, margins))
+    Ok((dt, treatment, margins))
 }
 
 /// Steps of the run, steps a rotation, the granule sampling interval, and the bed's
 /// settling steps.
-fn time_plan(
+pub(super) fn time_plan(
     s: &Scene,
     src: &Source,
     dt: f64,
@@ -271,9 +299,14 @@ pub fn startup_report(st: &Setup, backend: &str, threads: usize) -> Vec<String> 
         st.bed.as_ref().map(|b| format!(" after {} settling steps", b.settle_steps)).unwrap_or_default()
     )];
     if let Some(b) = &st.bed {
+        // Diameters to four digits: 3.0000000000000004e-5 is 3.000e-5 to a reader.
+        let dia: Vec<String> = b.class_diameters.iter().map(|d| format!("{d:.3e}")).collect();
         v.push(format!(
-            "  bed: classes {:?} m x {:?} particles; {} seed + {} free wet particles at wetting",
-            b.class_diameters, b.class_counts, b.granule, b.free_wet
+            "  bed: class diameters [{}] m x {:?} particles; {} seed + {} free wet particles at wetting",
+            dia.join(", "),
+            b.class_counts,
+            b.granule,
+            b.free_wet
         ));
     }
     if let Some(d) = &e.drum {
@@ -295,10 +328,18 @@ pub fn startup_report(st: &Setup, backend: &str, threads: usize) -> Vec<String> 
     v
 }
 
+/// The least ratio of a step's displacement to the f32 position rounding for the f32
+/// kernels (docs/gpu.md, "Precision"): a displacement of ten roundings a step made the
+/// restitution of a 10 um head-on collision 3-9 % wrong in f32 (0.35 % mixed,
+/// `tests/gpu_closed_form.rs`); the velocity error of a step goes as the rounding over the
+/// displacement, so a thousand holds it near 1e-3.
+pub const F32_STEPS_RESOLVED: f64 = 1000.0;
+
 /// Why f32 positions (the GPU engine) would not resolve this scene's contacts, if they
 /// would not: the position rounding (half an ulp at the largest distance from the drum
-/// centre) must be below a tenth of the overlap a particle's own weight makes
-/// (docs/gpu.md, "Precision").
+/// centre) must be below a tenth of the overlap a particle's own weight makes, and below
+/// `1/F32_STEPS_RESOLVED` of the displacement a step makes at the scene's speed scale (the
+/// fastest particle, or the drum's rim, whichever is faster) (docs/gpu.md, "Precision").
 pub fn f32_resolution_note(e: &CpuEngine) -> Option<String> {
     let extent = match &e.drum {
         Some(d) => 0.5 * d.diameter.max(d.length),
@@ -308,10 +349,19 @@ pub fn f32_resolution_note(e: &CpuEngine) -> Option<String> {
     let g = e.params.gravity.length();
     let m_min = e.mass.iter().cloned().fold(f64::INFINITY, f64::min);
     let overlap = m_min * g / e.params.kn;
-    (g > 0.0 && resolution > 0.1 * overlap).then(|| {
-        format!(
+    if g > 0.0 && resolution > 0.1 * overlap {
+        return Some(format!(
             "f32 positions resolve {resolution:.1e} m here, more than a tenth of the overlap under a particle's weight ({overlap:.1e} m): \
              resting contacts are not resolved in f32"
+        ));
+    }
+    let rim = e.drum.as_ref().map_or(0.0, |d| (d.omega * 0.5 * d.diameter).abs());
+    let speed = e.p.vel.iter().map(|v| v.length()).fold(rim, f64::max);
+    let step = speed * e.params.dt;
+    (speed > 0.0 && step < F32_STEPS_RESOLVED * resolution).then(|| {
+        format!(
+            "f32 positions resolve {resolution:.1e} m here, while a step moves a particle {step:.1e} m at {speed:.2e} m/s \
+             (fewer than {F32_STEPS_RESOLVED} roundings): the steps are not resolved in f32"
         )
     })
 }

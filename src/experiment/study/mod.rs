@@ -63,14 +63,23 @@ pub fn run_state(dir: &Path) -> RunState {
     }
 }
 
-/// `--list`: one line per run (index, folder, state, overrides).
-pub fn list(study: &Study, out: &Path) -> String {
+/// `--list`: one line per run (index, folder, state, overrides, and what it is expected to
+/// cost on one thread: `run::estimate`), and the study's total (seconds on one thread).
+pub fn list(study: &Study, out: &Path) -> (String, f64) {
     let mut s = String::new();
+    let mut total = 0.0;
     for r in &study.runs {
         let state = run_state(&out.join(&r.name));
-        s.push_str(&format!("{}\t{}\t{:?}\t{}\n", r.index, r.name, state, r.overrides.join(" ")));
+        let cost = parse_scene(&study.base_name, &study.base_text, &r.overrides)
+            .ok()
+            .and_then(|(sc, src)| crate::experiment::run::estimate::estimate(&sc, &src).ok());
+        let expected = cost.as_ref().map_or("-".to_string(), |e| {
+            total += e.seconds.0;
+            format!("expected {} on 1 thread", crate::experiment::run::estimate::duration(e.seconds.0))
+        });
+        s.push_str(&format!("{}\t{}\t{:?}\t{}\t{expected}\n", r.index, r.name, state, r.overrides.join(" ")));
     }
-    s
+    (s, total)
 }
 
 /// The shared display: per running run its status and the fraction it had when this
@@ -319,8 +328,9 @@ fn gpu_context(backend: &BackendChoice) -> Result<Option<GpuContext>, RunError> 
     }
 }
 
-/// Particles of a run's scene and its GPU slots (64 where the scene leaves them to the
-/// radii: the size of the largest rows), for sizing the ensembles.
+/// Particles of a run's scene and the mean slots a particle of its GPU rows, for sizing
+/// the ensembles: 1.2 times a smallest particle's (docs/gpu.md, Rows: the paper's beds'
+/// means are 1.0-1.19 times it up to alpha 10).
 fn particles_and_slots(study: &Study, r: &RunSpec) -> (usize, u32) {
     let Ok((scene, _)) = parse_scene(&study.base_name, &study.base_text, &r.overrides) else { return (1, 64) };
     let n = scene
@@ -329,7 +339,7 @@ fn particles_and_slots(study: &Study, r: &RunSpec) -> (usize, u32) {
         .map(|b| b.count)
         .or(scene.cluster.as_ref().map(|c| c.count))
         .unwrap_or(scene.particles.len());
-    (n.max(1), scene.numerics.gpu_slots.unwrap_or(64))
+    (n.max(1), (1.2 * crate::experiment::scene::gpu_slots_for(&scene) as f64).ceil() as u32)
 }
 
 /// The runs that still need running, in ensembles of as many as the adapter's largest

@@ -1,6 +1,7 @@
 //! The study's figures, after the paper's: Fig. 4 (N_g against N_r, one curve per swept
-//! value, the replicas' mean with their range as a band) and Fig. 5 (N_g+ and N_g- at the
-//! horizon against the first swept key, each replica a point, the means joined).
+//! value, the replicas' mean with a band of one standard error) and Fig. 5 (N_g+ and N_g-
+//! at the horizon against the first swept key, each replica a point, the means joined
+//! with bars of one standard error).
 
 use super::report::{mean_curve, Group, Sample};
 use plotters::coord::types::RangedCoordf64;
@@ -9,7 +10,7 @@ use plotters::style::{register_font, FontStyle};
 use std::path::Path;
 
 type Res = Result<(), String>;
-/// (N_r, mean, min, max) at each sample of a group.
+/// (N_r, mean, mean - SE, mean + SE) at each sample of a group.
 type Curve = Vec<(f64, f64, f64, f64)>;
 /// What a sample contributes to a series.
 type Field = fn(&Sample) -> f64;
@@ -60,7 +61,7 @@ pub fn fig4(groups: &[Group], path: &Path) -> Res {
         root.fill(&WHITE).map_err(e)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                "Granule size N_g against drum rotations (mean of replicas, band: their range)",
+                "Granule size N_g against drum rotations (mean of replicas, band: +-1 standard error)",
                 ("sans-serif", 18),
             )
             .margin(10)
@@ -98,7 +99,7 @@ pub fn fig5(groups: &[Group], xlabel: &str, path: &Path) -> Res {
         root.fill(&WHITE).map_err(e)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                "Accreted and eroded particles at the horizon (points: replicas, lines: means)",
+                "N_g+ and N_g- at the horizon (points: replicas; lines: means, bars +-1 standard error)",
                 ("sans-serif", 18),
             )
             .margin(10)
@@ -112,7 +113,12 @@ pub fn fig5(groups: &[Group], xlabel: &str, path: &Path) -> Res {
             for (g, &x) in groups.iter().zip(&xs) {
                 let v = last(g, f);
                 chart.draw_series(v.iter().map(|y| Circle::new((x, *y), 4, color.filled()))).map_err(e)?;
-                means.push((x, v.iter().sum::<f64>() / v.len().max(1) as f64));
+                let (m, se) = super::fit::mean_se(&v);
+                if se.is_finite() {
+                    let bar = ErrorBar::new_vertical(x, m - se, m, m + se, color.stroke_width(2), 10);
+                    chart.draw_series(std::iter::once(bar)).map_err(e)?;
+                }
+                means.push((x, m));
             }
             line(&mut chart, means, color, name.to_string())?;
         }

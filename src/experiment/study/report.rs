@@ -23,6 +23,10 @@ pub struct Sample {
     pub eroded: f64,
     pub bonds: f64,
     pub free_wet: f64,
+    /// distinct particles ever accreted / eroded (NaN in a granule.csv written before
+    /// they were recorded)
+    pub accreted_distinct: f64,
+    pub eroded_distinct: f64,
 }
 
 /// A finished run's samples.
@@ -51,7 +55,17 @@ fn read_granules(path: &Path) -> Option<Vec<Sample>> {
     for line in text.lines().skip(1) {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
         if f.len() >= 8 {
-            v.push(Sample { rotations: f[2], n_g: f[3], accreted: f[4], eroded: f[5], bonds: f[6], free_wet: f[7] });
+            let at = |k: usize| f.get(k).copied().unwrap_or(f64::NAN);
+            v.push(Sample {
+                rotations: f[2],
+                n_g: f[3],
+                accreted: f[4],
+                eroded: f[5],
+                bonds: f[6],
+                free_wet: f[7],
+                accreted_distinct: at(8),
+                eroded_distinct: at(9),
+            });
         }
     }
     Some(v)
@@ -107,16 +121,17 @@ pub fn groups(study: &Study, runs: &[RunResult]) -> Vec<Group> {
     out
 }
 
-/// The replicas' mean, min and max of a field at each sample (runs of a group share the
-/// sample times; the shortest run bounds the curve).
+/// The replicas' mean of a field at each sample and the band of one standard error about
+/// it (the mean alone for one replica; runs of a group share the sample times; the
+/// shortest run bounds the curve): (N_r, mean, mean - SE, mean + SE).
 pub fn mean_curve(g: &Group, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64, f64, f64)> {
     let n = g.runs.iter().map(|r| r.samples.len()).min().unwrap_or(0);
     (0..n)
         .map(|k| {
             let vals: Vec<f64> = g.runs.iter().map(|r| f(&r.samples[k])).collect();
-            let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-            let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-            (g.runs[0].samples[k].rotations, mean, lo, hi)
+            let (mean, se) = fit::mean_se(&vals);
+            let se = if se.is_finite() { se } else { 0.0 };
+            (g.runs[0].samples[k].rotations, mean, mean - se, mean + se)
         })
         .collect()
 }
@@ -126,14 +141,24 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
     for (k, _) in &study.sweep {
         write!(s, "{k},").unwrap();
     }
-    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet\n");
+    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct\n");
     for r in runs {
         let values: String = r.spec.values.iter().map(|v| format!("{},", value_text(v).replace(',', ";"))).collect();
         for x in &r.samples {
             writeln!(
                 s,
-                "{},{values}{},{},{:?},{},{},{},{},{}",
-                r.spec.name, r.spec.replica, r.spec.seed, x.rotations, x.n_g, x.accreted, x.eroded, x.bonds, x.free_wet
+                "{},{values}{},{},{:?},{},{},{},{},{},{},{}",
+                r.spec.name,
+                r.spec.replica,
+                r.spec.seed,
+                x.rotations,
+                x.n_g,
+                x.accreted,
+                x.eroded,
+                x.bonds,
+                x.free_wet,
+                x.accreted_distinct,
+                x.eroded_distinct
             )
             .unwrap();
         }
@@ -158,68 +183,111 @@ pub fn write(study: &Study, out: &Path) -> Result<String, RunError> {
     Ok(md)
 }
 
-/// Per group: the mean curve's numbers and fits.
+/// The rotations over which the rates are fitted: from wetting to 30 rotations (where the
+/// paper's growth levels off), or the whole run where it is shorter.
+pub const RATE_WINDOW: f64 = 30.0;
+
+/// One run's numbers: at the horizon, and its rates (a line fitted over `RATE_WINDOW`).
+#[derive(Debug, Clone, Copy)]
+struct RunStats {
+    end: f64,
+    plus: f64,
+    minus: f64,
+    plus_distinct: f64,
+    minus_distinct: f64,
+    /// N_g, N_g+ and N_g- per rotation
+    growth: f64,
+    accretion: f64,
+    erosion: f64,
+    /// the line fits N_g(N_r) better than the exponential (RMS residual), and for N_g- and
+    /// N_g+ the line and the exponential respectively
+    n_g_linear: bool,
+    erosion_linear: bool,
+    accretion_exponential: bool,
+}
+
+fn run_stats(r: &RunResult) -> RunStats {
+    let col = |f: fn(&Sample) -> f64| r.samples.iter().map(f).collect::<Vec<f64>>();
+    let (x, n_g, acc, ero) = (col(|s| s.rotations), col(|s| s.n_g), col(|s| s.accreted), col(|s| s.eroded));
+    let w = x.iter().take_while(|&&t| t <= RATE_WINDOW + 1e-6).count().max(2).min(x.len());
+    let rate = |y: &[f64]| fit::linear(&x[..w], &y[..w]).1;
+    let last = r.samples.last().copied();
+    let at_end = |f: fn(&Sample) -> f64| last.map(|s| f(&s)).unwrap_or(f64::NAN);
+    RunStats {
+        end: at_end(|s| s.n_g),
+        plus: at_end(|s| s.accreted),
+        minus: at_end(|s| s.eroded),
+        plus_distinct: at_end(|s| s.accreted_distinct),
+        minus_distinct: at_end(|s| s.eroded_distinct),
+        growth: rate(&n_g),
+        accretion: rate(&acc),
+        erosion: rate(&ero),
+        n_g_linear: fit::linear(&x, &n_g).2 <= fit::exponential(&x, &n_g, 0.0).2,
+        erosion_linear: ero.iter().any(|&e| e > 0.0) && fit::linear(&x, &ero).2 <= fit::exponential(&x, &ero, 1.0).2,
+        accretion_exponential: acc.iter().any(|&a| a > 0.0)
+            && fit::exponential(&x, &acc, 1.0).2 < fit::linear(&x, &acc).2,
+    }
+}
+
+/// Per group: the mean curve's numbers and fits, and each run's.
 struct GroupStats {
     label: String,
     x: Option<f64>,
     replicas: usize,
     horizon: f64,
     at: [Option<f64>; 3],
-    /// the mean N_g at the horizon
-    end: f64,
     lin: (f64, f64, f64),
     exp: (f64, f64, f64),
     level: Option<f64>,
-    plus: f64,
-    minus: f64,
-    /// per replica: does the line beat the exponential for N_g-, the exponential the line for N_g+
-    erosion_linear: usize,
-    accretion_exponential: usize,
+    runs: Vec<RunStats>,
     first_n_g: (f64, f64),
     /// every replica's first sample is its seed's size
     starts_at_seed: bool,
     wall: f64,
 }
 
+impl GroupStats {
+    /// Mean and standard error over the replicas of a run's number.
+    fn mean_se(&self, f: fn(&RunStats) -> f64) -> (f64, f64) {
+        fit::mean_se(&self.runs.iter().map(f).collect::<Vec<f64>>())
+    }
+
+    fn mean(&self, f: fn(&RunStats) -> f64) -> f64 {
+        self.mean_se(f).0
+    }
+
+    fn count(&self, f: fn(&RunStats) -> bool) -> usize {
+        self.runs.iter().filter(|r| f(r)).count()
+    }
+}
+
 fn stats(g: &Group) -> GroupStats {
     let c = mean_curve(g, |s| s.n_g);
     let (x, y): (Vec<f64>, Vec<f64>) = c.iter().map(|p| (p.0, p.1)).unzip();
     let at = |r: f64| c.iter().find(|p| p.0 >= r - 1e-6).map(|p| p.1);
-    let horizon = x.last().copied().unwrap_or(0.0);
-    let last = |r: &RunResult| r.samples.last().copied();
-    let plus = g.runs.iter().filter_map(last).map(|s| s.accreted).sum::<f64>() / g.runs.len() as f64;
-    let minus = g.runs.iter().filter_map(last).map(|s| s.eroded).sum::<f64>() / g.runs.len() as f64;
-    let mut erosion_linear = 0;
-    let mut accretion_exponential = 0;
-    for r in &g.runs {
-        let rx: Vec<f64> = r.samples.iter().map(|s| s.rotations).collect();
-        let acc: Vec<f64> = r.samples.iter().map(|s| s.accreted).collect();
-        let ero: Vec<f64> = r.samples.iter().map(|s| s.eroded).collect();
-        if ero.iter().any(|&e| e > 0.0) && fit::linear(&rx, &ero).2 <= fit::exponential(&rx, &ero, 1.0).2 {
-            erosion_linear += 1;
-        }
-        if acc.iter().any(|&a| a > 0.0) && fit::exponential(&rx, &acc, 1.0).2 < fit::linear(&rx, &acc).2 {
-            accretion_exponential += 1;
-        }
-    }
     let firsts: Vec<f64> = g.runs.iter().filter_map(|r| r.samples.first()).map(|s| s.n_g).collect();
     GroupStats {
         label: g.label.clone(),
         x: g.x,
         replicas: g.runs.len(),
-        horizon,
+        horizon: x.last().copied().unwrap_or(0.0),
         at: [at(10.0), at(30.0), at(50.0)],
-        end: y.last().copied().unwrap_or(0.0),
         lin: fit::linear(&x, &y),
         exp: fit::exponential(&x, &y, 0.0),
         level: fit::levels_off(&x, &y),
-        plus,
-        minus,
-        erosion_linear,
-        accretion_exponential,
+        runs: g.runs.iter().map(run_stats).collect(),
         first_n_g: firsts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v))),
         starts_at_seed: g.runs.iter().all(|r| r.samples.first().map(|x| x.n_g) == r.seed_size && r.seed_size.is_some()),
         wall: g.runs.iter().map(|r| r.wall_seconds).sum::<f64>() / g.runs.len() as f64,
+    }
+}
+
+/// `mean +- SE` (the mean alone for one replica).
+fn pm((m, se): (f64, f64), digits: usize) -> String {
+    if se.is_finite() {
+        format!("{m:.digits$} ± {se:.digits$}")
+    } else {
+        format!("{m:.digits$}")
     }
 }
 
@@ -238,11 +306,14 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
         study.rotations
     );
     let st: Vec<GroupStats> = gs.iter().map(stats).collect();
-    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | at the horizon | linear fit a + b N_r (rms) | exponential A e^(k N_r) (rms) | levels off at | N_g+ | N_g- | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str(
+        "Means over the replicas ± one standard error (docs/study.md, Statistics). The mean curve and its fits:\n\n",
+    );
+    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | at the horizon | linear fit a + b N_r (rms) | exponential A e^(k N_r) (rms) | replicas the line fits better | levels off at | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {:.1} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} | {:.1} | {:.1} | {:.0} |",
+            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} of {} | {} | {:.0} |",
             g.label,
             g.replicas,
             g.first_n_g.0,
@@ -250,7 +321,7 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
             opt(g.at[0]),
             opt(g.at[1]),
             opt(g.at[2]),
-            g.end,
+            pm(g.mean_se(|r| r.end), 1),
             g.horizon,
             g.lin.0,
             g.lin.1,
@@ -258,30 +329,67 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
             g.exp.0,
             g.exp.1,
             g.exp.2,
+            g.count(|r| r.n_g_linear),
+            g.replicas,
             g.level.map(|r| format!("{r:.1} rotations")).unwrap_or_else(|| "not within the horizon".into()),
-            g.plus,
-            g.minus,
             g.wall
         )
         .unwrap();
     }
-    let xs: Vec<(f64, &GroupStats)> = st.iter().filter_map(|g| g.x.map(|x| (x, g))).collect();
-    if xs.len() >= 2 {
-        let x: Vec<f64> = xs.iter().map(|p| p.0).collect();
-        let key = study.sweep.first().map(|k| k.0.as_str()).unwrap_or("");
-        for (name, f) in [("N_g+", (|g: &GroupStats| g.plus) as fn(&GroupStats) -> f64), ("N_g-", |g| g.minus)] {
-            let y: Vec<f64> = xs.iter().map(|p| f(p.1)).collect();
-            let (a, b, _) = fit::linear(&x, &y);
+    writeln!(
+        s,
+        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once (docs/study.md):\n"
+    )
+    .unwrap();
+    s.push_str("| swept | growth dN_g/dN_r | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for g in &st {
+        writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            g.label,
+            pm(g.mean_se(|r| r.growth), 2),
+            pm(g.mean_se(|r| r.accretion), 2),
+            pm(g.mean_se(|r| r.erosion), 2),
+            pm(g.mean_se(|r| r.plus), 1),
+            pm(g.mean_se(|r| r.minus), 1),
+            pm(g.mean_se(|r| r.plus_distinct), 1),
+            pm(g.mean_se(|r| r.minus_distinct), 1)
+        )
+        .unwrap();
+    }
+    let key = study.sweep.first().map(|k| k.0.as_str()).unwrap_or("");
+    for (name, f) in [
+        ("N_g+ at the horizon", (|r: &RunStats| r.plus) as fn(&RunStats) -> f64),
+        ("N_g- at the horizon", |r| r.minus),
+        ("the growth rate", |r| r.growth),
+    ] {
+        if let Some(sl) = slope_over_runs(&st, f) {
             writeln!(
                 s,
-                "\n{name} at the horizon against `{key}`: {a:.2} + {b:.3} x (R^2 {:.2}).",
-                fit::r_squared(&x, &y)
+                "\n{name} against `{key}`: slope {:.3} per unit, 95 % interval [{:.3}, {:.3}] ({} runs).",
+                sl.b, sl.lo, sl.hi, sl.n
             )
             .unwrap();
         }
     }
     s.push_str(&statements(study, &st));
     s
+}
+
+/// The slope of a run's number against the first swept value over every run of the groups
+/// that have one (each replica a point), with its 95 % interval; None with fewer than
+/// two values swept.
+fn slope_over_runs(st: &[GroupStats], f: fn(&RunStats) -> f64) -> Option<fit::Slope> {
+    let pts: Vec<(f64, f64)> = st
+        .iter()
+        .filter_map(|g| g.x.map(|x| (x, g)))
+        .flat_map(|(x, g)| g.runs.iter().map(move |r| (x, f(r))))
+        .collect();
+    let distinct = st.iter().filter(|g| g.x.is_some()).count();
+    (distinct >= 2).then(|| {
+        let (x, y): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
+        fit::slope_interval(&x, &y)
+    })
 }
 
 /// The statements table being written: one row per statement, its verdict.
@@ -337,46 +445,56 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
     t.0
 }
 
-/// The statements about alpha: linear at 1, exponential above, the rate and the counts
-/// rising with it.
+/// The statements about alpha, decided with the replicas' uncertainty (docs/study.md,
+/// Statistics): the shapes by how many replicas' fits prefer which, the trends by whether
+/// the 95 % interval of the slope over every run excludes zero with the paper's sign.
 fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
     let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
     let by_alpha: Vec<(f64, &GroupStats)> = st.iter().filter_map(|g| g.x.map(|x| (x, g))).collect();
     if let Some((_, g1)) = by_alpha.iter().find(|(a, _)| *a == 1.0) {
+        let n = g1.count(|r| r.n_g_linear);
         row(
             "nearly linear for alpha = 1",
-            format!("rms linear {:.2}, exponential {:.2}", g1.lin.2, g1.exp.2),
-            Some(g1.lin.2 <= g1.exp.2 * 1.05),
+            format!("the line fits N_g(N_r) better in {n} of {} replicas", g1.replicas),
+            Some(2 * n > g1.replicas),
         );
     }
     let above: Vec<&&GroupStats> = by_alpha.iter().filter(|(a, _)| *a > 1.0).map(|(_, g)| g).collect();
     if !above.is_empty() {
-        let n = above.iter().filter(|g| g.exp.2 < g.lin.2).count();
+        let n: usize = above.iter().map(|g| g.replicas - g.count(|r| r.n_g_linear)).sum();
+        let total: usize = above.iter().map(|g| g.replicas).sum();
         row(
             "exponential-like for alpha > 1",
-            format!("the exponential fits better in {n} of {}", above.len()),
-            Some(2 * n > above.len()),
+            format!("the exponential fits N_g(N_r) better in {n} of {total} runs"),
+            Some(2 * n > total),
         );
     }
-    if by_alpha.len() >= 2 {
-        let x: Vec<f64> = by_alpha.iter().map(|p| p.0).collect();
-        let rate: Vec<f64> = by_alpha.iter().map(|p| p.1.lin.1).collect();
-        let (_, slope, _) = fit::linear(&x, &rate);
-        row(
-            "growth rate increases with alpha",
-            format!("N_g per rotation {}", rate.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ")),
-            Some(slope > 0.0),
-        );
-        for (name, f) in [("N_g+", (|g: &GroupStats| g.plus) as fn(&GroupStats) -> f64), ("N_g-", |g| g.minus)] {
-            let y: Vec<f64> = by_alpha.iter().map(|p| f(p.1)).collect();
-            let (_, b, _) = fit::linear(&x, &y);
-            let r2 = fit::r_squared(&x, &y);
-            let what = format!("{name} after 50 rotations increases about linearly with alpha");
-            if horizon < 50.0 - 1e-6 {
-                row(&what, format!("horizon {horizon:.1} rotations (slope there {b:.2} per unit alpha)"), None);
+    let trend = |sl: Option<fit::Slope>, unit: &str| {
+        sl.map(|s| {
+            let verdict = if s.decides(1.0) {
+                "excludes 0: rises"
+            } else if s.decides(-1.0) {
+                "excludes 0: falls"
             } else {
-                row(&what, format!("slope {b:.2} per unit alpha, R^2 {r2:.2}"), Some(b > 0.0 && r2 >= 0.8));
-            }
+                "includes 0: no trend resolved"
+            };
+            let here = format!(
+                "slope {:.3} ± {:.3} {unit}, 95 % interval [{:.3}, {:.3}] over {} runs ({verdict})",
+                s.b, s.se, s.lo, s.hi, s.n
+            );
+            (here, s)
+        })
+    };
+    if let Some((here, s)) = trend(slope_over_runs(st, |r| r.growth), "per rotation per unit alpha") {
+        row("growth rate increases with alpha", here, Some(s.decides(1.0)));
+    }
+    for (name, f) in [("N_g+", (|r: &RunStats| r.plus) as fn(&RunStats) -> f64), ("N_g-", |r| r.minus)] {
+        let what = format!("{name} after 50 rotations increases about linearly with alpha");
+        let Some((here, s)) = trend(slope_over_runs(st, f), "per unit alpha") else { continue };
+        if horizon < 50.0 - 1e-6 {
+            row(&what, format!("horizon {horizon:.1} rotations; there {here}"), None);
+        } else {
+            row(&what, here, Some(s.decides(1.0)));
         }
     }
 }
@@ -401,9 +519,9 @@ fn shapes_in_time(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
         (horizon >= 40.0).then(|| 2 * levels.iter().filter(|l| (20.0..=40.0).contains(*l)).count() > st.len()),
     );
     let runs: usize = st.iter().map(|g| g.replicas).sum();
-    let eroding: usize = st.iter().map(|g| g.erosion_linear).sum();
-    let accreting: usize = st.iter().map(|g| g.accretion_exponential).sum();
-    let any_erosion = st.iter().any(|g| g.minus > 0.0);
+    let eroding: usize = st.iter().map(|g| g.count(|r| r.erosion_linear)).sum();
+    let accreting: usize = st.iter().map(|g| g.count(|r| r.accretion_exponential)).sum();
+    let any_erosion = st.iter().any(|g| g.mean(|r| r.minus) > 0.0);
     row(
         "cumulative erosion grows about linearly with N_r",
         if any_erosion {

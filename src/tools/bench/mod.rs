@@ -147,6 +147,7 @@ impl Variant {
         let vis = match self.viscous {
             Viscous::Exponential => "exp",
             Viscous::Explicit => "expl",
+            Viscous::Split => "split",
         };
         let mut s = format!("{b} t/{} {vis} skin {}", self.steps_per_collision, self.skin);
         if self.backend == Backend::CpuF64 && self.reorder_steps != 500 {
@@ -314,16 +315,16 @@ fn scene_rows(
     ctx: &mut Option<GpuContext>,
 ) -> Result<Vec<Row>, RunError> {
     let f64 = ctx.as_ref().is_some_and(|c| c.device.features().contains(wgpu::Features::SHADER_F64));
-    let mut vs = variants(opts.quick, pr.scene.time.viscous, ctx.is_some(), f64, big);
+    let mut vs = variants(opts.quick, pr.treatment.viscous, ctx.is_some(), f64, big);
     for v in vs.iter_mut().filter(|v| v.slots == 32) {
-        v.slots = pr.scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&pr.p.radius));
+        v.slots = gpu_slots_for(&pr.scene);
     }
     let mut rows = Vec::new();
     let mut reference: Option<Outcome> = None;
     for v in vs {
         let o = run_variant(pr, &v, h, opts.threads, ctx).map_err(|e| RunError::Other(format!("error: {e}")))?;
         let is_reference = v.steps_per_collision == 100 && v.backend == Backend::CpuF64 && v.skin == 0.2 && {
-            v.reorder_steps == 500 && v.viscous == pr.scene.time.viscous
+            v.reorder_steps == 500 && v.viscous == pr.treatment.viscous
         };
         let mut errors = match &reference {
             Some(r) => errors(&o, r, pr.d_min),

@@ -1,6 +1,7 @@
 //! A benchmark scene prepared once (poured, settled, wetted) and one variant run from it.
 
 use super::*;
+use crate::model::laws::Treatment;
 
 /// A scene poured, settled and wetted: the common start of every variant.
 pub struct Prepared {
@@ -11,6 +12,9 @@ pub struct Prepared {
     pub seed: Option<Vec<u32>>,
     pub d_min: f64,
     pub t_col: f64,
+    /// the scene's time step and viscous treatment as its run would use them
+    pub dt: f64,
+    pub treatment: Treatment,
     pub prepare_seconds: f64,
 }
 
@@ -46,6 +50,8 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
         seed,
         d_min: st.d_min,
         t_col: 0.0,
+        dt: st.dt,
+        treatment: Treatment { viscous: e.params.viscous, sweeps: e.params.damping_sweeps },
         scene,
         prepare_seconds: t.elapsed().as_secs_f64(),
     }
@@ -55,7 +61,7 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
 impl Prepared {
     /// Set `t_col`, the collision time of the smallest pair (docs/model.md 6).
     fn with_collision_time(mut self) -> Prepared {
-        self.t_col = self.margins(1.0, self.scene.time.viscous).collision_time;
+        self.t_col = self.margins(1.0, self.treatment.viscous).collision_time;
         self
     }
 
@@ -66,7 +72,8 @@ impl Prepared {
     }
 
     /// A CPU engine in the prepared state (time 0) at `dt` (s), skin in `d_min`, with
-    /// positions nudged by 1e-9 `d_min` from `nudge`'s seed when given.
+    /// positions nudged by 1e-9 `d_min` from `nudge`'s seed when given; under the split
+    /// treatment with the scene's damping sweeps.
     pub fn engine_at(
         &self,
         dt: f64,
@@ -77,7 +84,10 @@ impl Prepared {
         threads: usize,
     ) -> CpuEngine {
         let s = &self.scene;
-        let params = LawParams::new(&s.material, &s.liquid, self.d_min, dt, viscous, DVec3::from_array(s.gravity));
+        let mut params = LawParams::new(&s.material, &s.liquid, self.d_min, dt, viscous, DVec3::from_array(s.gravity));
+        if viscous == Viscous::Split {
+            params.damping_sweeps = self.treatment.sweeps;
+        }
         let mut p = self.p.clone();
         if let Some(seed) = nudge {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);

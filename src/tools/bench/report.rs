@@ -16,10 +16,7 @@ pub fn csv(rows: &[Row]) -> String {
             v.label,
             v.backend.name(),
             v.steps_per_collision,
-            match v.viscous {
-                Viscous::Exponential => "exponential",
-                Viscous::Explicit => "explicit",
-            },
+            v.viscous.name(),
             v.skin,
             v.reorder_steps,
             v.slots,

@@ -21,7 +21,7 @@ type Timed = (f64, Option<Vec<DVec3>>);
 /// rebuilds only past half the skin against a rebuild every step (both engines).
 pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<GpuContext>) -> Vec<SkipRow> {
     let dt = pr.t_col / 20.0;
-    let viscous = pr.scene.time.viscous;
+    let viscous = pr.treatment.viscous;
     let (dry, gpu) = (!pr.p.wet.iter().any(|&w| w), ctx.is_some());
     // One timed run on the CPU engine, or on the GPU engine with the context (given back
     // after): the skin, and `all` the liquid passes kept in a dry bed.
@@ -37,7 +37,7 @@ pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<Gpu
             },
             false => None,
         };
-        let slots = pr.scene.numerics.gpu_slots.unwrap_or_else(|| gpu_slots_for(&pr.p.radius));
+        let slots = gpu_slots_for(&pr.scene);
         let opt = GpuOptions { slots, all_passes: all, ..Default::default() };
         let Ok(mut sim) = Simulation::new(&mut e, c, opt) else { return (f64::NAN, None) };
         let t = Instant::now();
