@@ -269,9 +269,19 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     };
     let out = args(false);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in ["scene.toml", "summary.json", "granule.csv", "state_final.csv", "state_2000.csv"] {
+    for f in ["scene.toml", "summary.json", "granule.csv", "state_final.csv", "state_2000.csv", "bonds_final.csv"] {
         assert!(d.join(f).is_file(), "{f} missing");
     }
+    // The bonds at the end, as the last granule sample counts them, with their bridges'
+    // liquid: the model's L_a/n_a + L_b/n_b, so together at most all the liquid.
+    let r = wetdem::experiment::run::results::RunResults::load(&d).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(r.bonds.len() as f64, r.granule.numbers("bonds").unwrap().last().copied().unwrap());
+    let in_bridges: f64 = r.bonds.iter().map(|b| b.2).sum();
+    let total = summary["liquid"]["total"].as_f64().unwrap();
+    assert!(in_bridges > 0.0 && in_bridges <= total * (1.0 + 1e-12), "{in_bridges} of {total}");
+    assert!(r.bonds.windows(2).all(|w| (w[0].0, w[0].1) < (w[1].0, w[1].1)) && r.bonds.iter().all(|b| b.0 < b.1));
     let g = std::fs::read_to_string(d.join("granule.csv")).unwrap();
     let mut lines = g.lines();
     assert_eq!(

@@ -22,6 +22,7 @@ pub mod neighbor;
 mod phases;
 mod step;
 pub mod team;
+pub mod wetting;
 
 use crate::engine::cpu::neighbor::NeighborList;
 use crate::engine::cpu::team::{balanced_bounds, Raw};
@@ -491,7 +492,7 @@ impl CpuEngine {
 
     /// The bridges of a freshly wetted bed (docs/model.md, "Bonds at wetting", a choice):
     /// besides the wet pairs in contact, every wet pair whose gap is within the rupture
-    /// distance of the bridge it would hold (`bed::wetting_bonds`). Returns the number of
+    /// distance of the bridge it would hold (`wetting::wetting_bonds`). Returns the number of
     /// bonds. Call after `refresh_wet` (the wet flags and liquids are set).
     pub fn bond_wetted(&mut self) -> usize {
         let pairs = self.wetting_pairs();
@@ -509,7 +510,7 @@ impl CpuEngine {
             return Vec::new();
         }
         let wet: Vec<u32> = (0..self.len() as u32).filter(|&i| self.p.wet[i as usize]).collect();
-        crate::experiment::bed::wetting_bonds(&self.p.pos, &self.p.radius, &self.liquid, &wet, self.params.theta)
+        wetting::wetting_bonds(&self.p.pos, &self.p.radius, &self.liquid, &wet, self.params.theta)
     }
 
     /// Add `pairs` (i < j) to the current list as bonds; the list is the same build grown

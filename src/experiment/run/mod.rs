@@ -7,6 +7,7 @@ pub mod checkpoint;
 pub mod estimate;
 mod execute;
 mod progress;
+pub mod results;
 mod setup;
 
 pub use execute::execute;
