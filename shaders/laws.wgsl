@@ -230,7 +230,7 @@ struct DampingImpulse {
 // exact update of its relative velocity (`kin` at full-step velocities, `m` the split
 // effective mass), the tangential impulse within the Coulomb bound left by the spring.
 fn pair_damping(law: LawParams, dt: real, kin: PairKinematics, m: real, bonded: bool, rg: real,
-                spring: real) -> DampingImpulse {
+                spring: vec3<real>) -> DampingImpulse {
     let contact = kin.delta < 0.0;
     var c_dash: real = 0.0;
     if (contact) {
@@ -260,17 +260,40 @@ fn pair_damping(law: LawParams, dt: real, kin: PairKinematics, m: real, bonded: 
     if (law.gamma_t > 0.0) {
         let mt = 2.0 / 7.0 * m;
         let jt = -(mt * one_minus_exp_neg(law.gamma_t * dt / mt)) * kin.ut;
-        let budget = law.mu * max(fel + jn_dash, 0.0) - spring * dt;
-        let j2 = dot(jt, jt);
-        if (budget <= 0.0) {
-            out.jt = vec3<real>(0.0);
-        } else if (j2 > budget * budget) {
-            out.jt = jt * (budget / sqrt(j2));
-        } else {
-            out.jt = jt;
-        }
+        out.jt = jt * coulomb_share(spring * dt, jt, law.mu * max(fel + jn_dash, 0.0));
     }
     return out;
+}
+
+// The largest s in [0, 1] with |a + s b| <= max(limit, |a|) (laws.rs coulomb_share): how
+// much of the dashpot's impulse b the Coulomb limit leaves a spring's a.
+fn coulomb_share(a_in: vec3<real>, b_in: vec3<real>, limit_in: real) -> real {
+    // In units of the largest term: impulses of 1e-14 N s square below f32's range.
+    let ma = abs(a_in);
+    let mb = abs(b_in);
+    let r = max(max(max(ma.x, ma.y), max(ma.z, mb.x)), max(max(mb.y, mb.z), limit_in));
+    if (r <= 0.0) {
+        return 1.0;
+    }
+    let a = a_in / r;
+    let b = b_in / r;
+    let limit = limit_in / r;
+    let l2 = max(limit * limit, dot(a, a));
+    let sum = a + b;
+    if (dot(sum, sum) <= l2) {
+        return 1.0;
+    }
+    let bb = dot(b, b);
+    let ab = dot(a, b);
+    let aa = min(dot(a, a) - l2, 0.0);
+    let disc = sqrt(ab * ab - bb * aa);
+    var s: real;
+    if (ab <= 0.0) {
+        s = (disc - ab) / bb;
+    } else {
+        s = -aa / (ab + disc);
+    }
+    return clamp(s, 0.0, 1.0);
 }
 
 // docs/model.md 6, split: the pair's effective mass with each member lending 1/n of its

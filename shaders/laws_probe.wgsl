@@ -60,7 +60,7 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     // the case's dt.
     let counts = u32(c.flags.w);
     let msplit = split_mass(counts % 8u, 1.0 / c.a.z, counts / 8u, 1.0 / c.a.w);
-    let dm = pair_damping(case_law(c), 0.5 * c.c.y, kin, msplit, c.flags.x != 0.0, rg, c.b.y * length(c.xi.xyz));
+    let dm = pair_damping(case_law(c), 0.5 * c.c.y, kin, msplit, c.flags.x != 0.0, rg, -c.b.y * c.xi.xyz);
     results[k] = Result(
         vec4<real>(kin.n, kin.delta),
         vec4<real>(kin.ut, kin.vn),

@@ -180,12 +180,12 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     let (code, err) = check(&["time.viscous=explicit", "time.steps_per_collision=10"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("wet-contact limit"), "{err}");
-    // Stable but not accurate: said, with the dt that is (exponential: t_col/50, 6.0e-9 s;
+    // Stable but not accurate: said, with the dt that is (exponential: t_col/198, 1.5e-9 s;
     // split in two sweeps at Table 1's dt: t_col/5, or four sweeps).
     let (code, out) = check_out(&scene, &["time.viscous=exponential", "time.steps_per_collision=10"]);
     assert_eq!(code, Some(0), "{out}");
     assert!(
-        out.contains("heavily damped") && out.contains("dt <= 6.02") && out.contains("damping_sweeps = 1"),
+        out.contains("heavily damped") && out.contains("dt <= 1.518") && out.contains("damping_sweeps = 1"),
         "{out}"
     );
     let (code, out) = check_out(&scene, &["time.dt=1e-7"]);

@@ -173,7 +173,9 @@ fn laws_agree(ctx: &GpuContext, f64: bool, tol: f64) {
     );
     assert!(pairs_compared > 2000, "only {pairs_compared} cases compare the combined law");
     println!("split damping update: its tangential impulse held at the Coulomb bound in {damping_bounded}");
-    assert!(damping_bounded > 100, "only {damping_bounded} cases exercise the damping's Coulomb bound");
+    // The bound binds where spring and dashpot together pass the limit: about 2 % of the
+    // random cases; 50 of 4096 still tries every branch of `coulomb_share`.
+    assert!(damping_bounded > 50, "only {damping_bounded} cases exercise the damping's Coulomb bound");
     assert!(
         pair_tangential > 1000 && pair_slipping > 200,
         "too few tangential cases ({pair_tangential}, {pair_slipping} slipping)"
@@ -259,7 +261,7 @@ fn pair_law_agrees(
         check("tangential force", (back(g.g) - pf.ft).length(), 0.0, fscale);
         check("spring", (back(g.h) - pf.xi).length(), 0.0, back(c.xi).length() + kin.ut.length() * dt + fscale / kt);
         *tangential += 1;
-        *slipping += (pf.ft != trial_force(&law, kin, &pc, back(c.xi))) as usize;
+        *slipping += (pf.xi != stuck_spring(&law, kin, &pc, back(c.xi))) as usize;
     }
     *bounded += damping_agrees(c, g, &law, kin, tol, 4.0 * eps * dist, &mut check) as usize;
     true
@@ -268,12 +270,11 @@ fn pair_law_agrees(
 /// The split update (`laws::pair_damping` with `laws::split_mass` against laws.wgsl's) on
 /// one case: the case's counts, its spring's force, half its dt. Impulses relative to the
 /// largest momentum the update can take out of the pair, `m |u|`, or to the Coulomb
-/// budget's terms (`mu (kn |delta| dt + |jn|)`, `kt |xi| dt`), whose difference the
-/// tangential bound is and whose rounding it carries, and never finer than the gap resolves
-/// (`mu kn dt` times a few eps of the centre distance, as for the forces); cases within
-/// rounding of the bound's
-/// switches (the budget at zero, or at the unbounded impulse) are skipped, as either side
-/// is right.
+/// bound's terms (`mu (kn |delta| dt + |jn|)`, `kt |xi| dt`, the dashpot's impulse), whose
+/// rounding the bound carries, and never finer than the gap resolves (`mu kn dt` times a
+/// few eps of the centre distance, as for the forces); cases within rounding of the bound's
+/// switches (spring and dashpot together at the limit, or the spring alone) are skipped,
+/// as either side is right.
 fn damping_agrees(
     c: &ProbeCase,
     g: &ProbeResult,
@@ -286,7 +287,7 @@ fn damping_agrees(
     let counts = c.flags[3] as u32;
     let m = laws::split_mass(counts % 8, 1.0 / c.a[2], counts / 8, 1.0 / c.a[3]);
     check("split mass", g.j[0], m, m);
-    let (dt, spring) = (0.5 * law.dt, law.kt * back(c.xi).length());
+    let (dt, spring) = (0.5 * law.dt, -law.kt * back(c.xi));
     let rg = laws::pair_radii(c.a[0], c.a[1]).rg;
     let imp = laws::pair_damping(law, dt, kin, m, c.flags[0] != 0.0, rg, spring);
     let pscale = m * (kin.vn.abs() + kin.ut.length()) + law.kn * kin.delta.abs() * dt;
@@ -295,26 +296,35 @@ fn damping_agrees(
     let c_lub =
         if c.flags[0] != 0.0 { laws::lubrication_coefficient(rg, law.viscosity, kin.delta, law.delta0) } else { 0.0 };
     let jn_dash = imp.jn * law.gamma_n / (law.gamma_n + c_lub);
-    let terms = law.friction * (fel.abs() + imp.jn.abs() + law.kn * gap * dt / tol) + spring * dt;
-    let budget = law.friction * (fel + jn_dash).max(0.0) - spring * dt;
-    let unbounded = (2.0 / 7.0 * m * (-law.gamma_t * dt / (2.0 / 7.0 * m)).exp_m1() * kin.ut).length();
+    let unbounded = 2.0 / 7.0 * m * (-law.gamma_t * dt / (2.0 / 7.0 * m)).exp_m1() * kin.ut;
+    let terms =
+        law.friction * (fel.abs() + imp.jn.abs() + law.kn * gap * dt / tol) + spring.length() * dt + unbounded.length();
+    let limit = law.friction * (fel + jn_dash).max(0.0);
     let near = |a: f64, b: f64| (a - b).abs() <= 10.0 * tol * terms;
-    let compared = kin.delta < 0.0 && !near(budget, 0.0) && !near(unbounded, budget);
+    // Near a tangent of the Coulomb circle the share moves by far more than the limit: skip
+    // where moving the limit by its rounding (10 tol of the terms) moves the impulse by more
+    // than tol of the scale.
+    let moved = |dl: f64| unbounded * laws::coulomb_share(spring * dt, unbounded, (limit + dl).max(0.0));
+    let steep = (moved(10.0 * tol * terms) - moved(-10.0 * tol * terms)).length() > tol * pscale.max(terms);
+    let compared = kin.delta < 0.0
+        && !steep
+        && !near((spring * dt + unbounded).length(), limit)
+        && !near((spring * dt).length(), limit);
     if compared {
         check("damping tangential impulse", (back(g.i) - imp.jt).length(), 0.0, pscale.max(terms));
     }
-    compared && imp.jt.length() < unbounded
+    compared && imp.jt.length() < unbounded.length()
 }
 
-/// The tangential trial force of the combined law's contact (no Coulomb limit: an
-/// unbounded friction coefficient), the same arithmetic as `tangential_force`'s.
-fn trial_force(law: &LawParams, kin: &laws::PairKinematics, pc: &PairConstants, xi: DVec3) -> DVec3 {
-    laws::tangential_force(xi, kin.ut, kin.n, law.dt, law.kt, pc.gt, f64::MAX, 1.0).0
+/// The spring of the combined law's contact if it sticks (no Coulomb limit: an unbounded
+/// friction coefficient), the same arithmetic as `tangential_force`'s.
+fn stuck_spring(law: &LawParams, kin: &laws::PairKinematics, pc: &PairConstants, xi: DVec3) -> DVec3 {
+    laws::tangential_force(xi, kin.ut, kin.n, law.dt, law.kt, pc.gt, f64::MAX, 1.0).1
 }
 
 /// Whether the contact is within rounding of the Coulomb switch, where the GPU may take the
-/// other branch and either answer is right: the branch (slipping when the force is not the
-/// trial force) changes when the friction coefficient moves by 10 tol, ten times the
+/// other branch and either answer is right: the branch (slipping when the new spring is not
+/// the stuck one) changes when the friction coefficient moves by 10 tol, ten times the
 /// relative rounding the f32 kernels put on the limit and the trial force.
 fn coulomb_switch_near(
     law: &LawParams,
@@ -324,10 +334,10 @@ fn coulomb_switch_near(
     xi: DVec3,
     tol: f64,
 ) -> bool {
-    let trial = trial_force(law, kin, pc, xi);
+    let stuck = stuck_spring(law, kin, pc, xi);
     let slips = |scale: f64| {
         let law = LawParams { friction: law.friction * scale, ..law.clone() };
-        laws::pair_force(&law, kin, pc, bridge, xi).ft != trial
+        laws::pair_force(&law, kin, pc, bridge, xi).xi != stuck
     };
     let nominal = slips(1.0);
     slips(1.0 - 10.0 * tol) != nominal || slips(1.0 + 10.0 * tol) != nominal

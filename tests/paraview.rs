@@ -129,14 +129,15 @@ fn paraview_opens_and_renders_the_series() {
     );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/paraview/check_and_render.py");
     let png = dir.join("frame.png");
-    let mut cmd = if std::env::var_os("DISPLAY").is_none() && have("xvfb-run") {
-        let mut c = Command::new("xvfb-run");
-        c.args(["-a", "pvpython"]);
-        c
-    } else {
-        Command::new("pvpython")
-    };
+    // Without a display, a private Xvfb: `-displayfd` prints its display number once it
+    // accepts clients (xvfb-run's fixed wait lost that race on a loaded machine).
+    let mut cmd = Command::new("pvpython");
+    let xvfb = (std::env::var_os("DISPLAY").is_none() && have("Xvfb")).then(Xvfb::start);
+    if let Some(x) = &xvfb {
+        cmd.env("DISPLAY", &x.display);
+    }
     let out = cmd.arg(&script).arg(&dir).arg(&png).output().unwrap();
+    drop(xvfb);
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     println!("{text}");
     assert!(out.status.success() && text.contains("ok: "), "{text}");
@@ -184,4 +185,33 @@ fn thermo_and_granule_logs_match_the_bookkeeping() {
         assert!(f[5].parse::<usize>().unwrap() >= ng, "{row}: largest below N_g {ng}");
     }
     assert!(dir.join("granule.png").is_file());
+}
+
+/// A private X server for pvpython, stopped when dropped.
+struct Xvfb {
+    child: std::process::Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        use std::io::BufRead;
+        let mut child = Command::new("Xvfb")
+            .args(["-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("Xvfb did not start (Debian: apt-get install xvfb)");
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        assert!(!line.trim().is_empty(), "Xvfb printed no display number");
+        Xvfb { child, display: format!(":{}", line.trim()) }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }

@@ -50,8 +50,8 @@ fn backend_choice(backend: &str) -> PyResult<BackendChoice> {
 
 /// Run `work` on a thread of its own while this one waits without the GIL, waking every
 /// 100 ms to call `progress(fraction, rotations, n_g)` with the latest status and to check
-/// Python's signals: on Ctrl-C it raises `stop`, lets the work write its checkpoint and
-/// end, and returns the `KeyboardInterrupt`.
+/// Python's signals: on Ctrl-C (or an exception from `progress`) it raises `stop`, lets the
+/// work write its checkpoint and end, and returns that exception.
 fn wait_for<T: Send>(
     py: Python<'_>,
     stop: &Arc<AtomicBool>,
@@ -64,15 +64,19 @@ fn wait_for<T: Send>(
         let mut interrupted = None;
         while !handle.is_finished() {
             py.detach(|| std::thread::sleep(Duration::from_millis(100)));
-            if interrupted.is_none() {
-                if let Err(e) = py.check_signals() {
-                    stop.store(true, Ordering::SeqCst);
-                    interrupted = Some(e);
-                }
+            if interrupted.is_some() {
+                continue;
             }
+            // A Ctrl-C may land while Python waits here or while it runs the callback:
+            // either way the work is told to checkpoint and stop, and the error is kept.
             let latest = *status.lock().unwrap();
-            if let (Some(cb), Some(st)) = (progress, latest) {
-                cb.call1((st.fraction, st.rotations, st.n_g))?;
+            let called = match (progress, latest) {
+                (Some(cb), Some(st)) => cb.call1((st.fraction, st.rotations, st.n_g)).map(|_| ()),
+                _ => Ok(()),
+            };
+            if let Err(e) = called.and_then(|()| py.check_signals()) {
+                stop.store(true, Ordering::SeqCst);
+                interrupted = Some(e);
             }
         }
         let out = py.detach(|| handle.join()).map_err(|_| PyRuntimeError::new_err("the run's thread panicked"))?;

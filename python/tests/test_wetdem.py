@@ -6,7 +6,6 @@ import os
 import re
 import signal
 import subprocess
-import threading
 
 import numpy as np
 import pytest
@@ -113,15 +112,23 @@ def test_an_unstable_run_raises_after_writing_its_files(tmp_path):
 
 
 def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
-    whole = wetdem.run(small(), out=tmp_path / "whole", backend="cpu", threads=2)
-    # Ctrl-C (SIGINT) half a second in: the run writes its checkpoint, the call raises.
-    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    # Two rotations, so that the run is still going at the first progress call (100 ms).
+    longer = small().set(**{"time.rotations": 2.0})
+    whole = wetdem.run(longer, out=tmp_path / "whole", backend="cpu", threads=2)
+    # Ctrl-C (SIGINT) from the first progress call, so it lands inside the run whatever the
+    # machine's speed: the run writes its checkpoint, the call raises.
+    sent = []
+
+    def interrupt(fraction, rotations, n_g):
+        if not sent:
+            sent.append(fraction)
+            os.kill(os.getpid(), signal.SIGINT)
+
     with pytest.raises(KeyboardInterrupt):
-        wetdem.run(small(), out=tmp_path / "cut", backend="cpu", threads=2)
-    timer.join()
-    assert (tmp_path / "cut" / "checkpoint.bin").is_file()
-    again = wetdem.run(small(), out=tmp_path / "cut", backend="cpu", threads=2, resume=True)
+        wetdem.run(longer, out=tmp_path / "cut", backend="cpu", threads=2, progress=interrupt)
+    assert sent and (tmp_path / "cut" / "checkpoint.bin").is_file()
+    assert not (tmp_path / "cut" / "state_final.csv").exists()
+    again = wetdem.run(longer, out=tmp_path / "cut", backend="cpu", threads=2, resume=True)
     for f in ["granule.csv", "state_final.csv", "bonds_final.csv"]:
         assert (tmp_path / "cut" / f).read_bytes() == (tmp_path / "whole" / f).read_bytes(), f
     assert again.summary["steps"] == whole.summary["steps"]

@@ -188,6 +188,10 @@ class _Progress:
 
 
 def _with_progress(what, show, call):
+    """``show``: False, True (a bar) or your own ``f(fraction, rotations, n_g)``, called
+    every 100 ms; an exception it raises stops the run as Ctrl-C does."""
+    if callable(show):
+        return call(show)
     bar = _Progress(what) if show else None
     try:
         return call(bar)

@@ -64,7 +64,7 @@ fn wall_damping(law: LawParams, u: Velocities, x: vec3<preal>, radius: real, n: 
     let rel = (u.v + cross(u.w, lever)) - vw;
     let vn = dot(rel, n);
     let kin = PairKinematics(n, delta, rel - vn * n, vn);
-    let imp = pair_damping(law, law.dt / real(SWEEPS), kin, m, false, 0.0, law.kt * length(spring));
+    let imp = pair_damping(law, law.dt / real(SWEEPS), kin, m, false, 0.0, -law.kt * spring);
     return ForceTorque(acc.f + (-imp.jn * n + imp.jt), acc.t + cross(lever, imp.jt));
 }
 
@@ -136,7 +136,7 @@ fn damp(@builtin(global_invocation_id) id: vec3<u32>) {
             let dist = length(dd);
             let kin = contact_kinematics(vec3<real>(dd / dist), real(dist - pi.w - pj.w), ui.v, uj.v, ui.w, uj.w, ri, rj);
             let m = split_mass(ni, inv_mi, u32(frc[j].w), vel[j].w);
-            let spring = law.kt * length(hist[base + k].xyz);
+            let spring = -law.kt * hist[base + k].xyz;
             let imp = pair_damping(law, law.dt / real(SWEEPS), kin, m, (fl & BOND) != 0u, sqrt(ri * rj), spring);
             acc.f += -imp.jn * kin.n + imp.jt;
             acc.t += cross(kin.n, imp.jt);

@@ -426,8 +426,9 @@ pub struct PairForce {
 /// lubrication of section 4. Dashpot and lubrication act on the same normal speed, so
 /// under the exponential treatment (section 6) the saturation applies to their sum and
 /// is shared in proportion. Apart, the spring is deleted. Under the split treatment the
-/// dashpots and the lubrication are left out here (`PairConstants` holds no dashpot) and
-/// applied by `pair_damping` after the step's forces.
+/// dashpots and the lubrication are left out here (`PairConstants` holds no dashpot; the
+/// spring slips against `kn (-delta)`) and applied by `pair_damping` after the step's
+/// forces.
 #[inline(always)]
 pub fn pair_force(
     prm: &LawParams,
@@ -484,14 +485,15 @@ pub struct DampingImpulse {
 /// velocities; `m` the pair's effective mass (each member lending `m_i/n_i` of its mass, `n_i`
 /// its damped pairs, so that the updates of all pairs added together never add kinetic
 /// energy); `bonded` whether a bridge's lubrication acts; `rg` is `sqrt(R_i R_j)`; `spring`
-/// the magnitude of the tangential spring force `kt |xi|` of the force pass.
+/// the tangential spring force on i of the force pass, `-kt xi` (N).
 ///
 /// Normal: the dashpot (in contact) and the lubrication at the current gap together,
 /// `v_n -> v_n exp(-c dt/m)`. Tangential (in contact): `u_t -> u_t exp(-gamma_t dt/m_t)`,
-/// `m_t = 2/7 m` (solid spheres, rotation included), its impulse bounded so that spring and
-/// dashpot together stay within `mu` times the contact's normal impulse (its spring's
-/// `kn (-delta) dt` plus the dashpot's share of `jn`; section 3's Coulomb limit over a
-/// step). With `clamp_normal` the contact's normal impulse is not attractive.
+/// `m_t = 2/7 m` (solid spheres, rotation included), scaled down (never reversed, so never
+/// adding energy) just so far that spring and dashpot together stay within `mu` times the
+/// contact's normal impulse (its spring's `kn (-delta) dt` plus the dashpot's share of
+/// `jn`; section 3's Coulomb limit on the total over a step). With `clamp_normal` the
+/// contact's normal impulse is not attractive.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn pair_damping(
@@ -501,7 +503,7 @@ pub fn pair_damping(
     m: f64,
     bonded: bool,
     rg: f64,
-    spring: f64,
+    spring: DVec3,
 ) -> DampingImpulse {
     let contact = kin.delta < 0.0;
     let c_dash = if contact { prm.gamma_n } else { 0.0 };
@@ -528,17 +530,34 @@ pub fn pair_damping(
     if prm.gamma_t > 0.0 {
         let mt = 2.0 / 7.0 * m;
         let jt = (mt * (-prm.gamma_t * dt / mt).exp_m1()) * kin.ut;
-        let budget = prm.friction * (fel + jn_dash).max(0.0) - spring * dt;
-        let j2 = jt.length_squared();
-        out.jt = if budget <= 0.0 {
-            DVec3::ZERO
-        } else if j2 > budget * budget {
-            jt * (budget / j2.sqrt())
-        } else {
-            jt
-        };
+        let limit = prm.friction * (fel + jn_dash).max(0.0);
+        out.jt = jt * coulomb_share(spring * dt, jt, limit);
     }
     out
+}
+
+/// The largest `s` in [0, 1] with `|a + s b| <= max(limit, |a|)`: how much of the
+/// dashpot's impulse `b` the Coulomb limit leaves to a spring's `a` (a spring already over
+/// the limit keeps the part of `b` that brings the total back towards it; continuous in all
+/// three).
+#[inline(always)]
+pub fn coulomb_share(a: DVec3, b: DVec3, limit: f64) -> f64 {
+    // In units of the largest term: impulses of 1e-14 N s square below f32's range.
+    let r = a.abs().max_element().max(b.abs().max_element()).max(limit);
+    if r <= 0.0 {
+        return 1.0;
+    }
+    let (a, b, limit) = (a / r, b / r, limit / r);
+    let l2 = (limit * limit).max(a.length_squared());
+    if (a + b).length_squared() <= l2 {
+        return 1.0;
+    }
+    let (bb, ab, aa) = (b.length_squared(), a.dot(b), (a.length_squared() - l2).min(0.0));
+    // The root s >= 0 of bb s^2 + 2 ab s + aa = 0 (aa <= 0), in the form without
+    // cancellation for either sign of ab.
+    let disc = (ab * ab - bb * aa).sqrt();
+    let s = if ab <= 0.0 { (disc - ab) / bb } else { -aa / (ab + disc) };
+    s.clamp(0.0, 1.0)
 }
 
 /// The split effective mass of a pair (kg): each member lends `1/n` of its mass to each of

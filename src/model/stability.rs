@@ -202,12 +202,16 @@ pub fn auto_steps_per_collision(s: &StabilityInput) -> f64 {
 /// The largest damping number (`damping_number`) at which the long-horizon check
 /// (docs/stability.md 4: 2000 t_col of Table 1's overdamped 10 um bed against t_col/100)
 /// found the bed accurate under each treatment; beyond it the measured dts were not.
-/// Exponential (and explicit, which is refused long before): t_col/50 (at t_col/20 its bonds
-/// were 5.4 % too many); split in one sweep: t_col/8; in two: t_col/5; in four or more:
-/// t_col/3 (three sweeps: two's, unmeasured). The bed's damping numbers there are 1.149,
-/// 7.179, 11.49 and 19.14, rounded up here.
+/// Exponential (and explicit, which is refused long before): t_col/200, revised 2026-12-18
+/// (the long-horizon bed was accurate from t_col/50, but in the alpha 1 drum of
+/// `paper-table1` t_col/50 gave 27 % more bonds after 0.2 rotations than t_col/200 and
+/// the split treatment at t_col/5 and /50, which agree with /200: the stuck tangential
+/// dashpot, `gamma_t dt/m_t` 1.15 at /50, is damped by only 0.6 of itself); split in one
+/// sweep: t_col/8; in two: t_col/5; in four or more: t_col/3 (three sweeps: two's,
+/// unmeasured). The bed's damping numbers there are 0.287, 7.179, 11.49 and 19.14,
+/// rounded up here.
 pub const ACCURATE_DAMPING: [(Viscous, u32, f64); 4] =
-    [(Viscous::Exponential, 1, 1.15), (Viscous::Split, 1, 7.2), (Viscous::Split, 2, 11.5), (Viscous::Split, 4, 19.2)];
+    [(Viscous::Exponential, 1, 0.29), (Viscous::Split, 1, 7.2), (Viscous::Split, 2, 11.5), (Viscous::Split, 4, 19.2)];
 
 /// `ACCURATE_DAMPING`'s limit of a treatment.
 pub fn accurate_damping_number(t: Treatment) -> f64 {
@@ -474,7 +478,7 @@ mod accuracy_tests {
 
     /// The damping number of Table 1's 10 um pair at t_col/N is its tangential one,
     /// `gamma_t t_col / (N 2/7 m_eff)` = 57.4/N (m_eff 9.16e-13 kg, t_col 3.007e-7 s), and the
-    /// choice follows `ACCURATE_DAMPING`: exponential at t_col/50, split in 1, 2 and 4 sweeps
+    /// choice follows `ACCURATE_DAMPING`: exponential at t_col/200, split in 1, 2 and 4 sweeps
     /// at t_col/8 (and /10, /20), /5 and /3; at 10 um the contacts are overdamped (dt auto:
     /// t_col/5), at 1 mm not (t_col/20, damping number 0.04: the lubrication at contact of
     /// two 1 mm spheres, 47 times gamma_n; exponential).
@@ -488,7 +492,8 @@ mod accuracy_tests {
         let dry = StabilityInput { wet: &[false; 2], ..s };
         assert!(accuracy_damping(&dry, t_col / 10.0) == 0.0 && auto_steps_per_collision(&dry) == 10.0);
         for (n, want) in [
-            (50.0, "exponential"),
+            (200.0, "exponential"),
+            (50.0, "split"),
             (20.0, "split"),
             (10.0, "split"),
             (8.0, "split"),
@@ -519,8 +524,8 @@ mod accuracy_tests {
         let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential);
         let dt = smallest_collision_time(&s) / 10.0;
         let mg = margins(&s, dt);
-        let acc = mg.accurate_dt.expect("t_col/10 is coarser than the exponential treatment's t_col/50");
-        assert!((damping_number(&s, acc) / 1.15 - 1.0).abs() < 1e-9);
+        let acc = mg.accurate_dt.expect("t_col/10 is coarser than the exponential treatment's t_col/200");
+        assert!((damping_number(&s, acc) / 0.29 - 1.0).abs() < 1e-9);
         assert!(mg
             .warnings
             .iter()

@@ -53,7 +53,7 @@ impl CpuEngine {
                 let kin =
                     laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
                 let m = laws::split_mass(count[i], inv_m[i], count[j], inv_m[j]);
-                let spring = prm.kt * s.xi.length();
+                let spring = -prm.kt * s.xi;
                 let imp = laws::pair_damping(prm, dt, &kin, m, fl & BOND != 0, s.c.rg, spring);
                 SlotOut { f: -imp.jn * kin.n + imp.jt, tq: kin.n.cross(imp.jt) }
             } else {
@@ -140,7 +140,7 @@ fn wall_damping(
         let u = (v + w.cross(lever)) - d.wall_velocity(x + lever);
         let vn = u.dot(n);
         let kin = laws::PairKinematics { n, delta, vn, ut: u - vn * n };
-        let imp = laws::pair_damping(prm, dt, &kin, m, false, 0.0, prm.kt * xi.length());
+        let imp = laws::pair_damping(prm, dt, &kin, m, false, 0.0, -prm.kt * *xi);
         f += -imp.jn * n + imp.jt;
         t += lever.cross(imp.jt);
     }
