@@ -124,8 +124,14 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path):
             sent.append(fraction)
             os.kill(os.getpid(), signal.SIGINT)
 
-    with pytest.raises(KeyboardInterrupt):
-        wetdem.run(longer, out=tmp_path / "cut", backend="cpu", threads=2, progress=interrupt)
+    # Python raises KeyboardInterrupt on SIGINT only where it found SIGINT's default action
+    # at start-up; a background job (`cmd &` in a script) starts with it ignored.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            wetdem.run(longer, out=tmp_path / "cut", backend="cpu", threads=2, progress=interrupt)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert sent and (tmp_path / "cut" / "checkpoint.bin").is_file()
     assert not (tmp_path / "cut" / "state_final.csv").exists()
     again = wetdem.run(longer, out=tmp_path / "cut", backend="cpu", threads=2, resume=True)
