@@ -1,0 +1,91 @@
+"""docs/figures/regime.png from a regime study's study.csv (surface tension x alpha x
+replicas, the paper-mm drum) and the 10 um small study's: accretion and erosion per
+rotation (the crossing counts N_g+ and N_g- over the horizon, and the distinct ones)
+against the bond number kappa R / (m g) of two d_min spheres, 10.9 at Table 1's 0.072 N/m
+and 1 mm (docs/reproduction.md), proportional to the surface tension and to d_min^-2.
+
+    python plot_regime.py REGIME_STUDY_CSV TABLE1_SMALL_STUDY_CSV OUT_PNG
+"""
+import csv
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+BOND_MM = 10.9  # Table 1 at d_min = 1 mm
+BOND_10UM = 1.1e5  # Table 1 at d_min = 10 um
+FLOOR = 0.3  # a rate of 0 (no erosion over the horizon) is drawn here on the log axis
+
+
+def finals(path):
+    """Each run's last row."""
+    last = {}
+    with open(path) as f:
+        for row in csv.DictReader(f):
+            last[row["run"]] = row
+    return last.values()
+
+
+def rates(rows, key):
+    """(swept value, alpha) -> lists of per-rotation rates of each run."""
+    out = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        rot = float(r["rotations"])
+        k = (float(r[key]) if key else None, float(r.get("bed.size_ratio", "nan")))
+        for c in ["accreted", "eroded", "accreted_distinct", "eroded_distinct"]:
+            v = r.get(c, "nan")
+            out[k][c].append(float(v) / rot if v not in ("", "NaN", "nan") else float("nan"))
+        out[k]["n_g"].append(float(r["n_g"]))
+    return out
+
+
+def mean_se(xs):
+    n = len(xs)
+    m = sum(xs) / n
+    if n < 2:
+        return m, 0.0
+    var = sum((x - m) ** 2 for x in xs) / (n - 1)
+    return m, (var / n) ** 0.5
+
+
+def main(regime_csv, small_csv, out_png):
+    reg = rates(finals(regime_csv), "liquid.surface_tension")
+    small = rates(finals(small_csv), None)
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    styles = {1.0: ("tab:blue", "o"), 5.0: ("tab:red", "s")}
+    for alpha in (1.0, 5.0):
+        col, mk = styles[alpha]
+        keys = sorted(k for k in reg if k[1] == alpha)
+        bo = [BOND_MM * k[0] / 0.072 for k in keys]
+        for c, ls, lab in [("accreted", "-", "N_g+"), ("eroded", "--", "N_g-")]:
+            ms = [mean_se(reg[k][c]) for k in keys]
+            ax.errorbar(bo, [max(m, FLOOR) for m, _ in ms], yerr=[s for _, s in ms], color=col, marker=mk, ls=ls,
+                        mfc=col if c == "accreted" else "white", capsize=3,
+                        label=f"1 mm, alpha {alpha:g}: {lab} per rotation")
+    for (_, alpha), d in sorted(small.items()):
+        for c, mk in [("accreted", "^"), ("eroded", "v")]:
+            m, s = mean_se(d[c])
+            ax.errorbar([BOND_10UM * (1 + 0.15 * (alpha - 3) / 2)], [max(m, FLOOR)], yerr=[s], color="k", marker=mk,
+                        mfc="k" if c == "accreted" else "white", capsize=3, ls="none")
+    ax.plot([], [], "k^", label="10 um (paper-table1-small, 1 rotation): N_g+ per rotation")
+    ax.plot([], [], "kv", mfc="white", label="10 um: N_g- per rotation")
+    ax.axvline(BOND_MM, color="0.6", lw=1)
+    ax.axvline(BOND_10UM, color="0.6", lw=1)
+    ax.text(BOND_MM * 1.05, ax.get_ylim()[1] * 0.5 if ax.get_yscale() == "linear" else 1, "paper-mm", rotation=90, color="0.4")
+    ax.text(BOND_10UM * 0.7, 1, "paper-table1", rotation=90, color="0.4")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("bond number kappa R / (m g) of two d_min spheres")
+    ax.set_ylabel("particles a rotation (crossings of the granule's border)")
+    ax.set_title("Accretion and erosion against the bond number (mean +- 1 standard error;\n"
+                 "counts over the horizon / rotations; 0 drawn at 0.3)", fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=120)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])
