@@ -187,6 +187,16 @@ fn stepping() -> bool {
     return P.dims.w != 0u;
 }
 
+// A per-particle kernel's entry: whether thread i holds a particle whose member still
+// steps (its member's parameters then in P).
+fn enter_stepping(i: u32) -> bool {
+    if (i >= n_particles()) {
+        return false;
+    }
+    enter(i);
+    return stepping();
+}
+
 // Member m's control word `what` (M_*).
 fn member_slot(m: u32, what: u32) -> u32 {
     return CTRL_MEMBERS + MEMBER_WORDS * m + what;

@@ -3,11 +3,7 @@
 @compute @workgroup_size(WG)
 fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (!WET || i >= n_particles()) {
-        return;
-    }
-    enter(i);
-    if (!stepping()) {
+    if (!WET || !enter_stepping(i)) {
         return;
     }
     // Each particle's bond count (docs/model.md 4 b) in the same pass: its row is its own, and

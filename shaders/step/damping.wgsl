@@ -107,11 +107,7 @@ fn damp_walls(i: u32, law: LawParams, u: Velocities, m: real, acc: ForceTorque) 
 @compute @workgroup_size(WG)
 fn damp(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    enter(i);
-    if (!stepping()) {
+    if (!enter_stepping(i)) {
         return;
     }
     let law = law_params();

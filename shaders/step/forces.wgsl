@@ -164,11 +164,7 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
 @compute @workgroup_size(WG)
 fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    enter(i);
-    if (!stepping()) {
+    if (!enter_stepping(i)) {
         return;
     }
     let law = law_params();

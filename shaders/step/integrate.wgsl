@@ -3,11 +3,7 @@
 @compute @workgroup_size(WG)
 fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    enter(i);
-    if (!stepping()) {
+    if (!enter_stepping(i)) {
         return;
     }
     let dt = P.misc.z;
@@ -62,11 +58,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
-    if (i >= n_particles()) {
-        return;
-    }
-    enter(i);
-    if (!stepping()) {
+    if (!enter_stepping(i)) {
         return;
     }
     let half = real(0.5 * P.misc.z);
