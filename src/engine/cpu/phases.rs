@@ -132,31 +132,63 @@ impl CpuEngine {
 
     /// Pair forces of rows `r` into their slots (docs/model.md 3-6), bond liquid (docs/model.md 4 c).
     ///
-    /// Most listed pairs are apart (95 % in the dry drum): the scan below costs them a
-    /// distance test and a flag, and calls `pair_contact` (out of line, so that its
-    /// registers do not spill the scan's) for the others, whose slots it appends to
-    /// `hits` in slot order for the gather (and the split damping update, which also gets
-    /// each row's damped pairs counted here). Rows and flags are walked as
-    /// slices; `pos`/`radius` are indexed unchecked, as the list holds only particle
-    /// indices (`NeighborList::assemble`).
+    /// Two passes: `pair_scan` finds the pairs in contact or bonded (`hits`, in slot
+    /// order: the gather and the split damping update read them too), then the law runs
+    /// for those alone, one after another with no scan between them, so that the
+    /// processor overlaps one pair's loads and square roots with the next pair's. The
+    /// owner's side of each row is summed here in row order (the gather then adds only
+    /// the reverse sides): `force`/`torque` are free between the drift's half kick and
+    /// the gather, which completes them.
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
+        self.pair_scan(v, r.clone(), hits);
+        let list = &self.list;
+        let base = list.start[r.start] as usize;
+        let end = list.start[r.end] as usize;
+        let flags = v.flags.part(base..end);
+        let n = r.len();
+        let (row_f, row_t) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
+        row_f.fill(DVec3::ZERO);
+        row_t.fill(DVec3::ZERO);
+        let (owner, nbr) = (&list.owner[..], &list.nbr[..]);
+        for &k in hits.iter() {
+            let k = k as usize;
+            debug_assert!(k >= base && k < end);
+            let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
+            let o = self.pair_contact(&v, i, j, k, flags.get_unchecked_mut(k - base));
+            // Sums from +0 in row order: the bits of a sum over the row.
+            let q = i - r.start;
+            debug_assert!(q < n);
+            *row_f.get_unchecked_mut(q) += o.f;
+            *row_t.get_unchecked_mut(q) += o.tq;
+        }
+        if self.split() {
+            let damp = &self.damping;
+            for i in r {
+                let row = list.row(i);
+                let fl_row = &flags[row.start - base..row.end - base];
+                let c = fl_row.iter().filter(|&&fl| fl & OUT_ZERO == 0 && damp.damps(fl)).count();
+                v.damp_count.part(i..i + 1)[0] = c as u32;
+            }
+        }
+    }
+
+    /// The slots of rows `r` whose pair the law runs for (in contact, or bonded), in slot
+    /// order, into `hits`.
+    ///
+    /// Most listed pairs are apart (95 % in the dry drum): the scan costs them a
+    /// distance test and a flag; an apart pair leaving contact has its spring deleted
+    /// (docs/model.md 3) and its output zeroed, once (`pair_parted`, out of line). Rows
+    /// and flags are walked as slices; `pos`/`radius` are indexed unchecked, as the list
+    /// holds only particle indices (`NeighborList::assemble`).
+    unsafe fn pair_scan(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
         let (pos, radius) = (v.pos.all(), &self.p.radius[..]);
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
         let flags = v.flags.part(base..end);
-        // The owner's side of its row, summed here in row order while the outputs are in
-        // registers (the gather then adds only the reverse sides). `force`/`torque` are
-        // free between the drift's half kick and the gather, which completes them.
-        let (row_f, row_t) = (v.force.part(r.clone()), v.torque.part(r.clone()));
-        let first = r.start;
         hits.clear();
-        let split = self.split();
-        let record = self.gather_by_hits || split;
-        let damp = &self.damping;
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
-            let (mut sf, mut st) = (DVec3::ZERO, DVec3::ZERO);
             let row = list.row(i);
             let (nbr, fl_row) = (&list.nbr[row.clone()], &mut flags[row.start - base..row.end - base]);
             debug_assert_eq!(nbr.len(), fl_row.len());
@@ -166,9 +198,8 @@ impl CpuEngine {
                 let rsum = rad_i + *radius.get_unchecked(j);
                 let d2 = (*pos.get_unchecked(j) - ri).length_squared();
                 if d2 >= rsum * rsum {
-                    // Apart: a bond still acts; else the spring is deleted (docs/model.md 3)
-                    // and the output zeroed, once, when the pair leaves contact. One test
-                    // for the many apart pairs with nothing to clear.
+                    // Apart: a bond still acts; else one test for the many apart pairs
+                    // with nothing to clear.
                     let state = *fl & (BOND | CONTACT | OUT_ZERO);
                     if state == OUT_ZERO {
                         continue;
@@ -178,19 +209,7 @@ impl CpuEngine {
                         continue;
                     }
                 }
-                let o = self.pair_contact(&v, i, j, row.start + q, fl);
-                if record {
-                    hits.push((row.start + q) as u32);
-                }
-                sf += o.f;
-                st += o.tq;
-            }
-            row_f[i - first] = sf;
-            row_t[i - first] = st;
-            if split {
-                let fl_row = &flags[row.start - base..row.end - base];
-                let c = fl_row.iter().filter(|&&fl| fl & OUT_ZERO == 0 && damp.damps(fl)).count();
-                v.damp_count.part(i..i + 1)[0] = c as u32;
+                hits.push((row.start + q) as u32);
             }
         }
     }

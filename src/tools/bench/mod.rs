@@ -225,17 +225,19 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
             }
         }
         if gpu_f64 {
-            // The precision knob of the runtime-versus-error study: f64 kernels at the
-            // default dt and at the finest dt of the f32 rows' comparison.
-            // Mixed (f64 positions) beside them: at the default dt and the finest.
+            // The precision knob of the runtime-versus-error study: mixed (f64 positions)
+            // and f64 kernels at the default dt; the full sweep adds them and f32 at
+            // t_col/50 (on a software adapter those three rows were a third of the quick
+            // look's time).
+            let fine = !big && !quick;
             for backend in [Backend::GpuMixed, Backend::GpuF64] {
                 let g = Variant { backend, ..base.clone() };
                 push(g.clone());
-                if !big {
+                if fine {
                     push(Variant { steps_per_collision: 50, ..g.clone() });
                 }
             }
-            if !big {
+            if fine {
                 push(Variant { steps_per_collision: 50, backend: Backend::GpuF32, ..base.clone() });
             }
         }
