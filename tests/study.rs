@@ -114,6 +114,11 @@ fn list_only_report_and_a_resumed_study() {
     let md = std::fs::read_to_string(whole.join("study.md")).unwrap();
     // The seed of this study is 30 particles: each run starts there, and the report says so.
     assert!(md.contains("| N_g starts at the seed's size (100 in the paper) | first samples 30 to 30, each its run's bed.granule: true | yes |"), "{md}");
+    // Two values of alpha, one run each: a line through two points has no residual, so
+    // no interval and no verdict (not "slope b +- inf" and "no").
+    assert!(!md.contains("inf") && !md.contains("NaN"), "{md}");
+    assert!(md.contains("through 2 runs: no interval without a third | not decided |"), "{md}");
+    assert!(md.contains("no interval (a line through two runs has no residual to measure) (2 runs)"), "{md}");
     // A changed study file does not pass the old runs off as its own.
     let changed = write_study(&d, &STUDY.replace("\"bed.count\" = 400", "\"bed.count\" = 401"));
     let (code, _, err) = study(&changed, &whole, &["-q"]);

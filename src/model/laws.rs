@@ -505,18 +505,57 @@ pub fn pair_damping(
     rg: f64,
     spring: DVec3,
 ) -> DampingImpulse {
-    let contact = kin.delta < 0.0;
-    let c_dash = if contact { prm.gamma_n } else { 0.0 };
+    let c = damping_coefficients(prm, kin, bonded, rg);
+    let f = damping_factors(prm, dt, m, c, kin.delta < 0.0);
+    pair_damping_from(prm, dt, kin, m, c, f, spring)
+}
+
+/// `pair_damping`'s coefficients: the contact's dashpot `gamma_n` (0 apart) and the sum
+/// of it and the bridge's lubrication at the current gap (N s/m).
+#[inline(always)]
+pub fn damping_coefficients(prm: &LawParams, kin: &PairKinematics, bonded: bool, rg: f64) -> (f64, f64) {
+    let c_dash = if kin.delta < 0.0 { prm.gamma_n } else { 0.0 };
     let c_lub = if bonded && prm.viscosity > 0.0 {
         lubrication_coefficient(rg, prm.viscosity, kin.delta, prm.delta0)
     } else {
         0.0
     };
-    let c = c_dash + c_lub;
+    (c_dash, c_dash + c_lub)
+}
+
+/// `pair_damping`'s decays over `dt`, `exp(-x) - 1` of the normal update (`x = c dt/m`)
+/// and, in `contact`, of the tangential one (`x = gamma_t dt/m_t`); 0 where nothing
+/// damps. Functions of the pair's mass and coefficients alone, so an engine may keep them
+/// while those stay the same.
+#[inline(always)]
+pub fn damping_factors(prm: &LawParams, dt: f64, m: f64, (_, c): (f64, f64), contact: bool) -> (f64, f64) {
+    // -expm1 keeps full precision when the exponent is tiny.
+    let en = if c > 0.0 { (-c * dt / m).exp_m1() } else { 0.0 };
+    let et = if contact && prm.gamma_t > 0.0 {
+        let mt = 2.0 / 7.0 * m;
+        (-prm.gamma_t * dt / mt).exp_m1()
+    } else {
+        0.0
+    };
+    (en, et)
+}
+
+/// `pair_damping` from its coefficients `(c_dash, c)` and decays `(en, et)`.
+#[inline(always)]
+pub fn pair_damping_from(
+    prm: &LawParams,
+    dt: f64,
+    kin: &PairKinematics,
+    m: f64,
+    (c_dash, c): (f64, f64),
+    (en, et): (f64, f64),
+    spring: DVec3,
+) -> DampingImpulse {
+    let contact = kin.delta < 0.0;
     let mut out = DampingImpulse::default();
     if c > 0.0 {
-        // m v_n (1 - exp(-c dt/m)): -expm1 keeps full precision when c dt/m is tiny.
-        out.jn = -(m * kin.vn) * (-c * dt / m).exp_m1();
+        // m v_n (1 - exp(-c dt/m))
+        out.jn = -(m * kin.vn) * en;
     }
     if !contact {
         return out;
@@ -529,7 +568,7 @@ pub fn pair_damping(
     }
     if prm.gamma_t > 0.0 {
         let mt = 2.0 / 7.0 * m;
-        let jt = (mt * (-prm.gamma_t * dt / mt).exp_m1()) * kin.ut;
+        let jt = (mt * et) * kin.ut;
         let limit = prm.friction * (fel + jn_dash).max(0.0);
         out.jt = jt * coulomb_share(spring * dt, jt, limit);
     }

@@ -54,7 +54,9 @@ impl CpuEngine {
                     laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
                 let m = laws::split_mass(count[i], inv_m[i], count[j], inv_m[j]);
                 let spring = -prm.kt * s.xi;
-                let imp = laws::pair_damping(prm, dt, &kin, m, fl & BOND != 0, s.c.rg, spring);
+                let c = laws::damping_coefficients(prm, &kin, fl & BOND != 0, s.c.rg);
+                let decays = v.damp_decays.part(k..k + 1)[0].of(prm, dt, m, c, kin.delta < 0.0);
+                let imp = laws::pair_damping_from(prm, dt, &kin, m, c, decays, spring);
                 SlotOut { f: -imp.jn * kin.n + imp.jt, tq: kin.n.cross(imp.jt) }
             } else {
                 SlotOut::default()
@@ -101,13 +103,15 @@ impl CpuEngine {
         let (inv_m, inv_i) = (&self.inv_mass[r.clone()][..n], &self.inv_inertia[r.clone()][..n]);
         let (hist, walls, count) =
             (v.wall_hist.part(r.clone()), v.damp_walls.part(r.clone()), v.damp_count.part(r.clone()));
+        let wall_decays = v.damp_wall_decays.part(r.clone());
         let mut removed = self.ledger.is_some().then(|| v.damp_removed.part(r.clone()));
         for k in 0..n {
             let mut f = f_sum[k];
             let mut t = radius[k] * t_sum[k];
             if let (Some(d), true) = (drum, hist[k].n != 0 && self.damping.contacts) {
                 let m = laws::split_mass(count[k], inv_m[k], 0, 0.0);
-                let (wf, wt) = wall_damping(d, prm, dt, (pos[k], vel[k], omega[k], radius[k]), m, &walls[k], &hist[k]);
+                let state = (pos[k], vel[k], omega[k], radius[k]);
+                let (wf, wt) = wall_damping(d, prm, dt, state, m, &walls[k], &hist[k], &mut wall_decays[k]);
                 f += wf;
                 t += wt;
             }
@@ -125,6 +129,9 @@ impl CpuEngine {
 /// The impulses of a particle's wall contacts (their normals and gaps `geo` from the force
 /// pass, their springs in `hist`), with its state (position, velocity, spin, radius) at the
 /// full step and its split mass `m`: force-like and torque impulses.
+/// `decay`: the particle's kept decays (one for all its walls: they depend on the mass
+/// and the coefficient alone, the same for each wall).
+#[allow(clippy::too_many_arguments)]
 fn wall_damping(
     d: &Drum,
     prm: &LawParams,
@@ -133,6 +140,7 @@ fn wall_damping(
     m: f64,
     geo: &WallGeometry,
     hist: &WallHistory,
+    decay: &mut Decay,
 ) -> (DVec3, DVec3) {
     let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
     for (&(n, delta), xi) in geo.iter().zip(&hist.xi).take(hist.n as usize) {
@@ -140,7 +148,9 @@ fn wall_damping(
         let u = (v + w.cross(lever)) - d.wall_velocity(x + lever);
         let vn = u.dot(n);
         let kin = laws::PairKinematics { n, delta, vn, ut: u - vn * n };
-        let imp = laws::pair_damping(prm, dt, &kin, m, false, 0.0, -prm.kt * *xi);
+        let c = laws::damping_coefficients(prm, &kin, false, 0.0);
+        let decays = decay.of(prm, dt, m, c, delta < 0.0);
+        let imp = laws::pair_damping_from(prm, dt, &kin, m, c, decays, -prm.kt * *xi);
         f += -imp.jn * n + imp.jt;
         t += lever.cross(imp.jt);
     }

@@ -7,7 +7,8 @@
 //! the two largest displacements sum past the skin or a re-sort is due (`lists.rs`),
 //! `bond_update` and `bond_count` (docs/model.md 4 a-c; after the first step of a run
 //! and between rebuilds only the ends of changed bonds are recounted), `pair_forces`
-//! (the combined pair law per slot, each row's sum), `gather` (per particle: its weight,
+//! (the scan of the listed pairs for those in contact or bonded, then the combined pair
+//! law for them, each row's sum), `gather` (per particle: its weight,
 //! the pairs' reverse sides, walls, half kick); in `phases.rs`.
 //!
 //! `run` (`step.rs`) executes them on a fixed team of threads (`team.rs`), each owning
@@ -301,10 +302,47 @@ struct Damping {
     row_t: Vec<DVec3>,
     walls: Vec<WallGeometry>,
     removed: Vec<f64>,
+    /// per slot: the decays of its last update and what they were computed from, kept
+    /// while the list is (`Decay`); per particle, those of its walls
+    decays: Vec<Decay>,
+    wall_decays: Vec<Decay>,
     /// whether the contacts and the bonds are damped at all (a pair counts in `n_i` only
     /// where its update can do something)
     contacts: bool,
     bonds: bool,
+}
+
+/// A slot's `laws::damping_factors` and their arguments (the split mass, the summed
+/// coefficient, contact): the two `expm1` of a damped pair are the same in every sweep of
+/// a step (positions do not change between sweeps) and from step to step while its
+/// members' damped pairs and its gap's lubrication do, which in a resting bed is most
+/// steps. The same bits as computing them afresh. `m` NaN: nothing kept.
+#[derive(Debug, Clone, Copy)]
+struct Decay {
+    m: f64,
+    c: f64,
+    contact: bool,
+    en: f64,
+    et: f64,
+}
+
+impl Default for Decay {
+    fn default() -> Decay {
+        Decay { m: f64::NAN, c: 0.0, contact: false, en: 0.0, et: 0.0 }
+    }
+}
+
+impl Decay {
+    /// `laws::damping_factors` of these arguments: the kept ones where they are the same,
+    /// else computed and kept.
+    #[inline(always)]
+    fn of(&mut self, prm: &LawParams, dt: f64, m: f64, c: (f64, f64), contact: bool) -> (f64, f64) {
+        if !(self.m == m && self.c == c.1 && self.contact == contact) {
+            let (en, et) = laws::damping_factors(prm, dt, m, c, contact);
+            *self = Decay { m, c: c.1, contact, en, et };
+        }
+        (self.en, self.et)
+    }
 }
 
 /// A team thread's slots that the pair law ran for this step (`pair_forces` fills its
@@ -335,6 +373,8 @@ struct View {
     damp_t: Raw<DVec3>,
     damp_walls: Raw<WallGeometry>,
     damp_removed: Raw<f64>,
+    damp_decays: Raw<Decay>,
+    damp_wall_decays: Raw<Decay>,
 }
 
 /// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
@@ -612,7 +652,7 @@ impl CpuEngine {
     }
 
     fn view(&mut self) -> View {
-        self.damping.size(self.p.len(), &self.params, self.ledger.is_some());
+        self.damping.size((self.p.len(), self.slots.len()), &self.params, self.ledger.is_some());
         View {
             pos: Raw::of(&mut self.p.pos),
             vel: Raw::of(&mut self.p.vel),
@@ -630,6 +670,8 @@ impl CpuEngine {
             damp_t: Raw::of(&mut self.damping.row_t),
             damp_walls: Raw::of(&mut self.damping.walls),
             damp_removed: Raw::of(&mut self.damping.removed),
+            damp_decays: Raw::of(&mut self.damping.decays),
+            damp_wall_decays: Raw::of(&mut self.damping.wall_decays),
         }
     }
 
@@ -847,7 +889,9 @@ impl CpuEngine {
 
 impl Damping {
     /// Size the scratch for `n` particles (when the split update runs at all).
-    fn size(&mut self, n: usize, prm: &LawParams, ledger: bool) {
+    /// For `n` particles and `slots` slots; the decays kept are forgotten (a new list,
+    /// or a run whose dt may differ).
+    fn size(&mut self, (n, slots): (usize, usize), prm: &LawParams, ledger: bool) {
         if prm.viscous != laws::Viscous::Split {
             return;
         }
@@ -858,6 +902,10 @@ impl Damping {
         self.row_t.resize(n, DVec3::ZERO);
         self.walls.resize(n, [(DVec3::ZERO, 0.0); WALL_SLOTS]);
         self.removed.resize(if ledger { n } else { 0 }, 0.0);
+        for (kept, len) in [(&mut self.decays, slots), (&mut self.wall_decays, n)] {
+            kept.clear();
+            kept.resize(len, Decay::default());
+        }
     }
 
     /// Whether a pair whose law ran with flags `fl` is damped.

@@ -132,61 +132,71 @@ impl CpuEngine {
 
     /// Pair forces of rows `r` into their slots (docs/model.md 3-6), bond liquid (docs/model.md 4 c).
     ///
-    /// Two passes: `pair_scan` finds the pairs in contact or bonded (`hits`, in slot
-    /// order: the gather and the split damping update read them too), then the law runs
-    /// for those alone, one after another with no scan between them, so that the
-    /// processor overlaps one pair's loads and square roots with the next pair's. The
-    /// owner's side of each row is summed here in row order (the gather then adds only
-    /// the reverse sides): `force`/`torque` are free between the drift's half kick and
-    /// the gather, which completes them.
+    /// `pair_scan` finds the pairs in contact or bonded. Where the gather (few pairs in
+    /// contact) or the split damping update reads them as `hits` anyway, the scan only
+    /// collects them and the law then runs for those alone, one after another, so that
+    /// the processor overlaps one pair's loads and roots with the next pair's (4-6 % off
+    /// the step in the dry drum and paper-mm); where most listed pairs are bonded (the
+    /// all-wet drum) the law runs inside the scan, without the hits' round trip. The
+    /// owner's side of each row is summed here in row order, from +0, the same bits
+    /// either way (the gather then adds only the reverse sides): `force`/`torque` are free
+    /// between the drift's half kick and the gather, which completes them.
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
-        self.pair_scan(v, r.clone(), hits);
+        let n = r.len();
+        v.force.part(r.clone()).fill(DVec3::ZERO);
+        v.torque.part(r.clone()).fill(DVec3::ZERO);
+        hits.clear();
+        let split = self.split();
+        if split {
+            v.damp_count.part(r.clone()).fill(0);
+        }
         let list = &self.list;
         let base = list.start[r.start] as usize;
-        let end = list.start[r.end] as usize;
-        let flags = v.flags.part(base..end);
-        let n = r.len();
-        let (row_f, row_t) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
-        row_f.fill(DVec3::ZERO);
-        row_t.fill(DVec3::ZERO);
-        let (owner, nbr) = (&list.owner[..], &list.nbr[..]);
-        for &k in hits.iter() {
-            let k = k as usize;
-            debug_assert!(k >= base && k < end);
-            let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
-            let o = self.pair_contact(&v, i, j, k, flags.get_unchecked_mut(k - base));
-            // Sums from +0 in row order: the bits of a sum over the row.
-            let q = i - r.start;
-            debug_assert!(q < n);
-            *row_f.get_unchecked_mut(q) += o.f;
-            *row_t.get_unchecked_mut(q) += o.tq;
-        }
-        if self.split() {
-            let damp = &self.damping;
-            for i in r {
-                let row = list.row(i);
-                let fl_row = &flags[row.start - base..row.end - base];
-                let c = fl_row.iter().filter(|&&fl| fl & OUT_ZERO == 0 && damp.damps(fl)).count();
-                v.damp_count.part(i..i + 1)[0] = c as u32;
+        let flags = v.flags.part(base..list.start[r.end] as usize);
+        if self.gather_by_hits || split {
+            self.pair_scan(v, r.clone(), |_, _, k, _| hits.push(k as u32));
+            let (owner, nbr) = (&list.owner[..], &list.nbr[..]);
+            for &k in hits.iter() {
+                let k = k as usize;
+                debug_assert!(k >= base && k - base < flags.len());
+                let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
+                self.pair_into_row(&v, (i, j, k), flags.get_unchecked_mut(k - base), r.start, n);
             }
+        } else {
+            self.pair_scan(v, r.clone(), |i, j, k, fl| self.pair_into_row(&v, (i, j, k), fl, r.start, n));
         }
     }
 
-    /// The slots of rows `r` whose pair the law runs for (in contact, or bonded), in slot
-    /// order, into `hits`.
+    /// The law for slot `k` (pair i, j) with its flag `fl`, added to the sums of row i
+    /// (`first` is the thread's first row, `n` its rows); under the split treatment, the
+    /// pair counted among i's damped pairs.
+    #[inline(always)]
+    unsafe fn pair_into_row(&self, v: &View, (i, j, k): (usize, usize, usize), fl: &mut u8, first: usize, n: usize) {
+        let o = self.pair_contact(v, i, j, k, fl);
+        let q = i - first;
+        debug_assert!(q < n);
+        *v.force.part(first..first + n).get_unchecked_mut(q) += o.f;
+        *v.torque.part(first..first + n).get_unchecked_mut(q) += o.tq;
+        if self.split() && self.damping.damps(*fl) {
+            *v.damp_count.part(first..first + n).get_unchecked_mut(q) += 1;
+        }
+    }
+
+    /// Every listed pair of rows `r`, in slot order: `hit(i, j, k, flag)` for those the
+    /// law runs for (in contact, or bonded).
     ///
     /// Most listed pairs are apart (95 % in the dry drum): the scan costs them a
     /// distance test and a flag; an apart pair leaving contact has its spring deleted
     /// (docs/model.md 3) and its output zeroed, once (`pair_parted`, out of line). Rows
     /// and flags are walked as slices; `pos`/`radius` are indexed unchecked, as the list
     /// holds only particle indices (`NeighborList::assemble`).
-    unsafe fn pair_scan(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
+    #[inline(always)]
+    unsafe fn pair_scan(&self, v: View, r: Range<usize>, mut hit: impl FnMut(usize, usize, usize, &mut u8)) {
         let (pos, radius) = (v.pos.all(), &self.p.radius[..]);
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let end = list.start[r.end] as usize;
         let flags = v.flags.part(base..end);
-        hits.clear();
         for i in r {
             let (ri, rad_i) = (pos[i], radius[i]);
             let row = list.row(i);
@@ -209,7 +219,7 @@ impl CpuEngine {
                         continue;
                     }
                 }
-                hits.push((row.start + q) as u32);
+                hit(i, j, row.start + q, fl);
             }
         }
     }

@@ -364,12 +364,13 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
         ("the growth rate", |r| r.growth),
     ] {
         if let Some(sl) = slope_over_runs(&st, f) {
-            writeln!(
-                s,
-                "\n{name} against `{key}`: slope {:.3} per unit, 95 % interval [{:.3}, {:.3}] ({} runs).",
-                sl.b, sl.lo, sl.hi, sl.n
-            )
-            .unwrap();
+            // Two runs fit any line exactly: no spread to give an interval from.
+            let interval = if sl.se.is_finite() {
+                format!("95 % interval [{:.3}, {:.3}]", sl.lo, sl.hi)
+            } else {
+                "no interval (a line through two runs has no residual to measure)".to_string()
+            };
+            writeln!(s, "\n{name} against `{key}`: slope {:.3} per unit, {interval} ({} runs).", sl.b, sl.n).unwrap();
         }
     }
     s.push_str(&statements(study, &st));
@@ -469,8 +470,13 @@ fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
             Some(2 * n > total),
         );
     }
+    // (what to say, the verdict: None where two runs leave no residual for an interval)
     let trend = |sl: Option<fit::Slope>, unit: &str| {
         sl.map(|s| {
+            if !s.se.is_finite() {
+                let here = format!("slope {:.3} {unit} through {} runs: no interval without a third", s.b, s.n);
+                return (here, None);
+            }
             let verdict = if s.decides(1.0) {
                 "excludes 0: rises"
             } else if s.decides(-1.0) {
@@ -482,19 +488,19 @@ fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
                 "slope {:.3} ± {:.3} {unit}, 95 % interval [{:.3}, {:.3}] over {} runs ({verdict})",
                 s.b, s.se, s.lo, s.hi, s.n
             );
-            (here, s)
+            (here, Some(s.decides(1.0)))
         })
     };
-    if let Some((here, s)) = trend(slope_over_runs(st, |r| r.growth), "per rotation per unit alpha") {
-        row("growth rate increases with alpha", here, Some(s.decides(1.0)));
+    if let Some((here, rises)) = trend(slope_over_runs(st, |r| r.growth), "per rotation per unit alpha") {
+        row("growth rate increases with alpha", here, rises);
     }
     for (name, f) in [("N_g+", (|r: &RunStats| r.plus) as fn(&RunStats) -> f64), ("N_g-", |r| r.minus)] {
         let what = format!("{name} after 50 rotations increases about linearly with alpha");
-        let Some((here, s)) = trend(slope_over_runs(st, f), "per unit alpha") else { continue };
+        let Some((here, rises)) = trend(slope_over_runs(st, f), "per unit alpha") else { continue };
         if horizon < 50.0 - 1e-6 {
             row(&what, format!("horizon {horizon:.1} rotations; there {here}"), None);
         } else {
-            row(&what, here, Some(s.decides(1.0)));
+            row(&what, here, rises);
         }
     }
 }
