@@ -14,10 +14,11 @@ use glam::DVec3;
 /// update", 2026-12-18, the 2-core AMD EPYC machine): a dry bed (the dry 5000 drum at
 /// 1.0e7 particle-steps/s), a wet one under a force-pass treatment (paper-mm 6.5e6, the
 /// 10 um drum 8.3e6: the slower taken), and what each sweep of the split update adds
-/// (35-57 ns measured: the larger taken).
+/// (35-57 ns measured then; 0.71x and 0.88x of that since its decays are kept,
+/// BENCHMARKS.md "CPU engine against LIGGGHTS": 28-51 ns, the larger taken).
 pub const NS_DRY: f64 = 100.0;
 pub const NS_WET: f64 = 155.0;
-pub const NS_SWEEP: f64 = 57.0;
+pub const NS_SWEEP: f64 = 51.0;
 /// Two threads' speed-up over one (1.6-2.1 measured; BENCHMARKS.md).
 pub const TWO_THREADS: f64 = 1.8;
 

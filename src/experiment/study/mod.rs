@@ -135,13 +135,19 @@ impl Display {
         }
     }
 
-    fn finished(&self, name: &str) {
+    /// The run `name` stopped: `ended` (finished, or stopped as unstable), else
+    /// interrupted (not done: the line must not count it).
+    fn finished(&self, name: &str, ended: bool) {
         let mut running = self.running.lock().unwrap();
         if let Some(k) = running.iter().position(|(n, _, _)| n == name) {
-            *self.finished_from.lock().unwrap() += running[k].2;
+            if ended {
+                *self.finished_from.lock().unwrap() += running[k].2;
+            }
             running.remove(k);
         }
-        self.done.fetch_add(1, Ordering::Relaxed);
+        if ended {
+            self.done.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -195,7 +201,7 @@ fn run_one(
         ensemble,
     };
     let result = execute(&scene, &src, &run_opts).map(|_| ());
-    display.finished(&r.name);
+    display.finished(&r.name, !matches!(result, Err(RunError::Interrupted(_))));
     match result {
         Err(RunError::Unstable(m)) => {
             eprintln!("study: run {} stopped as unstable (kept; the report marks it):\n{m}", r.name);

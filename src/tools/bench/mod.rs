@@ -216,7 +216,7 @@ pub fn variants(quick: bool, scene_viscous: Viscous, gpu: bool, gpu_f64: bool, b
         if !big {
             push(Variant { skin: 0.5, ..g.clone() });
             push(Variant { steps_per_collision: 10, ..g.clone() });
-            let sizes: &[u32] = if quick { &[256] } else { &[32, 128, 256] };
+            let sizes: &[u32] = if quick { &[] } else { &[32, 128, 256] };
             for &workgroup in sizes {
                 push(Variant { workgroup, ..g.clone() });
             }
@@ -271,7 +271,7 @@ pub fn bench(opts: &BenchOptions) -> Result<Vec<Row>, RunError> {
         // Skips on the 5000-particle beds (a rebuild every step of 50 000 particles on
         // the software adapter alone would take minutes).
         let steps = if opts.quick { 1000 } else { 5000 };
-        let sk = if big { Vec::new() } else { skip_rows(&pr, steps, opts.threads, &mut ctx) };
+        let sk = if big { Vec::new() } else { skip_rows(&pr, steps, opts.threads, &mut ctx, opts.quick) };
         for r in &sk {
             eprintln!(
                 "  skip: {:<62} {:7.3} s vs {:7.3} s  difference {:.1e} d_min",

@@ -18,11 +18,14 @@ type Timed = (f64, Option<Vec<DVec3>>);
 
 /// The skips of a dry bed, each timed against the same run without it over `steps`
 /// steps at t_col/20: the bond passes (CPU) and the WET specialisation (GPU), and list
-/// rebuilds only past half the skin against a rebuild every step (both engines).
-pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<GpuContext>) -> Vec<SkipRow> {
+/// rebuilds only past half the skin against a rebuild every step (both engines; the
+/// GPU's only outside `quick`).
+pub fn skip_rows(pr: &Prepared, steps: u64, threads: usize, ctx: &mut Option<GpuContext>, quick: bool) -> Vec<SkipRow> {
     let dt = pr.t_col / 20.0;
     let viscous = pr.treatment.viscous;
-    let (dry, gpu) = (!pr.p.wet.iter().any(|&w| w), ctx.is_some());
+    // The GPU's skips only in the full sweep: on a software adapter its rebuild-every-step
+    // rows were a fifth of the quick look's time.
+    let (dry, gpu) = (!pr.p.wet.iter().any(|&w| w), ctx.is_some() && !quick);
     // One timed run on the CPU engine, or on the GPU engine with the context (given back
     // after): the skin, and `all` the liquid passes kept in a dry bed.
     let mut run = |gpu: bool, skin: f64, all: bool| -> Timed {
