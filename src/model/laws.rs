@@ -124,10 +124,28 @@ pub fn pair_kinematics(
     radius_i: f64,
     radius_j: f64,
 ) -> PairKinematics {
+    let (n, delta) = pair_geometry(ri, rj, radius_i, radius_j);
+    pair_motion((n, delta), (vi, vj), (wi, wj), (radius_i, radius_j))
+}
+
+/// `pair_kinematics`'s part from the positions: the unit vector from i to j and the gap
+/// (an engine may keep them while the positions do not change, as between the force pass
+/// and the split update's sweeps).
+#[inline(always)]
+pub fn pair_geometry(ri: DVec3, rj: DVec3, radius_i: f64, radius_j: f64) -> (DVec3, f64) {
     let d = rj - ri;
     let dist = d.length();
-    let n = d / dist;
-    let delta = dist - radius_i - radius_j;
+    (d / dist, dist - radius_i - radius_j)
+}
+
+/// `pair_kinematics` from the pair's geometry and its members' velocities, spins and radii.
+#[inline(always)]
+pub fn pair_motion(
+    (n, delta): (DVec3, f64),
+    (vi, vj): (DVec3, DVec3),
+    (wi, wj): (DVec3, DVec3),
+    (radius_i, radius_j): (f64, f64),
+) -> PairKinematics {
     let u = (vi + wi.cross(radius_i * n)) - (vj + wj.cross(-radius_j * n));
     let vn = u.dot(n);
     let ut = u - vn * n;

@@ -38,7 +38,7 @@ impl CpuEngine {
     /// slot order) into their outputs (zero for a pair without damping), and each owner's
     /// row sum into `damp_f`/`damp_t` for the particles of `r`.
     pub(super) unsafe fn damp_pairs(&self, v: View, r: Range<usize>, hits: &[u32], dt: f64) {
-        let (pos, vel, omega) = (v.pos.all(), v.vel.all(), v.omega.all());
+        let (vel, omega, geometry) = (v.vel.all(), v.omega.all(), v.damp_geometry.all());
         let (flags, slots, count) = (v.flags.all(), v.slots.all(), v.damp_count.all());
         let (row_f, row_t) = (v.damp_f.part(r.clone()), v.damp_t.part(r.clone()));
         row_f.fill(DVec3::ZERO);
@@ -50,8 +50,9 @@ impl CpuEngine {
             let fl = flags[k];
             let o = if self.damping.damps(fl) {
                 let s = &slots[k];
+                // The force pass's geometry (`pair_output`): the same positions.
                 let kin =
-                    laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
+                    laws::pair_motion(geometry[k], (vel[i], vel[j]), (omega[i], omega[j]), (radius[i], radius[j]));
                 let m = laws::split_mass(count[i], inv_m[i], count[j], inv_m[j]);
                 let spring = -prm.kt * s.xi;
                 let c = laws::damping_coefficients(prm, &kin, fl & BOND != 0, s.c.rg);

@@ -306,6 +306,9 @@ struct Damping {
     /// while the list is (`Decay`); per particle, those of its walls
     decays: Vec<Decay>,
     wall_decays: Vec<Decay>,
+    /// per slot: the pair's unit normal and gap of this step's force pass
+    /// (`laws::pair_geometry`), for the sweeps (written for every slot the law ran for)
+    geometry: Vec<(DVec3, f64)>,
     /// whether the contacts and the bonds are damped at all (a pair counts in `n_i` only
     /// where its update can do something)
     contacts: bool,
@@ -375,6 +378,7 @@ struct View {
     damp_removed: Raw<f64>,
     damp_decays: Raw<Decay>,
     damp_wall_decays: Raw<Decay>,
+    damp_geometry: Raw<(DVec3, f64)>,
 }
 
 /// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
@@ -672,6 +676,7 @@ impl CpuEngine {
             damp_removed: Raw::of(&mut self.damping.removed),
             damp_decays: Raw::of(&mut self.damping.decays),
             damp_wall_decays: Raw::of(&mut self.damping.wall_decays),
+            damp_geometry: Raw::of(&mut self.damping.geometry),
         }
     }
 
@@ -906,6 +911,7 @@ impl Damping {
             kept.clear();
             kept.resize(len, Decay::default());
         }
+        self.geometry.resize(slots, (DVec3::ZERO, 0.0));
     }
 
     /// Whether a pair whose law ran with flags `fl` is damped.

@@ -274,6 +274,10 @@ impl CpuEngine {
     ) -> SlotOut {
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius);
         let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
+        if self.split() {
+            // The positions do not change before the damping sweeps, which read these.
+            v.damp_geometry.part(k..k + 1)[0] = (kin.n, kin.delta);
+        }
         let pf = laws::pair_force(&self.params, &kin, &s.c, bridge, s.xi);
         s.xi = pf.xi;
         *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
