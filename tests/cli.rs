@@ -153,8 +153,9 @@ fn bad_set_overrides_exit_2() {
 /// pass's treatments (explicit: the dashpot limit; exponential: the tangential index of
 /// 5.06, at least 4), each naming a dt that passes; t_col/10 is refused with explicit dashpots by the
 /// combined dashpot + lubrication limit of wet contacts. The preset's split treatment runs
-/// Table 1's dt (its index is the spring's alone, 3.06), saying that two sweeps are not
-/// accurate there and four are; the exponential treatment at t_col/10 starts too, saying
+/// Table 1's dt (its index is the spring's alone, 3.06), saying that it is not accurate
+/// there in any sweep count (four sweeps held 30 % more bonds in the drum) and naming
+/// t_col/5; the exponential treatment at t_col/10 starts too, saying
 /// that it is inaccurate and which dt is not (docs/stability.md 4). `allow_unstable` runs
 /// Table 1's dt with exponential dashpots anyway and records why it was unsafe.
 #[test]
@@ -181,7 +182,7 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("wet-contact limit"), "{err}");
     // Stable but not accurate: said, with the dt that is (exponential: t_col/198, 1.5e-9 s;
-    // split in two sweeps at Table 1's dt: t_col/5, or four sweeps).
+    // split in two sweeps at Table 1's dt: t_col/5, and no sweep count offered instead).
     let (code, out) = check_out(&scene, &["time.viscous=exponential", "time.steps_per_collision=10"]);
     assert_eq!(code, Some(0), "{out}");
     assert!(
@@ -190,10 +191,7 @@ fn table1_dt_is_refused_and_the_preset_runs() {
     );
     let (code, out) = check_out(&scene, &["time.dt=1e-7"]);
     assert_eq!(code, Some(0), "{out}");
-    assert!(
-        out.contains("split:2") && out.contains("dt <= 6.0") && out.contains("damping_sweeps = 4 at this dt"),
-        "{out}"
-    );
+    assert!(out.contains("split:2") && out.contains("dt <= 6.0") && !out.contains("damping_sweeps = 4"), "{out}");
     let (code, out) = check_out(&scene, &[]);
     assert_eq!(code, Some(0), "{out}");
     assert!(out.contains("split:2") && !out.contains("heavily damped"), "{out}");

@@ -207,11 +207,13 @@ pub fn auto_steps_per_collision(s: &StabilityInput) -> f64 {
 /// `paper-table1` t_col/50 gave 27 % more bonds after 0.2 rotations than t_col/200 and
 /// the split treatment at t_col/5 and /50, which agree with /200: the stuck tangential
 /// dashpot, `gamma_t dt/m_t` 1.15 at /50, is damped by only 0.6 of itself); split in one
-/// sweep: t_col/8; in two: t_col/5; in four or more: t_col/3 (three sweeps: two's,
-/// unmeasured). The bed's damping numbers there are 0.287, 7.179, 11.49 and 19.14,
-/// rounded up here.
-pub const ACCURATE_DAMPING: [(Viscous, u32, f64); 4] =
-    [(Viscous::Exponential, 1, 0.29), (Viscous::Split, 1, 7.2), (Viscous::Split, 2, 11.5), (Viscous::Split, 4, 19.2)];
+/// sweep: t_col/8; in two or more: t_col/5. The bed's damping numbers there are 0.287,
+/// 7.179 and 11.49, rounded up here. Four sweeps at t_col/3 (Table 1's dt, 19.14) passed
+/// the long-horizon check but not the drum, revised 2026-12-19: over one rotation of
+/// `paper-table1-small` (3 replicas, alpha 1, 3, 5) N_g stayed within the replicas' spread
+/// of split:2 at t_col/5 but the bed held 26-33 % more bonds (docs/stability.md 4).
+pub const ACCURATE_DAMPING: [(Viscous, u32, f64); 3] =
+    [(Viscous::Exponential, 1, 0.29), (Viscous::Split, 1, 7.2), (Viscous::Split, 2, 11.5)];
 
 /// `ACCURATE_DAMPING`'s limit of a treatment.
 pub fn accurate_damping_number(t: Treatment) -> f64 {
@@ -343,7 +345,7 @@ fn inaccurate_warning(t: Treatment, damping: f64, dt: f64, accurate_dt: f64) -> 
         String::new()
     };
     format!(
-        "the contacts are heavily damped (damping number {damping:.2} at dt = {dt:.3e} s, docs/stability.md 4): the long-horizon check finds \
+        "the contacts are heavily damped (damping number {damping:.2} at dt = {dt:.3e} s, docs/stability.md 4): the long-horizon check and the drum find \
          such beds accurate under the {} treatment only up to {:.2}, that is dt <= {accurate_dt:.3e} s{alternative}; this run's kinetic \
          energy and bond count may be off by more than 10 % and 5 %",
         t.name(),
@@ -478,8 +480,9 @@ mod accuracy_tests {
 
     /// The damping number of Table 1's 10 um pair at t_col/N is its tangential one,
     /// `gamma_t t_col / (N 2/7 m_eff)` = 57.4/N (m_eff 9.16e-13 kg, t_col 3.007e-7 s), and the
-    /// choice follows `ACCURATE_DAMPING`: exponential at t_col/200, split in 1, 2 and 4 sweeps
-    /// at t_col/8 (and /10, /20), /5 and /3; at 10 um the contacts are overdamped (dt auto:
+    /// choice follows `ACCURATE_DAMPING`: exponential at t_col/200, split in 1 and 2 sweeps
+    /// at t_col/8 (and /10, /20) and /5, and at /3, where none was found accurate, in four
+    /// (the run says so); at 10 um the contacts are overdamped (dt auto:
     /// t_col/5), at 1 mm not (t_col/20, damping number 0.04: the lubrication at contact of
     /// two 1 mm spheres, 47 times gamma_n; exponential).
     #[test]

@@ -134,36 +134,85 @@ impl CpuEngine {
     ///
     /// `pair_scan` finds the pairs in contact or bonded. Where the gather (few pairs in
     /// contact) or the split damping update reads them as `hits` anyway, the scan only
-    /// collects them and the law then runs for those alone, one after another, so that
-    /// the processor overlaps one pair's loads and roots with the next pair's (4-6 % off
-    /// the step in the dry drum and paper-mm); where most listed pairs are bonded (the
-    /// all-wet drum) the law runs inside the scan, without the hits' round trip. The
-    /// owner's side of each row is summed here in row order, from +0, the same bits
-    /// either way (the gather then adds only the reverse sides): `force`/`torque` are free
-    /// between the drift's half kick and the gather, which completes them.
+    /// collects them and the law then runs for those alone (`hit_laws`: dry contacts four
+    /// at a time in SIMD lanes, `pair_lanes`), then each row's sum (`hit_rows`); where
+    /// most listed pairs are bonded (the all-wet drum) the law runs inside the scan,
+    /// without the hits' round trip. The owner's side of each row is summed in row order,
+    /// from +0, the same bits either way (the gather then adds only the reverse sides):
+    /// `force`/`torque` are free between the drift's half kick and the gather, which
+    /// completes them.
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
         let n = r.len();
         v.force.part(r.clone()).fill(DVec3::ZERO);
         v.torque.part(r.clone()).fill(DVec3::ZERO);
         hits.clear();
-        let split = self.split();
-        if split {
+        if self.split() {
             v.damp_count.part(r.clone()).fill(0);
         }
+        if self.gather_by_hits || self.split() {
+            self.pair_scan(v, r.clone(), |_, _, k, _| hits.push(k as u32));
+            self.hit_laws(&v, r.clone(), hits);
+            self.hit_rows(&v, r, hits);
+        } else {
+            self.pair_scan(v, r.clone(), |i, j, k, fl| self.pair_into_row(&v, (i, j, k), fl, r.start, n));
+        }
+    }
+
+    /// The law for every hit of rows `r`, into the slots: unbonded ones (dry contacts)
+    /// four at a time through `pair_lanes`, the rest (bonds, and a batch's remainder) one
+    /// by one. Each slot's law reads only its pair, so the order changes no bits.
+    unsafe fn hit_laws(&self, v: &View, r: Range<usize>, hits: &[u32]) {
         let list = &self.list;
         let base = list.start[r.start] as usize;
         let flags = v.flags.part(base..list.start[r.end] as usize);
-        if self.gather_by_hits || split {
-            self.pair_scan(v, r.clone(), |_, _, k, _| hits.push(k as u32));
-            let (owner, nbr) = (&list.owner[..], &list.nbr[..]);
-            for &k in hits.iter() {
-                let k = k as usize;
-                debug_assert!(k >= base && k - base < flags.len());
-                let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
-                self.pair_into_row(&v, (i, j, k), flags.get_unchecked_mut(k - base), r.start, n);
+        let (owner, nbr) = (&list.owner[..], &list.nbr[..]);
+        let one = |k: usize, fl: &mut u8| {
+            let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
+            self.pair_contact(v, i, j, k, fl);
+        };
+        // The lanes' slip divides by kt (a frictionless scene takes the scalar law).
+        let lanes = self.params.kt > 0.0;
+        let (mut batch, mut nb) = ([0usize; 4], 0);
+        for &k in hits {
+            let k = k as usize;
+            debug_assert!(k >= base && k - base < flags.len());
+            let fl = flags.get_unchecked_mut(k - base);
+            if !lanes || *fl & BOND != 0 {
+                one(k, fl);
+                continue;
             }
-        } else {
-            self.pair_scan(v, r.clone(), |i, j, k, fl| self.pair_into_row(&v, (i, j, k), fl, r.start, n));
+            batch[nb] = k;
+            nb += 1;
+            if nb == 4 {
+                self.pair_lanes(v, batch, base, flags);
+                nb = 0;
+            }
+        }
+        for &k in &batch[..nb] {
+            one(k, flags.get_unchecked_mut(k - base));
+        }
+    }
+
+    /// The owner's side of every hit of rows `r` added to its row's sums in hit (slot)
+    /// order; under the split treatment, the damped ones counted.
+    unsafe fn hit_rows(&self, v: &View, r: Range<usize>, hits: &[u32]) {
+        let list = &self.list;
+        let base = list.start[r.start] as usize;
+        let flags = v.flags.part(base..list.start[r.end] as usize);
+        let (out, owner) = (v.out.all(), &list.owner[..]);
+        let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+        let split = self.split();
+        // The counts exist under the split treatment alone.
+        let count: &mut [u32] = if split { v.damp_count.part(r.clone()) } else { &mut [] };
+        for &k in hits {
+            let k = k as usize;
+            let q = *owner.get_unchecked(k) as usize - r.start;
+            let o = out.get_unchecked(k);
+            *force.get_unchecked_mut(q) += o.f;
+            *torque.get_unchecked_mut(q) += o.tq;
+            if split && self.damping.damps(*flags.get_unchecked(k - base)) {
+                *count.get_unchecked_mut(q) += 1;
+            }
         }
     }
 
@@ -221,6 +270,49 @@ impl CpuEngine {
                 }
                 hit(i, j, row.start + q, fl);
             }
+        }
+    }
+
+    /// The dry contact law for four slots (none bonded) at once; a lane whose spheres do
+    /// not overlap after all (the scan's test is on squared distances) is redone alone.
+    #[inline(never)]
+    unsafe fn pair_lanes(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
+        use crate::model::lanes::{dry_contact, LaneIn, V4};
+        let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius[..]);
+        let (owner, nbr) = (&self.list.owner[..], &self.list.nbr[..]);
+        let ii = ks.map(|k| *owner.get_unchecked(k) as usize);
+        let jj = ks.map(|k| *nbr.get_unchecked(k) as usize);
+        let slots = v.slots.all();
+        let r4 = |idx: [usize; 4]| wide::f64x4::from_array(idx.map(|i| *radius.get_unchecked(i)));
+        let a = LaneIn {
+            pi: V4::gather(|l| *pos.get_unchecked(ii[l])),
+            pj: V4::gather(|l| *pos.get_unchecked(jj[l])),
+            vi: V4::gather(|l| *vel.get_unchecked(ii[l])),
+            vj: V4::gather(|l| *vel.get_unchecked(jj[l])),
+            wi: V4::gather(|l| *omega.get_unchecked(ii[l])),
+            wj: V4::gather(|l| *omega.get_unchecked(jj[l])),
+            ri: r4(ii),
+            rj: r4(jj),
+            xi: V4::gather(|l| slots.get_unchecked(ks[l]).xi),
+            gn: wide::f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
+            gt: wide::f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
+        };
+        let o = dry_contact(&self.params, &a);
+        let delta = o.delta.to_array();
+        let split = self.split();
+        for l in 0..4 {
+            let (k, fl) = (ks[l], flags.get_unchecked_mut(ks[l] - base));
+            if delta[l] >= 0.0 || delta[l].is_nan() {
+                self.pair_contact(v, ii[l], jj[l], k, fl);
+                continue;
+            }
+            *fl = (*fl & !OUT_ZERO) | CONTACT;
+            v.slots.part(k..k + 1)[0].xi = o.xi.lane(l);
+            let n = o.n.lane(l);
+            if split {
+                v.damp_geometry.part(k..k + 1)[0] = (n, delta[l]);
+            }
+            v.out.part(k..k + 1)[0] = SlotOut { f: o.f.lane(l), tq: o.tq.lane(l) };
         }
     }
 

@@ -1,0 +1,124 @@
+//! The CPU engine's four-lane dry contact law (`model::lanes`) against `model::laws`, bit
+//! for bit: the same operations in the same order must give the same IEEE results, lane
+//! by lane, in every branch (sticking, slipping, slipping with the spring clipped, a
+//! zero spring, the normal clamp), so no tolerance is allowed.
+
+mod common;
+
+use common::{params, Rng};
+use glam::DVec3;
+use wetdem::model::lanes::{dry_contact, LaneIn, V4};
+use wetdem::model::laws::{self, PairConstants, Viscous};
+use wide::f64x4;
+
+/// One dry overlapping pair: positions, velocities, spins, radii, spring, dashpots.
+#[derive(Clone, Copy)]
+struct Pair {
+    p: [DVec3; 2],
+    v: [DVec3; 2],
+    w: [DVec3; 2],
+    r: [f64; 2],
+    xi: DVec3,
+    gn: f64,
+    gt: f64,
+}
+
+fn unit(g: &mut Rng) -> DVec3 {
+    loop {
+        let d = DVec3::new(g.range(-1.0, 1.0), g.range(-1.0, 1.0), g.range(-1.0, 1.0));
+        if d.length_squared() > 0.01 && d.length_squared() <= 1.0 {
+            return d.normalize();
+        }
+    }
+}
+
+/// Case `kind`: 0 sticking, 1 slipping (spring ten times what the limit holds), 2 a
+/// dashpot-dominated slip (the clip), 3 a zero spring without tangential motion.
+fn pair(g: &mut Rng, kind: u32) -> Pair {
+    let r = [g.range(5e-6, 1.5e-5), g.range(5e-6, 1.5e-5)];
+    let n = unit(g);
+    let overlap = g.range(1e-4, 2e-2) * r[0].min(r[1]);
+    let p0 = DVec3::new(g.range(-1e-3, 1e-3), g.range(-1e-3, 1e-3), g.range(-1e-3, 1e-3));
+    let p1 = p0 + n * (r[0] + r[1] - overlap);
+    let speed = g.range(0.0, 0.5);
+    let (mut v, mut w) = ([unit(g) * speed, unit(g) * g.range(0.0, 0.5)], [unit(g) * 1e3, unit(g) * 2e3]);
+    let fn_scale = 100.0 * overlap; // kn (Table 1: 100 N/m) times the overlap
+    let mut xi = unit(g) * g.range(0.0, 0.05) * 0.5 * fn_scale / 80.0;
+    let (mut gn, mut gt) = (g.range(0.0, 5e-5), g.range(0.0, 5e-5));
+    match kind {
+        1 => xi = unit(g) * 10.0 * fn_scale / 80.0,
+        2 => {
+            gt = 1e-2;
+            v[0] += unit(g) * 5.0;
+        }
+        3 => {
+            xi = DVec3::ZERO;
+            v = [DVec3::ZERO; 2];
+            w = [DVec3::ZERO; 2];
+            gn = 0.0;
+        }
+        _ => {}
+    }
+    Pair { p: [p0, p1], v, w, r, xi, gn, gt }
+}
+
+#[test]
+fn four_lanes_give_the_scalar_law_bit_for_bit() {
+    let mut g = Rng(7);
+    let (mut slips, mut clipped, mut cases) = (0, 0, 0);
+    for (viscous, clamp) in [(Viscous::Exponential, false), (Viscous::Split, false), (Viscous::Exponential, true)] {
+        let mut prm = params(1e-7);
+        prm.kn = 100.0;
+        prm.kt = 80.0;
+        prm.friction = 0.5;
+        prm.viscous = viscous;
+        prm.clamp_normal = clamp;
+        for batch in 0..2000 {
+            let ps: [Pair; 4] = std::array::from_fn(|l| pair(&mut g, ((batch + l) % 4) as u32));
+            let four = |f: &dyn Fn(&Pair) -> f64| f64x4::from_array(ps.map(|p| f(&p)));
+            let a = LaneIn {
+                pi: V4::gather(|l| ps[l].p[0]),
+                pj: V4::gather(|l| ps[l].p[1]),
+                vi: V4::gather(|l| ps[l].v[0]),
+                vj: V4::gather(|l| ps[l].v[1]),
+                wi: V4::gather(|l| ps[l].w[0]),
+                wj: V4::gather(|l| ps[l].w[1]),
+                ri: four(&|p| p.r[0]),
+                rj: four(&|p| p.r[1]),
+                xi: V4::gather(|l| ps[l].xi),
+                gn: four(&|p| p.gn),
+                gt: four(&|p| p.gt),
+            };
+            let o = dry_contact(&prm, &a);
+            for (l, p) in ps.iter().enumerate() {
+                let kin = laws::pair_kinematics(p.p[0], p.p[1], p.v[0], p.v[1], p.w[0], p.w[1], p.r[0], p.r[1]);
+                let c = PairConstants { meff: 1.0, gn: p.gn, gt: p.gt, rg: 1.0 };
+                let pf = laws::pair_force(&prm, &kin, &c, None, p.xi);
+                assert!(pf.contact && kin.delta < 0.0);
+                let f = -pf.f_normal * kin.n + pf.ft;
+                let tq = kin.n.cross(pf.ft);
+                let bits = |v: DVec3| v.to_array().map(f64::to_bits);
+                let what = format!("{viscous:?} clamp {clamp}, batch {batch} lane {l}");
+                assert_eq!(bits(o.n.lane(l)), bits(kin.n), "n: {what}");
+                assert_eq!(o.delta.to_array()[l].to_bits(), kin.delta.to_bits(), "delta: {what}");
+                assert_eq!(bits(o.f.lane(l)), bits(f), "force: {what}");
+                assert_eq!(bits(o.tq.lane(l)), bits(tq), "torque: {what}");
+                assert_eq!(bits(o.xi.lane(l)), bits(pf.xi), "spring: {what}");
+                // Which branch the scalar law took: at the Coulomb limit, and clipped below
+                // the slip reset's length.
+                let limit = prm.friction * pf.f_normal.max(0.0);
+                if (pf.ft.length() - limit).abs() <= 1e-9 * limit {
+                    slips += 1;
+                    if (prm.kt * pf.xi.length() - limit).abs() <= 1e-9 * limit
+                        && (pf.ft + p.gt * kin.ut).length() > limit * (1.0 + 1e-9)
+                    {
+                        clipped += 1;
+                    }
+                }
+                cases += 1;
+            }
+        }
+    }
+    // Every branch was exercised (a test that never slipped would prove nothing about it).
+    assert!(slips > cases / 4 && clipped > cases / 8, "{slips} slips, {clipped} clipped of {cases}");
+}
