@@ -197,6 +197,32 @@ fn thread_count_keeps_the_bits(viscous: Viscous) {
     }
 }
 
+/// The split update keeps each damped pair's decays from step to step while its split
+/// mass, coefficient and contact are unchanged (`Decay`), and each call of `run` starts
+/// with none kept: the drum stepped 1500 steps in one call and in 1500 calls of one step
+/// (every decay computed afresh each step) must end in the same bits, which a key that
+/// missed something a decay depends on would break. Two sweeps, so that the sweep's dt is
+/// not the step's.
+#[test]
+fn the_kept_decays_change_no_bits() {
+    let run = |calls: u64| {
+        let mut e = polydisperse_wet_drum(1, Viscous::Split);
+        e.params.damping_sweeps = 2;
+        for _ in 0..calls {
+            e.run(1500 / calls).unwrap();
+        }
+        let idx = e.index_of_id();
+        let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds())
+    };
+    let (a, b) = (run(1), run(1500));
+    assert!(!a.3.is_empty(), "the bed must have bonds");
+    // (`==`, not `assert_eq!`: 800 vectors each side would bury the message.)
+    assert!(a.0 == b.0, "positions differ: a kept decay is stale");
+    assert!(a.1 == b.1 && a.2 == b.2, "velocities or spins differ");
+    assert!(a.3 == b.3, "bonds differ");
+}
+
 /// The gather reads the pairs' reverse sides either from the slots the law ran for or
 /// from every reverse slot (those left out hold +0): the same bits, 1 and 2 threads,
 /// while bonds form and break and the particles are re-sorted; the split treatment's
