@@ -7,21 +7,8 @@ mod common;
 
 use common::{params, Rng};
 use glam::DVec3;
-use wetdem::model::lanes::{dry_contact, LaneIn, V4};
+use wetdem::model::lanes::{dry_contact, LaneIn, LanePair};
 use wetdem::model::laws::{self, PairConstants, Viscous};
-use wide::f64x4;
-
-/// One dry overlapping pair: positions, velocities, spins, radii, spring, dashpots.
-#[derive(Clone, Copy)]
-struct Pair {
-    p: [DVec3; 2],
-    v: [DVec3; 2],
-    w: [DVec3; 2],
-    r: [f64; 2],
-    xi: DVec3,
-    gn: f64,
-    gt: f64,
-}
 
 fn unit(g: &mut Rng) -> DVec3 {
     loop {
@@ -34,7 +21,7 @@ fn unit(g: &mut Rng) -> DVec3 {
 
 /// Case `kind`: 0 sticking, 1 slipping (spring ten times what the limit holds), 2 a
 /// dashpot-dominated slip (the clip), 3 a zero spring without tangential motion.
-fn pair(g: &mut Rng, kind: u32) -> Pair {
+fn pair(g: &mut Rng, kind: u32) -> LanePair {
     let r = [g.range(5e-6, 1.5e-5), g.range(5e-6, 1.5e-5)];
     let n = unit(g);
     let overlap = g.range(1e-4, 2e-2) * r[0].min(r[1]);
@@ -59,13 +46,13 @@ fn pair(g: &mut Rng, kind: u32) -> Pair {
         }
         _ => {}
     }
-    Pair { p: [p0, p1], v, w, r, xi, gn, gt }
+    LanePair { p: [p0, p1], v, w, r, xi, gn, gt }
 }
 
 #[test]
 fn four_lanes_give_the_scalar_law_bit_for_bit() {
     let mut g = Rng(7);
-    let (mut slips, mut clipped, mut cases) = (0, 0, 0);
+    let (mut slips, mut clipped, mut clamped, mut cases) = (0, 0, 0, 0);
     for (viscous, clamp) in [(Viscous::Exponential, false), (Viscous::Split, false), (Viscous::Exponential, true)] {
         let mut prm = params(1e-7);
         prm.kn = 100.0;
@@ -74,22 +61,8 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
         prm.viscous = viscous;
         prm.clamp_normal = clamp;
         for batch in 0..2000 {
-            let ps: [Pair; 4] = std::array::from_fn(|l| pair(&mut g, ((batch + l) % 4) as u32));
-            let four = |f: &dyn Fn(&Pair) -> f64| f64x4::from_array(ps.map(|p| f(&p)));
-            let a = LaneIn {
-                pi: V4::gather(|l| ps[l].p[0]),
-                pj: V4::gather(|l| ps[l].p[1]),
-                vi: V4::gather(|l| ps[l].v[0]),
-                vj: V4::gather(|l| ps[l].v[1]),
-                wi: V4::gather(|l| ps[l].w[0]),
-                wj: V4::gather(|l| ps[l].w[1]),
-                ri: four(&|p| p.r[0]),
-                rj: four(&|p| p.r[1]),
-                xi: V4::gather(|l| ps[l].xi),
-                gn: four(&|p| p.gn),
-                gt: four(&|p| p.gt),
-            };
-            let o = dry_contact(&prm, &a);
+            let ps: [LanePair; 4] = std::array::from_fn(|l| pair(&mut g, ((batch + l) % 4) as u32));
+            let o = dry_contact(&prm, &LaneIn::of(ps));
             for (l, p) in ps.iter().enumerate() {
                 let kin = laws::pair_kinematics(p.p[0], p.p[1], p.v[0], p.v[1], p.w[0], p.w[1], p.r[0], p.r[1]);
                 let c = PairConstants { meff: 1.0, gn: p.gn, gt: p.gt, rg: 1.0 };
@@ -115,10 +88,13 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
                         clipped += 1;
                     }
                 }
+                // The clamp's branch: a dashpot pull that the clamp cancels.
+                clamped += (clamp && laws::normal_contact_force(prm.kn, p.gn, kin.delta, kin.vn, false) < 0.0) as u32;
                 cases += 1;
             }
         }
     }
     // Every branch was exercised (a test that never slipped would prove nothing about it).
     assert!(slips > cases / 4 && clipped > cases / 8, "{slips} slips, {clipped} clipped of {cases}");
+    assert!(clamped > 100, "{clamped} clamped normal forces of {cases}");
 }

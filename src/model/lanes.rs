@@ -80,6 +80,43 @@ pub struct LaneIn {
     pub gt: f64x4,
 }
 
+/// One dry pair's inputs, as `laws::pair_kinematics` and `laws::pair_force` take them:
+/// positions, velocities, spins and radii of i and j, the spring, the applied dashpots.
+#[derive(Debug, Clone, Copy)]
+pub struct LanePair {
+    pub p: [DVec3; 2],
+    pub v: [DVec3; 2],
+    pub w: [DVec3; 2],
+    pub r: [f64; 2],
+    pub xi: DVec3,
+    pub gn: f64,
+    pub gt: f64,
+}
+
+impl LaneIn {
+    /// Four pairs, one a lane.
+    #[inline(always)]
+    pub fn of(ps: [LanePair; 4]) -> LaneIn {
+        #[inline(always)]
+        fn s(ps: &[LanePair; 4], f: impl Fn(&LanePair) -> f64) -> f64x4 {
+            f64x4::from_array([f(&ps[0]), f(&ps[1]), f(&ps[2]), f(&ps[3])])
+        }
+        LaneIn {
+            pi: V4::gather(|l| ps[l].p[0]),
+            pj: V4::gather(|l| ps[l].p[1]),
+            vi: V4::gather(|l| ps[l].v[0]),
+            vj: V4::gather(|l| ps[l].v[1]),
+            wi: V4::gather(|l| ps[l].w[0]),
+            wj: V4::gather(|l| ps[l].w[1]),
+            ri: s(&ps, |p| p.r[0]),
+            rj: s(&ps, |p| p.r[1]),
+            xi: V4::gather(|l| ps[l].xi),
+            gn: s(&ps, |p| p.gn),
+            gt: s(&ps, |p| p.gt),
+        }
+    }
+}
+
 /// Per lane: the unit normal and gap (`laws::pair_geometry`), the force on i and
 /// `n x Ft` (the engine's slot output), the new spring.
 pub struct LaneOut {

@@ -142,7 +142,6 @@ impl CpuEngine {
     /// `force`/`torque` are free between the drift's half kick and the gather, which
     /// completes them.
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
-        let n = r.len();
         v.force.part(r.clone()).fill(DVec3::ZERO);
         v.torque.part(r.clone()).fill(DVec3::ZERO);
         hits.clear();
@@ -154,7 +153,14 @@ impl CpuEngine {
             self.hit_laws(&v, r.clone(), hits);
             self.hit_rows(&v, r, hits);
         } else {
-            self.pair_scan(v, r.clone(), |i, j, k, fl| self.pair_into_row(&v, (i, j, k), fl, r.start, n));
+            // Not split (that takes the hits), so no damped pairs to count.
+            let (force, torque) = (v.force.part(r.clone()), v.torque.part(r.clone()));
+            self.pair_scan(v, r.clone(), |i, j, k, fl| {
+                let o = self.pair_contact(&v, i, j, k, fl);
+                debug_assert!(i - r.start < force.len());
+                *force.get_unchecked_mut(i - r.start) += o.f;
+                *torque.get_unchecked_mut(i - r.start) += o.tq;
+            });
         }
     }
 
@@ -216,21 +222,6 @@ impl CpuEngine {
         }
     }
 
-    /// The law for slot `k` (pair i, j) with its flag `fl`, added to the sums of row i
-    /// (`first` is the thread's first row, `n` its rows); under the split treatment, the
-    /// pair counted among i's damped pairs.
-    #[inline(always)]
-    unsafe fn pair_into_row(&self, v: &View, (i, j, k): (usize, usize, usize), fl: &mut u8, first: usize, n: usize) {
-        let o = self.pair_contact(v, i, j, k, fl);
-        let q = i - first;
-        debug_assert!(q < n);
-        *v.force.part(first..first + n).get_unchecked_mut(q) += o.f;
-        *v.torque.part(first..first + n).get_unchecked_mut(q) += o.tq;
-        if self.split() && self.damping.damps(*fl) {
-            *v.damp_count.part(first..first + n).get_unchecked_mut(q) += 1;
-        }
-    }
-
     /// Every listed pair of rows `r`, in slot order: `hit(i, j, k, flag)` for those the
     /// law runs for (in contact, or bonded).
     ///
@@ -278,12 +269,15 @@ impl CpuEngine {
     #[inline(never)]
     unsafe fn pair_lanes(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
         use crate::model::lanes::{dry_contact, LaneIn, V4};
+        use wide::f64x4;
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius[..]);
         let (owner, nbr) = (&self.list.owner[..], &self.list.nbr[..]);
         let ii = ks.map(|k| *owner.get_unchecked(k) as usize);
         let jj = ks.map(|k| *nbr.get_unchecked(k) as usize);
         let slots = v.slots.all();
-        let r4 = |idx: [usize; 4]| wide::f64x4::from_array(idx.map(|i| *radius.get_unchecked(i)));
+        // Gathered straight into the lanes: through `LaneIn::of`'s four `LanePair`s the
+        // dry pairs took 64-72 ns a particle-step instead of 44-52 (the copies stayed).
+        let r4 = |idx: [usize; 4]| f64x4::from_array(idx.map(|i| *radius.get_unchecked(i)));
         let a = LaneIn {
             pi: V4::gather(|l| *pos.get_unchecked(ii[l])),
             pj: V4::gather(|l| *pos.get_unchecked(jj[l])),
@@ -294,25 +288,20 @@ impl CpuEngine {
             ri: r4(ii),
             rj: r4(jj),
             xi: V4::gather(|l| slots.get_unchecked(ks[l]).xi),
-            gn: wide::f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
-            gt: wide::f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
+            gn: f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
+            gt: f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
         };
         let o = dry_contact(&self.params, &a);
         let delta = o.delta.to_array();
-        let split = self.split();
         for l in 0..4 {
             let (k, fl) = (ks[l], flags.get_unchecked_mut(ks[l] - base));
             if delta[l] >= 0.0 || delta[l].is_nan() {
                 self.pair_contact(v, ii[l], jj[l], k, fl);
                 continue;
             }
-            *fl = (*fl & !OUT_ZERO) | CONTACT;
+            *fl &= !OUT_ZERO;
             v.slots.part(k..k + 1)[0].xi = o.xi.lane(l);
-            let n = o.n.lane(l);
-            if split {
-                v.damp_geometry.part(k..k + 1)[0] = (n, delta[l]);
-            }
-            v.out.part(k..k + 1)[0] = SlotOut { f: o.f.lane(l), tq: o.tq.lane(l) };
+            self.slot_out(v, k, fl, (o.n.lane(l), delta[l]), true, SlotOut { f: o.f.lane(l), tq: o.tq.lane(l) });
         }
     }
 
@@ -366,16 +355,23 @@ impl CpuEngine {
     ) -> SlotOut {
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius);
         let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
-        if self.split() {
-            // The positions do not change before the damping sweeps, which read these.
-            v.damp_geometry.part(k..k + 1)[0] = (kin.n, kin.delta);
-        }
         let pf = laws::pair_force(&self.params, &kin, &s.c, bridge, s.xi);
         s.xi = pf.xi;
-        *fl = if pf.contact { *fl | CONTACT } else { *fl & !CONTACT };
         let o = SlotOut { f: -pf.f_normal * kin.n + pf.ft, tq: kin.n.cross(pf.ft) };
-        v.out.part(k..k + 1)[0] = o;
+        self.slot_out(v, k, fl, (kin.n, kin.delta), pf.contact, o);
         o
+    }
+
+    /// What slot `k`'s law writes besides its spring (`pair_output`, `pair_lanes`): the
+    /// contact flag, the output, and under the split treatment the pair's geometry (the
+    /// positions do not change before the damping sweeps, which read it).
+    #[inline(always)]
+    unsafe fn slot_out(&self, v: &View, k: usize, fl: &mut u8, geometry: (DVec3, f64), contact: bool, o: SlotOut) {
+        if self.split() {
+            v.damp_geometry.part(k..k + 1)[0] = geometry;
+        }
+        *fl = if contact { *fl | CONTACT } else { *fl & !CONTACT };
+        v.out.part(k..k + 1)[0] = o;
     }
 
     /// Per particle of `r`: its weight, its row's sum from the pair pass, the reverse
