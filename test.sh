@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# The project's tests: the Rust crate's (`cargo test --release`), then the Python package's
+# The project's tests: the Rust crate's (`cargo test --release --no-fail-fast`: a failing
+# test binary does not hide the ones after it from the count), then the Python package's
 # (pytest on python/tests, in a virtual environment under target/pyenv with maturin, numpy,
 # pandas, matplotlib and pytest from PyPI, the package built by `maturin develop`). Each
 # suite ends with cargo's "test result:" lines; the exit status is the worse of the two.
 set -uo pipefail
 cd "$(dirname "$0")"
-cargo test --release "$@"
+cargo test --release --no-fail-fast "$@"
 rust=$?
 venv=target/pyenv
 if [ ! -x "$venv/bin/python" ]; then

@@ -129,18 +129,20 @@ fn paraview_opens_and_renders_the_series() {
     );
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/paraview/check_and_render.py");
     let png = dir.join("frame.png");
-    // Without a display, a private Xvfb: `-displayfd` prints its display number once it
-    // accepts clients (xvfb-run's fixed wait lost that race on a loaded machine).
+    // A private Xvfb whenever one is installed, even where DISPLAY is set: an inherited
+    // DISPLAY may name no server (CI's `:0` did, and pvpython aborts on it). `-displayfd`
+    // prints its display number once it accepts clients (xvfb-run's fixed wait lost that
+    // race on a loaded machine). Without Xvfb, the inherited display.
     let mut cmd = Command::new("pvpython");
-    let xvfb = (std::env::var_os("DISPLAY").is_none() && have("Xvfb")).then(Xvfb::start);
+    let xvfb = have("Xvfb").then(Xvfb::start);
     if let Some(x) = &xvfb {
         cmd.env("DISPLAY", &x.display);
     }
     let out = cmd.arg(&script).arg(&dir).arg(&png).output().unwrap();
-    drop(xvfb);
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     println!("{text}");
-    assert!(out.status.success() && text.contains("ok: "), "{text}");
+    let hint = if xvfb.is_none() { "\n(no Xvfb: install it, Debian: apt-get install xvfb)" } else { "" };
+    assert!(out.status.success() && text.contains("ok: "), "{text}{hint}");
     assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no picture: {text}");
 }
 
