@@ -79,8 +79,9 @@ struct RunArgs {
     /// no progress output
     #[arg(long, short)]
     quiet: bool,
-    /// continue the run in DIR from its checkpoint (its scene.toml; no SCENE, --set or --out)
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "sets", "out", "force"])]
+    /// continue the run in DIR from its checkpoint (its scene.toml; no SCENE or --out; --set
+    /// only for a longer horizon, time.rotations or time.steps, of a run finished or not)
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "out", "force"])]
     resume: Option<PathBuf>,
 }
 
@@ -202,6 +203,14 @@ fn cmd_run(a: RunArgs) -> ExitCode {
         Some(dir) => (Some(dir.join("scene.toml")), Some(dir.clone())),
         None => (scene, out),
     };
+    if let (Some(dir), Some(bad)) = (&resume, sets.iter().find(|s| !is_horizon(s))) {
+        eprintln!(
+            "error: --resume {} --set {bad}: a resumed run takes its scene from its scene.toml; only its horizon ({}) may be set",
+            dir.display(),
+            wetdem::experiment::scene::HORIZON_KEYS.join(" or ")
+        );
+        return ExitCode::from(2);
+    }
     let (sc, src) = match load(&scene, &sets) {
         Ok(v) => v,
         Err(code) => return code,
@@ -230,6 +239,12 @@ fn cmd_run(a: RunArgs) -> ExitCode {
             ExitCode::from(e.exit_code() as u8)
         }
     }
+}
+
+/// Whether a `--set KEY=VALUE` sets a run's horizon.
+fn is_horizon(set: &str) -> bool {
+    let key = set.split('=').next().unwrap_or_default().trim();
+    wetdem::experiment::scene::HORIZON_KEYS.contains(&key)
 }
 
 /// `wetdem check`: validate, build the bed, print the start-up report.

@@ -1,6 +1,7 @@
 //! Checkpoints and resuming (docs/scene.md): a CPU run interrupted anywhere and resumed
 //! from its checkpoint ends bit-identical to the uninterrupted run (state and granule
-//! files byte for byte); SIGINT writes the checkpoint and exits 130; a checkpoint of
+//! files byte for byte); a finished run continued to a longer horizon ends bit-identical
+//! to the run to that horizon; SIGINT writes the checkpoint and exits 130; a checkpoint of
 //! another scene or format is refused with exit 2, never used.
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -78,9 +79,66 @@ fn a_resumed_run_is_bit_identical_to_the_uninterrupted_one() {
         let (s2, src2) = load_scene(&dir.join("scene.toml"), &[]).unwrap();
         execute(&s2, &src2, &o).unwrap();
         assert!(files(&dir) == reference, "interrupted at {stops:?}: the resumed run differs");
-        assert!(!dir.join("checkpoint.bin").exists(), "a finished run keeps no checkpoint");
+        assert!(dir.join("checkpoint.bin").is_file(), "a finished run keeps its final checkpoint");
         println!("interrupted at {stops:?} (settling {settle}, {steps} measured): identical");
     }
+}
+
+/// A run finished at 1.2 rotations, continued with `--set time.rotations=2` from its
+/// final checkpoint, ends with the bits of the run made to 2 rotations at once: state and
+/// bonds byte for byte, and its granule.csv is that run's with one row more, the sample
+/// the first horizon took (no physics depends on the horizon: it only bounds the loop).
+/// The first results are kept under their step; resuming a run at its own horizon, or
+/// with another key than the horizon set, is refused (exit 2).
+#[test]
+fn a_finished_run_continued_to_a_longer_horizon_equals_the_run_to_it() {
+    let sets = |rot: &str| -> Vec<String> {
+        let mut v: Vec<String> = SETS.map(String::from).to_vec();
+        v[4] = format!("time.rotations={rot}");
+        v
+    };
+    let (long, src) = parse_scene("quick", QUICK_SCENE, &sets("2.0")).unwrap();
+    let straight = tmp("straight");
+    execute(&long, &src, &opts(&straight)).unwrap();
+    let (short, src) = parse_scene("quick", QUICK_SCENE, &sets("1.2")).unwrap();
+    let dir = tmp("continued");
+    let first = execute(&short, &src, &opts(&dir)).unwrap();
+    let done = first.summary["steps"].as_u64().unwrap();
+
+    // `wetdem run --resume DIR` with these --set: (exit code, stderr)
+    let resume = |sets: &[&str]| {
+        let mut c = wetdem();
+        c.args(["run", "-q", "--backend", "cpu"]);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        let o = c.arg("--resume").arg(&dir).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let (code, err) = resume(&[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("finished there") && err.contains("time.rotations=R"), "{err}");
+    let (code, err) = resume(&["material.friction=0.4"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("material.friction") && err.contains("time.rotations"), "{err}");
+    let (code, err) = resume(&["time.rotations=2.0"]);
+    assert_eq!(code, Some(0), "{err}");
+    let read = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
+    for f in ["state_final.csv", "bonds_final.csv"] {
+        assert!(read(&dir, f) == read(&straight, f), "{f}: the continued run differs from the straight one");
+    }
+    for f in [format!("state_{done}.csv"), format!("bonds_{done}.csv"), format!("summary_{done}.json")] {
+        assert!(dir.join(&f).is_file(), "the first horizon's {f} was not kept");
+    }
+    let rows =
+        |d: &Path| String::from_utf8(read(d, "granule.csv")).unwrap().lines().map(String::from).collect::<Vec<_>>();
+    let (cont, whole) = (rows(&dir), rows(&straight));
+    let extra: Vec<&String> = cont.iter().filter(|l| !whole.contains(l)).collect();
+    assert!(cont.iter().filter(|l| whole.contains(l)).count() == whole.len(), "rows of the straight run missing");
+    assert!(
+        extra.len() <= 1 && extra.iter().all(|l| l.starts_with(&format!("{done},"))),
+        "rows besides the first horizon's sample: {extra:?}"
+    );
 }
 
 /// A GPU run (lavapipe in CI, f32 kernels) interrupted in settling and between granule

@@ -150,6 +150,37 @@ fn list_only_report_and_a_resumed_study() {
     );
 }
 
+/// A study whose horizon grows (its file's `rotations` raised) continues its finished runs
+/// from their final checkpoints: `--list` says `Shorter`, the report leaves them out until
+/// they reach the new horizon, and each ends with the final state of the study run to it
+/// at once, byte for byte.
+#[test]
+fn a_study_with_a_longer_horizon_continues_its_finished_runs() {
+    let d = tmp("longer");
+    let straight = d.join("straight");
+    let (code, _, err) = study(&write_study(&d, STUDY), &straight, &["-q"]);
+    assert_eq!(code, 0, "{err}");
+    let grown = d.join("grown");
+    let short = write_study(&d, &STUDY.replace("rotations = 2.0", "rotations = 1.2"));
+    let (code, _, err) = study(&short, &grown, &["-q"]);
+    assert_eq!(code, 0, "{err}");
+    let file = write_study(&d, STUDY);
+    let (code, list, err) = study(&file, &grown, &["--list"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(list.matches("\tShorter\t").count(), 2, "{list}");
+    let (code, report, _) = study(&file, &grown, &["--report"]);
+    assert_eq!(code, 0);
+    assert!(report.contains("2 runs (0 finished)"), "{report}");
+    let (code, _, err) = study(&file, &grown, &["-q"]);
+    assert_eq!(code, 0, "{err}");
+    for run in ["000_size_ratio=1_r0", "001_size_ratio=3_r0"] {
+        let read = |o: &Path| std::fs::read(o.join(run).join("state_final.csv")).unwrap();
+        assert!(read(&grown) == read(&straight), "{run}: the continued run differs from the straight one");
+    }
+    let (_, list, _) = study(&file, &grown, &["--list"]);
+    assert_eq!(list.matches("\tFinished\t").count(), 2, "{list}");
+}
+
 /// `wetdem study --backend gpu` (lavapipe in CI) runs the study's runs as one GPU
 /// ensemble (docs/gpu.md, Ensembles): three size ratios of a 300-particle bed, each
 /// settled, wetted and sampled on its own schedule while the ensemble steps them

@@ -76,6 +76,20 @@ impl<'de> Deserialize<'de> for Dt {
     }
 }
 
+/// The scene keys of a run's horizon: the only ones a checkpoint may be resumed with
+/// changed (docs/scene.md, "Checkpoints and resuming").
+pub const HORIZON_KEYS: [&str; 2] = ["time.rotations", "time.steps"];
+
+impl Scene {
+    /// Whether `other` is this scene with at most its horizon (`HORIZON_KEYS`) changed.
+    pub fn same_but_horizon(&self, other: &Scene) -> bool {
+        let mut a = self.clone();
+        a.time.steps = other.time.steps;
+        a.time.rotations = other.time.rotations;
+        matches!((toml::to_string(&a), toml::to_string(other)), (Ok(x), Ok(y)) if x == y)
+    }
+}
+
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }

@@ -7,7 +7,9 @@
 //! run also the device's state of it (`MemberState`: positions, springs, lists, bonds,
 //! the order it re-sorted them into), over the CPU engine's synced copy. No random
 //! state is needed: the bed's generator is used only before settling. From it
-//! `wetdem run --resume DIR` continues bit for bit, on the engine that wrote it.
+//! `wetdem run --resume DIR` continues bit for bit, on the engine that wrote it. A
+//! finished run keeps its last checkpoint, so that it can be continued to a longer
+//! horizon (`--resume DIR --set time.rotations=R`).
 //!
 //! The file is an 8-byte magic, the format version (u32, little end) and the rest in
 //! postcard (serde): the version is read first so that a checkpoint of another layout is
@@ -16,6 +18,7 @@
 use crate::engine::cpu::EngineState;
 use crate::experiment::granule::GranuleTracker;
 use crate::experiment::output::{self, GranuleLog};
+use crate::experiment::scene::Scene;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -89,14 +92,23 @@ pub fn load(dir: &Path, scene: &str, dt: f64) -> Result<Checkpoint, String> {
     }
     let ck: Checkpoint =
         postcard::from_bytes(&bytes[12..]).map_err(|e| format!("{} is damaged: {e}", path.display()))?;
-    if ck.scene != scene || ck.dt != dt {
+    if ck.dt != dt || (ck.scene != scene && !horizon_only(&ck.scene, scene)) {
         let key = first_difference(&ck.scene, scene);
         return Err(format!(
-            "{} belongs to another scene (first difference: {key}); a checkpoint is resumed only with the scene.toml it was written with",
+            "{} belongs to another scene (first difference: {key}); a checkpoint is resumed only with the scene.toml it was written with, its horizon (time.rotations or time.steps) aside",
             path.display()
         ));
     }
     Ok(ck)
+}
+
+/// Whether two recorded scenes differ at most in their horizon (a run continued to a
+/// longer one: nothing else of the scene decides its steps).
+fn horizon_only(a: &str, b: &str) -> bool {
+    match (toml::from_str::<Scene>(a), toml::from_str::<Scene>(b)) {
+        (Ok(x), Ok(y)) => x.same_but_horizon(&y),
+        _ => false,
+    }
 }
 
 /// The first line where two scene texts differ, for the refusal's message.

@@ -67,6 +67,35 @@ fn record_scene(dir: &Path, src: &Source, scene_text: &str, dt: f64) -> Result<(
         .map_err(|e| RunError::Other(format!("writing to {}: {e}", dir.display())))
 }
 
+/// A run continued to another horizon (its checkpoint's scene with only `time.rotations`
+/// or `time.steps` changed): the scene is recorded with the new one, and the results of a
+/// finished run are kept under the step they were written at (`state_<done>.csv`, as the
+/// periodic state files, `bonds_<done>.csv`, `summary_<done>.json`), so that the folder
+/// reads as one run again (unfinished until it reaches the new horizon).
+fn extend(dir: &Path, scene_text: &str, done: u64, quiet: bool) -> Result<(), RunError> {
+    // The first run's header (its file and overrides), then where the horizon changed.
+    let old = std::fs::read_to_string(dir.join("scene.toml")).unwrap_or_default();
+    let mut header: String = old.lines().take_while(|l| l.starts_with('#')).map(|l| format!("{l}\n")).collect();
+    header.push_str(&format!("# continued from measured step {done} to the horizon below (wetdem run --resume)\n"));
+    output::write_atomic(&dir.join("scene.toml"), format!("{header}{scene_text}").as_bytes())
+        .map_err(|e| RunError::Other(format!("writing to {}: {e}", dir.display())))?;
+    let mut kept = Vec::new();
+    for (from, to) in [
+        ("state_final.csv", format!("state_{done}.csv")),
+        ("bonds_final.csv", format!("bonds_{done}.csv")),
+        ("summary.json", format!("summary_{done}.json")),
+    ] {
+        if dir.join(from).is_file() {
+            std::fs::rename(dir.join(from), dir.join(&to))
+                .map_err(|e| RunError::Other(format!("error: keeping {from} of {} as {to}: {e}", dir.display())))?;
+            kept.push(to);
+        }
+    }
+    let kept = if kept.is_empty() { String::new() } else { format!("; its results there kept as {}", kept.join(", ")) };
+    log(quiet, format!("  continuing to the new horizon from measured step {done}{kept}"));
+    Ok(())
+}
+
 /// Run a scene: settle, wet, step, sample, write; or continue one from its checkpoint.
 /// Errors carry their exit code.
 pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunReport, RunError> {
@@ -97,6 +126,17 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
                 "error: --resume {}: the checkpoint was written by the {wrote} engine; resume it there (--backend {flag}) to go on with its own bits",
                 dir.display()
             )));
+        }
+        if ck.book.wetted && ck.book.done >= st.steps {
+            return Err(RunError::BadInput(format!(
+                "error: --resume {}: the run has done {} of its {} measured steps: it has finished there; to continue it, give a longer horizon (--set time.rotations=R or --set time.steps=N)",
+                dir.display(),
+                ck.book.done,
+                st.steps
+            )));
+        }
+        if ck.scene != scene_text {
+            extend(&dir, &scene_text, ck.book.done, opts.quiet)?;
         }
         st.engine.restore(ck.engine).map_err(|m| RunError::BadInput(format!("error: {}: {m}", dir.display())))?;
         (ck.book, ck.gpu)

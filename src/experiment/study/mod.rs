@@ -16,7 +16,7 @@ use crate::engine::gpu::context::choose_adapter;
 use crate::engine::gpu::engine::{max_particles, GpuOptions, Precision};
 use crate::engine::gpu::{AdapterChoice, AdapterSummary, GpuContext};
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions, Status};
-use crate::experiment::scene::{load_scene, parse_scene};
+use crate::experiment::scene::{load_scene, parse_scene, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -46,6 +46,9 @@ pub enum RunState {
     Unstable,
     /// a checkpoint to continue from
     Interrupted,
+    /// finished at a shorter horizon than the study's, the same scene otherwise: continued
+    /// from its final checkpoint
+    Shorter,
     /// nothing (or an unfinished run without checkpoint, which starts again)
     New,
 }
@@ -63,13 +66,46 @@ pub fn run_state(dir: &Path) -> RunState {
     }
 }
 
+/// How run `r` stands against the study: as its folder says (`run_state`), or `Shorter`
+/// where the study's horizon has grown past a finished run's.
+pub fn state_in(study: &Study, r: &RunSpec, out: &Path) -> RunState {
+    let dir = out.join(&r.name);
+    match parse_scene(&study.base_name, &study.base_text, &r.overrides) {
+        Ok((scene, _)) => state_against(&dir, &scene),
+        Err(_) => run_state(&dir),
+    }
+}
+
+fn state_against(dir: &Path, scene: &Scene) -> RunState {
+    let state = run_state(dir);
+    let shorter = state == RunState::Finished
+        && dir.join(crate::experiment::run::checkpoint::FILE).is_file()
+        && load_scene(&dir.join("scene.toml"), &[]).is_ok_and(|(there, _)| longer(scene, &there));
+    if shorter {
+        RunState::Shorter
+    } else {
+        state
+    }
+}
+
+/// Whether `a` is `b` with a longer horizon.
+fn longer(a: &Scene, b: &Scene) -> bool {
+    let (x, y) = (&a.time, &b.time);
+    a.same_but_horizon(b)
+        && match (x.rotations, y.rotations, x.steps, y.steps) {
+            (Some(p), Some(q), _, _) => p > q,
+            (_, _, Some(p), Some(q)) => p > q,
+            _ => false,
+        }
+}
+
 /// `--list`: one line per run (index, folder, state, overrides, and what it is expected to
 /// cost on one thread: `run::estimate`), and the study's total (seconds on one thread).
 pub fn list(study: &Study, out: &Path) -> (String, f64) {
     let mut s = String::new();
     let mut total = 0.0;
     for r in &study.runs {
-        let state = run_state(&out.join(&r.name));
+        let state = state_in(study, r, out);
         let cost = parse_scene(&study.base_name, &study.base_text, &r.overrides)
             .ok()
             .and_then(|(sc, src)| crate::experiment::run::estimate::estimate(&sc, &src).ok());
@@ -153,9 +189,15 @@ impl Display {
 
 /// A folder of the study holds the run this study would run there: a changed study file
 /// (another value, another base) must not pass off an old run as its own.
-fn check_same_scene(dir: &Path, scene: &crate::experiment::scene::Scene) -> Result<(), RunError> {
+fn check_same_scene(dir: &Path, scene: &Scene) -> Result<(), RunError> {
     let there = load_scene(&dir.join("scene.toml"), &[])?.0;
     let (a, b) = (toml::to_string(&there), toml::to_string(scene));
+    if longer(scene, &there) {
+        return Err(RunError::BadInput(format!(
+            "error: {} finished at a shorter horizon than the study's and keeps no final checkpoint (a run of a wetdem before 2026-12-19): it cannot be continued; remove that folder to run it again, or use another --out",
+            dir.display()
+        )));
+    }
     if a.is_err() || a != b {
         return Err(RunError::BadInput(format!(
             "error: {} holds a run of another scene than this study's (the study file changed?): use another --out, or remove that folder",
@@ -218,17 +260,22 @@ fn prepare_one(
     out: &Path,
 ) -> Result<Option<(crate::experiment::scene::Scene, crate::experiment::scene::Source, bool)>, RunError> {
     let dir = out.join(&r.name);
-    let state = run_state(&dir);
     let (scene, src) = parse_scene(&study.base_name, &study.base_text, &r.overrides)?;
-    if state != RunState::New {
-        check_same_scene(&dir, &scene)?;
+    match state_against(&dir, &scene) {
+        RunState::New => Ok(Some((scene, src, false))),
+        RunState::Finished | RunState::Unstable => check_same_scene(&dir, &scene).map(|()| None),
+        // continued to the study's horizon (execute records it in the folder)
+        RunState::Shorter => Ok(Some((scene, src, true))),
+        RunState::Interrupted => {
+            let there = load_scene(&dir.join("scene.toml"), &[])?;
+            if there.0.same_but_horizon(&scene) {
+                Ok(Some((scene, src, true)))
+            } else {
+                check_same_scene(&dir, &scene)?;
+                Ok(Some((there.0, there.1, true)))
+            }
+        }
     }
-    if matches!(state, RunState::Finished | RunState::Unstable) {
-        return Ok(None);
-    }
-    let resume = state == RunState::Interrupted;
-    let (scene, src) = if resume { load_scene(&dir.join("scene.toml"), &[])? } else { (scene, src) };
-    Ok(Some((scene, src, resume)))
 }
 
 /// Run the study (all runs, or `--only K`), then write the aggregate of what has
@@ -249,7 +296,7 @@ pub fn study(study: &Study, opts: &StudyOptions) -> Result<String, RunError> {
     let jobs = opts.jobs.or(study.jobs).unwrap_or((cores / opts.threads.max(1)).max(1)).clamp(1, picked.len().max(1));
     let already = picked
         .iter()
-        .filter(|r| matches!(run_state(&opts.out.join(&r.name)), RunState::Finished | RunState::Unstable))
+        .filter(|r| matches!(state_in(study, r, &opts.out), RunState::Finished | RunState::Unstable))
         .count();
     let bar = (!opts.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
         let b = indicatif::ProgressBar::new(1000);
@@ -362,7 +409,7 @@ fn run_ensembles(
     let todo: Vec<&RunSpec> = picked
         .iter()
         .copied()
-        .filter(|r| matches!(run_state(&opts.out.join(&r.name)), RunState::New | RunState::Interrupted))
+        .filter(|r| matches!(state_in(study, r, &opts.out), RunState::New | RunState::Interrupted | RunState::Shorter))
         .collect();
     let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
     let (n, slots) = todo.first().map(|r| particles_and_slots(study, r)).unwrap_or((1, 64));

@@ -8,7 +8,7 @@
 use super::fit;
 use super::plan::{value_text, RunSpec, Study};
 use super::plot;
-use super::{run_state, RunState};
+use super::{state_in, RunState};
 use crate::experiment::output;
 use crate::experiment::run::RunError;
 use std::fmt::Write as _;
@@ -76,7 +76,8 @@ pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
     let mut v = Vec::new();
     for r in &study.runs {
         let dir = out.join(&r.name);
-        let state = run_state(&dir);
+        // a run finished at a shorter horizon (Shorter) waits to be continued
+        let state = state_in(study, r, out);
         if !matches!(state, RunState::Finished | RunState::Unstable) {
             continue;
         }

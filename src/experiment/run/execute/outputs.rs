@@ -87,8 +87,14 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// The final state, the summary; the checkpoint is removed (the run is complete).
+    /// The final checkpoint (kept: the run can be continued to a longer horizon; none
+    /// with `output.checkpoint_every = 0`), the final state, the summary.
     pub(super) fn finish(mut self) -> Result<RunReport, RunError> {
+        if self.checkpoint_every == u64::MAX {
+            let _ = std::fs::remove_file(self.dir.join(checkpoint::FILE));
+        } else {
+            self.checkpoint()?;
+        }
         self.state_output(self.steps, "state_final.csv")?;
         let bonds = self.bonds();
         let idx = self.sim.cpu.index_of_id();
@@ -162,7 +168,6 @@ impl Runner<'_> {
             let parts: Vec<String> = shares.iter().map(|(k, p)| format!("{k} {p:.0} %")).collect();
             log(self.opts.quiet, format!("  time by phase: {}", parts.join(", ")));
         }
-        let _ = std::fs::remove_file(self.dir.join(checkpoint::FILE));
         log(
             self.opts.quiet,
             format!(
