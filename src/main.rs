@@ -374,7 +374,7 @@ fn cmd_study(a: StudyArgs) -> ExitCode {
         let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
         let d = wetdem::experiment::run::estimate::duration;
         eprintln!(
-            "expected: {} of one core in all; {} with {cores} runs at once on this machine's {cores} cores \
+            "expected: {} of one core left in all; {} with {cores} runs at once on this machine's {cores} cores \
              (the rates of BENCHMARKS.md's 2-core machine, 2026-12-18; each run prints its own)",
             d(total),
             d(total / cores as f64)

@@ -151,7 +151,7 @@ fn list_only_report_and_a_resumed_study() {
 }
 
 /// A study whose horizon grows (its file's `rotations` raised) continues its finished runs
-/// from their final checkpoints: `--list` says `Shorter`, the report leaves them out until
+/// from their final checkpoints: `--list` says `Shorter` (and the time left), the report leaves them out until
 /// they reach the new horizon, and each ends with the final state of the study run to it
 /// at once, byte for byte.
 #[test]
@@ -168,6 +168,8 @@ fn a_study_with_a_longer_horizon_continues_its_finished_runs() {
     let (code, list, err) = study(&file, &grown, &["--list"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(list.matches("\tShorter\t").count(), 2, "{list}");
+    // what is left of each: 0.8 of 2 rotations, not the whole run's cost
+    assert_eq!(list.matches(" left\n").count(), 2, "{list}");
     let (code, report, _) = study(&file, &grown, &["--report"]);
     assert_eq!(code, 0);
     assert!(report.contains("2 runs (0 finished)"), "{report}");

@@ -100,8 +100,10 @@ fn longer(a: &Scene, b: &Scene) -> bool {
 }
 
 /// `--list`: one line per run (index, folder, state, overrides, and what it is expected to
-/// cost on one thread: `run::estimate`), and the study's total (seconds on one thread).
+/// cost on one thread: `run::estimate`, with what is left of a run under way), and the
+/// study's total left (seconds on one thread).
 pub fn list(study: &Study, out: &Path) -> (String, f64) {
+    let duration = crate::experiment::run::estimate::duration;
     let mut s = String::new();
     let mut total = 0.0;
     for r in &study.runs {
@@ -110,12 +112,35 @@ pub fn list(study: &Study, out: &Path) -> (String, f64) {
             .ok()
             .and_then(|(sc, src)| crate::experiment::run::estimate::estimate(&sc, &src).ok());
         let expected = cost.as_ref().map_or("-".to_string(), |e| {
-            total += e.seconds.0;
-            format!("expected {} on 1 thread", crate::experiment::run::estimate::duration(e.seconds.0))
+            let whole = format!("expected {} on 1 thread", duration(e.seconds.0));
+            match state {
+                RunState::New => {
+                    total += e.seconds.0;
+                    whole
+                }
+                RunState::Finished | RunState::Unstable => whole,
+                RunState::Interrupted | RunState::Shorter => {
+                    let left = e.seconds.0 * left_share(&out.join(&r.name), study.rotations, e);
+                    total += left;
+                    format!("{whole}, {} left", duration(left))
+                }
+            }
         });
         s.push_str(&format!("{}\t{}\t{:?}\t{}\t{expected}\n", r.index, r.name, state, r.overrides.join(" ")));
     }
     (s, total)
+}
+
+/// The share of a run's expected cost still to come: its measured rotations left (from
+/// its last granule sample), or all of it before wetting (no samples yet; settling is
+/// counted whole).
+fn left_share(dir: &Path, horizon: f64, e: &crate::experiment::run::estimate::Estimate) -> f64 {
+    let reached = report::last_rotations(&dir.join("granule.csv"));
+    let steps = (e.settle_steps + e.steps).max(1) as f64;
+    match reached {
+        Some(rot) if horizon > 0.0 => e.steps as f64 * (1.0 - rot / horizon).clamp(0.0, 1.0) / steps,
+        _ => 1.0,
+    }
 }
 
 /// The shared display: per running run its status and the fraction it had when this

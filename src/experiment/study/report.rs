@@ -71,6 +71,11 @@ fn read_granules(path: &Path) -> Option<Vec<Sample>> {
     Some(v)
 }
 
+/// The rotations of a granule.csv's last sample (None: no file or no sample yet).
+pub fn last_rotations(path: &Path) -> Option<f64> {
+    read_granules(path)?.last().map(|s| s.rotations).filter(|r| r.is_finite())
+}
+
 /// The finished runs (and those stopped as unstable), from their folders.
 pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
     let mut v = Vec::new();
