@@ -375,9 +375,10 @@ fn cmd_study(a: StudyArgs) -> ExitCode {
         let d = wetdem::experiment::run::estimate::duration;
         eprintln!(
             "expected: {} of one core left in all; {} with {cores} runs at once on this machine's {cores} cores \
-             (the rates of BENCHMARKS.md's 2-core machine, 2026-12-18; each run prints its own)",
+             (the rates of BENCHMARKS.md's 2-core machine, {}; each run prints its own)",
             d(total),
-            d(total / cores as f64)
+            d(total / cores as f64),
+            wetdem::experiment::run::estimate::RATES_OF
         );
         return ExitCode::SUCCESS;
     }

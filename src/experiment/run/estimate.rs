@@ -10,15 +10,17 @@ use crate::experiment::scene::{Scene, SceneError, Source};
 use crate::model::laws::{Treatment, Viscous};
 use glam::DVec3;
 
-/// ns a particle-step of the CPU engine on one thread (BENCHMARKS.md, "The split damping
-/// update", 2026-12-18, the 2-core AMD EPYC machine): a dry bed (the dry 5000 drum at
-/// 1.0e7 particle-steps/s), a wet one under a force-pass treatment (paper-mm 6.5e6, the
-/// 10 um drum 8.3e6: the slower taken), and what each sweep of the split update adds
-/// (35-57 ns measured then; 0.71x and 0.88x of that since its decays are kept,
-/// BENCHMARKS.md "CPU engine against LIGGGHTS": 28-51 ns, the larger taken).
-pub const NS_DRY: f64 = 100.0;
-pub const NS_WET: f64 = 155.0;
-pub const NS_SWEEP: f64 = 51.0;
+/// ns a particle-step of the CPU engine on one thread (BENCHMARKS.md, "The rates a run's
+/// estimate uses", 2026-12-19, the 2-core AMD EPYC machine, the slower of two rounds): a
+/// dry bed (the dry 5000 drum, 67-78 ns), a wet one under a force-pass treatment
+/// (paper-mm 91-111 ns, the 10 um drum 74: the slower taken), and what each sweep of the
+/// split update adds (20-25 ns at 10 um: the larger taken; so the paper's 10 um scene in
+/// two sweeps is estimated at 161 ns against the 120-125 measured, on the safe side).
+pub const NS_DRY: f64 = 78.0;
+pub const NS_WET: f64 = 111.0;
+pub const NS_SWEEP: f64 = 25.0;
+/// The date of those rates, said beside every estimate.
+pub const RATES_OF: &str = "2026-12-19";
 /// Two threads' speed-up over one (1.6-2.1 measured; BENCHMARKS.md).
 pub const TWO_THREADS: f64 = 1.8;
 
@@ -47,7 +49,7 @@ impl Estimate {
     pub fn line(&self) -> String {
         format!(
             "expected: {} particles x {} steps ({} settling) at {:.0} ns a particle-step = {} on 1 thread, {} on 2 \
-             (the rates of BENCHMARKS.md's 2-core machine, 2026-12-18, for the {} treatment; a run prints its own); \
+             (the rates of BENCHMARKS.md's 2-core machine, {RATES_OF}, for the {} treatment; a run prints its own); \
              memory about {} for the CPU engine",
             self.particles,
             self.steps + self.settle_steps,
