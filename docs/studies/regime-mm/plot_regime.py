@@ -4,8 +4,15 @@ rotation (the crossing counts N_g+ and N_g- over the horizon, and the distinct o
 against the bond number kappa R / (m g) of two d_min spheres, 10.9 at Table 1's 0.072 N/m
 and 1 mm (docs/reproduction.md), proportional to the surface tension and to d_min^-2.
 
-    python plot_regime.py REGIME_STUDY_CSV TABLE1_SMALL_STUDY_CSV OUT_PNG
+    python plot_regime.py REGIME_STUDY_CSV TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR]
+
+TABLE1_DIR: the 5000-particle 10 um study's folder (docs/studies/paper-table1), whose
+runs' granule.csv records (`<run>.granule.csv`, alpha in the name) are drawn at the
+horizon they have reached.
 """
+import glob
+import os
+import re
 import csv
 import sys
 from collections import defaultdict
@@ -51,10 +58,22 @@ def mean_se(xs):
     return m, (var / n) ** 0.5
 
 
-def main(regime_csv, small_csv, out_png):
+def table1_runs(folder):
+    """alpha -> (rotations reached, N_g+ and N_g- per rotation) of each run's last sample."""
+    out = {}
+    for path in sorted(glob.glob(os.path.join(folder, "*.granule.csv"))):
+        alpha = float(re.search(r"size_ratio=([0-9.]+)", os.path.basename(path)).group(1))
+        with open(path) as f:
+            last = list(csv.DictReader(f))[-1]
+        rot = float(last["rotations"])
+        out[alpha] = (rot, float(last["accreted"]) / rot, float(last["eroded"]) / rot)
+    return out
+
+
+def main(regime_csv, small_csv, out_png, table1_dir=None):
     reg = rates(finals(regime_csv), "liquid.surface_tension")
     small = rates(finals(small_csv), None)
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = plt.subplots(figsize=(8, 7))
     styles = {1.0: ("tab:blue", "o"), 5.0: ("tab:red", "s")}
     for alpha in (1.0, 5.0):
         col, mk = styles[alpha]
@@ -72,6 +91,15 @@ def main(regime_csv, small_csv, out_png):
                         mfc="k" if c == "accreted" else "white", capsize=3, ls="none")
     ax.plot([], [], "k^", label="10 um (paper-table1-small, 1 rotation): N_g+ per rotation")
     ax.plot([], [], "kv", mfc="white", label="10 um: N_g- per rotation")
+    if table1_dir:
+        runs = table1_runs(table1_dir)
+        for alpha, (rot, acc, ero) in runs.items():
+            x = BOND_10UM * 1.6 * (1 + 0.15 * (alpha - 3) / 2)
+            ax.plot([x], [max(acc, FLOOR)], "D", color="0.3")
+            ax.plot([x], [max(ero, FLOOR)], "D", color="0.3", mfc="white")
+        reached = ", ".join(f"{r:.1f}" for r, _, _ in runs.values())
+        ax.plot([], [], "D", color="0.3", label=f"10 um, 5000 (paper-table1, one run an alpha, at {reached} rotations): N_g+")
+        ax.plot([], [], "D", color="0.3", mfc="white", label="10 um, 5000: N_g- per rotation")
     ax.axvline(BOND_MM, color="0.6", lw=1)
     ax.axvline(BOND_10UM, color="0.6", lw=1)
     ax.text(BOND_MM * 1.05, ax.get_ylim()[1] * 0.5 if ax.get_yscale() == "linear" else 1, "paper-mm", rotation=90, color="0.4")
@@ -82,10 +110,10 @@ def main(regime_csv, small_csv, out_png):
     ax.set_ylabel("particles a rotation (crossings of the granule's border)")
     ax.set_title("Accretion and erosion against the bond number (mean +- 1 standard error;\n"
                  "counts over the horizon / rotations; 0 drawn at 0.3)", fontsize=10)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2)
     fig.tight_layout()
     fig.savefig(out_png, dpi=120)
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:4])
+    main(*sys.argv[1:5])
