@@ -76,7 +76,7 @@ fn extend(dir: &Path, scene_text: &str, done: u64, quiet: bool) -> Result<(), Ru
     // The first run's header (its file and overrides), then where the horizon changed.
     let old = std::fs::read_to_string(dir.join("scene.toml")).unwrap_or_default();
     let mut header: String = old.lines().take_while(|l| l.starts_with('#')).map(|l| format!("{l}\n")).collect();
-    header.push_str(&format!("# continued from measured step {done} to the horizon below (wetdem run --resume)\n"));
+    header.push_str(&format!("# continued from its checkpoint at measured step {done} to the horizon below\n"));
     output::write_atomic(&dir.join("scene.toml"), format!("{header}{scene_text}").as_bytes())
         .map_err(|e| RunError::Other(format!("writing to {}: {e}", dir.display())))?;
     let mut kept = Vec::new();
