@@ -199,7 +199,10 @@ impl Xvfb {
     fn start() -> Xvfb {
         use std::io::BufRead;
         let mut child = Command::new("Xvfb")
-            .args(["-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"])
+            // -noreset: pvpython connects more than once, and a server that resets when its
+            // last client leaves refused the next connection on a loaded machine (without
+            // it 1 of 6 runs passed beside two studies, with it 4 of 4).
+            .args(["-displayfd", "1", "-screen", "0", "1280x1024x24", "-nolisten", "tcp", "-noreset"])
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::null())
             .spawn()
