@@ -392,8 +392,16 @@ fn slope_over_runs(st: &[GroupStats], f: fn(&RunStats) -> f64) -> Option<fit::Sl
         .filter_map(|g| g.x.map(|x| (x, g)))
         .flat_map(|(x, g)| g.runs.iter().map(move |r| (x, f(r))))
         .collect();
-    let distinct = st.iter().filter(|g| g.x.is_some()).count();
-    (distinct >= 2).then(|| {
+    slope_of_points(pts)
+}
+
+/// The slope through `(x, y)` points, None unless x takes two values or more (groups that
+/// differ in another swept key only share one x: no slope against it).
+fn slope_of_points(pts: Vec<(f64, f64)>) -> Option<fit::Slope> {
+    let mut xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    (xs.len() >= 2).then(|| {
         let (x, y): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
         fit::slope_interval(&x, &y)
     })
@@ -548,4 +556,20 @@ fn shapes_in_time(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
         format!("the exponential fits N_g+(N_r) better in {accreting} of {runs} runs"),
         Some(2 * accreting > runs),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three groups at one alpha (another key swept) give no slope against alpha; two
+    /// alphas do.
+    #[test]
+    fn a_slope_needs_two_values_of_its_key() {
+        let one: Vec<(f64, f64)> = (0..9).map(|k| (1.0, k as f64)).collect();
+        assert!(slope_of_points(one).is_none());
+        let two = vec![(1.0, 0.0), (1.0, 1.0), (5.0, 4.0), (5.0, 5.0)];
+        let s = slope_of_points(two).expect("two values of x");
+        assert!((s.b - 1.0).abs() < 1e-12 && s.se.is_finite(), "{}", s.b);
+    }
 }
