@@ -4,7 +4,10 @@ rotation (the crossing counts N_g+ and N_g- over the horizon, and the distinct o
 against the bond number kappa R / (m g) of two d_min spheres, 10.9 at Table 1's 0.072 N/m
 and 1 mm (docs/reproduction.md), proportional to the surface tension and to d_min^-2.
 
-    python plot_regime.py REGIME_STUDY_CSV TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR]
+    python plot_regime.py REGIME_STUDY_CSV[,MORE_CSV...] TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR]
+
+REGIME_STUDY_CSV: one study.csv or several, comma-separated (the regime map and its
+refinement at alpha 1, docs/studies/regime-fine), merged by surface tension and alpha.
 
 TABLE1_DIR: the 5000-particle 10 um study's folder (docs/studies/paper-table1), whose
 runs' granule.csv records (`<run>.granule.csv`, alpha in the name) are drawn at the
@@ -27,12 +30,13 @@ BOND_10UM = 1.1e5  # Table 1 at d_min = 10 um
 FLOOR = 0.3  # a rate of 0 (no erosion over the horizon) is drawn here on the log axis
 
 
-def finals(path):
-    """Each run's last row."""
+def finals(paths):
+    """Each run's last row, over the study.csv files in `paths` (comma-separated)."""
     last = {}
-    with open(path) as f:
-        for row in csv.DictReader(f):
-            last[row["run"]] = row
+    for path in paths.split(","):
+        with open(path) as f:
+            for row in csv.DictReader(f):
+                last[(path, row["run"])] = row
     return last.values()
 
 
