@@ -241,10 +241,11 @@ fn cmd_run(a: RunArgs) -> ExitCode {
     }
 }
 
-/// Whether a `--set KEY=VALUE` sets a run's horizon.
+/// Whether a `--set KEY=VALUE` sets a run's horizon (read as `load` reads it; a malformed
+/// one does not).
 fn is_horizon(set: &str) -> bool {
-    let key = set.split('=').next().unwrap_or_default().trim();
-    wetdem::experiment::scene::HORIZON_KEYS.contains(&key)
+    use wetdem::experiment::scene::{parse_override, HORIZON_KEYS};
+    parse_override(set).is_ok_and(|(key, _)| HORIZON_KEYS.contains(&key.as_str()))
 }
 
 /// `wetdem check`: validate, build the bed, print the start-up report.

@@ -76,7 +76,11 @@ fn extend(dir: &Path, scene_text: &str, done: u64, quiet: bool) -> Result<(), Ru
     // The first run's header (its file and overrides), then where the horizon changed.
     let old = std::fs::read_to_string(dir.join("scene.toml")).unwrap_or_default();
     let mut header: String = old.lines().take_while(|l| l.starts_with('#')).map(|l| format!("{l}\n")).collect();
-    header.push_str(&format!("# continued from its checkpoint at measured step {done} to the horizon below\n"));
+    // Continued again before its next checkpoint (which records the new scene): said once.
+    let line = format!("# continued from its checkpoint at measured step {done} to the horizon below\n");
+    if !header.ends_with(&line) {
+        header.push_str(&line);
+    }
     output::write_atomic(&dir.join("scene.toml"), format!("{header}{scene_text}").as_bytes())
         .map_err(|e| RunError::Other(format!("writing to {}: {e}", dir.display())))?;
     let mut kept = Vec::new();
@@ -135,10 +139,12 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
                 st.steps
             )));
         }
-        if ck.scene != scene_text {
+        let extended = ck.scene != scene_text;
+        st.engine.restore(ck.engine).map_err(|m| RunError::BadInput(format!("error: {}: {m}", dir.display())))?;
+        // Only once the checkpoint is taken up: a refused one leaves the folder as it was.
+        if extended {
             extend(&dir, &scene_text, ck.book.done, opts.quiet)?;
         }
-        st.engine.restore(ck.engine).map_err(|m| RunError::BadInput(format!("error: {}: {m}", dir.display())))?;
         (ck.book, ck.gpu)
     } else {
         record_scene(&dir, src, &scene_text, st.dt)?;

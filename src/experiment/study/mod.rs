@@ -107,10 +107,10 @@ pub fn list(study: &Study, out: &Path) -> (String, f64) {
     let mut s = String::new();
     let mut total = 0.0;
     for r in &study.runs {
-        let state = state_in(study, r, out);
-        let cost = parse_scene(&study.base_name, &study.base_text, &r.overrides)
-            .ok()
-            .and_then(|(sc, src)| crate::experiment::run::estimate::estimate(&sc, &src).ok());
+        let dir = out.join(&r.name);
+        let parsed = parse_scene(&study.base_name, &study.base_text, &r.overrides).ok();
+        let state = parsed.as_ref().map_or_else(|| run_state(&dir), |(sc, _)| state_against(&dir, sc));
+        let cost = parsed.and_then(|(sc, src)| crate::experiment::run::estimate::estimate(&sc, &src).ok());
         let expected = cost.as_ref().map_or("-".to_string(), |e| {
             let whole = format!("expected {} on 1 thread", duration(e.seconds.0));
             match state {
@@ -120,7 +120,7 @@ pub fn list(study: &Study, out: &Path) -> (String, f64) {
                 }
                 RunState::Finished | RunState::Unstable => whole,
                 RunState::Interrupted | RunState::Shorter => {
-                    let left = e.seconds.0 * left_share(&out.join(&r.name), study.rotations, e);
+                    let left = e.seconds.0 * left_share(&dir, study.rotations, e);
                     total += left;
                     format!("{whole}, {} left", duration(left))
                 }
