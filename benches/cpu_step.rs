@@ -14,7 +14,8 @@
 //! `--viscous V` (exponential, split, split:N: step the settled bed under that treatment;
 //! default the scene's), `--spc N` (at `t_col / N` instead of the scene's dt), `--gpu`
 //! (then the same steps on the GPU engine, any adapter, in the precision auto picks; a
-//! row with threads "gpu"), `--skin F`
+//! row with threads "gpu"), `--no-avx` (the dry contacts' lanes in SSE2 registers even
+//! where the processor has AVX; the scene's name says so), `--skin F`
 //! (the Verlet skin as a
 //! fraction of the smallest diameter, set on the settled bed: the same bed for every skin). The settled, wetted bed is kept in
 //! `target/cpu_step-beds/` (postcard of the engine's state) and reused while the scene
@@ -36,11 +37,20 @@ struct Args {
     viscous: Option<Treatment>,
     spc: Option<f64>,
     gpu: bool,
+    no_avx: bool,
 }
 
 fn args() -> Args {
-    let mut a =
-        Args { only: vec![], steps: None, threads: vec![1, 2], skin: None, viscous: None, spc: None, gpu: false };
+    let mut a = Args {
+        only: vec![],
+        steps: None,
+        threads: vec![1, 2],
+        skin: None,
+        viscous: None,
+        spc: None,
+        gpu: false,
+        no_avx: false,
+    };
     let mut it = std::env::args().skip(1);
     while let Some(x) = it.next() {
         let mut value = |name: &str| {
@@ -54,6 +64,7 @@ fn args() -> Args {
                 a.viscous = Some(Treatment::parse(&v).unwrap_or_else(|e| panic!("--viscous: {e}")));
             }
             "--gpu" => a.gpu = true,
+            "--no-avx" => a.no_avx = true,
             "--spc" => {
                 a.spc = Some(it.next().and_then(|v| v.parse().ok()).expect("--spc needs a number (steps a collision)"))
             }
@@ -94,6 +105,8 @@ fn main() {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let mut engine = settled(path, &sets);
         let e = &mut engine;
+        e.set_avx(!a.no_avx);
+        let name = if a.no_avx { format!("{name} [no AVX]") } else { name.to_string() };
         let rmin = e.p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         let t_col = laws::collision_time(0.5 * laws::sphere_mass(e.config().density, rmin), e.params.kn);
         if a.viscous.is_some() || a.spc.is_some() {
@@ -137,7 +150,7 @@ fn main() {
             );
         }
         if a.gpu {
-            gpu_row(name, e, t_col, steps);
+            gpu_row(&name, e, t_col, steps);
         }
     }
 }

@@ -257,6 +257,34 @@ fn the_gathers_agree(viscous: Viscous) {
     }
 }
 
+/// The dry contacts' lanes in AVX registers and in SSE2 ones (`CpuEngine::set_avx`) run
+/// the same IEEE operations: the wet drum (its dry contacts take the lanes) ends in the
+/// same bits either way, 1 and 2 threads, under both treatments. On a processor without
+/// AVX both runs take SSE2 and the test says so.
+#[test]
+fn the_avx_lanes_give_the_same_bits() {
+    if !wetdem::model::lanes::avx_detected() {
+        println!("this processor has no AVX: both runs take the SSE2 lanes");
+    }
+    for viscous in [Viscous::Exponential, Viscous::Split] {
+        let run = |avx: bool, threads: usize| {
+            let mut e = polydisperse_wet_drum(threads, viscous);
+            e.set_avx(avx);
+            assert_eq!(e.avx(), avx && wetdem::model::lanes::avx_detected());
+            e.run(1500).unwrap();
+            let idx = e.index_of_id();
+            let by_id = |v: &Vec<DVec3>| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+            (by_id(&e.p.pos), by_id(&e.p.vel), by_id(&e.p.omega), e.bonds())
+        };
+        let a = run(false, 1);
+        for (avx, threads) in [(true, 1), (true, 2)] {
+            let b = run(avx, threads);
+            assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "{viscous:?}: AVX {avx}, {threads} threads differ");
+            assert_eq!(a.3, b.3);
+        }
+    }
+}
+
 /// The skin decides only when the lists are rebuilt and how many apart pairs they hold:
 /// a pair apart contributes an exact zero, and the re-sorts fall on fixed steps
 /// (`numerics.reorder_steps`), so a wet polydisperse drum run with a skin of 0.1 mm and

@@ -1,13 +1,14 @@
 //! The CPU engine's four-lane dry contact law (`model::lanes`) against `model::laws`, bit
 //! for bit: the same operations in the same order must give the same IEEE results, lane
 //! by lane, in every branch (sticking, slipping, slipping with the spring clipped, a
-//! zero spring, the normal clamp), so no tolerance is allowed.
+//! zero spring, the normal clamp), so no tolerance is allowed. Both lane types: SSE2
+//! (`wide::f64x4`) and, where this processor has AVX, `Avx`.
 
 mod common;
 
 use common::{params, Rng};
 use glam::DVec3;
-use wetdem::model::lanes::{dry_contact, LaneIn, LanePair};
+use wetdem::model::lanes::{avx_detected, dry_contact, Lane, LaneIn, LaneOut, LanePair};
 use wetdem::model::laws::{self, PairConstants, Viscous};
 
 fn unit(g: &mut Rng) -> DVec3 {
@@ -62,21 +63,17 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
         prm.clamp_normal = clamp;
         for batch in 0..2000 {
             let ps: [LanePair; 4] = std::array::from_fn(|l| pair(&mut g, ((batch + l) % 4) as u32));
-            let o = dry_contact(&prm, &LaneIn::of(ps));
-            for (l, p) in ps.iter().enumerate() {
-                let kin = laws::pair_kinematics(p.p[0], p.p[1], p.v[0], p.v[1], p.w[0], p.w[1], p.r[0], p.r[1]);
-                let c = PairConstants { meff: 1.0, gn: p.gn, gt: p.gt, rg: 1.0 };
-                let pf = laws::pair_force(&prm, &kin, &c, None, p.xi);
-                assert!(pf.contact && kin.delta < 0.0);
-                let f = -pf.f_normal * kin.n + pf.ft;
-                let tq = kin.n.cross(pf.ft);
-                let bits = |v: DVec3| v.to_array().map(f64::to_bits);
-                let what = format!("{viscous:?} clamp {clamp}, batch {batch} lane {l}");
-                assert_eq!(bits(o.n.lane(l)), bits(kin.n), "n: {what}");
-                assert_eq!(o.delta.to_array()[l].to_bits(), kin.delta.to_bits(), "delta: {what}");
-                assert_eq!(bits(o.f.lane(l)), bits(f), "force: {what}");
-                assert_eq!(bits(o.tq.lane(l)), bits(tq), "torque: {what}");
-                assert_eq!(bits(o.xi.lane(l)), bits(pf.xi), "spring: {what}");
+            let mut outs = vec![lanes_of(dry_contact::<wide::f64x4>(&prm, &LaneIn::of(ps)))];
+            #[cfg(target_arch = "x86_64")]
+            if avx_detected() {
+                // SAFETY: this processor has AVX.
+                outs.push(lanes_of(unsafe { wetdem::model::lanes::dry_contact_avx(&prm, &LaneIn::of(ps)) }));
+            }
+            for o in &outs {
+                check_lanes(&prm, &ps, o, &format!("{viscous:?} clamp {clamp}, batch {batch}"));
+            }
+            for p in ps.iter() {
+                let (kin, pf) = scalar(&prm, p);
                 // Which branch the scalar law took: at the Coulomb limit, and clipped below
                 // the slip reset's length.
                 let limit = prm.friction * pf.f_normal.max(0.0);
@@ -97,4 +94,35 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
     // Every branch was exercised (a test that never slipped would prove nothing about it).
     assert!(slips > cases / 4 && clipped > cases / 8, "{slips} slips, {clipped} clipped of {cases}");
     assert!(clamped > 100, "{clamped} clamped normal forces of {cases}");
+    println!("lane types checked: SSE2{}", if avx_detected() { " and AVX" } else { " (this processor has no AVX)" });
+}
+
+/// A lane law's output as plain vectors: per lane the normal, gap, force, torque, spring.
+type Lanes = [(DVec3, f64, DVec3, DVec3, DVec3); 4];
+
+fn lanes_of<F: Lane>(o: LaneOut<F>) -> Lanes {
+    std::array::from_fn(|l| (o.n.lane(l), o.delta.to_array()[l], o.f.lane(l), o.tq.lane(l), o.xi.lane(l)))
+}
+
+/// `laws`' kinematics and combined force for one dry pair.
+fn scalar(prm: &laws::LawParams, p: &LanePair) -> (laws::PairKinematics, laws::PairForce) {
+    let kin = laws::pair_kinematics(p.p[0], p.p[1], p.v[0], p.v[1], p.w[0], p.w[1], p.r[0], p.r[1]);
+    let c = PairConstants { meff: 1.0, gn: p.gn, gt: p.gt, rg: 1.0 };
+    (kin, laws::pair_force(prm, &kin, &c, None, p.xi))
+}
+
+/// Every lane of `o` against the scalar law, bit for bit.
+fn check_lanes(prm: &laws::LawParams, ps: &[LanePair; 4], o: &Lanes, what: &str) {
+    let bits = |v: DVec3| v.to_array().map(f64::to_bits);
+    for (l, p) in ps.iter().enumerate() {
+        let (kin, pf) = scalar(prm, p);
+        assert!(pf.contact && kin.delta < 0.0);
+        let (n, delta, f, tq, xi) = o[l];
+        let what = format!("{what} lane {l}");
+        assert_eq!(bits(n), bits(kin.n), "n: {what}");
+        assert_eq!(delta.to_bits(), kin.delta.to_bits(), "delta: {what}");
+        assert_eq!(bits(f), bits(-pf.f_normal * kin.n + pf.ft), "force: {what}");
+        assert_eq!(bits(tq), bits(kin.n.cross(pf.ft)), "torque: {what}");
+        assert_eq!(bits(xi), bits(pf.xi), "spring: {what}");
+    }
 }

@@ -1,32 +1,178 @@
-//! `laws::pair_kinematics` and `laws::pair_force` for four dry pairs at once
-//! (`wide::f64x4`: two SSE2 or one AVX register a quantity), for the CPU engine's
-//! contacts. A contact's law is one serial chain of square roots and divisions (the
-//! ceiling, BENCHMARKS.md); four chains side by side fill the pipeline that one leaves
-//! idle. The operations are `laws`'s, in the same order, and both branches of each
-//! test are computed and selected per lane, so every lane gives `laws`'s bits
-//! (tests/lanes_law.rs holds them equal); IEEE addition, multiplication, division and
-//! square root are correctly rounded in SIMD registers as in scalar ones.
+//! `laws::pair_kinematics` and `laws::pair_force` for four dry pairs at once, for the
+//! CPU engine's contacts. A contact's law is one serial chain of square roots and
+//! divisions (the ceiling, BENCHMARKS.md); four chains side by side fill the pipeline
+//! that one leaves idle. The operations are `laws`'s, in the same order, and both
+//! branches of each test are computed and selected per lane, so every lane gives
+//! `laws`'s bits (tests/lanes_law.rs holds them equal); IEEE addition, multiplication,
+//! division and square root are correctly rounded in SIMD registers as in scalar ones.
+//!
+//! The law is written once over `Lane`, four f64s: `wide::f64x4` (two SSE2 registers on
+//! the baseline x86-64 build) and, on x86-64 processors with AVX, `Avx` (one 256-bit
+//! register), which `dry_contact_avx` compiles with AVX enabled; the engine picks it at
+//! run time (`avx_detected`). No fused multiply-add is enabled, so both give the same
+//! bits.
 
 use crate::model::laws::LawParams;
 use glam::DVec3;
+use std::ops::{Add, Div, Mul, Neg, Sub};
 use wide::f64x4;
 
-#[derive(Clone, Copy)]
-pub struct V4 {
-    pub x: f64x4,
-    pub y: f64x4,
-    pub z: f64x4,
+/// Four f64 lanes; a comparison gives a mask (all bits set where true) that `select` reads.
+pub trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
+    fn splat(x: f64) -> Self;
+    fn from_array(a: [f64; 4]) -> Self;
+    fn to_array(self) -> [f64; 4];
+    fn sqrt(self) -> Self;
+    fn lt(self, o: Self) -> Self;
+    fn gt(self, o: Self) -> Self;
+    /// `a` where `m` is set, else `b`.
+    fn select(m: Self, a: Self, b: Self) -> Self;
 }
 
-impl V4 {
+impl Lane for f64x4 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        f64x4::splat(x)
+    }
+    #[inline(always)]
+    fn from_array(a: [f64; 4]) -> Self {
+        f64x4::from_array(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        f64x4::to_array(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64x4::sqrt(self)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self {
+        self.simd_lt(o)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self {
+        self.simd_gt(o)
+    }
+    #[inline(always)]
+    fn select(m: Self, a: Self, b: Self) -> Self {
+        m.select(a, b)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use avx::{avx_detected, dry_contact_avx, Avx};
+
+#[cfg(not(target_arch = "x86_64"))]
+/// Never on this architecture.
+pub fn avx_detected() -> bool {
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    /// Four lanes in one AVX register. Its operations are AVX intrinsics, inlined where
+    /// the caller enables AVX (`dry_contact_avx`, the engine's `pair_lanes_avx`); call
+    /// them only where `avx_detected()`.
+    #[derive(Clone, Copy)]
+    pub struct Avx(__m256d);
+
+    /// Whether this processor has AVX (checked once; `std` caches it).
+    pub fn avx_detected() -> bool {
+        std::is_x86_feature_detected!("avx")
+    }
+
+    macro_rules! binary {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for Avx {
+                type Output = Avx;
+                #[inline(always)]
+                fn $f(self, o: Avx) -> Avx {
+                    // SAFETY: an `Avx` exists only where AVX was detected.
+                    unsafe { Avx($intr(self.0, o.0)) }
+                }
+            }
+        };
+    }
+    binary!(Add, add, _mm256_add_pd);
+    binary!(Sub, sub, _mm256_sub_pd);
+    binary!(Mul, mul, _mm256_mul_pd);
+    binary!(Div, div, _mm256_div_pd);
+
+    impl Neg for Avx {
+        type Output = Avx;
+        #[inline(always)]
+        fn neg(self) -> Avx {
+            // The sign bit flipped, as scalar negation does (not 0 - x).
+            unsafe { Avx(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
+        }
+    }
+
+    impl Lane for Avx {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            unsafe { Avx(_mm256_set1_pd(x)) }
+        }
+        #[inline(always)]
+        fn from_array(a: [f64; 4]) -> Self {
+            unsafe { Avx(_mm256_loadu_pd(a.as_ptr())) }
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut a = [0.0; 4];
+            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            unsafe { Avx(_mm256_sqrt_pd(self.0)) }
+        }
+        #[inline(always)]
+        fn lt(self, o: Self) -> Self {
+            unsafe { Avx(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Self {
+            unsafe { Avx(_mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn select(m: Self, a: Self, b: Self) -> Self {
+            unsafe { Avx(_mm256_blendv_pd(b.0, a.0, m.0)) }
+        }
+    }
+
+    /// `dry_contact` in AVX registers.
+    ///
+    /// # Safety
+    /// Only where `avx_detected()`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn dry_contact_avx(prm: &LawParams, a: &LaneIn<Avx>) -> LaneOut<Avx> {
+        dry_contact(prm, a)
+    }
+}
+
+#[derive(Clone, Copy)]
+pub struct V4<F> {
+    pub x: F,
+    pub y: F,
+    pub z: F,
+}
+
+impl<F: Lane> V4<F> {
     #[inline(always)]
     /// Lane l from `f(l)`.
-    pub fn gather(f: impl Fn(usize) -> DVec3) -> V4 {
+    pub fn gather(f: impl Fn(usize) -> DVec3) -> V4<F> {
         let (a, b, c, d) = (f(0), f(1), f(2), f(3));
         V4 {
-            x: f64x4::from_array([a.x, b.x, c.x, d.x]),
-            y: f64x4::from_array([a.y, b.y, c.y, d.y]),
-            z: f64x4::from_array([a.z, b.z, c.z, d.z]),
+            x: F::from_array([a.x, b.x, c.x, d.x]),
+            y: F::from_array([a.y, b.y, c.y, d.y]),
+            z: F::from_array([a.z, b.z, c.z, d.z]),
         }
     }
     #[inline(always)]
@@ -35,49 +181,49 @@ impl V4 {
         DVec3::new(self.x.to_array()[l], self.y.to_array()[l], self.z.to_array()[l])
     }
     #[inline(always)]
-    fn add(self, o: V4) -> V4 {
+    fn add(self, o: V4<F>) -> V4<F> {
         V4 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
     }
     #[inline(always)]
-    fn sub(self, o: V4) -> V4 {
+    fn sub(self, o: V4<F>) -> V4<F> {
         V4 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
     }
     #[inline(always)]
-    fn scale(self, s: f64x4) -> V4 {
+    fn scale(self, s: F) -> V4<F> {
         V4 { x: s * self.x, y: s * self.y, z: s * self.z }
     }
     #[inline(always)]
-    fn div(self, s: f64x4) -> V4 {
+    fn div(self, s: F) -> V4<F> {
         V4 { x: self.x / s, y: self.y / s, z: self.z / s }
     }
     #[inline(always)]
-    fn dot(self, o: V4) -> f64x4 {
+    fn dot(self, o: V4<F>) -> F {
         (self.x * o.x) + (self.y * o.y) + (self.z * o.z)
     }
     #[inline(always)]
-    fn cross(self, r: V4) -> V4 {
+    fn cross(self, r: V4<F>) -> V4<F> {
         V4 { x: self.y * r.z - r.y * self.z, y: self.z * r.x - r.z * self.x, z: self.x * r.y - r.x * self.y }
     }
     #[inline(always)]
-    fn select(m: f64x4, a: V4, b: V4) -> V4 {
-        V4 { x: m.select(a.x, b.x), y: m.select(a.y, b.y), z: m.select(a.z, b.z) }
+    fn select(m: F, a: V4<F>, b: V4<F>) -> V4<F> {
+        V4 { x: F::select(m, a.x, b.x), y: F::select(m, a.y, b.y), z: F::select(m, a.z, b.z) }
     }
 }
 
 /// One pair a lane: positions, velocities, spins, radii of i and j, the spring, the
 /// applied dashpots (`PairConstants::gn`, `gt`).
-pub struct LaneIn {
-    pub pi: V4,
-    pub pj: V4,
-    pub vi: V4,
-    pub vj: V4,
-    pub wi: V4,
-    pub wj: V4,
-    pub ri: f64x4,
-    pub rj: f64x4,
-    pub xi: V4,
-    pub gn: f64x4,
-    pub gt: f64x4,
+pub struct LaneIn<F> {
+    pub pi: V4<F>,
+    pub pj: V4<F>,
+    pub vi: V4<F>,
+    pub vj: V4<F>,
+    pub wi: V4<F>,
+    pub wj: V4<F>,
+    pub ri: F,
+    pub rj: F,
+    pub xi: V4<F>,
+    pub gn: F,
+    pub gt: F,
 }
 
 /// One dry pair's inputs, as `laws::pair_kinematics` and `laws::pair_force` take them:
@@ -93,13 +239,13 @@ pub struct LanePair {
     pub gt: f64,
 }
 
-impl LaneIn {
+impl<F: Lane> LaneIn<F> {
     /// Four pairs, one a lane.
     #[inline(always)]
-    pub fn of(ps: [LanePair; 4]) -> LaneIn {
+    pub fn of(ps: [LanePair; 4]) -> LaneIn<F> {
         #[inline(always)]
-        fn s(ps: &[LanePair; 4], f: impl Fn(&LanePair) -> f64) -> f64x4 {
-            f64x4::from_array([f(&ps[0]), f(&ps[1]), f(&ps[2]), f(&ps[3])])
+        fn s<F: Lane>(ps: &[LanePair; 4], f: impl Fn(&LanePair) -> f64) -> F {
+            F::from_array([f(&ps[0]), f(&ps[1]), f(&ps[2]), f(&ps[3])])
         }
         LaneIn {
             pi: V4::gather(|l| ps[l].p[0]),
@@ -119,21 +265,21 @@ impl LaneIn {
 
 /// Per lane: the unit normal and gap (`laws::pair_geometry`), the force on i and
 /// `n x Ft` (the engine's slot output), the new spring.
-pub struct LaneOut {
-    pub n: V4,
-    pub delta: f64x4,
-    pub f: V4,
-    pub tq: V4,
-    pub xi: V4,
+pub struct LaneOut<F> {
+    pub n: V4<F>,
+    pub delta: F,
+    pub f: V4<F>,
+    pub tq: V4<F>,
+    pub xi: V4<F>,
 }
 
 /// The law of four overlapping dry pairs (`delta < 0` in every lane: a lane that is not
 /// must be taken by `laws`, which returns no contact there) with `prm.kt > 0` (the
 /// slip's spring divides by it).
 #[inline(always)]
-pub fn dry_contact(prm: &LawParams, a: &LaneIn) -> LaneOut {
+pub fn dry_contact<F: Lane>(prm: &LawParams, a: &LaneIn<F>) -> LaneOut<F> {
     let (kn, kt, mu, dt, clamp) = (prm.kn, prm.kt, prm.friction, prm.dt, prm.clamp_normal);
-    let zero = f64x4::splat(0.0);
+    let zero = F::splat(0.0);
     // pair_geometry
     let d = a.pj.sub(a.pi);
     let dist = d.dot(d).sqrt();
@@ -146,27 +292,27 @@ pub fn dry_contact(prm: &LawParams, a: &LaneIn) -> LaneOut {
     let vn = u.dot(n);
     let ut = u.sub(n.scale(vn));
     // normal_contact_force
-    let mut fnc = f64x4::splat(kn) * (-delta) + a.gn * vn;
+    let mut fnc = F::splat(kn) * (-delta) + a.gn * vn;
     if clamp {
-        fnc = fnc.simd_lt(zero).select(zero, fnc);
+        fnc = F::select(fnc.lt(zero), zero, fnc);
     }
     // tangential_force
-    let mut s = a.xi.add(ut.scale(f64x4::splat(dt)));
+    let mut s = a.xi.add(ut.scale(F::splat(dt)));
     let len = s.dot(s).sqrt();
     s = s.sub(n.scale(s.dot(n)));
     let len_new = s.dot(s).sqrt();
-    s = V4::select(len_new.simd_gt(zero), s.scale(len / len_new), s);
+    s = V4::select(len_new.gt(zero), s.scale(len / len_new), s);
     let gut = ut.scale(a.gt);
-    let trial = s.scale(f64x4::splat(-kt)).sub(gut);
-    let limit = f64x4::splat(mu) * fnc.simd_lt(zero).select(zero, fnc);
+    let trial = s.scale(F::splat(-kt)).sub(gut);
+    let limit = F::splat(mu) * F::select(fnc.lt(zero), zero, fnc);
     let t2 = trial.dot(trial);
-    let slip = t2.simd_gt(limit * limit);
+    let slip = t2.gt(limit * limit);
     let ft_slip = trial.scale(limit / t2.sqrt());
     let mut s_slip = ft_slip.add(gut);
-    s_slip = V4 { x: -s_slip.x, y: -s_slip.y, z: -s_slip.z }.div(f64x4::splat(kt));
-    let cap = limit / f64x4::splat(kt);
+    s_slip = V4 { x: -s_slip.x, y: -s_slip.y, z: -s_slip.z }.div(F::splat(kt));
+    let cap = limit / F::splat(kt);
     let l2 = s_slip.dot(s_slip);
-    s_slip = V4::select(l2.simd_gt(cap * cap), s_slip.scale(cap / l2.sqrt()), s_slip);
+    s_slip = V4::select(l2.gt(cap * cap), s_slip.scale(cap / l2.sqrt()), s_slip);
     let ft = V4::select(slip, ft_slip, trial);
     let xi = V4::select(slip, s_slip, s);
     // pair_force (no bridge) and the slot's output

@@ -285,6 +285,9 @@ pub struct CpuEngine {
     gather_by_hits: bool,
     /// `gather_by_hits` fixed by a test (`set_gather_by_hits`), else chosen per build
     gather_override: Option<bool>,
+    /// the dry contacts' lanes in AVX registers (where the processor has them, unless
+    /// `set_avx` said not); no effect on the bits
+    avx: bool,
     /// the split damping update's scratch of a step, not state between steps (`Damping`)
     damping: Damping,
     /// the split damping update's ledger and the bridge counts, when `set_ledger` asked
@@ -450,6 +453,7 @@ impl CpuEngine {
             bounds: vec![0, n],
             gather_by_hits: false,
             gather_override: None,
+            avx: crate::model::lanes::avx_detected(),
             damping: Damping::default(),
             ledger: None,
             list: NeighborList::default(),
@@ -845,6 +849,17 @@ impl CpuEngine {
     pub fn set_skin(&mut self, skin: f64) {
         self.config.skin = skin;
         self.rebuild_serial();
+    }
+
+    /// Let the dry contacts' lanes use AVX registers where the processor has them (the
+    /// default), or not (to compare: the bits are the same either way).
+    pub fn set_avx(&mut self, on: bool) {
+        self.avx = on && crate::model::lanes::avx_detected();
+    }
+
+    /// Whether the dry contacts' lanes run in AVX registers.
+    pub fn avx(&self) -> bool {
+        self.avx
     }
 
     /// Fix how the gather reads the pairs' reverse sides (`Some(true)`: only the slots the

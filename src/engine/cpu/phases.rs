@@ -6,6 +6,7 @@
 
 use super::*;
 use crate::model::drum::DrumPose;
+use crate::model::lanes::{Lane, LaneIn, LaneOut, V4};
 
 impl CpuEngine {
     /// Half kick with the stored forces, then drift; stability checks (docs/model.md 7).
@@ -264,12 +265,36 @@ impl CpuEngine {
         }
     }
 
-    /// The dry contact law for four slots (none bonded) at once; a lane whose spheres do
-    /// not overlap after all (the scan's test is on squared distances) is redone alone.
+    /// The dry contact law for four slots (none bonded) at once, in AVX registers where
+    /// the processor has them (`lanes::avx_detected`, kept per engine); the same bits.
     #[inline(never)]
     unsafe fn pair_lanes(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
-        use crate::model::lanes::{dry_contact, LaneIn, V4};
-        use wide::f64x4;
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            return self.pair_lanes_avx(v, ks, base, flags);
+        }
+        self.pair_lanes_in::<wide::f64x4>(v, ks, base, flags, crate::model::lanes::dry_contact);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn pair_lanes_avx(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
+        use crate::model::lanes::{dry_contact_avx, Avx};
+        self.pair_lanes_in::<Avx>(v, ks, base, flags, |p, a| dry_contact_avx(p, a));
+    }
+
+    /// `pair_lanes` in lanes `F` with `law` (`lanes::dry_contact` for them); a lane whose
+    /// spheres do not overlap after all (the scan's test is on squared distances) is
+    /// redone alone.
+    #[inline(always)]
+    unsafe fn pair_lanes_in<F: Lane>(
+        &self,
+        v: &View,
+        ks: [usize; 4],
+        base: usize,
+        flags: &mut [u8],
+        law: impl Fn(&LawParams, &LaneIn<F>) -> LaneOut<F>,
+    ) {
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius[..]);
         let (owner, nbr) = (&self.list.owner[..], &self.list.nbr[..]);
         let ii = ks.map(|k| *owner.get_unchecked(k) as usize);
@@ -277,7 +302,7 @@ impl CpuEngine {
         let slots = v.slots.all();
         // Gathered straight into the lanes: through `LaneIn::of`'s four `LanePair`s the
         // dry pairs took 64-72 ns a particle-step instead of 44-52 (the copies stayed).
-        let r4 = |idx: [usize; 4]| f64x4::from_array(idx.map(|i| *radius.get_unchecked(i)));
+        let r4 = |idx: [usize; 4]| F::from_array(idx.map(|i| *radius.get_unchecked(i)));
         let a = LaneIn {
             pi: V4::gather(|l| *pos.get_unchecked(ii[l])),
             pj: V4::gather(|l| *pos.get_unchecked(jj[l])),
@@ -288,10 +313,10 @@ impl CpuEngine {
             ri: r4(ii),
             rj: r4(jj),
             xi: V4::gather(|l| slots.get_unchecked(ks[l]).xi),
-            gn: f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
-            gt: f64x4::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
+            gn: F::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
+            gt: F::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
         };
-        let o = dry_contact(&self.params, &a);
+        let o = law(&self.params, &a);
         let delta = o.delta.to_array();
         for l in 0..4 {
             let (k, fl) = (ks[l], flags.get_unchecked_mut(ks[l] - base));
