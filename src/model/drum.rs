@@ -122,26 +122,10 @@ impl Drum {
     /// never counted twice.
     #[inline]
     pub fn contacts(&self, r: DVec3, radius: f64, pose: &DrumPose, out: &mut [WallContact; 4]) -> usize {
-        let mut count = 0;
         // Far from the mantle: no facet can be touched (the cheap, common case).
+        let mut count = 0;
         if self.near_mantle(r, radius) {
-            let k0 = self.nearest_facet(r, pose.phase);
-            let nf = self.facets as i64;
-            for dk in [-1i64, 0, 1] {
-                // `(k0 + dk).rem_euclid(nf)` for k0 in 0..nf, without its integer division
-                // (tens of cycles, three times per sphere at the mantle).
-                let k = match k0 + dk {
-                    k if k < 0 => k + nf,
-                    k if k >= nf => k - nf,
-                    k => k,
-                } as u32;
-                let (o, t) = pose.facets[k as usize];
-                let (delta, n) = self.facet_gap(r, radius, o, t);
-                if delta < 0.0 {
-                    out[count] = WallContact { wall: k, n, delta };
-                    count += 1;
-                }
-            }
+            count = self.facet_contacts(self.nearest_facet_of(r, pose), r, radius, pose, out);
         }
         let h = 0.5 * self.length;
         let dp = h - r.y - radius;
@@ -153,6 +137,29 @@ impl Drum {
         if dm < 0.0 {
             out[count] = WallContact { wall: self.facets + 1, n: -DVec3::Y, delta: dm };
             count += 1;
+        }
+        count
+    }
+
+    /// The facets `k0 - 1`, `k0`, `k0 + 1` that a sphere overlaps, in that order, written
+    /// to `out`; returns how many.
+    #[inline(always)]
+    pub fn facet_contacts(&self, k0: i64, r: DVec3, radius: f64, pose: &DrumPose, out: &mut [WallContact; 4]) -> usize {
+        let (nf, mut count) = (self.facets as i64, 0);
+        for dk in [-1i64, 0, 1] {
+            // `(k0 + dk).rem_euclid(nf)` for k0 in 0..nf, without its integer division
+            // (tens of cycles, three times per sphere at the mantle).
+            let k = match k0 + dk {
+                k if k < 0 => k + nf,
+                k if k >= nf => k - nf,
+                k => k,
+            } as u32;
+            let (o, t) = pose.facets[k as usize];
+            let (delta, n) = self.facet_gap(r, radius, o, t);
+            if delta < 0.0 {
+                out[count] = WallContact { wall: k, n, delta };
+                count += 1;
+            }
         }
         count
     }
@@ -180,6 +187,63 @@ impl Drum {
         let psi = (-r.z).atan2(r.x);
         let rel = (psi - phase).rem_euclid(2.0 * PI);
         ((rel / self.facet_angle) as i64).min(self.facets as i64 - 1)
+    }
+
+    /// `nearest_facet` without `atan2` (3-4 % of a drum's step): a first guess from a
+    /// cheap arctangent (within 0.004 rad), then a walk to the neighbour whose outward
+    /// normal is nearer the centre's direction while there is one: a facet's strip is the
+    /// set of angles nearest its normal (`r . o = |r| cos(psi - a_k)`). The same facet as
+    /// `nearest_facet` except on a strip's edge to rounding, where either neighbour gives
+    /// the same contacts in the same order to a sphere smaller than a facet's chord
+    /// (`contacts` tries both; tests/neighbor_search.rs).
+    #[inline(always)]
+    pub fn nearest_facet_of(&self, r: DVec3, pose: &DrumPose) -> i64 {
+        let (x, y) = (r.x, -r.z);
+        let (ax, ay) = (x.abs(), y.abs());
+        let t = ax.min(ay) / ax.max(ay).max(f64::MIN_POSITIVE);
+        // atan(t) on [0, 1] to 0.0038 rad (pi/4 t + 0.273 t (1 - t)).
+        let mut a = t * (0.25 * PI + 0.273 * (1.0 - t));
+        if ay > ax {
+            a = 0.5 * PI - a;
+        }
+        if x < 0.0 {
+            a = PI - a;
+        }
+        if y < 0.0 {
+            a = -a;
+        }
+        let mut rel = a - pose.phase;
+        while rel < 0.0 {
+            rel += 2.0 * PI;
+        }
+        let nf = self.facets as i64;
+        let mut k = ((rel / self.facet_angle) as i64).min(nf - 1);
+        let wrap = |k: i64| {
+            if k < 0 {
+                k + nf
+            } else if k >= nf {
+                k - nf
+            } else {
+                k
+            }
+        };
+        let reach = |k: i64| {
+            let (o, _) = pose.facets[k as usize];
+            r.x * o.x + r.z * o.z
+        };
+        let mut d = reach(k);
+        // Strictly nearer only, so that the walk ends (and stays put on an edge).
+        loop {
+            let (up, down) = (wrap(k + 1), wrap(k - 1));
+            let (du, dd) = (reach(up), reach(down));
+            if du > d {
+                (k, d) = (up, du);
+            } else if dd > d {
+                (k, d) = (down, dd);
+            } else {
+                return k;
+            }
+        }
     }
 
     /// The gap from a sphere to the facet of outward normal `o` and tangent `t` and the
@@ -242,6 +306,59 @@ mod tests {
         let n = d.contacts(r, 0.05, &d.pose(0.0), &mut out);
         let walls: Vec<u32> = out[..n].iter().map(|c| c.wall).collect();
         assert_eq!(walls, vec![2, 3]);
+    }
+
+    /// `nearest_facet_of` against `nearest_facet` (atan2) for centres at every angle and
+    /// phase, 3 to 2000 facets: the same facet except where the centre's angle is within
+    /// rounding (1e-12 rad) of a strip's edge, where either is the strip's. And the
+    /// contacts from either facet are the same, in the same order, for spheres smaller than
+    /// a chord near the mantle, centres on the edges included.
+    #[test]
+    fn the_facet_without_atan2_is_the_strip_of_atan2() {
+        let mut g = 0x9E3779B97F4A7C15u64;
+        let mut u = move || {
+            g ^= g << 13;
+            g ^= g >> 7;
+            g ^= g << 17;
+            (g >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut edges, mut walls, mut differ) = (0, 0, 0);
+        for facets in [3, 12, 48, 64, 360, 2000] {
+            let d = Drum::new(1.0, 1.0, facets, 0.0);
+            for case in 0..20_000 {
+                let phase = 2.0 * PI * u();
+                let pose = d.pose(phase);
+                // Every fifth centre exactly on an edge's angle.
+                let psi =
+                    if case % 5 == 0 { phase + (u() * facets as f64).floor() * d.facet_angle } else { 2.0 * PI * u() };
+                let radius = 0.4 * d.half_chord * u();
+                let rho = d.apothem - radius * 2.0 * u();
+                let r = DVec3::new(rho * psi.cos(), 0.0, -rho * psi.sin());
+                let (fast, exact) = (d.nearest_facet_of(r, &pose), d.nearest_facet(r, phase));
+                let rel = ((-r.z).atan2(r.x) - phase).rem_euclid(2.0 * PI) / d.facet_angle;
+                let on_edge = (rel - rel.round()).abs() * d.facet_angle < 1e-12;
+                edges += on_edge as u32;
+                differ += (fast != exact) as u32;
+                assert!(
+                    fast == exact || on_edge,
+                    "{facets} facets, centre {r:?} phase {phase}: {fast} against {exact}"
+                );
+                let mut a = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+                let mut b = a;
+                let (na, nb) = (
+                    d.facet_contacts(fast, r, radius, &pose, &mut a),
+                    d.facet_contacts(exact, r, radius, &pose, &mut b),
+                );
+                assert_eq!(na, nb, "{facets} facets, centre {r:?}");
+                for (p, q) in a[..na].iter().zip(&b[..nb]) {
+                    assert!(p.wall == q.wall && p.n == q.n && p.delta.to_bits() == q.delta.to_bits());
+                }
+                walls += na;
+            }
+        }
+        // Where the two differ (on edges), the contacts' equality above is what holds.
+        println!("{edges} centres on an edge, {differ} with the other facet, {walls} walls");
+        assert!(edges > 10_000 && differ > 100 && walls > 50_000, "{edges} on an edge, {differ} differ, {walls} walls");
     }
 
     #[test]
