@@ -6,6 +6,9 @@ use wetdem::experiment::scene;
 /// in `target/cpu_step-beds/` (or the folder `BEDS` names; postcard of the engine's
 /// state) when its key (the scene file and the overrides) matches; 2 threads.
 pub fn settled(path: &str, sets: &[String]) -> wetdem::engine::cpu::CpuEngine {
+    // The scene and the cache from the package root, wherever the bench binary is started.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = &root.join(path).to_string_lossy().into_owned();
     let (sc, src) = scene::load_scene(std::path::Path::new(path), sets).expect("benchmark scene");
     let mut st = wetdem::experiment::run::setup(&sc, &src).expect("setup");
     let e = &mut st.engine;
@@ -13,7 +16,7 @@ pub fn settled(path: &str, sets: &[String]) -> wetdem::engine::cpu::CpuEngine {
     e.set_reorder_steps(sc.numerics.reorder_steps);
     let text = std::fs::read_to_string(path).expect("scene file") + &sets.join("\n");
     let key = text.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3));
-    let dir = std::env::var("BEDS").unwrap_or("target/cpu_step-beds".into());
+    let dir = std::env::var("BEDS").unwrap_or(root.join("target/cpu_step-beds").to_string_lossy().into_owned());
     let cache = std::path::Path::new(&dir).join(format!("{key:016x}.bin"));
     if let Some(state) = std::fs::read(&cache).ok().and_then(|b| postcard::from_bytes(&b).ok()) {
         e.restore(state).expect("cached bed");
