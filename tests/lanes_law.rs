@@ -8,7 +8,7 @@ mod common;
 
 use common::{params, Rng};
 use glam::DVec3;
-use wetdem::model::lanes::{avx_detected, dry_contact, Lane, LaneIn, LaneOut, LanePair};
+use wetdem::model::lanes::{avx_detected, dry_contact, dry_contact_in_avx, Lane, LaneIn, LaneOut, LanePair};
 use wetdem::model::laws::{self, PairConstants, Viscous};
 
 fn unit(g: &mut Rng) -> DVec3 {
@@ -64,11 +64,7 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
         for batch in 0..2000 {
             let ps: [LanePair; 4] = std::array::from_fn(|l| pair(&mut g, ((batch + l) % 4) as u32));
             let mut outs = vec![lanes_of(dry_contact::<wide::f64x4>(&prm, &LaneIn::of(ps)))];
-            #[cfg(target_arch = "x86_64")]
-            if avx_detected() {
-                // SAFETY: this processor has AVX.
-                outs.push(lanes_of(unsafe { wetdem::model::lanes::dry_contact_avx(&prm, &LaneIn::of(ps)) }));
-            }
+            outs.extend(dry_contact_in_avx(&prm, ps).map(lanes_of));
             for o in &outs {
                 check_lanes(&prm, &ps, o, &format!("{viscous:?} clamp {clamp}, batch {batch}"));
             }

@@ -63,12 +63,20 @@ impl Lane for f64x4 {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use avx::{avx_detected, dry_contact_avx, Avx};
+pub(crate) use avx::Avx;
+#[cfg(target_arch = "x86_64")]
+pub use avx::{avx_detected, dry_contact_in_avx};
 
 #[cfg(not(target_arch = "x86_64"))]
 /// Never on this architecture.
 pub fn avx_detected() -> bool {
     false
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+/// No AVX on this architecture.
+pub fn dry_contact_in_avx(_: &LawParams, _: [LanePair; 4]) -> Option<LaneOut<f64x4>> {
+    None
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -77,8 +85,8 @@ mod avx {
     use std::arch::x86_64::*;
 
     /// Four lanes in one AVX register. Its operations are AVX intrinsics, inlined where
-    /// the caller enables AVX (`dry_contact_avx`, the engine's `pair_lanes_avx`); call
-    /// them only where `avx_detected()`.
+    /// the caller enables AVX (`dry_contact_avx`, the engine's `pair_lanes_avx`); the
+    /// crate makes one only where `avx_detected()` (so the type is not public).
     #[derive(Clone, Copy)]
     pub struct Avx(__m256d);
 
@@ -154,6 +162,20 @@ mod avx {
     #[inline]
     pub unsafe fn dry_contact_avx(prm: &LawParams, a: &LaneIn<Avx>) -> LaneOut<Avx> {
         dry_contact(prm, a)
+    }
+
+    /// `dry_contact` of four pairs run in AVX registers where this processor has AVX (None
+    /// elsewhere), handed back in `wide`'s lanes: to compare the two lane types.
+    pub fn dry_contact_in_avx(prm: &LawParams, ps: [LanePair; 4]) -> Option<LaneOut<f64x4>> {
+        #[target_feature(enable = "avx")]
+        unsafe fn run(prm: &LawParams, ps: [LanePair; 4]) -> LaneOut<f64x4> {
+            let o = dry_contact_avx(prm, &LaneIn::<Avx>::of(ps));
+            let w = |x: Avx| f64x4::from_array(x.to_array());
+            let v = |v: V4<Avx>| V4 { x: w(v.x), y: w(v.y), z: w(v.z) };
+            LaneOut { n: v(o.n), delta: w(o.delta), f: v(o.f), tq: v(o.tq), xi: v(o.xi) }
+        }
+        // SAFETY: AVX is there.
+        avx_detected().then(|| unsafe { run(prm, ps) })
     }
 }
 

@@ -279,8 +279,8 @@ impl CpuEngine {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn pair_lanes_avx(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
-        use crate::model::lanes::{dry_contact_avx, Avx};
-        self.pair_lanes_in::<Avx>(v, ks, base, flags, |p, a| dry_contact_avx(p, a));
+        use crate::model::lanes::Avx;
+        self.pair_lanes_in::<Avx>(v, ks, base, flags, crate::model::lanes::dry_contact::<Avx>);
     }
 
     /// `pair_lanes` in lanes `F` with `law` (`lanes::dry_contact` for them); a lane whose
