@@ -195,7 +195,7 @@ impl Drum {
     /// set of angles nearest its normal (`r . o = |r| cos(psi - a_k)`). The same facet as
     /// `nearest_facet` except on a strip's edge to rounding, where either neighbour gives
     /// the same contacts in the same order to a sphere smaller than a facet's chord
-    /// (`contacts` tries both; tests/neighbor_search.rs).
+    /// (`facet_contacts` tries both; the unit test below).
     #[inline(always)]
     pub fn nearest_facet_of(&self, r: DVec3, pose: &DrumPose) -> i64 {
         let (x, y) = (r.x, -r.z);
