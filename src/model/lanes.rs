@@ -8,9 +8,9 @@
 //!
 //! The law is written once over `Lane`, four f64s: `wide::f64x4` (two SSE2 registers on
 //! the baseline x86-64 build) and, on x86-64 processors with AVX, `Avx` (one 256-bit
-//! register), which `dry_contact_avx` compiles with AVX enabled; the engine picks it at
-//! run time (`avx_detected`). No fused multiply-add is enabled, so both give the same
-//! bits.
+//! register), compiled where the caller enables AVX (the engine's `pair_lanes_avx`,
+//! `dry_contact_in_avx`); the engine picks it at run time (`avx_detected`). No fused
+//! multiply-add is enabled, so both give the same bits.
 
 use crate::model::laws::LawParams;
 use glam::DVec3;
@@ -85,7 +85,7 @@ mod avx {
     use std::arch::x86_64::*;
 
     /// Four lanes in one AVX register. Its operations are AVX intrinsics, inlined where
-    /// the caller enables AVX (`dry_contact_avx`, the engine's `pair_lanes_avx`); the
+    /// the caller enables AVX (`dry_contact_in_avx`, the engine's `pair_lanes_avx`); the
     /// crate makes one only where `avx_detected()` (so the type is not public).
     #[derive(Clone, Copy)]
     pub struct Avx(__m256d);
@@ -154,22 +154,12 @@ mod avx {
         }
     }
 
-    /// `dry_contact` in AVX registers.
-    ///
-    /// # Safety
-    /// Only where `avx_detected()`.
-    #[target_feature(enable = "avx")]
-    #[inline]
-    pub unsafe fn dry_contact_avx(prm: &LawParams, a: &LaneIn<Avx>) -> LaneOut<Avx> {
-        dry_contact(prm, a)
-    }
-
     /// `dry_contact` of four pairs run in AVX registers where this processor has AVX (None
     /// elsewhere), handed back in `wide`'s lanes: to compare the two lane types.
     pub fn dry_contact_in_avx(prm: &LawParams, ps: [LanePair; 4]) -> Option<LaneOut<f64x4>> {
         #[target_feature(enable = "avx")]
         unsafe fn run(prm: &LawParams, ps: [LanePair; 4]) -> LaneOut<f64x4> {
-            let o = dry_contact_avx(prm, &LaneIn::<Avx>::of(ps));
+            let o = dry_contact(prm, &LaneIn::<Avx>::of(ps));
             let w = |x: Avx| f64x4::from_array(x.to_array());
             let v = |v: V4<Avx>| V4 { x: w(v.x), y: w(v.y), z: w(v.z) };
             LaneOut { n: v(o.n), delta: w(o.delta), f: v(o.f), tq: v(o.tq), xi: v(o.xi) }
