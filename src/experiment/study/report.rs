@@ -398,10 +398,8 @@ fn slope_over_runs(st: &[GroupStats], f: fn(&RunStats) -> f64) -> Option<fit::Sl
 /// The slope through `(x, y)` points, None unless x takes two values or more (groups that
 /// differ in another swept key only share one x: no slope against it).
 fn slope_of_points(pts: Vec<(f64, f64)>) -> Option<fit::Slope> {
-    let mut xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
-    xs.sort_by(f64::total_cmp);
-    xs.dedup();
-    (xs.len() >= 2).then(|| {
+    let varies = pts.iter().any(|p| p.0 != pts[0].0);
+    varies.then(|| {
         let (x, y): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
         fit::slope_interval(&x, &y)
     })
