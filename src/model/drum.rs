@@ -182,6 +182,7 @@ impl Drum {
 
     /// The facet whose strip holds the centre's angle at `phase` (`nearest_facet` in
     /// shaders/drum.wgsl); it and its two neighbours are the facets a sphere can touch.
+    /// The definition: the CPU engine takes `nearest_facet_of`, tested against this.
     #[inline(always)]
     pub fn nearest_facet(&self, r: DVec3, phase: f64) -> i64 {
         let psi = (-r.z).atan2(r.x);
@@ -310,7 +311,8 @@ mod tests {
 
     /// `nearest_facet_of` against `nearest_facet` (atan2) for centres at every angle and
     /// phase, 3 to 2000 facets: the same facet except where the centre's angle is within
-    /// rounding (1e-12 rad) of a strip's edge, where either is the strip's. And the
+    /// rounding of a strip's edge (`tie`: 2e-14 rad at 48 facets, 6e-13 at 2000), where
+    /// either is the strip's. And the
     /// contacts from either facet are the same, in the same order, for spheres smaller than
     /// a chord near the mantle, centres on the edges included.
     #[test]
@@ -335,8 +337,13 @@ mod tests {
                 let rho = d.apothem - radius * 2.0 * u();
                 let r = DVec3::new(rho * psi.cos(), 0.0, -rho * psi.sin());
                 let (fast, exact) = (d.nearest_facet_of(r, &pose), d.nearest_facet(r, phase));
+                // Where the two may differ: within the rounding of either test of the edge,
+                // atan2 and the strip's arithmetic (a few eps of 2 pi) or the comparison of
+                // two facets' r . o, whose difference there is |r| sin(a/2) times the angle
+                // off the edge against a rounding of a few eps of |r|.
+                let tie = 4.0 * f64::EPSILON * (2.0 * PI + 1.0 / (0.5 * d.facet_angle).sin());
                 let rel = ((-r.z).atan2(r.x) - phase).rem_euclid(2.0 * PI) / d.facet_angle;
-                let on_edge = (rel - rel.round()).abs() * d.facet_angle < 1e-12;
+                let on_edge = (rel - rel.round()).abs() * d.facet_angle < tie;
                 edges += on_edge as u32;
                 differ += (fast != exact) as u32;
                 assert!(
