@@ -102,6 +102,10 @@ struct StudyArgs {
     /// aggregate what has finished, run nothing
     #[arg(long)]
     report: bool,
+    /// aggregate every run so far, finished or not, each cut at the least horizon an
+    /// unfinished run has reached, into OUT/interim/; run nothing (safe while the study runs)
+    #[arg(long, conflicts_with_all = ["list", "only", "report"])]
+    interim: bool,
     /// runs at once (default: study.jobs, else the cores / --threads)
     #[arg(long)]
     jobs: Option<usize>,
@@ -360,7 +364,7 @@ fn cmd_bench(scenes: Vec<PathBuf>, quick: bool, sweep: &SweepArgs, no_gpu: bool,
 /// `wetdem study`: load and check the study (exit 2 naming the key), then list, report
 /// or run it.
 fn cmd_study(a: StudyArgs) -> ExitCode {
-    let StudyArgs { study: path, out, list, only, report, jobs, threads, backend, quiet } = a;
+    let StudyArgs { study: path, out, list, only, report, interim, jobs, threads, backend, quiet } = a;
     let study = match wetdem::experiment::study::load_study(&path) {
         Ok(s) => s,
         Err(e) => {
@@ -385,6 +389,10 @@ fn cmd_study(a: StudyArgs) -> ExitCode {
     }
     if report {
         return finish(wetdem::experiment::study::report::write(&study, &out).map(|md| println!("{md}")), &out);
+    }
+    if interim {
+        let dir = out.join(wetdem::experiment::study::report::INTERIM);
+        return finish(wetdem::experiment::study::report::write_interim(&study, &out).map(|md| println!("{md}")), &dir);
     }
     let stop = match stop_on_signals() {
         Ok(f) => f,

@@ -1,6 +1,6 @@
 //! `wetdem study` as a user runs it (docs/study.md): bad study files exit 2 naming the
-//! key and line; `--list`, `--only K` and `--report`; the aggregate files; a study killed
-//! with SIGINT resumes and ends with the same results as an uninterrupted one.
+//! key and line; `--list`, `--only K`, `--report` and `--interim`; the aggregate files; a
+//! study killed with SIGINT resumes and ends with the same results as an uninterrupted one.
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -141,6 +141,14 @@ fn list_only_report_and_a_resumed_study() {
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130), "the study must stop with 130 on SIGINT");
     assert!(cut.join("000_size_ratio=1_r0/checkpoint.bin").is_file());
+    // --interim on the stopped study: the samples so far, each a row of the whole study's.
+    let (code, md, err) = study(&file, &cut, &["--interim"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(md.contains(": interim, at "), "{md}");
+    let whole_csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
+    let interim = std::fs::read_to_string(cut.join("interim/study.csv")).unwrap();
+    assert!(interim.lines().skip(1).count() > 0, "{interim}");
+    assert!(interim.lines().all(|l| whole_csv.lines().any(|w| w == l)), "{interim}");
     let (code, _, err) = study(&file, &cut, &["-q"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(
@@ -173,6 +181,37 @@ fn a_study_with_a_longer_horizon_continues_its_finished_runs() {
     let (code, report, _) = study(&file, &grown, &["--report"]);
     assert_eq!(code, 0);
     assert!(report.contains("2 runs (0 finished)"), "{report}");
+    // The interim aggregate holds both, cut at the 1.2 rotations they reached: each row
+    // one of the straight study's (the physics does not depend on the horizon), but the
+    // sample the shorter horizon took at its end, which the straight run may not have.
+    let (code, md, err) = study(&file, &grown, &["--interim"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(md.contains("interim, at 1.20 of 2 rotations") && md.contains("0 finished, 2 under way"), "{md}");
+    assert!(!md.contains("NaN") && !md.contains("inf"), "{md}");
+    let rows = |f: &Path| std::fs::read_to_string(f).unwrap().lines().map(String::from).collect::<Vec<_>>();
+    let (interim, whole) = (rows(&grown.join("interim/study.csv")), rows(&straight.join("study.csv")));
+    for run in ["000_", "001_"] {
+        let mine: Vec<&String> = interim.iter().filter(|l| l.starts_with(run)).collect();
+        let (last, before) = mine.split_last().unwrap();
+        assert!(before.iter().all(|l| whole.contains(l)), "{run}: an interim row is not the straight study's");
+        let rot: f64 = last.split(',').nth(4).unwrap().parse().unwrap();
+        assert!((rot - 1.2).abs() < 1e-3, "{run}: the interim ends at {rot} rotations");
+        // every straight sample to 1.2 rotations is there (10 a rotation and the one at wetting)
+        assert!(before.len() >= 12, "{run}: {} rows", before.len());
+    }
+    assert!(grown.join("interim/fig4.png").is_file() && grown.join("interim/fig5.png").is_file());
+    // the study's own report is left as --report wrote it
+    assert!(std::fs::read_to_string(grown.join("study.md")).unwrap().contains("2 runs (0 finished)"));
+    // Run 0 continued to 2 rotations, run 1 not yet: the interim cuts run 0 at run 1's 1.2.
+    let (code, _, err) = study(&file, &grown, &["-q", "--only", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, md, err) = study(&file, &grown, &["--interim"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(md.contains("interim, at 1.20 of 2 rotations") && md.contains("1 finished, 1 under way"), "{md}");
+    let cut: Vec<String> =
+        rows(&grown.join("interim/study.csv")).into_iter().filter(|l| l.starts_with("000_")).collect();
+    let ends: f64 = cut.last().unwrap().split(',').nth(4).unwrap().parse().unwrap();
+    assert!((ends - 1.2).abs() < 0.06, "run 0 is cut at {ends} rotations, not at run 1's 1.2");
     let (code, _, err) = study(&file, &grown, &["-q"]);
     assert_eq!(code, 0, "{err}");
     for run in ["000_size_ratio=1_r0", "001_size_ratio=3_r0"] {

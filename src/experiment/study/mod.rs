@@ -2,7 +2,8 @@
 //! in its own folder below the output directory, several at once on one thread each;
 //! one progress display; resumable (finished runs are kept, interrupted ones continue
 //! from their checkpoints); `--list` and `--only K` for schedulers; the aggregate
-//! (`study.csv`, `fig4.png`, `fig5.png`, `study.md`) from whatever has finished.
+//! (`study.csv`, `fig4.png`, `fig5.png`, `study.md`) from whatever has finished, and with
+//! `--interim` from every run sampled so far.
 
 mod fit;
 pub mod plan;

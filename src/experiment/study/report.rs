@@ -3,7 +3,8 @@
 //! `fig5.png` (N_g+ and N_g- at the horizon against the first swept key), and
 //! `study.md`: per swept value N_g at 10, 30 and 50 rotations, the fits, where growth
 //! levels off, the counts at the horizon and their slopes, and the paper's statements
-//! (docs/model.md 10) marked reproduced or not with the number that decides it.
+//! (docs/model.md 10) marked reproduced or not with the number that decides it. The same
+//! of every run sampled so far, cut at a common horizon, into `interim/` (`--interim`).
 
 use super::fit;
 use super::plan::{value_text, RunSpec, Study};
@@ -78,33 +79,86 @@ pub fn last_rotations(path: &Path) -> Option<f64> {
 
 /// The finished runs (and those stopped as unstable), from their folders.
 pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
-    let mut v = Vec::new();
-    for r in &study.runs {
-        let dir = out.join(&r.name);
-        // a run finished at a shorter horizon (Shorter) waits to be continued
-        let state = state_in(study, r, out);
-        if !matches!(state, RunState::Finished | RunState::Unstable) {
-            continue;
+    // a run finished at a shorter horizon (Shorter) waits to be continued
+    let done = |s: RunState| matches!(s, RunState::Finished | RunState::Unstable);
+    study.runs.iter().filter(|r| done(state_in(study, r, out))).filter_map(|r| load_run(study, r, out)).collect()
+}
+
+/// A run's samples and what its folder says of it (None without a granule.csv).
+fn load_run(study: &Study, r: &RunSpec, out: &Path) -> Option<RunResult> {
+    let dir = out.join(&r.name);
+    let samples = read_granules(&dir.join("granule.csv"))?;
+    let state = state_in(study, r, out);
+    let summary: Option<serde_json::Value> =
+        std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    // a run under way has not measured its wall time yet (a Shorter one only its first horizon's)
+    let wall = match (&summary, state) {
+        (Some(v), RunState::Finished | RunState::Unstable) => {
+            v["wall_seconds"].as_f64().unwrap_or(0.0) + v["settle_seconds"].as_f64().unwrap_or(0.0)
         }
-        let Some(samples) = read_granules(&dir.join("granule.csv")) else { continue };
-        let summary: serde_json::Value = std::fs::read_to_string(dir.join("summary.json"))
+        _ => f64::NAN,
+    };
+    Some(RunResult {
+        spec: r.clone(),
+        samples,
+        wall_seconds: wall,
+        unstable: state == RunState::Unstable,
+        seed_size: std::fs::read_to_string(dir.join("scene.toml"))
             .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default();
-        v.push(RunResult {
-            spec: r.clone(),
-            samples,
-            wall_seconds: summary["wall_seconds"].as_f64().unwrap_or(0.0)
-                + summary["settle_seconds"].as_f64().unwrap_or(0.0),
-            unstable: state == RunState::Unstable,
-            seed_size: std::fs::read_to_string(dir.join("scene.toml"))
-                .ok()
-                .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
-                .and_then(|t| t.get("bed")?.get("granule")?.as_integer())
-                .map(|g| g as f64),
-        });
+            .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+            .and_then(|t| t.get("bed")?.get("granule")?.as_integer())
+            .map(|g| g as f64),
+    })
+}
+
+/// What an interim aggregate (`wetdem study --interim`) holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interim {
+    /// the rotations every run is cut at: the least an unfinished run has reached (the
+    /// study's horizon when every run has finished)
+    pub horizon: f64,
+    pub finished: usize,
+    pub under_way: usize,
+    /// runs with no granule sample yet (not started, or settling): left out
+    pub without_samples: usize,
+}
+
+/// Every run with samples, finished or not, each cut at the least horizon an unfinished
+/// run has reached, so that all of them cover the same rotations (a run stopped as
+/// unstable keeps what it has).
+pub fn collect_interim(study: &Study, out: &Path) -> (Vec<RunResult>, Interim) {
+    let mut runs = Vec::new();
+    let (mut finished, mut without_samples) = (0, 0);
+    // the unfinished run that has reached least: its last sample's rotations and spacing
+    let mut least: Option<(f64, f64)> = None;
+    for r in &study.runs {
+        let done = matches!(state_in(study, r, out), RunState::Finished | RunState::Unstable);
+        match load_run(study, r, out).filter(|run| !run.samples.is_empty()) {
+            None => without_samples += 1,
+            Some(run) => {
+                if done {
+                    finished += 1;
+                } else {
+                    let s = &run.samples;
+                    let last = s[s.len() - 1].rotations;
+                    let gap = if s.len() > 1 { last - s[s.len() - 2].rotations } else { 0.0 };
+                    if least.is_none_or(|(l, _)| last < l) {
+                        least = Some((last, gap));
+                    }
+                }
+                runs.push(run);
+            }
+        }
     }
-    v
+    let under_way = runs.len() - finished;
+    let horizon = least.map_or(study.rotations, |(h, _)| h);
+    // Runs of other swept values sample on their own step grids: keep what lies within
+    // half a sample spacing of the cut.
+    let tol = least.map_or(1e-9, |(_, gap)| 0.5 * gap.max(0.0) + 1e-9);
+    for run in runs.iter_mut().filter(|r| !r.unstable) {
+        run.samples.retain(|s| s.rotations <= horizon + tol);
+    }
+    (runs, Interim { horizon, finished, under_way, without_samples })
 }
 
 /// The runs grouped by their swept values.
@@ -174,18 +228,39 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
 
 /// Write the aggregate of what has finished; returns study.md.
 pub fn write(study: &Study, out: &Path) -> Result<String, RunError> {
-    let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", out.display()));
-    let runs = collect(study, out);
-    output::write_atomic(&out.join("study.csv"), csv(study, &runs).as_bytes()).map_err(io)?;
-    let gs = groups(study, &runs);
+    write_into(study, out, &collect(study, out), None)
+}
+
+/// The folder below the study's output that `write_interim` writes into.
+pub const INTERIM: &str = "interim";
+
+/// Write the interim aggregate (`collect_interim`) into `out/interim/`, beside the
+/// study's own report, which it leaves alone; returns its study.md.
+pub fn write_interim(study: &Study, out: &Path) -> Result<String, RunError> {
+    if !out.is_dir() {
+        return Err(RunError::BadInput(format!(
+            "error: --interim: {} is not a study's output folder (give the --out the study runs in)",
+            out.display()
+        )));
+    }
+    let dir = out.join(INTERIM);
+    std::fs::create_dir_all(&dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", dir.display())))?;
+    let (runs, interim) = collect_interim(study, out);
+    write_into(study, &dir, &runs, Some(interim))
+}
+
+fn write_into(study: &Study, dir: &Path, runs: &[RunResult], interim: Option<Interim>) -> Result<String, RunError> {
+    let io = |e: std::io::Error| RunError::Other(format!("writing to {}: {e}", dir.display()));
+    output::write_atomic(&dir.join("study.csv"), csv(study, runs).as_bytes()).map_err(io)?;
+    let gs = groups(study, runs);
     if !runs.is_empty() {
         let plot_err = |e: String| RunError::Other(format!("error: plotting: {e}"));
-        plot::fig4(&gs, &out.join("fig4.png")).map_err(plot_err)?;
+        plot::fig4(&gs, &dir.join("fig4.png")).map_err(plot_err)?;
         let xlabel = study.sweep.first().map(|(k, _)| k.as_str()).unwrap_or("run");
-        plot::fig5(&gs, xlabel, &out.join("fig5.png")).map_err(plot_err)?;
+        plot::fig5(&gs, xlabel, &dir.join("fig5.png")).map_err(plot_err)?;
     }
-    let md = markdown(study, &runs, &gs);
-    output::write_atomic(&out.join("study.md"), md.as_bytes()).map_err(io)?;
+    let md = markdown(study, runs, &gs, interim);
+    output::write_atomic(&dir.join("study.md"), md.as_bytes()).map_err(io)?;
     Ok(md)
 }
 
@@ -301,16 +376,34 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into())
 }
 
-fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
-    let mut s = format!(
-        "# Study {}\n\nBase scene `{}`, {} runs ({} finished), {} replicas, horizon {} rotations.\n\n",
-        study.name,
-        study.base_name,
-        study.runs.len(),
-        runs.len(),
-        study.replicas,
-        study.rotations
-    );
+fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Interim>) -> String {
+    let mut s = match interim {
+        None => format!(
+            "# Study {}\n\nBase scene `{}`, {} runs ({} finished), {} replicas, horizon {} rotations.\n\n",
+            study.name,
+            study.base_name,
+            study.runs.len(),
+            runs.len(),
+            study.replicas,
+            study.rotations
+        ),
+        Some(i) => format!(
+            "# Study {}: interim, at {:.2} of {} rotations\n\nBase scene `{}`, {} runs: {} finished, {} under way, {} with no granule sample yet (left out); {} replicas. \
+             Every run is cut at {:.2} rotations, the least an unfinished run has reached, so that all cover the same rotations \
+             (`wetdem study --interim`; the study's own report, `--report`, holds finished runs only). \
+             A statement that needs a longer horizon says so.\n\n",
+            study.name,
+            i.horizon,
+            study.rotations,
+            study.base_name,
+            study.runs.len(),
+            i.finished,
+            i.under_way,
+            i.without_samples,
+            study.replicas,
+            i.horizon
+        ),
+    };
     let st: Vec<GroupStats> = gs.iter().map(stats).collect();
     s.push_str(
         "Means over the replicas ± one standard error (docs/study.md, Statistics). The mean curve and its fits:\n\n",
@@ -319,7 +412,7 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} of {} | {} | {:.0} |",
+            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} of {} | {} | {} |",
             g.label,
             g.replicas,
             g.first_n_g.0,
@@ -338,7 +431,7 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group]) -> String {
             g.count(|r| r.n_g_linear),
             g.replicas,
             g.level.map(|r| format!("{r:.1} rotations")).unwrap_or_else(|| "not within the horizon".into()),
-            g.wall
+            if g.wall.is_finite() { format!("{:.0}", g.wall) } else { "-".into() }
         )
         .unwrap();
     }
