@@ -111,6 +111,14 @@ fn list_only_report_and_a_resumed_study() {
         let rot: f64 = rows.last().unwrap().split(',').nth(4).unwrap().parse().unwrap();
         assert!((rot - 2.0).abs() < 1e-3, "{run} ends at {rot} rotations");
     }
+    // Every run finished: the interim aggregate is the report's, nothing cut.
+    let (code, _, err) = study(&file, &whole, &["--interim"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(whole.join("interim/study.csv")).unwrap(),
+        csv,
+        "the interim of a finished study"
+    );
     let md = std::fs::read_to_string(whole.join("study.md")).unwrap();
     // The seed of this study is 30 particles: each run starts there, and the report says so.
     assert!(md.contains("| N_g starts at the seed's size (100 in the paper) | first samples 30 to 30, each its run's bed.granule: true | yes |"), "{md}");

@@ -151,13 +151,14 @@ pub fn collect_interim(study: &Study, out: &Path) -> (Vec<RunResult>, Interim) {
         }
     }
     let under_way = runs.len() - finished;
-    let horizon = least.map_or(study.rotations, |(h, _)| h);
     // Runs of other swept values sample on their own step grids: keep what lies within
-    // half a sample spacing of the cut.
-    let tol = least.map_or(1e-9, |(_, gap)| 0.5 * gap.max(0.0) + 1e-9);
-    for run in runs.iter_mut().filter(|r| !r.unstable) {
-        run.samples.retain(|s| s.rotations <= horizon + tol);
+    // half a sample spacing of the cut. With every run finished, nothing is cut.
+    if let Some((cut, gap)) = least {
+        for run in runs.iter_mut().filter(|r| !r.unstable) {
+            run.samples.retain(|s| s.rotations <= cut + 0.5 * gap.max(0.0) + 1e-9);
+        }
     }
+    let horizon = least.map_or(study.rotations, |(h, _)| h);
     (runs, Interim { horizon, finished, under_way, without_samples })
 }
 
