@@ -219,7 +219,10 @@ fn a_study_with_a_longer_horizon_continues_its_finished_runs() {
     let cut: Vec<String> =
         rows(&grown.join("interim/study.csv")).into_iter().filter(|l| l.starts_with("000_")).collect();
     let ends: f64 = cut.last().unwrap().split(',').nth(4).unwrap().parse().unwrap();
-    assert!((ends - 1.2).abs() < 0.06, "run 0 is cut at {ends} rotations, not at run 1's 1.2");
+    // The cut keeps what lies within half run 1's spacing of 1.2, and run 0 samples as
+    // often: both spacings are floor(spr / 10) / spr, within 1/spr (< 1e-3 at more than a
+    // thousand steps a rotation) of 0.1, so its last kept sample is within 0.05 + 1e-3.
+    assert!((ends - 1.2).abs() <= 0.05 + 1e-3, "run 0 is cut at {ends} rotations, not at run 1's 1.2");
     let (code, _, err) = study(&file, &grown, &["-q"]);
     assert_eq!(code, 0, "{err}");
     for run in ["000_size_ratio=1_r0", "001_size_ratio=3_r0"] {

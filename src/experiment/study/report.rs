@@ -81,14 +81,20 @@ pub fn last_rotations(path: &Path) -> Option<f64> {
 pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
     // a run finished at a shorter horizon (Shorter) waits to be continued
     let done = |s: RunState| matches!(s, RunState::Finished | RunState::Unstable);
-    study.runs.iter().filter(|r| done(state_in(study, r, out))).filter_map(|r| load_run(study, r, out)).collect()
+    study
+        .runs
+        .iter()
+        .map(|r| (r, state_in(study, r, out)))
+        .filter(|&(_, state)| done(state))
+        .filter_map(|(r, state)| load_run(r, out, state))
+        .collect()
 }
 
-/// A run's samples and what its folder says of it (None without a granule.csv).
-fn load_run(study: &Study, r: &RunSpec, out: &Path) -> Option<RunResult> {
+/// A run's samples and what its folder says of it, in `state` (`state_in`); None without
+/// a granule.csv.
+fn load_run(r: &RunSpec, out: &Path, state: RunState) -> Option<RunResult> {
     let dir = out.join(&r.name);
     let samples = read_granules(&dir.join("granule.csv"))?;
-    let state = state_in(study, r, out);
     let summary: Option<serde_json::Value> =
         std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
     // a run under way has not measured its wall time yet (a Shorter one only its first horizon's)
@@ -129,11 +135,13 @@ pub struct Interim {
 pub fn collect_interim(study: &Study, out: &Path) -> (Vec<RunResult>, Interim) {
     let mut runs = Vec::new();
     let (mut finished, mut without_samples) = (0, 0);
-    // the unfinished run that has reached least: its last sample's rotations and spacing
+    // the unfinished run that has reached least: its last sample's rotations and its
+    // samples' spacing
     let mut least: Option<(f64, f64)> = None;
     for r in &study.runs {
-        let done = matches!(state_in(study, r, out), RunState::Finished | RunState::Unstable);
-        match load_run(study, r, out).filter(|run| !run.samples.is_empty()) {
+        let state = state_in(study, r, out);
+        let done = matches!(state, RunState::Finished | RunState::Unstable);
+        match load_run(r, out, state).filter(|run| !run.samples.is_empty()) {
             None => without_samples += 1,
             Some(run) => {
                 if done {
@@ -141,7 +149,9 @@ pub fn collect_interim(study: &Study, out: &Path) -> (Vec<RunResult>, Interim) {
                 } else {
                     let s = &run.samples;
                     let last = s[s.len() - 1].rotations;
-                    let gap = if s.len() > 1 { last - s[s.len() - 2].rotations } else { 0.0 };
+                    // the first spacing (wetting to the first regular sample): the last may
+                    // end at a shorter horizon's own sample, off the grid
+                    let gap = if s.len() > 1 { s[1].rotations - s[0].rotations } else { 0.0 };
                     if least.is_none_or(|(l, _)| last < l) {
                         least = Some((last, gap));
                     }
