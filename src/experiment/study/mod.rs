@@ -54,6 +54,13 @@ pub enum RunState {
     New,
 }
 
+impl RunState {
+    /// Ended: it runs no further (finished, or stopped as unstable).
+    pub fn ended(self) -> bool {
+        matches!(self, RunState::Finished | RunState::Unstable)
+    }
+}
+
 pub fn run_state(dir: &Path) -> RunState {
     let exit = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
@@ -320,10 +327,7 @@ pub fn study(study: &Study, opts: &StudyOptions) -> Result<String, RunError> {
     };
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let jobs = opts.jobs.or(study.jobs).unwrap_or((cores / opts.threads.max(1)).max(1)).clamp(1, picked.len().max(1));
-    let already = picked
-        .iter()
-        .filter(|r| matches!(state_in(study, r, &opts.out), RunState::Finished | RunState::Unstable))
-        .count();
+    let already = picked.iter().filter(|r| state_in(study, r, &opts.out).ended()).count();
     let bar = (!opts.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(indicatif::ProgressStyle::with_template("[{bar:30}] {msg}").unwrap().progress_chars("=> "));

@@ -80,12 +80,11 @@ pub fn last_rotations(path: &Path) -> Option<f64> {
 /// The finished runs (and those stopped as unstable), from their folders.
 pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
     // a run finished at a shorter horizon (Shorter) waits to be continued
-    let done = |s: RunState| matches!(s, RunState::Finished | RunState::Unstable);
     study
         .runs
         .iter()
         .map(|r| (r, state_in(study, r, out)))
-        .filter(|&(_, state)| done(state))
+        .filter(|&(_, state)| state.ended())
         .filter_map(|(r, state)| load_run(r, out, state))
         .collect()
 }
@@ -140,11 +139,10 @@ pub fn collect_interim(study: &Study, out: &Path) -> (Vec<RunResult>, Interim) {
     let mut least: Option<(f64, f64)> = None;
     for r in &study.runs {
         let state = state_in(study, r, out);
-        let done = matches!(state, RunState::Finished | RunState::Unstable);
         match load_run(r, out, state).filter(|run| !run.samples.is_empty()) {
             None => without_samples += 1,
             Some(run) => {
-                if done {
+                if state.ended() {
                     finished += 1;
                 } else {
                     let s = &run.samples;
