@@ -99,10 +99,20 @@ fn list_only_report_and_a_resumed_study() {
     let csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
     assert!(
         csv.starts_with(
-            "run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct\n"
+            "run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other\n"
         ),
         "{csv}"
     );
+    // Every wet particle is in the granule, unbonded, or bonded elsewhere (30 seed + 40
+    // free wet, STUDY): fails if the granule is not taken out of granules.csv's sizes
+    // once, or a row is matched to another sample's; the largest other cluster is no
+    // larger than what is bonded elsewhere, or 1 with nothing bonded but a free one left.
+    for l in csv.lines().skip(1) {
+        let f: Vec<f64> = l.split(',').skip(5).map(|x| x.parse().unwrap()).collect();
+        let (n_g, free, elsewhere, largest) = (f[0], f[4], f[7], f[8]);
+        assert_eq!(n_g + free + elsewhere, 70.0, "{l}");
+        assert!(largest <= elsewhere || (largest == 1.0 && elsewhere == 0.0 && free > 0.0), "{l}");
+    }
     // Each run: the sample at wetting, 10 a rotation, and the one at the horizon (which
     // may fall on the last tenth): 21 or 22 rows, the last at 2 rotations.
     for run in ["000_", "001_"] {

@@ -28,6 +28,11 @@ pub struct Sample {
     /// they were recorded)
     pub accreted_distinct: f64,
     pub eroded_distinct: f64,
+    /// wet particles bonded in clusters apart from the granule, and the largest of those
+    /// clusters (1: only unbonded wet particles left; 0: none), from granules.csv's row of
+    /// the same step (NaN without one)
+    pub clustered_elsewhere: f64,
+    pub largest_other: f64,
 }
 
 /// A finished run's samples.
@@ -52,11 +57,14 @@ pub struct Group {
 
 fn read_granules(path: &Path) -> Option<Vec<Sample>> {
     let text = std::fs::read_to_string(path).ok()?;
+    let sizes = read_sizes(&path.with_file_name("granules.csv"));
     let mut v = Vec::new();
     for line in text.lines().skip(1) {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
         if f.len() >= 8 {
             let at = |k: usize| f.get(k).copied().unwrap_or(f64::NAN);
+            let elsewhere = sizes.get(&line[..line.find(',').unwrap_or(0)]).and_then(|s| others(s, f[3] as usize));
+            let (clustered_elsewhere, largest_other) = elsewhere.unwrap_or((f64::NAN, f64::NAN));
             v.push(Sample {
                 rotations: f[2],
                 n_g: f[3],
@@ -66,10 +74,38 @@ fn read_granules(path: &Path) -> Option<Vec<Sample>> {
                 free_wet: f[7],
                 accreted_distinct: at(8),
                 eroded_distinct: at(9),
+                clustered_elsewhere,
+                largest_other,
             });
         }
     }
     Some(v)
+}
+
+/// granules.csv's `sizes` field by its step (empty without the file).
+fn read_sizes(path: &Path) -> std::collections::HashMap<String, String> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| Some((l.split(',').next()?.to_string(), l.rsplit(',').next()?.to_string())))
+        .collect()
+}
+
+/// The wet clusters apart from the tracked granule of `n_g` in a `sizes` field
+/// (`size:count` pairs): (wet particles bonded in them, the largest; 1 where only
+/// unbonded wet particles are left, 0 where none). None where no cluster has the
+/// granule's size (not the same sample) or the field does not parse.
+fn others(sizes: &str, n_g: usize) -> Option<(f64, f64)> {
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    for p in sizes.split_whitespace() {
+        let (size, count) = p.split_once(':')?;
+        pairs.push((size.parse().ok()?, count.parse().ok()?));
+    }
+    let granule = pairs.iter_mut().find(|(s, c)| *s == n_g && *c > 0)?;
+    granule.1 -= 1;
+    let clustered: usize = pairs.iter().filter(|(s, _)| *s > 1).map(|(s, c)| s * c).sum();
+    let largest = pairs.iter().filter(|(_, c)| *c > 0).map(|(s, _)| *s).max().unwrap_or(0);
+    Some((clustered as f64, largest as f64))
 }
 
 /// The rotations of a granule.csv's last sample (None: no file or no sample yet).
@@ -210,13 +246,13 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
     for (k, _) in &study.sweep {
         write!(s, "{k},").unwrap();
     }
-    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct\n");
+    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other\n");
     for r in runs {
         let values: String = r.spec.values.iter().map(|v| format!("{},", value_text(v).replace(',', ";"))).collect();
         for x in &r.samples {
             writeln!(
                 s,
-                "{},{values}{},{},{:?},{},{},{},{},{},{},{}",
+                "{},{values}{},{},{:?},{},{},{},{},{},{},{},{},{}",
                 r.spec.name,
                 r.spec.replica,
                 r.spec.seed,
@@ -227,7 +263,9 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
                 x.bonds,
                 x.free_wet,
                 x.accreted_distinct,
-                x.eroded_distinct
+                x.eroded_distinct,
+                x.clustered_elsewhere,
+                x.largest_other
             )
             .unwrap();
         }
@@ -285,6 +323,11 @@ struct RunStats {
     minus: f64,
     plus_distinct: f64,
     minus_distinct: f64,
+    /// at the horizon: unbonded wet particles, those bonded apart from the granule, the
+    /// largest cluster apart from it
+    free_wet: f64,
+    elsewhere: f64,
+    largest_other: f64,
     /// N_g, N_g+ and N_g- per rotation
     growth: f64,
     accretion: f64,
@@ -309,6 +352,9 @@ fn run_stats(r: &RunResult) -> RunStats {
         minus: at_end(|s| s.eroded),
         plus_distinct: at_end(|s| s.accreted_distinct),
         minus_distinct: at_end(|s| s.eroded_distinct),
+        free_wet: at_end(|s| s.free_wet),
+        elsewhere: at_end(|s| s.clustered_elsewhere),
+        largest_other: at_end(|s| s.largest_other),
         growth: rate(&n_g),
         accretion: rate(&acc),
         erosion: rate(&ero),
@@ -446,14 +492,14 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
     }
     writeln!(
         s,
-        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once (docs/study.md):\n"
+        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once; the wet particles bonded in clusters apart from the granule, and the largest of those, say whether what the granule could still take is left free (docs/study.md):\n"
     )
     .unwrap();
-    s.push_str("| swept | growth dN_g/dN_r | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str("| swept | growth dN_g/dN_r | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded | free wet | wet in other clusters | largest other cluster |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             g.label,
             pm(g.mean_se(|r| r.growth), 2),
             pm(g.mean_se(|r| r.accretion), 2),
@@ -461,7 +507,10 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
             pm(g.mean_se(|r| r.plus), 1),
             pm(g.mean_se(|r| r.minus), 1),
             pm(g.mean_se(|r| r.plus_distinct), 1),
-            pm(g.mean_se(|r| r.minus_distinct), 1)
+            pm(g.mean_se(|r| r.minus_distinct), 1),
+            pm(g.mean_se(|r| r.free_wet), 1),
+            pm(g.mean_se(|r| r.elsewhere), 1),
+            pm(g.mean_se(|r| r.largest_other), 1)
         )
         .unwrap();
     }
@@ -671,5 +720,19 @@ mod tests {
         let two = vec![(1.0, 0.0), (1.0, 1.0), (5.0, 4.0), (5.0, 5.0)];
         let s = slope_of_points(two).expect("two values of x");
         assert!((s.b - 1.0).abs() < 1e-12 && s.se.is_finite(), "{}", s.b);
+    }
+
+    /// The clusters apart from the granule, from granules.csv's `sizes` (a 10 um run at
+    /// 27 rotations: a second granule of 106 beside the tracked 187).
+    #[test]
+    fn the_clusters_apart_from_the_granule() {
+        assert_eq!(others("3:1 4:1 106:1 187:1", 187), Some((113.0, 106.0)));
+        // the granule is the smaller of two equal-sized ones or the only one left
+        assert_eq!(others("1:2 187:2", 187), Some((187.0, 187.0)));
+        assert_eq!(others("1:5 100:1", 100), Some((0.0, 1.0)));
+        assert_eq!(others("100:1", 100), Some((0.0, 0.0)));
+        // not the same sample: no cluster of the granule's size
+        assert_eq!(others("1:5 99:1", 100), None);
+        assert_eq!(others("1:5 x:1", 100), None);
     }
 }
