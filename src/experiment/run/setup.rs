@@ -290,8 +290,15 @@ pub(super) fn time_plan(
 /// and warnings (docs/model.md 6).
 pub fn startup_report(st: &Setup, backend: &str, threads: usize) -> Vec<String> {
     let e = &st.engine;
+    // which lanes the dry contacts run in (the same bits either way; a slower build or
+    // processor shows here)
+    let lanes = match (backend, e.avx()) {
+        ("cpu", true) => " (AVX lanes)",
+        ("cpu", false) => " (wide::f64x4 lanes: SSE2 on x86-64)",
+        _ => "",
+    };
     let mut v = vec![format!(
-        "  backend {backend}, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
+        "  backend {backend}{lanes}, {threads} threads, {} particles ({} wet), d_min {:.3e} m, {} steps{}",
         e.len(),
         e.p.wet.iter().filter(|&&w| w).count(),
         st.d_min,
