@@ -4,7 +4,7 @@ rotation (the crossing counts N_g+ and N_g- over the horizon, and the distinct o
 against the bond number kappa R / (m g) of two d_min spheres, 10.9 at Table 1's 0.072 N/m
 and 1 mm (docs/reproduction.md), proportional to the surface tension and to d_min^-2.
 
-    python plot_regime.py REGIME_STUDY_CSV[,MORE_CSV...] TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR]
+    python plot_regime.py REGIME_STUDY_CSV[,MORE_CSV...] TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR] [SCALE_STUDY_CSV]
 
 REGIME_STUDY_CSV: one study.csv or several, comma-separated (the regime map and its
 refinement at alpha 1, docs/studies/regime-fine), merged by surface tension and alpha.
@@ -12,6 +12,10 @@ refinement at alpha 1, docs/studies/regime-fine), merged by surface tension and 
 TABLE1_DIR: the 5000-particle 10 um study's folder (docs/studies/paper-table1), whose
 runs' granule.csv records (`<run>.granule.csv`, alpha in the name) are drawn at the
 horizon they have reached.
+
+SCALE_STUDY_CSV: a study of Table 1 itself at other d_min (docs/studies/scale-mm: bed.d_min x
+alpha x replicas), drawn at its bond number 10.9 (1 mm / d_min)^2, where the Stokes
+number falls with the size too (as d_min^1.5) instead of staying at 1 mm's.
 """
 import glob
 import os
@@ -74,7 +78,7 @@ def table1_runs(folder):
     return out
 
 
-def main(regime_csv, small_csv, out_png, table1_dir=None):
+def main(regime_csv, small_csv, out_png, table1_dir=None, scale_csv=None):
     reg = rates(finals(regime_csv), "liquid.surface_tension")
     small = rates(finals(small_csv), None)
     fig, ax = plt.subplots(figsize=(8, 7))
@@ -104,6 +108,19 @@ def main(regime_csv, small_csv, out_png, table1_dir=None):
         reached = ", ".join(f"{r:.1f}" for r, _, _ in runs.values())
         ax.plot([], [], "D", color="0.3", label=f"10 um, 5000 (paper-table1, one run an alpha, at {reached} rotations): N_g+")
         ax.plot([], [], "D", color="0.3", mfc="white", label="10 um, 5000: N_g- per rotation")
+    if scale_csv:
+        sc = rates(finals(scale_csv), "bed.d_min")
+        sstyles = {1.0: ("tab:green", "^"), 5.0: ("tab:purple", "v")}
+        for alpha in (1.0, 5.0):
+            col, mk = sstyles[alpha]
+            keys = sorted((k for k in sc if k[1] == alpha), reverse=True)
+            bo = [BOND_MM * (1e-3 / k[0]) ** 2 for k in keys]
+            sizes = ", ".join(f"{k[0] * 1e3:g}" for k in keys)
+            for c, ls, lab in [("accreted", "-", "N_g+"), ("eroded", "--", "N_g-")]:
+                ms = [mean_se(sc[k][c]) for k in keys]
+                ax.errorbar(bo, [max(m, FLOOR) for m, _ in ms], yerr=[s for _, s in ms], color=col, marker=mk, ls=ls,
+                            mfc=col if c == "accreted" else "white", capsize=3,
+                            label=f"Table 1 at d_min {sizes} mm, alpha {alpha:g}: {lab}")
     ax.axvline(BOND_MM, color="0.6", lw=1)
     ax.axvline(BOND_10UM, color="0.6", lw=1)
     ax.text(BOND_MM * 1.05, ax.get_ylim()[1] * 0.5 if ax.get_yscale() == "linear" else 1, "paper-mm", rotation=90, color="0.4")
@@ -120,4 +137,4 @@ def main(regime_csv, small_csv, out_png, table1_dir=None):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:5])
+    main(*[a if a != "-" else None for a in sys.argv[1:6]])
