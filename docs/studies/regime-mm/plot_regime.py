@@ -6,6 +6,8 @@ and 1 mm (docs/reproduction.md), proportional to the surface tension and to d_mi
 
     python plot_regime.py REGIME_STUDY_CSV[,MORE_CSV...] TABLE1_SMALL_STUDY_CSV OUT_PNG [TABLE1_DIR] [SCALE_STUDY_CSV]
 
+("-" for TABLE1_DIR leaves it out and still reads SCALE_STUDY_CSV.)
+
 REGIME_STUDY_CSV: one study.csv or several, comma-separated (the regime map and its
 refinement at alpha 1, docs/studies/regime-fine), merged by surface tension and alpha.
 
@@ -78,20 +80,24 @@ def table1_runs(folder):
     return out
 
 
+def lines(ax, data, keys, bond, style, label):
+    """N_g+ (filled, solid) and N_g- (open, dashed) per rotation of `data`'s `keys` at their
+    bond numbers; `label` has a {} for which."""
+    col, mk = style
+    for c, ls, lab in [("accreted", "-", "N_g+"), ("eroded", "--", "N_g-")]:
+        ms = [mean_se(data[k][c]) for k in keys]
+        ax.errorbar(bond, [max(m, FLOOR) for m, _ in ms], yerr=[s for _, s in ms], color=col, marker=mk, ls=ls,
+                    mfc=col if c == "accreted" else "white", capsize=3, label=label.format(lab))
+
+
 def main(regime_csv, small_csv, out_png, table1_dir=None, scale_csv=None):
     reg = rates(finals(regime_csv), "liquid.surface_tension")
     small = rates(finals(small_csv), None)
     fig, ax = plt.subplots(figsize=(8, 7))
     styles = {1.0: ("tab:blue", "o"), 5.0: ("tab:red", "s")}
     for alpha in (1.0, 5.0):
-        col, mk = styles[alpha]
         keys = sorted(k for k in reg if k[1] == alpha)
-        bo = [BOND_MM * k[0] / 0.072 for k in keys]
-        for c, ls, lab in [("accreted", "-", "N_g+"), ("eroded", "--", "N_g-")]:
-            ms = [mean_se(reg[k][c]) for k in keys]
-            ax.errorbar(bo, [max(m, FLOOR) for m, _ in ms], yerr=[s for _, s in ms], color=col, marker=mk, ls=ls,
-                        mfc=col if c == "accreted" else "white", capsize=3,
-                        label=f"1 mm, alpha {alpha:g}: {lab} per rotation")
+        lines(ax, reg, keys, [BOND_MM * k[0] / 0.072 for k in keys], styles[alpha], f"1 mm, alpha {alpha:g}: {{}} per rotation")
     for (_, alpha), d in sorted(small.items()):
         for c, mk in [("accreted", "^"), ("eroded", "v")]:
             m, s = mean_se(d[c])
@@ -112,15 +118,10 @@ def main(regime_csv, small_csv, out_png, table1_dir=None, scale_csv=None):
         sc = rates(finals(scale_csv), "bed.d_min")
         sstyles = {1.0: ("tab:green", "^"), 5.0: ("tab:purple", "v")}
         for alpha in (1.0, 5.0):
-            col, mk = sstyles[alpha]
             keys = sorted((k for k in sc if k[1] == alpha), reverse=True)
-            bo = [BOND_MM * (1e-3 / k[0]) ** 2 for k in keys]
             sizes = ", ".join(f"{k[0] * 1e3:g}" for k in keys)
-            for c, ls, lab in [("accreted", "-", "N_g+"), ("eroded", "--", "N_g-")]:
-                ms = [mean_se(sc[k][c]) for k in keys]
-                ax.errorbar(bo, [max(m, FLOOR) for m, _ in ms], yerr=[s for _, s in ms], color=col, marker=mk, ls=ls,
-                            mfc=col if c == "accreted" else "white", capsize=3,
-                            label=f"Table 1 at d_min {sizes} mm, alpha {alpha:g}: {lab}")
+            lines(ax, sc, keys, [BOND_MM * (1e-3 / k[0]) ** 2 for k in keys], sstyles[alpha],
+                  f"Table 1 at d_min {sizes} mm, alpha {alpha:g}: {{}}")
     ax.axvline(BOND_MM, color="0.6", lw=1)
     ax.axvline(BOND_10UM, color="0.6", lw=1)
     ax.text(BOND_MM * 1.05, ax.get_ylim()[1] * 0.5 if ax.get_yscale() == "linear" else 1, "paper-mm", rotation=90, color="0.4")

@@ -55,17 +55,16 @@ pub struct Group {
     pub runs: Vec<RunResult>,
 }
 
-fn read_granules(path: &Path) -> Option<Vec<Sample>> {
+/// granule.csv's samples with their steps; the clusters apart from the granule are NaN
+/// until `add_clusters`.
+fn read_granules(path: &Path) -> Option<Vec<(u64, Sample)>> {
     let text = std::fs::read_to_string(path).ok()?;
-    let sizes = read_sizes(&path.with_file_name("granules.csv"));
     let mut v = Vec::new();
     for line in text.lines().skip(1) {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
         if f.len() >= 8 {
             let at = |k: usize| f.get(k).copied().unwrap_or(f64::NAN);
-            let elsewhere = sizes.get(&line[..line.find(',').unwrap_or(0)]).and_then(|s| others(s, f[3] as usize));
-            let (clustered_elsewhere, largest_other) = elsewhere.unwrap_or((f64::NAN, f64::NAN));
-            v.push(Sample {
+            let sample = Sample {
                 rotations: f[2],
                 n_g: f[3],
                 accreted: f[4],
@@ -74,21 +73,29 @@ fn read_granules(path: &Path) -> Option<Vec<Sample>> {
                 free_wet: f[7],
                 accreted_distinct: at(8),
                 eroded_distinct: at(9),
-                clustered_elsewhere,
-                largest_other,
-            });
+                clustered_elsewhere: f64::NAN,
+                largest_other: f64::NAN,
+            };
+            v.push((f[0] as u64, sample));
         }
     }
     Some(v)
 }
 
-/// granules.csv's `sizes` field by its step (empty without the file).
-fn read_sizes(path: &Path) -> std::collections::HashMap<String, String> {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    text.lines()
+/// Fill each sample's clusters apart from the granule from granules.csv's row of the same
+/// step (left NaN without the file or the row).
+fn add_clusters(samples: &mut [(u64, Sample)], granules_csv: &Path) {
+    let text = std::fs::read_to_string(granules_csv).unwrap_or_default();
+    let sizes: std::collections::HashMap<u64, &str> = text
+        .lines()
         .skip(1)
-        .filter_map(|l| Some((l.split(',').next()?.to_string(), l.rsplit(',').next()?.to_string())))
-        .collect()
+        .filter_map(|l| Some((l.split(',').next()?.parse().ok()?, l.rsplit(',').next()?)))
+        .collect();
+    for (step, s) in samples {
+        if let Some((c, l)) = sizes.get(step).and_then(|z| others(z, s.n_g as usize)) {
+            (s.clustered_elsewhere, s.largest_other) = (c, l);
+        }
+    }
 }
 
 /// The wet clusters apart from the tracked granule of `n_g` in a `sizes` field
@@ -110,7 +117,7 @@ fn others(sizes: &str, n_g: usize) -> Option<(f64, f64)> {
 
 /// The rotations of a granule.csv's last sample (None: no file or no sample yet).
 pub fn last_rotations(path: &Path) -> Option<f64> {
-    read_granules(path)?.last().map(|s| s.rotations).filter(|r| r.is_finite())
+    read_granules(path)?.last().map(|(_, s)| s.rotations).filter(|r| r.is_finite())
 }
 
 /// The finished runs (and those stopped as unstable), from their folders.
@@ -129,7 +136,9 @@ pub fn collect(study: &Study, out: &Path) -> Vec<RunResult> {
 /// a granule.csv.
 fn load_run(r: &RunSpec, out: &Path, state: RunState) -> Option<RunResult> {
     let dir = out.join(&r.name);
-    let samples = read_granules(&dir.join("granule.csv"))?;
+    let mut steps = read_granules(&dir.join("granule.csv"))?;
+    add_clusters(&mut steps, &dir.join("granules.csv"));
+    let samples = steps.into_iter().map(|(_, s)| s).collect();
     let summary: Option<serde_json::Value> =
         std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
     // a run under way has not measured its wall time yet (a Shorter one only its first horizon's)
@@ -727,7 +736,7 @@ mod tests {
     #[test]
     fn the_clusters_apart_from_the_granule() {
         assert_eq!(others("3:1 4:1 106:1 187:1", 187), Some((113.0, 106.0)));
-        // the granule is the smaller of two equal-sized ones or the only one left
+        // the granule is one of two of the same size; the only cluster left
         assert_eq!(others("1:2 187:2", 187), Some((187.0, 187.0)));
         assert_eq!(others("1:5 100:1", 100), Some((0.0, 1.0)));
         assert_eq!(others("100:1", 100), Some((0.0, 0.0)));
