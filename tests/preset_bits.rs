@@ -9,6 +9,8 @@
 //! preset_bits -- --nocapture` prints them) and says so with the closed forms and the
 //! bench's errors, as the standards ask.
 
+mod common;
+
 use wetdem::engine::cpu::CpuEngine;
 use wetdem::experiment::run::{setup, wet_bed};
 use wetdem::experiment::scene::load_scene_or_preset;
@@ -66,4 +68,48 @@ fn presets_give_the_bits_they_gave_before_the_seam() {
         }
     }
     assert!(wrong.is_empty(), "these presets' bits moved: {wrong:?}");
+}
+
+/// The GPU engine's twin on the software adapter (lavapipe, whose bits are the same run
+/// after run): each preset's CPU state after its dry steps and wetting handed to the GPU
+/// engine (f32, and f64 where the adapter has SHADER_F64), stepped, downloaded, digested.
+/// Recorded on lavapipe (the adapter CI has); another adapter's kernels round differently
+/// (its own compiler, fused operations), so there the digests are printed, not compared.
+const GPU_BEFORE: [(&str, u64, u64, u64, u64); 2] = [
+    ("quick", 2000, 1000, 0x00cc825e0998d60d, 0xbf470cf594b37f43),
+    ("paper-table1", 500, 500, 0x58c877cdbe84d94f, 0x8b6d694534575edc),
+];
+
+#[test]
+fn gpu_presets_give_the_bits_they_gave_before_the_seam() {
+    use wetdem::engine::gpu::engine::{GpuEngine, GpuOptions, Precision};
+    let mut wrong = Vec::new();
+    let lavapipe = common::gpu_context().adapter.name.contains("llvmpipe");
+    for (name, dry, steps, f32_0, f64_0) in GPU_BEFORE {
+        let (scene, src) = load_scene_or_preset(std::path::Path::new(name), &[]).expect("preset");
+        let mut st = setup(&scene, &src).expect("setup");
+        st.engine.run(dry).expect("dry steps");
+        if let Some(plan) = &st.bed {
+            wet_bed(&mut st.engine, plan);
+        }
+        let slots = wetdem::experiment::scene::gpu_slots_for(&scene);
+        let mut got = [0u64; 2];
+        for (k, precision) in [Precision::F32, Precision::F64].into_iter().enumerate() {
+            let ctx = if k == 0 { common::gpu_context() } else { common::gpu_context_f64() };
+            let opts = GpuOptions { slots, precision, ..GpuOptions::default() };
+            let mut gpu = GpuEngine::with_options(ctx, &st.engine, &opts).expect("GPU engine");
+            gpu.run(steps).expect("GPU steps");
+            let mut out = setup(&scene, &src).expect("setup").engine;
+            gpu.download(&mut out);
+            got[k] = digest(&out);
+        }
+        println!("(\"{name}\", {dry}, {steps}, {:#018x}, {:#018x}),", got[0], got[1]);
+        if lavapipe && got != [f32_0, f64_0] {
+            wrong.push(name);
+        }
+    }
+    if !lavapipe {
+        println!("not compared: the digests are lavapipe's, this adapter is another");
+    }
+    assert!(wrong.is_empty(), "these presets' GPU bits moved: {wrong:?}");
 }
