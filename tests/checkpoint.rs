@@ -43,9 +43,24 @@ fn files(dir: &Path) -> (Vec<u8>, Vec<u8>, Vec<u8>, Vec<String>) {
 
 #[test]
 fn a_resumed_run_is_bit_identical_to_the_uninterrupted_one() {
-    let sets: Vec<String> = SETS.map(String::from).to_vec();
-    let (scene, src) = parse_scene("quick", QUICK_SCENE, &sets).unwrap();
-    let whole = tmp("whole");
+    resumed_runs_are_bit_identical("quick", QUICK_SCENE, &[]);
+}
+
+/// The same under Hertz-Mindlin, the epsd rolling law and Willett's bridge (the
+/// hertz-drum preset): the contacts' rolling torques, which a checkpoint holds in its
+/// section after the engine's, come back with the rest (without them the resumed runs
+/// differ from the first step on: checked by dropping the section).
+#[test]
+fn a_resumed_run_under_the_rolling_law_is_bit_identical_to_the_uninterrupted_one() {
+    let text = wetdem::experiment::presets::preset("hertz-drum").unwrap();
+    resumed_runs_are_bit_identical("hertz-drum", text, &["bed.settle_rotations=0.15", "time.rotations=0.3"]);
+}
+
+fn resumed_runs_are_bit_identical(name: &str, text: &str, more: &[&str]) {
+    let mut sets: Vec<String> = SETS.map(String::from).to_vec();
+    sets.extend(more.iter().map(|s| s.to_string()));
+    let (scene, src) = parse_scene(name, text, &sets).unwrap();
+    let whole = tmp(&format!("{name}-whole"));
     let r = execute(&scene, &src, &opts(&whole)).unwrap();
     let settle = r.summary["settle_steps"].as_u64().unwrap();
     let steps = r.summary["steps"].as_u64().unwrap();
@@ -61,7 +76,7 @@ fn a_resumed_run_is_bit_identical_to_the_uninterrupted_one() {
         vec![settle / 2, settle + 7 * sample + 3],
     ];
     for stops in points {
-        let dir = tmp(&format!("cut-{}", stops[0]));
+        let dir = tmp(&format!("{name}-cut-{}", stops[0]));
         let mut o = opts(&dir);
         for (k, &at) in stops.iter().enumerate() {
             o.stop_after = Some(at);

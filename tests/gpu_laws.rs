@@ -226,21 +226,16 @@ fn pair_law_agrees(
         viscous,
         damping_sweeps: 1,
         gravity: DVec3::ZERO,
+        ..LawParams::new(&Default::default(), &Default::default(), 1.0, dt, viscous, DVec3::ZERO)
     };
-    let meff = laws::effective_mass(c.a[2], c.a[3]);
     let pr = laws::pair_radii(c.a[0], c.a[1]);
-    let pc = PairConstants {
-        meff,
-        gn: laws::effective_damping(gamma_n, meff, dt, viscous),
-        gt: laws::effective_damping(gamma_t, 2.0 / 7.0 * meff, dt, viscous),
-        rg: pr.rg,
-    };
+    let pc = laws::pair_constants(&law, (c.a[2], c.a[3]), (c.a[0], c.a[1]));
     let vb = c.d[0];
     let bridge = Bridge {
         d_rupt: laws::rupture_distance(law.theta, vb),
         lambda: laws::capillary_lambda(law.lambda_c, pr.ratio, vb, pr.rh),
     };
-    let pf = laws::pair_force(&law, kin, &pc, bonded.then_some(bridge), back(c.xi));
+    let pf = laws::pair_force(&law, kin, &pc, bonded.then_some(bridge), history(back(c.xi)), DVec3::ZERO);
     let dist = (back(c.rj) - back(c.ri)).length();
     if kin.delta.abs() <= 10.0 * tol * dist || (bonded && (kin.delta - bridge.d_rupt).abs() <= 10.0 * tol * dist) {
         return false;
@@ -289,7 +284,9 @@ fn damping_agrees(
     check("split mass", g.j[0], m, m);
     let (dt, spring) = (0.5 * law.dt, -law.kt * back(c.xi));
     let rg = laws::pair_radii(c.a[0], c.a[1]).rg;
-    let imp = laws::pair_damping(law, dt, kin, m, c.flags[0] != 0.0, rg, spring);
+    let pc = laws::pair_constants(law, (c.a[2], c.a[3]), (c.a[0], c.a[1]));
+    let coefficients = laws::damping_coefficients(law, &pc, kin, c.flags[0] != 0.0);
+    let imp = laws::pair_damping(law, dt, kin, m, coefficients, spring);
     let pscale = m * (kin.vn.abs() + kin.ut.length()) + law.kn * kin.delta.abs() * dt;
     check("damping normal impulse", g.i[3], imp.jn, pscale);
     let fel = law.kn * (-kin.delta) * dt;
@@ -337,7 +334,7 @@ fn coulomb_switch_near(
     let stuck = stuck_spring(law, kin, pc, xi);
     let slips = |scale: f64| {
         let law = LawParams { friction: law.friction * scale, ..law.clone() };
-        laws::pair_force(&law, kin, pc, bridge, xi).xi != stuck
+        laws::pair_force(&law, kin, pc, bridge, history(xi), DVec3::ZERO).xi != stuck
     };
     let nominal = slips(1.0);
     slips(1.0 - 10.0 * tol) != nominal || slips(1.0 + 10.0 * tol) != nominal
@@ -397,4 +394,9 @@ fn wgsl_facet_search_equals_drum_contacts() {
         );
         assert!(compared > 3500 && walls > 3000, "too few cases compared ({compared}, {walls} walls)");
     }
+}
+
+/// A contact history of spring `xi` and no rolling torque.
+fn history(xi: DVec3) -> laws::History {
+    laws::History { xi, roll: DVec3::ZERO }
 }

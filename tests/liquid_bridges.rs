@@ -20,20 +20,10 @@ fn bond_work_and_rupture_distance() {
     // Centres exactly 2R apart: delta = 0, so the pair is bonded at t = 0.
     let (mut e, work, d_rupt) = bond_pull();
     assert_eq!(e.bonds().len(), 1, "a wet pair in contact is bonded at t = 0");
-    let ke0 = e.energy().kinetic;
-    let mut broke_at = None;
-    for _ in 0..20_000 {
-        e.step().unwrap();
-        if e.bonds().is_empty() {
-            broke_at = Some((e.p.pos[1] - e.p.pos[0]).length() - 2.0 * R);
-            break;
-        }
-    }
-    let gap = broke_at.expect("the bond must break");
+    let (gap, lost) = pull_apart(&mut e);
     let step_travel = (e.p.vel[1].x - e.p.vel[0].x) * e.params.dt; // the separation speed
     println!("rupture at gap {gap:.6e} m, d_rupt {d_rupt:.6e} m, one step moves {step_travel:.2e} m");
     assert!(gap > d_rupt && gap <= d_rupt + step_travel, "broke at {gap}, d_rupt {d_rupt}");
-    let lost = ke0 - e.energy().kinetic;
     let err = (lost - work).abs() / work;
     println!("work lost {lost:.6e} J, closed form {work:.6e} J, error {err:.2e}");
     assert!(err < 5e-4);

@@ -50,7 +50,9 @@ fn star(rng: &mut Rng, arms: usize, mass: &dyn Fn(u32, f64, u32, f64) -> f64) ->
         let vn = u.dot(n);
         let kin = laws::PairKinematics { n, delta, vn, ut: u - vn * n };
         let m = mass(count(0), 1.0 / b[0].m, count(k), 1.0 / b[k].m);
-        let imp = laws::pair_damping(&prm, prm.dt, &kin, m, true, (ri * rj).sqrt(), DVec3::ZERO);
+        let c = laws::pair_constants(&prm, (b[0].m, b[k].m), (ri, rj));
+        let imp =
+            laws::pair_damping(&prm, prm.dt, &kin, m, laws::damping_coefficients(&prm, &c, &kin, true), DVec3::ZERO);
         let f = -imp.jn * n + imp.jt;
         let t = n.cross(imp.jt);
         dv[0].0 += f / b[0].m;
@@ -111,7 +113,8 @@ fn an_isolated_pair_is_damped_exactly() {
         (DVec3::new(0.01, 0.02, -0.01), DVec3::new(-0.01, 0.0, 0.0), DVec3::new(0.0, 300.0, 0.0), DVec3::ZERO);
     let kin0 = laws::pair_kinematics(DVec3::ZERO, (ri + rj - 1e-9) * n, vi, vj, wi, wj, ri, rj);
     let m = laws::split_mass(1, 1.0 / mi, 1, 1.0 / mj);
-    let imp = laws::pair_damping(&prm, prm.dt, &kin0, m, false, 0.0, DVec3::ZERO);
+    let c = laws::damping_coefficients(&prm, &laws::pair_constants(&prm, (mi, mj), (ri, rj)), &kin0, false);
+    let imp = laws::pair_damping(&prm, prm.dt, &kin0, m, c, DVec3::ZERO);
     let f = -imp.jn * n + imp.jt;
     let t = n.cross(imp.jt);
     let kin1 = laws::pair_kinematics(

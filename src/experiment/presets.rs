@@ -7,6 +7,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("quick", include_str!("../../configs/quick.toml")),
     ("paper-mm", include_str!("../../configs/paper-mm.toml")),
     ("paper-table1", include_str!("../../configs/paper-table1.toml")),
+    ("hertz-drum", include_str!("../../configs/hertz-drum.toml")),
     ("bench/cluster-5k", include_str!("../../configs/bench/cluster-5k.toml")),
     ("bench/dry-50k", include_str!("../../configs/bench/dry-50k.toml")),
     ("bench/dry-5k", include_str!("../../configs/bench/dry-5k.toml")),

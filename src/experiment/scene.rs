@@ -3,6 +3,7 @@
 //! the parsed tree before it is typed, so they are checked exactly like the file.
 
 use crate::model::laws::Viscous;
+use crate::model::laws::{CapillaryModel, NormalModel, RollingModel, TangentialModel};
 pub use crate::model::material::{Liquid, Material};
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -174,6 +175,11 @@ pub struct Time {
     /// `stability::auto_steps_per_collision`, 20, or 5 where the contacts are overdamped)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub steps_per_collision: Option<f64>,
+    /// m/s, the impact speed at which a nonlinear (hertz) contact's collision time is
+    /// taken for the stability check and `dt = "auto"` (default: `sqrt(2 g D)` in a drum,
+    /// a fall across its diameter; else twice the fastest initial particle)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact_speed: Option<f64>,
 }
 
 fn default_facets() -> u32 {
@@ -423,6 +429,25 @@ pub struct Source {
 }
 
 impl Source {
+    /// Whether the scene sets the dotted `key` itself (in the file or with --set), rather
+    /// than leaving it to its default.
+    pub fn has_key(&self, key: &str) -> bool {
+        if self.overridden.iter().any(|k| k == key) {
+            return true;
+        }
+        let Ok(root) = toml::from_str::<toml::Table>(&self.text) else { return false };
+        let mut parts = key.split('.').peekable();
+        let mut table = &root;
+        while let Some(p) = parts.next() {
+            match (table.get(p), parts.peek()) {
+                (Some(_), None) => return true,
+                (Some(toml::Value::Table(t)), Some(_)) => table = t,
+                _ => return false,
+            }
+        }
+        false
+    }
+
     /// The error for `key`, with its line in the file (or naming --set).
     pub fn error(&self, key: &str, message: impl Into<String>) -> SceneError {
         if self.overridden.iter().any(|k| k == key) {
@@ -614,19 +639,107 @@ pub fn validate(s: &Scene, src: &Source) -> Result<(), SceneError> {
     validate_numerics_and_output(s, src)
 }
 
-/// `[material]`.
+/// `[material]`: the keys of the laws it chooses, and none of another law's.
 fn validate_material(s: &Scene, src: &Source) -> Result<(), SceneError> {
     let m = &s.material;
     positive(m.density, src, "material.density", "kg/m^3")?;
-    positive(m.kn, src, "material.kn", "N/m")?;
-    non_negative(m.kt, src, "material.kt", "N/m")?;
-    non_negative(m.gamma_n, src, "material.gamma_n", "N s/m")?;
-    non_negative(m.gamma_t, src, "material.gamma_t", "N s/m")?;
     non_negative(m.friction, src, "material.friction", "")?;
-    check(m.kt > 0.0 || m.friction == 0.0, src, "material.kt", || {
-        "must be > 0 when material.friction > 0 (the tangential spring carries the friction)".into()
-    })?;
+    let normal = m.normal.name();
+    check(
+        m.tangential != TangentialModel::Mindlin || m.normal == NormalModel::Hertz,
+        src,
+        "material.tangential",
+        || {
+            format!("mindlin's stiffness 8 G* a needs the Hertz contact radius and modulus: set material.normal = \"hertz\" (it is \"{normal}\")")
+        },
+    )?;
+    match m.normal {
+        NormalModel::Linear => {
+            refuse_keys(
+                src,
+                &["youngs_modulus", "poisson_ratio", "restitution"],
+                "the hertz normal law (material.normal = \"hertz\")",
+                "the linear law takes kn and gamma_n",
+            )?;
+            positive(m.kn, src, "material.kn", "N/m")?;
+            non_negative(m.gamma_n, src, "material.gamma_n", "N s/m")?;
+        }
+        NormalModel::Hertz => {
+            refuse_keys(
+                src,
+                &["kn", "gamma_n"],
+                "the linear normal law",
+                "hertz takes youngs_modulus, poisson_ratio and restitution",
+            )?;
+            let e = required(m.youngs_modulus, src, "material.youngs_modulus", "the hertz normal law needs it (Pa)")?;
+            positive(e, src, "material.youngs_modulus", "Pa")?;
+            let nu = required(m.poisson_ratio, src, "material.poisson_ratio", "the hertz normal law needs it")?;
+            check(nu.is_finite() && (0.0..0.5).contains(&nu), src, "material.poisson_ratio", || {
+                format!("must be in [0, 0.5) (an elastic solid), got {nu}")
+            })?;
+            let e = required(
+                m.restitution,
+                src,
+                "material.restitution",
+                "the hertz normal law takes its damping from it: in (0, 1], 1 for none",
+            )?;
+            check(e.is_finite() && e > 0.0 && e <= 1.0, src, "material.restitution", || {
+                format!("must be in (0, 1] (1: no damping), got {e}")
+            })?;
+        }
+    }
+    match m.tangential {
+        TangentialModel::Linear => {
+            non_negative(m.kt, src, "material.kt", "N/m")?;
+            non_negative(m.gamma_t, src, "material.gamma_t", "N s/m")?;
+            check(m.kt > 0.0 || m.friction == 0.0, src, "material.kt", || {
+                "must be > 0 when material.friction > 0 (the tangential spring carries the friction)".into()
+            })?;
+        }
+        TangentialModel::Mindlin => {
+            refuse_keys(
+                src,
+                &["kt", "gamma_t"],
+                "the linear tangential law",
+                "mindlin's stiffness and damping come from youngs_modulus, poisson_ratio and restitution",
+            )?;
+        }
+    }
+    match m.rolling {
+        RollingModel::None => refuse_keys(
+            src,
+            &["rolling_friction"],
+            "the epsd rolling law (material.rolling = \"epsd\")",
+            "without it contacts carry no rolling torque",
+        )?,
+        RollingModel::Epsd => {
+            let mu_r = required(
+                m.rolling_friction,
+                src,
+                "material.rolling_friction",
+                "the epsd rolling law needs it (mu_r, dimensionless)",
+            )?;
+            non_negative(mu_r, src, "material.rolling_friction", "")?;
+        }
+    }
     Ok(())
+}
+
+/// The error for the first of `keys` (of `[material]`) the scene sets although they belong
+/// to `law`, saying what the chosen law takes instead.
+fn refuse_keys(src: &Source, keys: &[&str], law: &str, instead: &str) -> Result<(), SceneError> {
+    for k in keys {
+        let key = format!("material.{k}");
+        if src.has_key(&key) {
+            return Err(src.error(&key, format!("belongs to {law}; {instead}")));
+        }
+    }
+    Ok(())
+}
+
+/// A key a chosen law needs: its value, or the error saying so.
+fn required(v: Option<f64>, src: &Source, key: &str, why: &str) -> Result<f64, SceneError> {
+    v.ok_or_else(|| src.error(key, format!("missing: {why}")))
 }
 
 /// `[liquid]`.
@@ -648,6 +761,12 @@ fn validate_liquid(s: &Scene, src: &Source) -> Result<(), SceneError> {
     )?;
     positive(l.asperity, src, "liquid.asperity", "d_min (it keeps lubrication finite at contact)")?;
     positive(l.lambda_c, src, "liquid.lambda_c", "(dimensionless)")?;
+    if l.capillary == CapillaryModel::Willett && src.has_key("liquid.lambda_c") {
+        return Err(src.error(
+            "liquid.lambda_c",
+            "belongs to the richefeu capillary law (the paper's decay length); willett's bridge decays over sqrt(V_b/R)",
+        ));
+    }
     Ok(())
 }
 

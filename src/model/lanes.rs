@@ -1,41 +1,78 @@
-//! `laws::pair_kinematics` and `laws::pair_force` for four dry pairs at once, for the
-//! CPU engine's contacts. A contact's law is one serial chain of square roots and
-//! divisions (the ceiling, BENCHMARKS.md); four chains side by side fill the pipeline
-//! that one leaves idle. The operations are `laws`'s, in the same order, and both
-//! branches of each test are computed and selected per lane, so every lane gives
-//! `laws`'s bits (tests/lanes_law.rs holds them equal); IEEE addition, multiplication,
-//! division and square root are correctly rounded in SIMD registers as in scalar ones.
+//! The CPU engine's lanes: four dry contacts at once, through the laws themselves
+//! (`laws::contact`, written once over `laws::real::Real`). A contact's law is one serial
+//! chain of square roots and divisions (the ceiling, BENCHMARKS.md); four chains side by
+//! side fill the pipeline that one leaves idle. Both branches of each test are computed
+//! and selected per lane, and IEEE addition, multiplication, division and square root are
+//! correctly rounded in SIMD registers as in scalar ones, so every lane gives the scalar's
+//! bits (tests/lanes_law.rs holds them equal, over every law).
 //!
-//! The law is written once over `Lane`, four f64s: `wide::f64x4` (two SSE2 registers on
-//! the baseline x86-64 build) and, on x86-64 processors with AVX, `Avx` (one 256-bit
-//! register), compiled where the caller enables AVX (the engine's `pair_lanes_avx`,
+//! Two lane types implement `Real`: `wide::f64x4` (two SSE2 registers on the baseline
+//! x86-64 build) and, on x86-64 processors with AVX, `Avx` (one 256-bit register),
+//! compiled where the caller enables AVX (the engine's `pair_lanes_avx`,
 //! `dry_contact_in_avx`); the engine picks it at run time (`avx_detected`). No fused
 //! multiply-add is enabled, so both give the same bits.
 
-use crate::model::laws::LawParams;
+use crate::model::laws::real::{Pick, Real, V3};
+use crate::model::laws::{self, ContactIn, LawParams, PairConstants};
 use glam::DVec3;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 use wide::f64x4;
 
-/// Four f64 lanes; a comparison gives a mask (all bits set where true) that `select` reads.
-pub trait Lane:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
-{
-    fn splat(x: f64) -> Self;
+/// Four f64 lanes as the laws' number type: a comparison gives a mask (all bits set
+/// where true) of the same type, which `select` reads.
+pub trait Lane: Real<Mask = Self> + Pick<Self> {
     fn from_array(a: [f64; 4]) -> Self;
     fn to_array(self) -> [f64; 4];
-    fn sqrt(self) -> Self;
-    fn lt(self, o: Self) -> Self;
-    fn gt(self, o: Self) -> Self;
     /// `a` where `m` is set, else `b`.
-    fn select(m: Self, a: Self, b: Self) -> Self;
+    fn blend(m: Self, a: Self, b: Self) -> Self;
+}
+
+/// `Real` for a lane type from its `Lane` operations (`$sqrt`, `$lt`, `$gt`, `$le`: its
+/// square root and comparisons).
+macro_rules! real_lanes {
+    ($t:ty, $splat:expr, $sqrt:expr, $lt:expr, $gt:expr, $le:expr) => {
+        impl Real for $t {
+            type Mask = $t;
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                $splat(x)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $sqrt(self)
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> Self {
+                $lt(self, o)
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> Self {
+                $gt(self, o)
+            }
+            #[inline(always)]
+            fn le(self, o: Self) -> Self {
+                $le(self, o)
+            }
+            #[inline(always)]
+            fn pick<T: Pick<Self>>(m: Self, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
+                T::select(m, a(), b())
+            }
+            #[inline(always)]
+            fn lanewise(self, f: fn(f64) -> f64) -> Self {
+                <$t as Lane>::from_array(<$t as Lane>::to_array(self).map(f))
+            }
+        }
+
+        impl Pick<$t> for $t {
+            #[inline(always)]
+            fn select(m: $t, a: $t, b: $t) -> $t {
+                <$t as Lane>::blend(m, a, b)
+            }
+        }
+    };
 }
 
 impl Lane for f64x4 {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        f64x4::splat(x)
-    }
     #[inline(always)]
     fn from_array(a: [f64; 4]) -> Self {
         f64x4::from_array(a)
@@ -45,22 +82,13 @@ impl Lane for f64x4 {
         f64x4::to_array(self)
     }
     #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64x4::sqrt(self)
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Self {
-        self.simd_lt(o)
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Self {
-        self.simd_gt(o)
-    }
-    #[inline(always)]
-    fn select(m: Self, a: Self, b: Self) -> Self {
+    fn blend(m: Self, a: Self, b: Self) -> Self {
         m.select(a, b)
     }
 }
+
+real_lanes!(f64x4, f64x4::splat, f64x4::sqrt, |a: f64x4, b| a.simd_lt(b), |a: f64x4, b| a.simd_gt(b), |a: f64x4, b| a
+    .simd_le(b));
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx::Avx;
@@ -123,10 +151,6 @@ mod avx {
 
     impl Lane for Avx {
         #[inline(always)]
-        fn splat(x: f64) -> Self {
-            unsafe { Avx(_mm256_set1_pd(x)) }
-        }
-        #[inline(always)]
         fn from_array(a: [f64; 4]) -> Self {
             unsafe { Avx(_mm256_loadu_pd(a.as_ptr())) }
         }
@@ -137,22 +161,19 @@ mod avx {
             a
         }
         #[inline(always)]
-        fn sqrt(self) -> Self {
-            unsafe { Avx(_mm256_sqrt_pd(self.0)) }
-        }
-        #[inline(always)]
-        fn lt(self, o: Self) -> Self {
-            unsafe { Avx(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0)) }
-        }
-        #[inline(always)]
-        fn gt(self, o: Self) -> Self {
-            unsafe { Avx(_mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0)) }
-        }
-        #[inline(always)]
-        fn select(m: Self, a: Self, b: Self) -> Self {
+        fn blend(m: Self, a: Self, b: Self) -> Self {
             unsafe { Avx(_mm256_blendv_pd(b.0, a.0, m.0)) }
         }
     }
+
+    real_lanes!(
+        Avx,
+        |x| unsafe { Avx(_mm256_set1_pd(x)) },
+        |a: Avx| unsafe { Avx(_mm256_sqrt_pd(a.0)) },
+        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_LT_OQ>(a.0, b.0)) },
+        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_GT_OQ>(a.0, b.0)) },
+        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_LE_OQ>(a.0, b.0)) }
+    );
 
     /// `dry_contact` of four pairs run in AVX registers where this processor has AVX (None
     /// elsewhere), handed back in `wide`'s lanes: to compare the two lane types.
@@ -161,85 +182,67 @@ mod avx {
         unsafe fn run(prm: &LawParams, ps: [LanePair; 4]) -> LaneOut<f64x4> {
             let o = dry_contact(prm, &LaneIn::<Avx>::of(ps));
             let w = |x: Avx| f64x4::from_array(x.to_array());
-            let v = |v: V4<Avx>| V4 { x: w(v.x), y: w(v.y), z: w(v.z) };
-            LaneOut { n: v(o.n), delta: w(o.delta), f: v(o.f), tq: v(o.tq), xi: v(o.xi) }
+            let v = |v: V3<Avx>| V3 { x: w(v.x), y: w(v.y), z: w(v.z) };
+            LaneOut { n: v(o.n), delta: w(o.delta), f: v(o.f), tq: v(o.tq), xi: v(o.xi), roll: v(o.roll) }
         }
         // SAFETY: AVX is there.
         avx_detected().then(|| unsafe { run(prm, ps) })
     }
 }
 
-#[derive(Clone, Copy)]
-pub struct V4<F> {
-    pub x: F,
-    pub y: F,
-    pub z: F,
+/// Lane l of `f(l)`, gathered into a vector of lanes.
+#[inline(always)]
+pub fn gather<F: Lane>(f: impl Fn(usize) -> DVec3) -> V3<F> {
+    let (a, b, c, d) = (f(0), f(1), f(2), f(3));
+    V3 {
+        x: F::from_array([a.x, b.x, c.x, d.x]),
+        y: F::from_array([a.y, b.y, c.y, d.y]),
+        z: F::from_array([a.z, b.z, c.z, d.z]),
+    }
 }
 
-impl<F: Lane> V4<F> {
-    #[inline(always)]
-    /// Lane l from `f(l)`.
-    pub fn gather(f: impl Fn(usize) -> DVec3) -> V4<F> {
-        let (a, b, c, d) = (f(0), f(1), f(2), f(3));
-        V4 {
-            x: F::from_array([a.x, b.x, c.x, d.x]),
-            y: F::from_array([a.y, b.y, c.y, d.y]),
-            z: F::from_array([a.z, b.z, c.z, d.z]),
-        }
-    }
-    #[inline(always)]
-    /// Lane l.
-    pub fn lane(&self, l: usize) -> DVec3 {
-        DVec3::new(self.x.to_array()[l], self.y.to_array()[l], self.z.to_array()[l])
-    }
-    #[inline(always)]
-    fn add(self, o: V4<F>) -> V4<F> {
-        V4 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
-    }
-    #[inline(always)]
-    fn sub(self, o: V4<F>) -> V4<F> {
-        V4 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
-    }
-    #[inline(always)]
-    fn scale(self, s: F) -> V4<F> {
-        V4 { x: s * self.x, y: s * self.y, z: s * self.z }
-    }
-    #[inline(always)]
-    fn div(self, s: F) -> V4<F> {
-        V4 { x: self.x / s, y: self.y / s, z: self.z / s }
-    }
-    #[inline(always)]
-    fn dot(self, o: V4<F>) -> F {
-        (self.x * o.x) + (self.y * o.y) + (self.z * o.z)
-    }
-    #[inline(always)]
-    fn cross(self, r: V4<F>) -> V4<F> {
-        V4 { x: self.y * r.z - r.y * self.z, y: self.z * r.x - r.z * self.x, z: self.x * r.y - r.x * self.y }
-    }
-    #[inline(always)]
-    fn select(m: F, a: V4<F>, b: V4<F>) -> V4<F> {
-        V4 { x: F::select(m, a.x, b.x), y: F::select(m, a.y, b.y), z: F::select(m, a.z, b.z) }
+/// Lane l of a vector of lanes.
+#[inline(always)]
+pub fn lane<F: Lane>(v: &V3<F>, l: usize) -> DVec3 {
+    DVec3::new(v.x.to_array()[l], v.y.to_array()[l], v.z.to_array()[l])
+}
+
+/// Four pairs' constants, one a lane.
+#[inline(always)]
+pub fn gather_constants<F: Lane>(c: impl Fn(usize) -> PairConstants) -> PairConstants<F> {
+    let cs = [c(0), c(1), c(2), c(3)];
+    let s = |f: fn(&PairConstants) -> f64| F::from_array(cs.each_ref().map(f));
+    PairConstants {
+        meff: s(|c| c.meff),
+        gn: s(|c| c.gn),
+        gt: s(|c| c.gt),
+        rg: s(|c| c.rg),
+        kn: s(|c| c.kn),
+        kt: s(|c| c.kt),
+        reff: s(|c| c.reff),
+        rcap: s(|c| c.rcap),
     }
 }
 
 /// One pair a lane: positions, velocities, spins, radii of i and j, the spring, the
-/// applied dashpots (`PairConstants::gn`, `gt`).
+/// pair's constants, and with a rolling law the last rolling torque.
 pub struct LaneIn<F> {
-    pub pi: V4<F>,
-    pub pj: V4<F>,
-    pub vi: V4<F>,
-    pub vj: V4<F>,
-    pub wi: V4<F>,
-    pub wj: V4<F>,
+    pub pi: V3<F>,
+    pub pj: V3<F>,
+    pub vi: V3<F>,
+    pub vj: V3<F>,
+    pub wi: V3<F>,
+    pub wj: V3<F>,
     pub ri: F,
     pub rj: F,
-    pub xi: V4<F>,
-    pub gn: F,
-    pub gt: F,
+    pub xi: V3<F>,
+    pub c: PairConstants<F>,
+    pub roll: V3<F>,
 }
 
 /// One dry pair's inputs, as `laws::pair_kinematics` and `laws::pair_force` take them:
-/// positions, velocities, spins and radii of i and j, the spring, the applied dashpots.
+/// positions, velocities, spins and radii of i and j, the spring, the rolling torque, the
+/// pair's constants.
 #[derive(Debug, Clone, Copy)]
 pub struct LanePair {
     pub p: [DVec3; 2],
@@ -247,89 +250,53 @@ pub struct LanePair {
     pub w: [DVec3; 2],
     pub r: [f64; 2],
     pub xi: DVec3,
-    pub gn: f64,
-    pub gt: f64,
+    pub roll: DVec3,
+    pub c: PairConstants,
 }
 
 impl<F: Lane> LaneIn<F> {
     /// Four pairs, one a lane.
     #[inline(always)]
     pub fn of(ps: [LanePair; 4]) -> LaneIn<F> {
-        #[inline(always)]
-        fn s<F: Lane>(ps: &[LanePair; 4], f: impl Fn(&LanePair) -> f64) -> F {
-            F::from_array([f(&ps[0]), f(&ps[1]), f(&ps[2]), f(&ps[3])])
-        }
+        let s = |f: fn(&LanePair) -> f64| F::from_array(ps.each_ref().map(f));
         LaneIn {
-            pi: V4::gather(|l| ps[l].p[0]),
-            pj: V4::gather(|l| ps[l].p[1]),
-            vi: V4::gather(|l| ps[l].v[0]),
-            vj: V4::gather(|l| ps[l].v[1]),
-            wi: V4::gather(|l| ps[l].w[0]),
-            wj: V4::gather(|l| ps[l].w[1]),
-            ri: s(&ps, |p| p.r[0]),
-            rj: s(&ps, |p| p.r[1]),
-            xi: V4::gather(|l| ps[l].xi),
-            gn: s(&ps, |p| p.gn),
-            gt: s(&ps, |p| p.gt),
+            pi: gather(|l| ps[l].p[0]),
+            pj: gather(|l| ps[l].p[1]),
+            vi: gather(|l| ps[l].v[0]),
+            vj: gather(|l| ps[l].v[1]),
+            wi: gather(|l| ps[l].w[0]),
+            wj: gather(|l| ps[l].w[1]),
+            ri: s(|p| p.r[0]),
+            rj: s(|p| p.r[1]),
+            xi: gather(|l| ps[l].xi),
+            c: gather_constants(|l| ps[l].c),
+            roll: gather(|l| ps[l].roll),
         }
     }
 }
 
 /// Per lane: the unit normal and gap (`laws::pair_geometry`), the force on i and
-/// `n x Ft` (the engine's slot output), the new spring.
+/// `n x Ft` (the engine's slot output), the new spring and rolling torque.
 pub struct LaneOut<F> {
-    pub n: V4<F>,
+    pub n: V3<F>,
     pub delta: F,
-    pub f: V4<F>,
-    pub tq: V4<F>,
-    pub xi: V4<F>,
+    pub f: V3<F>,
+    pub tq: V3<F>,
+    pub xi: V3<F>,
+    pub roll: V3<F>,
 }
 
-/// The law of four overlapping dry pairs (`delta < 0` in every lane: a lane that is not
-/// must be taken by `laws`, which returns no contact there) with `prm.kt > 0` (the
-/// slip's spring divides by it).
+/// Four overlapping dry pairs (`delta < 0` in every lane: a lane that is not must be
+/// taken by the scalar law, which returns no contact there): their kinematics and
+/// `laws::contact`, as `laws::pair_force` gives one without a bridge.
 #[inline(always)]
 pub fn dry_contact<F: Lane>(prm: &LawParams, a: &LaneIn<F>) -> LaneOut<F> {
-    let (kn, kt, mu, dt, clamp) = (prm.kn, prm.kt, prm.friction, prm.dt, prm.clamp_normal);
-    let zero = F::splat(0.0);
-    // pair_geometry
-    let d = a.pj.sub(a.pi);
-    let dist = d.dot(d).sqrt();
-    let n = d.div(dist);
-    let delta = (dist - a.ri) - a.rj;
-    // pair_motion
-    let rin = n.scale(a.ri);
-    let rjn = n.scale(-a.rj);
-    let u = a.vi.add(a.wi.cross(rin)).sub(a.vj.add(a.wj.cross(rjn)));
-    let vn = u.dot(n);
-    let ut = u.sub(n.scale(vn));
-    // normal_contact_force
-    let mut fnc = F::splat(kn) * (-delta) + a.gn * vn;
-    if clamp {
-        fnc = F::select(fnc.lt(zero), zero, fnc);
-    }
-    // tangential_force
-    let mut s = a.xi.add(ut.scale(F::splat(dt)));
-    let len = s.dot(s).sqrt();
-    s = s.sub(n.scale(s.dot(n)));
-    let len_new = s.dot(s).sqrt();
-    s = V4::select(len_new.gt(zero), s.scale(len / len_new), s);
-    let gut = ut.scale(a.gt);
-    let trial = s.scale(F::splat(-kt)).sub(gut);
-    let limit = F::splat(mu) * F::select(fnc.lt(zero), zero, fnc);
-    let t2 = trial.dot(trial);
-    let slip = t2.gt(limit * limit);
-    let ft_slip = trial.scale(limit / t2.sqrt());
-    let mut s_slip = ft_slip.add(gut);
-    s_slip = V4 { x: -s_slip.x, y: -s_slip.y, z: -s_slip.z }.div(F::splat(kt));
-    let cap = limit / F::splat(kt);
-    let l2 = s_slip.dot(s_slip);
-    s_slip = V4::select(l2.gt(cap * cap), s_slip.scale(cap / l2.sqrt()), s_slip);
-    let ft = V4::select(slip, ft_slip, trial);
-    let xi = V4::select(slip, s_slip, s);
+    let (n, delta) = laws::geometry(a.pi, a.pj, a.ri, a.rj);
+    let (vn, ut) = laws::motion(n, (a.vi, a.vj), (a.wi, a.wj), (a.ri, a.rj));
+    let rolling = prm.rolls().then(|| (a.wi - a.wj, a.roll));
+    let k = laws::contact(prm, &ContactIn { n, delta, vn, ut, xi: a.xi, c: a.c, rolling }, None);
     // pair_force (no bridge) and the slot's output
-    let f_normal = zero + fnc;
-    let f = n.scale(-f_normal).add(ft);
-    let tq = n.cross(ft);
-    LaneOut { n, delta, f, tq, xi }
+    let f_normal = F::splat(0.0) + k.fnc;
+    let f = n.scale(-f_normal) + k.ft;
+    LaneOut { n, delta, f, tq: n.cross(k.ft), xi: k.xi, roll: k.roll }
 }

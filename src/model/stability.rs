@@ -8,7 +8,7 @@
 //! is the minimum over the pairs of the smallest and largest wet radius (for one size
 //! it is exactly docs/model.md's `2 m_eff,min / c_lub,max`).
 
-use crate::model::laws::{self, Treatment, Viscous};
+use crate::model::laws::{self, LawParams, Treatment, Viscous};
 use crate::model::material::{Liquid, Material};
 use serde::Serialize;
 
@@ -29,6 +29,10 @@ pub struct Margins {
     pub wet_contact_limit: Option<f64>,
     /// s, collision time of the smallest pair
     pub collision_time: f64,
+    /// m/s, the impact speed a nonlinear law's collision time and stiffness bound are
+    /// taken at (None for the linear spring, whose do not depend on it)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub impact_speed: Option<f64>,
     /// s, collision time of the smallest particle with a wall (None without a drum)
     pub wall_collision_time: Option<f64>,
     /// `collision_time / dt`
@@ -96,11 +100,20 @@ pub struct StabilityInput<'a> {
     pub has_drum: bool,
     pub viscous: Viscous,
     pub damping_sweeps: u32,
+    /// the contact law's own collision times of the smallest pair and of the smallest
+    /// particle with a wall at the impact speed, where it is not the linear spring (whose
+    /// `kn` gives them); `kn`, `gamma_n`, `kt`, `gamma_t` are then the law's stiffness and
+    /// dashpots at the peak overlap of that impact (`contact_at_impact`)
+    pub collision_times: Option<(f64, f64)>,
+    /// m/s, the impact speed a nonlinear law's collision time is taken at
+    pub impact_speed: f64,
 }
 
 impl<'a> StabilityInput<'a> {
     /// The input of a scene's material and liquid for particles of these radii and wet
-    /// flags, smallest diameter `d_min` (m).
+    /// flags, smallest diameter `d_min` (m), with contacts at `impact_speed` (m/s; read by
+    /// the Hertz law, whose collision time depends on it).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         m: &Material,
         l: &Liquid,
@@ -109,8 +122,9 @@ impl<'a> StabilityInput<'a> {
         d_min: f64,
         has_drum: bool,
         viscous: Viscous,
+        impact_speed: f64,
     ) -> StabilityInput<'a> {
-        StabilityInput {
+        let s = StabilityInput {
             radius,
             wet,
             density: m.density,
@@ -123,7 +137,38 @@ impl<'a> StabilityInput<'a> {
             has_drum,
             viscous,
             damping_sweeps: 1,
+            collision_times: None,
+            impact_speed,
+        };
+        match m.normal {
+            laws::NormalModel::Linear => s,
+            _ => contact_at_impact(s, &LawParams::new(m, l, d_min, 1.0, Viscous::Explicit, glam::DVec3::ZERO)),
         }
+    }
+}
+
+/// A nonlinear contact law's stability input: its collision times at `s.impact_speed`
+/// (pair: the two smallest particles; wall: the smallest, `R* = R`, `m* = m`), and in
+/// `kn`, `gamma_n`, `kt`, `gamma_t` its stiffest stiffness (the tangent at the peak
+/// overlap) and its dashpots there, of the smallest pair: what the linear rules of this
+/// file then bound, as they bound the linear spring's.
+fn contact_at_impact<'a>(s: StabilityInput<'a>, prm: &LawParams) -> StabilityInput<'a> {
+    let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
+    let m = laws::sphere_mass(s.density, rmin);
+    let v = s.impact_speed;
+    let (meff, rstar) = if s.radius.len() >= 2 { (0.5 * m, 0.5 * rmin) } else { (m, rmin) };
+    let c = laws::pair_constants(prm, (m, m), (rmin, rmin));
+    let sq = laws::normal::peak_overlap(prm, meff, rstar, v).sqrt();
+    StabilityInput {
+        kn: laws::normal::stiffness_bound(prm, meff, rstar, v),
+        gamma_n: laws::damping::normal_physical(prm, &c, sq),
+        kt: laws::tangential::stiffness(prm, &c, sq),
+        gamma_t: laws::tangential::physical_damping(prm, &c, sq),
+        collision_times: Some((
+            laws::normal::collision_time(prm, meff, rstar, v),
+            laws::normal::collision_time(prm, m, rmin, v),
+        )),
+        ..s
     }
 }
 
@@ -136,6 +181,9 @@ fn min_max(it: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 
 /// The smallest collision time of the scene (s): the two smallest particles.
 pub fn smallest_collision_time(s: &StabilityInput) -> f64 {
+    if let Some((pair, _)) = s.collision_times {
+        return pair;
+    }
     let (rmin, _) = min_max(s.radius.iter().cloned()).expect("at least one particle");
     let m = laws::sphere_mass(s.density, rmin);
     if s.radius.len() >= 2 {
@@ -269,8 +317,10 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
     let dashpot_limit = (s.gamma_n > 0.0).then(|| 2.0 * meff_min / s.gamma_n);
     let lubrication_limit = wet_contact_limit(s, 0.0);
     let wet_contact_limit = wet_contact_limit(s, s.gamma_n).filter(|_| s.gamma_n > 0.0);
-    let collision_time = laws::collision_time(meff_min, s.kn);
-    let wall_collision_time = s.has_drum.then(|| laws::collision_time(m_min, s.kn));
+    let (collision_time, wall_collision_time) = match s.collision_times {
+        Some((pair, wall)) => (pair, s.has_drum.then_some(wall)),
+        None => (laws::collision_time(meff_min, s.kn), s.has_drum.then(|| laws::collision_time(m_min, s.kn))),
+    };
     let steps_per_collision = collision_time / dt;
     let steps_per_wall_collision = wall_collision_time.map(|t| t / dt);
     let normal_index = oscillator_index(s.kn, s.gamma_n, meff_min, dt, s.viscous);
@@ -312,6 +362,7 @@ pub fn margins(s: &StabilityInput, dt: f64) -> Margins {
         lubrication_limit,
         wet_contact_limit,
         collision_time,
+        impact_speed: s.collision_times.map(|_| s.impact_speed),
         wall_collision_time,
         steps_per_collision,
         steps_per_wall_collision,
@@ -414,13 +465,25 @@ impl Margins {
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.3e} s")).unwrap_or_else(|| "n/a".into());
         let mut v = vec![
             format!("dt {:.3e} s", self.dt),
-            format!("spring limit 2 sqrt(m_eff,min/kn) {:.3e} s", self.spring_limit),
+            match self.impact_speed {
+                None => format!("spring limit 2 sqrt(m_eff,min/kn) {:.3e} s", self.spring_limit),
+                Some(v) => format!(
+                    "spring limit 2 sqrt(m_eff,min/k) {:.3e} s (k the Hertz stiffness at the peak overlap of an impact at {v:.3} m/s)",
+                    self.spring_limit
+                ),
+            },
             format!("dashpot limit 2 m_eff,min/gamma_n {}", opt(self.dashpot_limit)),
             format!("lubrication limit 2 m_eff/c_lub,max {}", opt(self.lubrication_limit)),
             format!("wet-contact limit 2 m_eff/(gamma_n + c_lub,max) {}", opt(self.wet_contact_limit)),
             format!(
-                "collision time {:.3e} s = {:.1} steps (smallest pair)",
-                self.collision_time, self.steps_per_collision
+                "collision time {:.3e} s = {:.1} steps (smallest pair{})",
+                self.collision_time,
+                self.steps_per_collision,
+                self.impact_speed
+                    .map(|v| format!(
+                        "; Hertz's 2.87 (m*^2/(R* E*^2 v))^(1/5) at the impact speed v = {v:.3} m/s, time.impact_speed"
+                    ))
+                    .unwrap_or_default()
             ),
             format!(
                 "spring-dashpot index (w dt)^2 + 2 c dt/m: normal {:.2}, tangential {:.2} (refused from {NORMAL_INDEX_LIMIT} and {INDEX_LIMIT})",
@@ -488,7 +551,7 @@ mod accuracy_tests {
     #[test]
     fn table1_at_10um_chooses_the_split_treatment_by_its_damping_number() {
         let (m, l, r, w) = table1(1e-5);
-        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential, 0.0);
         let t_col = smallest_collision_time(&s);
         assert!((t_col / 3.007e-7 - 1.0).abs() < 1e-3, "{t_col}");
         assert!(overdamped(&s) && auto_steps_per_collision(&s) == 5.0);
@@ -512,7 +575,7 @@ mod accuracy_tests {
         assert_eq!(choose_treatment(Some(Viscous::Split), Some(3), 1.0).name(), "split:3");
         assert_eq!(choose_treatment(Some(Viscous::Exponential), None, 50.0).name(), "exponential");
         let (m, l, r, w) = table1(1e-3);
-        let s = StabilityInput::new(&m, &l, &r, &w, 1e-3, true, Viscous::Exponential);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-3, true, Viscous::Exponential, 0.0);
         let d = damping_number(&s, smallest_collision_time(&s) / 20.0);
         assert!(!overdamped(&s) && auto_steps_per_collision(&s) == 20.0);
         assert!((d / 0.0395 - 1.0).abs() < 0.01, "{d}");
@@ -524,7 +587,7 @@ mod accuracy_tests {
     #[test]
     fn an_inaccurate_dt_is_reported_with_the_accurate_one() {
         let (m, l, r, w) = table1(1e-5);
-        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential);
+        let s = StabilityInput::new(&m, &l, &r, &w, 1e-5, true, Viscous::Exponential, 0.0);
         let dt = smallest_collision_time(&s) / 10.0;
         let mg = margins(&s, dt);
         let acc = mg.accurate_dt.expect("t_col/10 is coarser than the exponential treatment's t_col/200");

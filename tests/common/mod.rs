@@ -264,3 +264,105 @@ pub fn wet_drum_treated(n: usize, omega: f64, settle: u64, gamma: f64, viscous: 
     e.run(settle).unwrap();
     e
 }
+
+// ---- The contact models' closed forms (tests/contact_models.rs and their GPU twins) ----
+
+/// Young's modulus, Poisson ratio of the Hertz scenarios: a soft solid (E* = 5.5e6 Pa), so
+/// that a 1 mm sphere's contact lasts 1e-4 s at centimetres a second.
+pub const YOUNG: f64 = 1e7;
+pub const POISSON: f64 = 0.3;
+
+/// Hertz-Mindlin laws of restitution `e` (and, with `mu_r`, the epsd rolling law) at `dt`,
+/// no gravity, explicit damping: `LawParams::new` of such a material.
+pub fn hertz_params(dt: f64, e: f64, mu_r: Option<f64>) -> LawParams {
+    use wetdem::model::laws::{NormalModel, RollingModel, TangentialModel};
+    let m = Material {
+        normal: NormalModel::Hertz,
+        tangential: TangentialModel::Mindlin,
+        youngs_modulus: Some(YOUNG),
+        poisson_ratio: Some(POISSON),
+        restitution: Some(e),
+        rolling: if mu_r.is_some() { RollingModel::Epsd } else { RollingModel::None },
+        rolling_friction: mu_r,
+        ..Material::default()
+    };
+    LawParams::new(&m, &Liquid::default(), 1e-3, dt, Viscous::Explicit, DVec3::ZERO)
+}
+
+/// Two spheres of radius R meeting head-on at `v` each under the Hertz law of restitution
+/// `e`, at 2000 steps per (undamped) contact time. Returns the engine, the steps to well
+/// after the separation, and the undamped contact time and peak overlap in closed form.
+pub fn hertz_head_on(v: f64, e: f64) -> (CpuEngine, u64, f64, f64) {
+    hertz_head_on_at(v, e, None)
+}
+
+/// `hertz_head_on` with the time step `dt` (None: 2000 steps a contact).
+pub fn hertz_head_on_at(v: f64, e: f64, dt: Option<f64>) -> (CpuEngine, u64, f64, f64) {
+    use wetdem::model::laws;
+    let m = laws::sphere_mass(DENSITY, R);
+    let probe = hertz_params(1.0, e, None);
+    let (meff, rstar) = (0.5 * m, 0.5 * R);
+    let t_c = laws::normal::collision_time(&probe, meff, rstar, 2.0 * v);
+    let peak = laws::normal::peak_overlap(&probe, meff, rstar, 2.0 * v);
+    let mut prm = hertz_params(dt.unwrap_or(t_c / 2000.0), e, None);
+    prm.friction = 0.0;
+    let gap = 1e-3 * peak;
+    let steps = ((gap / (2.0 * v) + 1.5 * t_c) / prm.dt) as u64;
+    (engine(pair(R, gap, v, false), prm, None), steps, t_c, peak)
+}
+
+/// A sphere of radius R on facet 0 of a drum at rest (1 m across: a plane under it),
+/// gravity along the facet's outward normal `o`, Hertz-Mindlin of restitution `e` (epsd
+/// rolling with `mu_r`), friction `mu`, resting at the Hertz overlap of its weight,
+/// `(3 m g / (4 E* sqrt(R)))^(2/3)`, moving along y at `v` and spinning at `w` about
+/// `o x y` (its contact point at `R o` then moves at `v + w R`: `w = -v/R` rolls it without
+/// slip); dt a thousandth of the tangential period
+/// `2 pi sqrt((2/7) m / (8 G* a))`. Returns the engine, `o`, the overlap and the period.
+pub fn sphere_on_a_plane(e: f64, mu: f64, mu_r: Option<f64>, v: f64, w: f64) -> (CpuEngine, DVec3, f64, f64) {
+    use wetdem::model::laws;
+    let drum = Drum::new(1.0, 0.5, 48, 0.0);
+    let a = 0.5 * drum.facet_angle;
+    let o = DVec3::new(a.cos(), 0.0, -a.sin());
+    let m = laws::sphere_mass(DENSITY, R);
+    let probe = hertz_params(1.0, e, mu_r);
+    let overlap = (3.0 * m * 9.81 / (4.0 * probe.e_star * R.sqrt())).powf(2.0 / 3.0);
+    let kt = 8.0 * probe.g_star * (R * overlap).sqrt();
+    let period = 2.0 * std::f64::consts::PI * (2.0 / 7.0 * m / kt).sqrt();
+    let mut prm = hertz_params(period / 1000.0, e, mu_r);
+    prm.gravity = 9.81 * o;
+    prm.friction = mu;
+    let mut p = Particles::default();
+    let axis = o.cross(DVec3::Y);
+    p.push(o * (drum.apothem - R + overlap), DVec3::new(0.0, v, 0.0), axis * w, R, false);
+    (engine(p, prm, Some(drum)), o, overlap, period)
+}
+
+/// A wet pair at contact (bonded at t = 0) under Willett's bridge, pulled apart at 0.3 m/s
+/// each without damping or lubrication, dt = 1.5e-7 s. Returns the engine, the bridge's
+/// work from contact to rupture in closed form (`laws::willett_work`) and d_rupt.
+pub fn willett_pull() -> (CpuEngine, f64, f64) {
+    use wetdem::model::laws;
+    let mut prm = params(1.5e-7);
+    prm.gamma_n = 0.0;
+    prm.viscosity = 0.0;
+    prm.capillary = laws::CapillaryModel::Willett;
+    let vb = 2.0 * 0.09 * laws::sphere_volume(R);
+    let d_rupt = laws::rupture_distance(prm.theta, vb);
+    let rh = laws::pair_radii(R, R).rh;
+    let work = laws::willett_work(prm.kappa, rh, (vb / rh).sqrt(), d_rupt);
+    (engine(pair(R, 0.0, -0.3, true), prm, None), work, d_rupt)
+}
+
+/// Steps a bonded pair being pulled apart until its bond breaks (at most 20 000 steps):
+/// the gap it broke at and the kinetic energy lost by then.
+pub fn pull_apart(e: &mut CpuEngine) -> (f64, f64) {
+    let ke0 = e.energy().kinetic;
+    for _ in 0..20_000 {
+        e.step().unwrap();
+        if e.bonds().is_empty() {
+            let gap = (e.p.pos[1] - e.p.pos[0]).length() - e.p.radius[0] - e.p.radius[1];
+            return (gap, ke0 - e.energy().kinetic);
+        }
+    }
+    panic!("the bond must break");
+}

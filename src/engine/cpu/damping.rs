@@ -54,9 +54,9 @@ impl CpuEngine {
                 let kin =
                     laws::pair_motion(geometry[k], (vel[i], vel[j]), (omega[i], omega[j]), (radius[i], radius[j]));
                 let m = laws::split_mass(count[i], inv_m[i], count[j], inv_m[j]);
-                let spring = -prm.kt * s.xi;
-                let c = laws::damping_coefficients(prm, &kin, fl & BOND != 0, s.c.rg);
-                let decays = v.damp_decays.part(k..k + 1)[0].of(prm, dt, m, c, kin.delta < 0.0);
+                let c = laws::damping_coefficients(prm, &s.c, &kin, fl & BOND != 0);
+                let spring = -c.kt * s.xi;
+                let decays = v.damp_decays.part(k..k + 1)[0].of(dt, m, c, kin.delta < 0.0);
                 let imp = laws::pair_damping_from(prm, dt, &kin, m, c, decays, spring);
                 SlotOut { f: -imp.jn * kin.n + imp.jt, tq: kin.n.cross(imp.jt) }
             } else {
@@ -112,7 +112,8 @@ impl CpuEngine {
             if let (Some(d), true) = (drum, hist[k].n != 0 && self.damping.contacts) {
                 let m = laws::split_mass(count[k], inv_m[k], 0, 0.0);
                 let state = (pos[k], vel[k], omega[k], radius[k]);
-                let (wf, wt) = wall_damping(d, prm, dt, state, m, &walls[k], &hist[k], &mut wall_decays[k]);
+                let wall = (&self.wall_c[r.start + k], &walls[k], &hist[k]);
+                let (wf, wt) = wall_damping(d, prm, dt, state, m, wall, &mut wall_decays[k]);
                 f += wf;
                 t += wt;
             }
@@ -127,9 +128,10 @@ impl CpuEngine {
     }
 }
 
-/// The impulses of a particle's wall contacts (their normals and gaps `geo` from the force
-/// pass, their springs in `hist`), with its state (position, velocity, spin, radius) at the
-/// full step and its split mass `m`: force-like and torque impulses.
+/// The impulses of a particle's wall contacts (its constants against a wall, their normals
+/// and gaps `geo` from the force pass, their springs in `hist`), with its state (position,
+/// velocity, spin, radius) at the full step and its split mass `m`: force-like and torque
+/// impulses.
 /// `decay`: the particle's kept decays (one for all its walls: they depend on the mass
 /// and the coefficient alone, the same for each wall).
 #[allow(clippy::too_many_arguments)]
@@ -139,8 +141,7 @@ fn wall_damping(
     dt: f64,
     (x, v, w, radius): (DVec3, DVec3, DVec3, f64),
     m: f64,
-    geo: &WallGeometry,
-    hist: &WallHistory,
+    (wc, geo, hist): (&PairConstants, &WallGeometry, &WallHistory),
     decay: &mut Decay,
 ) -> (DVec3, DVec3) {
     let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
@@ -149,9 +150,9 @@ fn wall_damping(
         let u = (v + w.cross(lever)) - d.wall_velocity(x + lever);
         let vn = u.dot(n);
         let kin = laws::PairKinematics { n, delta, vn, ut: u - vn * n };
-        let c = laws::damping_coefficients(prm, &kin, false, 0.0);
-        let decays = decay.of(prm, dt, m, c, delta < 0.0);
-        let imp = laws::pair_damping_from(prm, dt, &kin, m, c, decays, -prm.kt * *xi);
+        let c = laws::damping_coefficients(prm, wc, &kin, false);
+        let decays = decay.of(dt, m, c, delta < 0.0);
+        let imp = laws::pair_damping_from(prm, dt, &kin, m, c, decays, -c.kt * *xi);
         f += -imp.jn * n + imp.jt;
         t += lever.cross(imp.jt);
     }

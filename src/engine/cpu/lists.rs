@@ -105,6 +105,7 @@ impl CpuEngine {
             if m != u32::MAX {
                 let o = &self.slots[m as usize];
                 slot.xi = o.xi;
+                slot.roll = o.roll;
                 slot.vb = o.vb;
                 slot.bridge = o.bridge;
                 fl |= self.flags[m as usize] & CONTACT_FLAGS;
@@ -137,7 +138,8 @@ impl CpuEngine {
         // Gathering by them pays where they are few (10-14 % of the listed pairs in the
         // dry, paper-mm and quick drums); in the all-wet drum (93 %) recording them costs
         // what it saves.
-        self.gather_by_hits = self.gather_override.unwrap_or(2 * counts.1 < list.len());
+        // A rolling law's torques are summed from the hits alone.
+        self.gather_by_hits = self.params.rolls() || self.gather_override.unwrap_or(2 * counts.1 < list.len());
 
         let n = self.len();
         let t = self.config.threads.max(1);
@@ -176,8 +178,7 @@ impl CpuEngine {
         apply(&mut self.inv_mass, &perm);
         apply(&mut self.inv_inertia, &perm);
         apply(&mut self.liquid, &perm);
-        apply(&mut self.wall_gn, &perm);
-        apply(&mut self.wall_gt, &perm);
+        apply(&mut self.wall_c, &perm);
         apply(&mut self.force, &perm);
         apply(&mut self.torque, &perm);
         apply(&mut self.nbonds, &perm);
@@ -215,7 +216,8 @@ impl CpuEngine {
             .map(|&(_, _, s, flip)| {
                 let mut slot = self.slots[s as usize];
                 if flip {
-                    slot.xi = -slot.xi;
+                    // Seen from the other member: the spring and the rolling torque turn.
+                    (slot.xi, slot.roll) = (-slot.xi, -slot.roll);
                 }
                 slot
             })

@@ -78,6 +78,10 @@ struct Slot {
     /// the bridge of the bond's `vb` (recomputed only when `vb` changes: a cube root
     /// and a root saved per bond and step)
     bridge: Bridge,
+    /// the rolling torque of the contact (a rolling law's history; a checkpoint keeps
+    /// it apart, `EngineState::rolling`, so that format-4 checkpoints still read)
+    #[serde(skip)]
+    roll: DVec3,
 }
 
 /// What a slot contributes: force on i (on j the opposite) and `n x Ft` (torque on a
@@ -90,12 +94,15 @@ struct SlotOut {
 
 const WALL_SLOTS: usize = 4;
 
-/// Tangential springs of a particle's wall contacts, keyed by wall id.
+/// Tangential springs (and rolling torques) of a particle's wall contacts, keyed by wall id.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct WallHistory {
     n: u8,
     wall: [u32; WALL_SLOTS],
     xi: [DVec3; WALL_SLOTS],
+    /// kept apart by a checkpoint, as `Slot::roll`
+    #[serde(skip)]
+    roll: [DVec3; WALL_SLOTS],
 }
 
 /// A wall contact of the force pass as the split damping update reads it: its normal
@@ -238,6 +245,13 @@ pub struct EngineState {
     any_wet: bool,
     lost_history: u64,
     timings: PhaseTimes,
+    /// a rolling law's history, per slot and per particle's wall contacts: not in the
+    /// postcard body (whose layout is format 4's), but in the checkpoint's section after it
+    /// (`checkpoint::save`); empty without a rolling law
+    #[serde(skip)]
+    pub rolling: Vec<DVec3>,
+    #[serde(skip)]
+    pub wall_rolling: Vec<[DVec3; WALL_SLOTS]>,
 }
 
 pub struct CpuEngine {
@@ -250,8 +264,8 @@ pub struct CpuEngine {
     inv_inertia: Vec<f64>,
     /// liquid per particle (m^3), 0 for dry
     pub liquid: Vec<f64>,
-    wall_gn: Vec<f64>,
-    wall_gt: Vec<f64>,
+    /// each particle's constants against a wall (`laws::wall_constants`)
+    wall_c: Vec<PairConstants>,
     slots: Vec<Slot>,
     /// per slot: CONTACT, BOND, WETPAIR, OUT_ZERO. Apart from the slots, so that the
     /// many listed pairs that are apart cost a byte a pass, not a slot's cache line
@@ -292,6 +306,10 @@ pub struct CpuEngine {
     damping: Damping,
     /// the split damping update's ledger and the bridge counts, when `set_ledger` asked
     pub ledger: Option<DampingLedger>,
+    /// under a rolling law: each slot's rolling torque of this step's force pass (on the
+    /// owner `-M`, on the other `+M`) and each particle's sum of them (scratch of a step)
+    roll_out: Vec<DVec3>,
+    roll_sum: Vec<DVec3>,
 }
 
 /// The split damping update's per-particle scratch (docs/model.md 6, split): each
@@ -342,10 +360,12 @@ impl Decay {
     /// `laws::damping_factors` of these arguments: the kept ones where they are the same,
     /// else computed and kept.
     #[inline(always)]
-    fn of(&mut self, prm: &LawParams, dt: f64, m: f64, c: (f64, f64), contact: bool) -> (f64, f64) {
-        if !(self.m == m && self.c == c.1 && self.contact == contact) {
-            let (en, et) = laws::damping_factors(prm, dt, m, c, contact);
-            *self = Decay { m, c: c.1, contact, en, et };
+    fn of(&mut self, dt: f64, m: f64, c: laws::DampingCoefficients, contact: bool) -> (f64, f64) {
+        // The tangential dashpot is a function of the gap as the total is (constant, or
+        // Mindlin's growing with the overlap as the restitution's normal one does).
+        if !(self.m == m && self.c == c.total && self.contact == contact) {
+            let (en, et) = laws::damping_factors(dt, m, c, contact);
+            *self = Decay { m, c: c.total, contact, en, et };
         }
         (self.en, self.et)
     }
@@ -382,6 +402,8 @@ struct View {
     damp_decays: Raw<Decay>,
     damp_wall_decays: Raw<Decay>,
     damp_geometry: Raw<(DVec3, f64)>,
+    roll_out: Raw<DVec3>,
+    roll_sum: Raw<DVec3>,
 }
 
 /// What a drift reports: the first unstable particle (index << 2 | reason, or MAX) and
@@ -418,9 +440,9 @@ impl Moved {
     }
 }
 
-/// `CpuEngine::particle_constants`: mass, inverse mass, inverse moment of inertia, wall
-/// normal and tangential dashpots, per particle.
-pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+/// `CpuEngine::particle_constants`: mass, inverse mass, inverse moment of inertia and the
+/// constants against a wall, per particle.
+pub type ParticleConstants<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [PairConstants]);
 
 impl CpuEngine {
     /// Build the engine; wet pairs in contact are bonded (docs/model.md 4, t = 0) and the
@@ -432,8 +454,7 @@ impl CpuEngine {
             inv_mass: Vec::new(),
             inv_inertia: Vec::new(),
             liquid: vec![0.0; n],
-            wall_gn: Vec::new(),
-            wall_gt: Vec::new(),
+            wall_c: Vec::new(),
             slots: Vec::new(),
             flags: Vec::new(),
             out: Vec::new(),
@@ -456,6 +477,8 @@ impl CpuEngine {
             avx: crate::model::lanes::avx_detected(),
             damping: Damping::default(),
             ledger: None,
+            roll_out: Vec::new(),
+            roll_sum: Vec::new(),
             list: NeighborList::default(),
             params,
             drum,
@@ -477,11 +500,14 @@ impl CpuEngine {
     /// The dashpots the force pass applies (docs/model.md 6, per the viscous treatment):
     /// the walls' per particle and the pairs' by size class.
     fn set_dashpots(&mut self) {
-        let (dt, v) = (self.params.dt, self.params.viscous);
-        self.wall_gn = self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_n, m, dt, v)).collect();
-        self.wall_gt =
-            self.mass.iter().map(|&m| laws::effective_damping(self.params.gamma_t, 2.0 / 7.0 * m, dt, v)).collect();
+        self.set_wall_constants();
         self.pair_table = PairTable::new(self);
+    }
+
+    /// `wall_c` from the masses and radii.
+    fn set_wall_constants(&mut self) {
+        let prm = &self.params;
+        self.wall_c = self.mass.iter().zip(&self.p.radius).map(|(&m, &r)| laws::wall_constants(prm, m, r)).collect();
     }
 
     /// Step under another viscous treatment from the next step on (the list is rebuilt so
@@ -500,17 +526,9 @@ impl CpuEngine {
         self.rebuild_serial();
     }
 
-    /// Effective mass and dashpots of a pair, computed from the masses (docs/model.md 6),
-    /// and `sqrt(R_i R_j)`.
+    /// The constants of pair (i, j) from the sub-models (`laws::pair_constants`).
     fn pair_constants(&self, i: usize, j: usize) -> PairConstants {
-        let prm = &self.params;
-        let meff = laws::effective_mass(self.mass[i], self.mass[j]);
-        PairConstants {
-            meff,
-            gn: laws::effective_damping(prm.gamma_n, meff, prm.dt, prm.viscous),
-            gt: laws::effective_damping(prm.gamma_t, 2.0 / 7.0 * meff, prm.dt, prm.viscous),
-            rg: laws::pair_radii(self.p.radius[i], self.p.radius[j]).rg,
-        }
+        laws::pair_constants(&self.params, (self.mass[i], self.mass[j]), (self.p.radius[i], self.p.radius[j]))
     }
 
     /// Re-read the wet flags: liquid volumes, lists, initial bonds and forces.
@@ -605,8 +623,8 @@ impl CpuEngine {
             inv_mass: self.inv_mass.clone(),
             inv_inertia: self.inv_inertia.clone(),
             liquid: self.liquid.clone(),
-            wall_gn: self.wall_gn.clone(),
-            wall_gt: self.wall_gt.clone(),
+            wall_gn: self.wall_c.iter().map(|c| c.gn).collect(),
+            wall_gt: self.wall_c.iter().map(|c| c.gt).collect(),
             slots: self.slots.clone(),
             flags: self.flags.clone(),
             out: self.out.clone(),
@@ -619,6 +637,12 @@ impl CpuEngine {
             any_wet: self.any_wet,
             lost_history: self.lost_history,
             timings: self.timings,
+            rolling: if self.params.rolls() { self.slots.iter().map(|s| s.roll).collect() } else { Vec::new() },
+            wall_rolling: if self.params.rolls() {
+                self.wall_hist.iter().map(|h| h.roll).collect()
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -631,14 +655,29 @@ impl CpuEngine {
         }
         (self.p, self.list, self.mass, self.inv_mass, self.inv_inertia) =
             (s.p, s.list, s.mass, s.inv_mass, s.inv_inertia);
-        (self.liquid, self.wall_gn, self.wall_gt, self.slots, self.flags) =
-            (s.liquid, s.wall_gn, s.wall_gt, s.slots, s.flags);
+        (self.liquid, self.slots, self.flags) = (s.liquid, s.slots, s.flags);
         (self.out, self.force, self.torque, self.nbonds, self.wall_hist) =
             (s.out, s.force, s.torque, s.nbonds, s.wall_hist);
         (self.time, self.step, self.any_wet, self.lost_history, self.timings) =
             (s.time, s.step, s.any_wet, s.lost_history, s.timings);
-        // Derived from the radii alone, in the restored order.
-        self.pair_table = PairTable::new(self);
+        // Derived from the radii alone, in the restored order: the constants a checkpoint
+        // does not hold (`PairConstants`) made again, the same bits as at the build.
+        self.set_dashpots();
+        for k in 0..self.slots.len() {
+            let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
+            self.slots[k].c = self.pair_table.get(i, j, self);
+        }
+        if !s.rolling.is_empty() {
+            if s.rolling.len() != self.slots.len() || s.wall_rolling.len() != self.len() {
+                return Err("the checkpoint's rolling torques do not match its contacts".into());
+            }
+            for (slot, m) in self.slots.iter_mut().zip(s.rolling) {
+                slot.roll = m;
+            }
+            for (h, m) in self.wall_hist.iter_mut().zip(s.wall_rolling) {
+                h.roll = m;
+            }
+        }
         self.share = self.liquid.iter().zip(&self.nbonds).map(|(&l, &n)| laws::liquid_share(l, n)).collect();
         let list = std::mem::take(&mut self.list);
         self.install_list_keeping(list);
@@ -661,6 +700,10 @@ impl CpuEngine {
 
     fn view(&mut self) -> View {
         self.damping.size((self.p.len(), self.slots.len()), &self.params, self.ledger.is_some());
+        if self.params.rolls() {
+            self.roll_out.resize(self.slots.len(), DVec3::ZERO);
+            self.roll_sum.resize(self.p.len(), DVec3::ZERO);
+        }
         View {
             pos: Raw::of(&mut self.p.pos),
             vel: Raw::of(&mut self.p.vel),
@@ -681,6 +724,8 @@ impl CpuEngine {
             damp_decays: Raw::of(&mut self.damping.decays),
             damp_wall_decays: Raw::of(&mut self.damping.wall_decays),
             damp_geometry: Raw::of(&mut self.damping.geometry),
+            roll_out: Raw::of(&mut self.roll_out),
+            roll_sum: Raw::of(&mut self.roll_sum),
         }
     }
 
@@ -766,7 +811,7 @@ impl CpuEngine {
             let (i, j) = (self.list.owner[k] as usize, self.list.nbr[k] as usize);
             let delta = (self.p.pos[j] - self.p.pos[i]).length() - self.p.radius[i] - self.p.radius[j];
             if delta < 0.0 {
-                e.elastic += 0.5 * prm.kn * delta * delta + 0.5 * prm.kt * s.xi.length_squared();
+                e.elastic += laws::contact_energy(prm, &s.c, delta, s.xi);
             }
         }
         if let Some(d) = &self.drum {
@@ -774,12 +819,11 @@ impl CpuEngine {
             let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
             for i in 0..self.len() {
                 let m = d.contacts(self.p.pos[i], self.p.radius[i], &pose, &mut c);
-                for w in &c[..m] {
-                    e.elastic += 0.5 * prm.kn * w.delta * w.delta;
-                }
                 let h = &self.wall_hist[i];
-                for xi in &h.xi[..h.n as usize] {
-                    e.elastic += 0.5 * prm.kt * xi.length_squared();
+                for w in &c[..m] {
+                    // The wall's spring, where it has one, from the history of the same wall.
+                    let xi = (0..h.n as usize).find(|&q| h.wall[q] == w.wall).map_or(DVec3::ZERO, |q| h.xi[q]);
+                    e.elastic += laws::contact_energy(prm, &self.wall_c[i], w.delta, xi);
                 }
             }
         }
@@ -796,10 +840,10 @@ impl CpuEngine {
         (&self.force, &self.torque)
     }
 
-    /// Mass, inverse mass and inverse moment of inertia, and the wall dashpots of each
+    /// Mass, inverse mass and inverse moment of inertia, and the wall constants of each
     /// particle (engine order).
     pub fn particle_constants(&self) -> ParticleConstants<'_> {
-        (&self.mass, &self.inv_mass, &self.inv_inertia, &self.wall_gn, &self.wall_gt)
+        (&self.mass, &self.inv_mass, &self.inv_inertia, &self.wall_c)
     }
 
     /// Pair history in engine indices: (i, j, spring seen from i, bond liquid, in
@@ -915,7 +959,7 @@ impl Damping {
         if prm.viscous != laws::Viscous::Split {
             return;
         }
-        self.contacts = prm.gamma_n > 0.0 || prm.gamma_t > 0.0;
+        self.contacts = prm.damps_contacts();
         self.bonds = prm.viscosity > 0.0;
         self.count.resize(n, 0);
         self.row_f.resize(n, DVec3::ZERO);

@@ -6,7 +6,7 @@
 
 use super::*;
 use crate::model::drum::DrumPose;
-use crate::model::lanes::{Lane, LaneIn, LaneOut, V4};
+use crate::model::lanes::{self, Lane, LaneIn, LaneOut};
 
 impl CpuEngine {
     /// Half kick with the stored forces, then drift; stability checks (docs/model.md 7).
@@ -145,11 +145,15 @@ impl CpuEngine {
     pub(super) unsafe fn pair_forces(&self, v: View, r: Range<usize>, hits: &mut Vec<u32>) {
         v.force.part(r.clone()).fill(DVec3::ZERO);
         v.torque.part(r.clone()).fill(DVec3::ZERO);
+        if self.params.rolls() {
+            v.roll_sum.part(r.clone()).fill(DVec3::ZERO);
+        }
         hits.clear();
         if self.split() {
             v.damp_count.part(r.clone()).fill(0);
         }
         if self.gather_by_hits || self.split() {
+            // (Always this way under a rolling law: its torques are summed from the hits.)
             self.pair_scan(v, r.clone(), |_, _, k, _| hits.push(k as u32));
             self.hit_laws(&v, r.clone(), hits);
             self.hit_rows(&v, r, hits);
@@ -165,9 +169,10 @@ impl CpuEngine {
         }
     }
 
-    /// The law for every hit of rows `r`, into the slots: unbonded ones (dry contacts)
-    /// four at a time through `pair_lanes`, the rest (bonds, and a batch's remainder) one
-    /// by one. Each slot's law reads only its pair, so the order changes no bits.
+    /// The law for every hit of rows `r`, into the slots: unbonded ones (dry contacts, of
+    /// every law) four at a time through `pair_lanes`, the rest (bonds, and a batch's
+    /// remainder) one by one. Each slot's law reads only its pair, so the order changes no
+    /// bits.
     unsafe fn hit_laws(&self, v: &View, r: Range<usize>, hits: &[u32]) {
         let list = &self.list;
         let base = list.start[r.start] as usize;
@@ -177,14 +182,12 @@ impl CpuEngine {
             let (i, j) = (*owner.get_unchecked(k) as usize, *nbr.get_unchecked(k) as usize);
             self.pair_contact(v, i, j, k, fl);
         };
-        // The lanes' slip divides by kt (a frictionless scene takes the scalar law).
-        let lanes = self.params.kt > 0.0;
         let (mut batch, mut nb) = ([0usize; 4], 0);
         for &k in hits {
             let k = k as usize;
             debug_assert!(k >= base && k - base < flags.len());
             let fl = flags.get_unchecked_mut(k - base);
-            if !lanes || *fl & BOND != 0 {
+            if *fl & BOND != 0 {
                 one(k, fl);
                 continue;
             }
@@ -211,12 +214,19 @@ impl CpuEngine {
         let split = self.split();
         // The counts exist under the split treatment alone.
         let count: &mut [u32] = if split { v.damp_count.part(r.clone()) } else { &mut [] };
+        // The rolling torques exist under a rolling law alone (on the owner: -M).
+        let rolls = self.params.rolls();
+        let (roll_out, roll_sum): (&[DVec3], &mut [DVec3]) =
+            if rolls { (v.roll_out.all(), v.roll_sum.part(r.clone())) } else { (&[], &mut []) };
         for &k in hits {
             let k = k as usize;
             let q = *owner.get_unchecked(k) as usize - r.start;
             let o = out.get_unchecked(k);
             *force.get_unchecked_mut(q) += o.f;
             *torque.get_unchecked_mut(q) += o.tq;
+            if rolls {
+                roll_sum[q] -= roll_out[k];
+            }
             if split && self.damping.damps(*flags.get_unchecked(k - base)) {
                 *count.get_unchecked_mut(q) += 1;
             }
@@ -303,18 +313,23 @@ impl CpuEngine {
         // Gathered straight into the lanes: through `LaneIn::of`'s four `LanePair`s the
         // dry pairs took 64-72 ns a particle-step instead of 44-52 (the copies stayed).
         let r4 = |idx: [usize; 4]| F::from_array(idx.map(|i| *radius.get_unchecked(i)));
+        let rolls = self.params.rolls();
         let a = LaneIn {
-            pi: V4::gather(|l| *pos.get_unchecked(ii[l])),
-            pj: V4::gather(|l| *pos.get_unchecked(jj[l])),
-            vi: V4::gather(|l| *vel.get_unchecked(ii[l])),
-            vj: V4::gather(|l| *vel.get_unchecked(jj[l])),
-            wi: V4::gather(|l| *omega.get_unchecked(ii[l])),
-            wj: V4::gather(|l| *omega.get_unchecked(jj[l])),
+            pi: lanes::gather(|l| *pos.get_unchecked(ii[l])),
+            pj: lanes::gather(|l| *pos.get_unchecked(jj[l])),
+            vi: lanes::gather(|l| *vel.get_unchecked(ii[l])),
+            vj: lanes::gather(|l| *vel.get_unchecked(jj[l])),
+            wi: lanes::gather(|l| *omega.get_unchecked(ii[l])),
+            wj: lanes::gather(|l| *omega.get_unchecked(jj[l])),
             ri: r4(ii),
             rj: r4(jj),
-            xi: V4::gather(|l| slots.get_unchecked(ks[l]).xi),
-            gn: F::from_array(ks.map(|k| slots.get_unchecked(k).c.gn)),
-            gt: F::from_array(ks.map(|k| slots.get_unchecked(k).c.gt)),
+            xi: lanes::gather(|l| slots.get_unchecked(ks[l]).xi),
+            c: lanes::gather_constants(|l| slots.get_unchecked(ks[l]).c),
+            roll: if rolls {
+                lanes::gather(|l| slots.get_unchecked(ks[l]).roll)
+            } else {
+                lanes::gather(|_| DVec3::ZERO)
+            },
         };
         let o = law(&self.params, &a);
         let delta = o.delta.to_array();
@@ -325,8 +340,14 @@ impl CpuEngine {
                 continue;
             }
             *fl &= !OUT_ZERO;
-            v.slots.part(k..k + 1)[0].xi = o.xi.lane(l);
-            self.slot_out(v, k, fl, (o.n.lane(l), delta[l]), true, SlotOut { f: o.f.lane(l), tq: o.tq.lane(l) });
+            let s = &mut v.slots.part(k..k + 1)[0];
+            s.xi = lanes::lane(&o.xi, l);
+            if rolls {
+                s.roll = lanes::lane(&o.roll, l);
+                v.roll_out.part(k..k + 1)[0] = s.roll;
+            }
+            let out = SlotOut { f: lanes::lane(&o.f, l), tq: lanes::lane(&o.tq, l) };
+            self.slot_out(v, k, fl, (lanes::lane(&o.n, l), delta[l]), true, out);
         }
     }
 
@@ -335,7 +356,8 @@ impl CpuEngine {
     #[inline(never)]
     unsafe fn pair_parted(&self, v: &View, k: usize, fl: &mut u8) {
         if *fl & CONTACT != 0 {
-            v.slots.part(k..k + 1)[0].xi = DVec3::ZERO;
+            let s = &mut v.slots.part(k..k + 1)[0];
+            (s.xi, s.roll) = (DVec3::ZERO, DVec3::ZERO);
         }
         if *fl & OUT_ZERO == 0 {
             v.out.part(k..k + 1)[0] = SlotOut::default();
@@ -361,8 +383,7 @@ impl CpuEngine {
             let prm = &self.params;
             let pr = laws::pair_radii(radius[i], radius[j]);
             s.vb = vb;
-            s.bridge.d_rupt = laws::rupture_distance(prm.theta, vb);
-            s.bridge.lambda = laws::capillary_lambda(prm.lambda_c, pr.ratio, vb, pr.rh);
+            s.bridge = laws::capillary::bridge(prm.capillary, (prm.theta, prm.lambda_c), &pr, vb);
         }
         let bridge = s.bridge;
         self.pair_output(v, (i, j, k), s, fl, Some(bridge))
@@ -380,8 +401,13 @@ impl CpuEngine {
     ) -> SlotOut {
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius);
         let kin = laws::pair_kinematics(pos[i], pos[j], vel[i], vel[j], omega[i], omega[j], radius[i], radius[j]);
-        let pf = laws::pair_force(&self.params, &kin, &s.c, bridge, s.xi);
+        let h = laws::History { xi: s.xi, roll: s.roll };
+        let pf = laws::pair_force(&self.params, &kin, &s.c, bridge, h, omega[i] - omega[j]);
         s.xi = pf.xi;
+        if self.params.rolls() {
+            s.roll = pf.roll;
+            v.roll_out.part(k..k + 1)[0] = pf.roll;
+        }
         let o = SlotOut { f: -pf.f_normal * kin.n + pf.ft, tq: kin.n.cross(pf.ft) };
         self.slot_out(v, k, fl, (kin.n, kin.delta), pf.contact, o);
         o
@@ -414,7 +440,8 @@ impl CpuEngine {
             let n = r.len();
             let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
             let (mass, gravity) = (&self.mass[r.clone()], self.params.gravity);
-            gather_hits(r.start, mass, gravity, &self.list.nbr, v.out.all(), hits, force, torque);
+            let roll = self.params.rolls().then(|| (v.roll_out.all(), v.roll_sum.part(r.clone())));
+            gather_hits(r.start, mass, gravity, &self.list.nbr, v.out.all(), hits, force, torque, roll);
             self.gather_each::<true>(v, r, time, kick);
         } else {
             self.gather_each::<false>(v, r, time, kick);
@@ -439,6 +466,10 @@ impl CpuEngine {
         let hist = &mut v.wall_hist.part(r.clone())[..n];
         let (mass, radius) = (&self.mass[r.clone()][..n], &self.p.radius[r.clone()][..n]);
         let (inv_m, inv_i) = (&self.inv_mass[r.clone()][..n], &self.inv_inertia[r.clone()][..n]);
+        // Under a rolling law the gather is by hits (`finish_install`), with the torques'
+        // sums beside the others.
+        let rolls = self.params.rolls();
+        let roll_sum: &[DVec3] = if rolls { v.roll_sum.part(r.clone()) } else { &[] };
         for k in 0..n {
             let i = r.start + k;
             let (mut f, mut tq) = (force[k], torque[k]);
@@ -452,24 +483,15 @@ impl CpuEngine {
                 }
             }
             let mut t = radius[k] * tq;
+            if HITS && rolls {
+                t += roll_sum[k];
+            }
             if let Some((d, pose)) = &walls {
                 // Most spheres touch no wall and remember none: two distance tests.
                 if hist[k].n != 0 || d.may_touch(pos[k], radius[k]) {
-                    let (g_n, g_t) = (self.wall_gn[i], self.wall_gt[i]);
                     let mut geo = [(DVec3::ZERO, 0.0); WALL_SLOTS];
-                    let (wf, wt) = wall_forces(
-                        d,
-                        pose,
-                        prm,
-                        pos[k],
-                        vel[k],
-                        omega[k],
-                        radius[k],
-                        g_n,
-                        g_t,
-                        &mut hist[k],
-                        &mut geo,
-                    );
+                    let state = (pos[k], vel[k], omega[k], radius[k]);
+                    let (wf, wt) = wall_forces(d, pose, prm, state, &self.wall_c[i], &mut hist[k], &mut geo);
                     if split && hist[k].n != 0 {
                         v.damp_walls.part(i..i + 1)[0] = geo;
                         v.damp_count.part(i..i + 1)[0] += hist[k].n as u32 * self.damping.contacts as u32;
@@ -492,7 +514,8 @@ impl CpuEngine {
 /// `force`/`torque` of the particles from `first` on: only the slots the law ran for,
 /// from every thread's `hits` in thread order (threads' rows, and so their hits, ascend
 /// in slots, so each particle sees `list.reverse`'s order; `nbr` is the list's second
-/// members). The reverse slots left out hold `+0` (apart pairs), so the bits are those of
+/// members), and under a rolling law their torques onto `roll`'s sums (on j: `+M`). The
+/// reverse slots left out hold `+0` (apart pairs), so the bits are those of
 /// the walk over all of them: `x - 0 = x`, and a sum that starts at `+0` never becomes
 /// `-0`, so `x + 0 = x` too.
 #[allow(clippy::too_many_arguments)]
@@ -505,6 +528,7 @@ unsafe fn gather_hits(
     hits: &[Hits],
     force: &mut [DVec3],
     torque: &mut [DVec3],
+    mut roll: Option<(&[DVec3], &mut [DVec3])>,
 ) {
     for (f, &m) in force.iter_mut().zip(mass) {
         *f = m * gravity + *f;
@@ -518,25 +542,24 @@ unsafe fn gather_hits(
                 let o = out.get_unchecked(k as usize);
                 *force.get_unchecked_mut(j) -= o.f;
                 *torque.get_unchecked_mut(j) += o.tq;
+                if let Some((roll_out, roll_sum)) = roll.as_mut() {
+                    roll_sum[j] += roll_out[k as usize];
+                }
             }
         }
     }
 }
 
-/// docs/model.md 8: the contact laws of section 3 against every wall the sphere overlaps,
-/// with the wall's velocity `Omega x r` at the contact point and `m_eff = m_i`.
-#[allow(clippy::too_many_arguments)]
+/// docs/model.md 8: the contact laws of section 3 against every wall the sphere overlaps
+/// (its constants against a wall `wc`), with the wall's velocity `Omega x r` at the contact
+/// point and spin `Omega`.
 #[inline(never)]
 fn wall_forces(
     d: &Drum,
     pose: &DrumPose,
     prm: &LawParams,
-    r: DVec3,
-    v: DVec3,
-    w: DVec3,
-    radius: f64,
-    gn: f64,
-    gt: f64,
+    (r, v, w, radius): (DVec3, DVec3, DVec3, f64),
+    wc: &PairConstants,
     hist: &mut WallHistory,
     geo: &mut WallGeometry,
 ) -> (DVec3, DVec3) {
@@ -551,20 +574,27 @@ fn wall_forces(
 
     let mut t = DVec3::ZERO;
     let mut next = WallHistory::default();
-    for wc in &c[..m.min(WALL_SLOTS)] {
-        let lever = radius * wc.n;
+    let wr = w - DVec3::new(0.0, d.omega, 0.0);
+    for wcon in &c[..m.min(WALL_SLOTS)] {
+        let lever = radius * wcon.n;
         let u = (v + w.cross(lever)) - d.wall_velocity(r + lever);
-        let vn = u.dot(wc.n);
-        let ut = u - vn * wc.n;
-        let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wc.wall).map(|q| hist.xi[q]).unwrap_or(DVec3::ZERO);
-        let laws::Contact { fnc, ft, xi } = laws::contact_force(prm, wc.n, wc.delta, ut, vn, gn, gt, old);
+        let vn = u.dot(wcon.n);
+        let kin = laws::PairKinematics { n: wcon.n, delta: wcon.delta, vn, ut: u - vn * wcon.n };
+        let old = (0..hist.n as usize).find(|&q| hist.wall[q] == wcon.wall);
+        let h = old.map_or(laws::History::default(), |q| laws::History { xi: hist.xi[q], roll: hist.roll[q] });
+        let k = laws::wall_contact(prm, wc, &kin, h, wr);
+        let ft = DVec3::from(k.ft);
         let q = next.n as usize;
-        next.wall[q] = wc.wall;
-        next.xi[q] = xi;
+        next.wall[q] = wcon.wall;
+        next.xi[q] = k.xi.into();
         next.n += 1;
-        geo[q] = (wc.n, wc.delta);
-        f += -fnc * wc.n + ft;
+        geo[q] = (wcon.n, wcon.delta);
+        f += -k.fnc * wcon.n + ft;
         t += lever.cross(ft);
+        if prm.rolls() {
+            next.roll[q] = k.roll.into();
+            t -= DVec3::from(k.roll);
+        }
     }
     *hist = next;
     (f, t)

@@ -484,6 +484,9 @@ impl GpuEngine {
     /// agree in what the kernels are specialised for (a drum or none, the viscous
     /// treatment, the normal clamp); the liquid passes run if any member is wet.
     pub fn ensemble(ctx: GpuContext, members: &[&CpuEngine], opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
+        if let Some(msg) = members.iter().find_map(|e| unsupported_law(&e.params)) {
+            return Err(GpuError(msg));
+        }
         let wet = members.iter().any(|e| e.p.wet.iter().filter(|&&w| w).count() >= 2);
         let opt = GpuOptions { all_passes: opt.all_passes || wet, ..*opt };
         let mut g = Self::allocate(ctx, members.iter().map(|e| Self::shape(e)).collect(), &opt)?;
@@ -569,18 +572,21 @@ impl GpuEngine {
     /// same scene later: after wetting): particles, springs, bonds and lists, its step;
     /// its cell grid and place stay. It rebuilds its lists at the next step.
     pub fn set_member(&mut self, k: usize, e: &CpuEngine) -> Result<(), GpuError> {
+        if let Some(msg) = unsupported_law(&e.params) {
+            return Err(GpuError(msg));
+        }
         let mb = &self.members[k];
         if e.len() != mb.n {
             return Err(GpuError(format!("member {k} holds {} particles, the engine given {}", mb.n, e.len())));
         }
         let (first, n) = (mb.first, mb.n);
         let (f64, pf64) = (self.precision.reals_f64(), self.precision.positions_f64());
-        let (mass, inv_mass, inv_inertia, wall_gn, wall_gt) = e.particle_constants();
+        let (mass, inv_mass, inv_inertia, wall) = e.particle_constants();
         let (force, torque) = e.forces();
         let pos: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.pos[i], e.p.radius[i])).collect();
         let vel: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.vel[i], inv_mass[i])).collect();
         let omg: Vec<[f64; 4]> = (0..n).map(|i| v4(e.p.omega[i], inv_inertia[i])).collect();
-        let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall_gn[i], wall_gt[i]]).collect();
+        let props: Vec<[f64; 4]> = (0..n).map(|i| [mass[i], e.liquid[i], wall[i].gn, wall[i].gt]).collect();
         let mut wall = vec![[0.0, 0.0, 0.0, NO_WALL]; 4 * n];
         for i in 0..n {
             for (q, (id, xi)) in e.wall_springs(i).into_iter().enumerate().take(4) {
@@ -667,4 +673,29 @@ fn check_members(members: &[Member]) -> Result<(), GpuError> {
         }
     }
     Ok(())
+}
+
+/// Why the kernels cannot run a scene's contact laws (None: they can): they have the
+/// paper's linear law and Richefeu's bridge so far.
+pub fn unsupported_law(prm: &crate::model::laws::LawParams) -> Option<String> {
+    use crate::model::laws::{CapillaryModel, NormalModel, RollingModel, TangentialModel};
+    let mut other = Vec::new();
+    if prm.normal != NormalModel::Linear {
+        other.push(format!("material.normal = \"{}\"", prm.normal.name()));
+    }
+    if prm.tangential != TangentialModel::Linear {
+        other.push(format!("material.tangential = \"{}\"", prm.tangential.name()));
+    }
+    if prm.rolling != RollingModel::None {
+        other.push(format!("material.rolling = \"{}\"", prm.rolling.name()));
+    }
+    if prm.capillary != CapillaryModel::Richefeu {
+        other.push(format!("liquid.capillary = \"{}\"", prm.capillary.name()));
+    }
+    (!other.is_empty()).then(|| {
+        format!(
+            "the GPU engine has the linear contact law and Richefeu's bridge only (not yet {}): run this scene with --backend cpu",
+            other.join(", ")
+        )
+    })
 }

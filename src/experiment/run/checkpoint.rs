@@ -13,7 +13,10 @@
 //!
 //! The file is an 8-byte magic, the format version (u32, little end) and the rest in
 //! postcard (serde): the version is read first so that a checkpoint of another layout is
-//! refused with a message rather than misread.
+//! refused with a message rather than misread. Under a rolling law a second postcard
+//! section follows the first, the contacts' rolling torques (`EngineState::rolling`):
+//! a file without it (every earlier one) is a run without rolling torques, so format 4
+//! still reads.
 
 use crate::engine::cpu::EngineState;
 use crate::experiment::granule::GranuleTracker;
@@ -71,6 +74,10 @@ pub fn save(dir: &Path, ck: &Checkpoint) -> Result<(), String> {
     bytes.extend_from_slice(&FORMAT.to_le_bytes());
     let body = postcard::to_stdvec(ck).map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
     bytes.extend_from_slice(&body);
+    if !ck.engine.rolling.is_empty() {
+        let rolling = (&ck.engine.rolling, &ck.engine.wall_rolling);
+        bytes.extend(postcard::to_stdvec(&rolling).map_err(|e| format!("cannot encode the rolling torques: {e}"))?);
+    }
     output::write_atomic(&dir.join(FILE), &bytes).map_err(|e| format!("writing {}: {e}", dir.join(FILE).display()))
 }
 
@@ -90,8 +97,11 @@ pub fn load(dir: &Path, scene: &str, dt: f64) -> Result<Checkpoint, String> {
             path.display()
         ));
     }
-    let ck: Checkpoint =
-        postcard::from_bytes(&bytes[12..]).map_err(|e| format!("{} is damaged: {e}", path.display()))?;
+    let damaged = |e: postcard::Error| format!("{} is damaged: {e}", path.display());
+    let (mut ck, rest): (Checkpoint, &[u8]) = postcard::take_from_bytes(&bytes[12..]).map_err(damaged)?;
+    if !rest.is_empty() {
+        (ck.engine.rolling, ck.engine.wall_rolling) = postcard::from_bytes(rest).map_err(damaged)?;
+    }
     if ck.dt != dt || (ck.scene != scene && !horizon_only(&ck.scene, scene)) {
         let key = first_difference(&ck.scene, scene);
         return Err(format!(

@@ -114,7 +114,7 @@ pub fn estimate(s: &Scene, src: &Source) -> Result<Estimate, SceneError> {
     let (drum, mut plan) = drum_and_bed(s, src, g)?;
     let (particles, stand) = stand_ins(s, plan.as_ref());
     let d_min = 2.0 * stand.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-    let (dt, treatment, _) = time_step(s, src, &stand, d_min, drum.is_some(), plan.as_ref())?;
+    let (dt, treatment, _) = time_step(s, src, &stand, d_min, drum.as_ref(), plan.as_ref())?;
     let (steps, _, _) = time_plan(s, src, dt, drum.as_ref(), plan.as_mut())?;
     let settle_steps = plan.as_ref().map_or(0, |b| b.settle_steps);
     let wet = stand.wet.iter().any(|&w| w) || plan.as_ref().is_some_and(|b| b.granule + b.free_wet >= 2);

@@ -58,7 +58,7 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
     super::estimate::check_memory(src, key, count)?;
     let particles = particles(s, src, drum.as_ref(), bed_plan.as_ref())?;
     let d_min = 2.0 * particles.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-    let (dt, treatment, margins) = time_step(s, src, &particles, d_min, drum.is_some(), bed_plan.as_ref())?;
+    let (dt, treatment, margins) = time_step(s, src, &particles, d_min, drum.as_ref(), bed_plan.as_ref())?;
     let plan = time_plan(s, src, dt, drum.as_ref(), bed_plan.as_mut())?;
     let (m, l) = (&s.material, &s.liquid);
     let mut params = LawParams::new(m, l, d_min, dt, treatment.viscous, g);
@@ -191,6 +191,34 @@ fn check_inside(s: &Scene, src: &Source, d: &Drum, particles: &Particles) -> Res
     Ok(())
 }
 
+/// The impact speed a nonlinear contact law's collision time is taken at (m/s):
+/// `time.impact_speed`, or in a drum `sqrt(2 g D)` (a particle falling across the whole
+/// diameter: the hardest impact a drum's cascade gives without its wall throwing harder,
+/// and a larger speed only shortens the Hertz time, as `v^(-1/5)`), or twice the fastest
+/// initial particle (a head-on meeting). The linear law's does not depend on it.
+pub fn impact_speed(s: &Scene, src: &Source, particles: &Particles, drum: Option<&Drum>) -> Result<f64, SceneError> {
+    if let Some(v) = s.time.impact_speed {
+        return if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(src.error("time.impact_speed", format!("must be a positive speed (m/s), got {v}")))
+        };
+    }
+    let g = DVec3::from_array(s.gravity).length();
+    let v = match drum {
+        Some(d) => (2.0 * g * d.diameter).sqrt(),
+        None => 2.0 * particles.vel.iter().map(|v| v.length()).fold(0.0, f64::max),
+    };
+    if v > 0.0 || s.material.normal == laws::NormalModel::Linear {
+        Ok(v)
+    } else {
+        Err(src.error(
+            "time.impact_speed",
+            "missing: the hertz law's collision time depends on the impact speed, and this scene has no drum and no moving particle to take it from; give time.impact_speed (m/s)",
+        ))
+    }
+}
+
 /// The time step (given, or `auto`: the shortest collision time over
 /// `time.steps_per_collision`, or `stability::auto_steps_per_collision`), the viscous
 /// treatment (`time.viscous`, `time.damping_sweeps`; `auto`: `stability::choose_treatment`)
@@ -201,12 +229,13 @@ pub(super) fn time_step(
     src: &Source,
     particles: &Particles,
     d_min: f64,
-    in_drum: bool,
+    drum: Option<&Drum>,
     plan: Option<&BedPlan>,
 ) -> Result<(f64, Treatment, Margins), SceneError> {
     let (m, l) = (&s.material, &s.liquid);
-    let stab_input =
-        StabilityInput::new(m, l, &particles.radius, &particles.wet, d_min, in_drum, laws::Viscous::Exponential);
+    let v = impact_speed(s, src, particles, drum)?;
+    let (radius, wet) = (&particles.radius, &particles.wet);
+    let stab_input = StabilityInput::new(m, l, radius, wet, d_min, drum.is_some(), laws::Viscous::Exponential, v);
     // A bed is dry while it is checked here but will be wet: check as if all were wet.
     let all_wet;
     let stab_input = if plan.is_some_and(|b| b.granule + b.free_wet >= 2) {

@@ -117,8 +117,12 @@ impl Prepared {
         let all_wet = vec![true; self.p.len()];
         let wet = if self.p.wet.iter().any(|&w| w) { &all_wet } else { &self.p.wet };
         let s = &self.scene;
-        let input =
-            StabilityInput::new(&s.material, &s.liquid, &self.p.radius, wet, self.d_min, self.drum.is_some(), viscous);
+        let (radius, has_drum) = (&self.p.radius, self.drum.is_some());
+        let v = self
+            .drum
+            .as_ref()
+            .map_or(0.0, |d| (2.0 * s.gravity.map(|g| g * g).iter().sum::<f64>().sqrt() * d.diameter).sqrt());
+        let input = StabilityInput::new(&s.material, &s.liquid, radius, wet, self.d_min, has_drum, viscous, v);
         stability::margins(&input, dt)
     }
 
