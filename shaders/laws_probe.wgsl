@@ -60,7 +60,9 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
     // the case's dt.
     let counts = u32(c.flags.w);
     let msplit = split_mass(counts % 8u, 1.0 / c.a.z, counts / 8u, 1.0 / c.a.w);
-    let dm = pair_damping(case_law(c), 0.5 * c.c.y, kin, msplit, c.flags.x != 0.0, rg, -c.b.y * c.xi.xyz);
+    let law = case_law(c);
+    let pc = pair_constants(law, c.a.z, c.a.w, c.a.x, c.a.y);
+    let dm = pair_damping(law, pc, 0.5 * c.c.y, kin, msplit, c.flags.x != 0.0, -c.b.y * c.xi.xyz);
     results[k] = Result(
         vec4<real>(kin.n, kin.delta),
         vec4<real>(kin.ut, kin.vn),
@@ -77,14 +79,14 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // The case's laws: its treatment (flags.y: VISCOUS_*), its clamp.
 fn case_law(c: Case) -> LawParams {
-    return LawParams(c.b.x, c.b.y, c.b.z, c.b.w, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, u32(c.flags.y), c.flags.z != 0.0);
+    return LawParams(c.b.x, c.b.y, c.b.z, c.b.w, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, u32(c.flags.y), c.flags.z != 0.0,
+                     c.c.w, c.d.y, 0.0, 0.0, 0.0, NORMAL_LINEAR, DAMPING_DASHPOT, TANGENTIAL_LINEAR, CAPILLARY_RICHEFEU);
 }
 
 // The combined pair law on a case, its dashpots under the case's own treatment.
 fn pair_force_case(c: Case, kin: PairKinematics, meff: real, rg: real, bridge: Bridge) -> PairForce {
     let law = case_law(c);
-    let pc = PairConstants(meff, effective_damping(c.b.z, meff, c.c.y, law.viscous),
-                           effective_damping(c.b.w, 2.0 / 7.0 * meff, c.c.y, law.viscous), rg);
+    let pc = pair_constants(law, c.a.z, c.a.w, c.a.x, c.a.y);
     return pair_force(law, kin, pc, c.flags.x != 0.0, bridge, c.xi.xyz);
 }
 

@@ -102,6 +102,9 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
         ("momentum", colliding_cluster(), 2000),
         ("lubrication at dt 3e-8 s", lubricated_pair(3e-8, Viscous::Explicit).0, 20_000),
         ("rolling", sliding_sphere().0, sliding_sphere().1),
+        ("hertz head-on", hertz_head_on(0.1, 0.5).0, hertz_head_on(0.1, 0.5).1),
+        ("mindlin on a plane", sphere_on_a_plane(0.5, 0.5, None, 1e-3, 0.0).0, 3000),
+        ("willett bond work", willett_pull().0, 9000),
     ];
     let mut ctx = Some(gpu_context_f64());
     for (name, mut cpu, steps) in scenarios {
@@ -218,4 +221,25 @@ fn gpu_mixed_resolves_the_resting_overlap() {
     println!("resting overlap: m g/kn {expected:.8e} m, CPU {c:.8e}, GPU f32 {:.4e}, mixed {:.8e}", got[0], got[1]);
     assert!((c / expected - 1.0).abs() < 1e-5, "CPU: {c:e} vs {expected:e}");
     assert!((got[1] / expected - 1.0).abs() < 1e-5, "mixed: {:e} vs {expected:e}", got[1]);
+}
+
+/// tests/contact_models.rs's restitution on the f32 kernels: the Hertz impact with the
+/// restitution's damping rebounds at the set e = 0.5 at 0.01, 0.1 and 1 m/s with one dt.
+/// f32 rounds each step's velocity to 6e-8 of it and the contact spans 2000-5000 steps,
+/// a relative 3e-4 at most, beside the CPU's 4e-4 from the set value: 1 % as the CPU test.
+#[test]
+fn gpu_hertz_restitution_is_the_same_at_every_impact_speed() {
+    let dt = hertz_head_on(1.0, 1.0).2 / 2000.0;
+    let es: Vec<f64> = [0.01, 0.1, 1.0]
+        .iter()
+        .map(|&v| {
+            let (mut e, steps, _, _) = hertz_head_on_at(v, 0.5, Some(dt));
+            on_gpu(&mut e, steps);
+            (e.p.vel[1].x - e.p.vel[0].x) / (2.0 * v)
+        })
+        .collect();
+    println!("GPU f32 restitution at 0.01, 0.1, 1 m/s: {es:.6?} (set 0.5)");
+    for x in &es {
+        assert!((x / 0.5 - 1.0).abs() < 0.01, "restitution {x} against the set 0.5");
+    }
 }

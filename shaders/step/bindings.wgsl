@@ -41,16 +41,45 @@ override DAMP_FROM: u32 = 0u;
 // numerics.reorder_steps steps): it rebuilds whatever moved and re-sorts first.
 override RESORT: bool = false;
 
+// The sub-models the laws run (laws/*.wgsl `NORMAL_*`, `DAMPING_*`, `TANGENTIAL_*`,
+// `CAPILLARY_*`; src/model/laws/ the enums, held equal by tests/gpu_layout.rs).
+override NORMAL: u32 = 0u;
+override DAMPING: u32 = 0u;
+override TANGENTIAL: u32 = 0u;
+override CAPILLARY: u32 = 0u;
+
+// A member's laws' parameters (src/engine/gpu/layout.rs `LawUniform`, member by member:
+// tests/gpu_layout.rs parses this file with naga and holds the names, offsets and size
+// to the Rust struct's), in the positions' precision; the laws take them through
+// law_params, in `real`.
+struct LawUniform {
+    kn: preal,
+    kt: preal,
+    gamma_n: preal,
+    gamma_t: preal,
+    friction: preal,
+    // 2 pi gamma_s cos(theta)
+    kappa: preal,
+    // contact angle (rad)
+    theta: preal,
+    viscosity: preal,
+    delta0: preal,
+    lambda_c: preal,
+    e_star: preal,
+    g_star: preal,
+    beta: preal,
+    rolling_friction: preal,
+    unused0: preal,
+    unused1: preal,
+}
+
 // One member's parameters, in the positions' precision: the drum's geometry and dt meet
-// positions there (the laws take theirs through law_params, in `real`).
+// positions there.
 struct Uniforms {
     gravity: vec4<preal>,     // xyz
-    // kn, kt, gamma_n, gamma_t
-    contact: vec4<preal>,
-    // friction, kappa, theta, viscosity
-    liquid: vec4<preal>,
-    // delta0, lambda_c, dt, half skin^2
-    misc: vec4<preal>,
+    law: LawUniform,
+    // dt, half skin^2, unused, unused
+    step: vec4<preal>,
     // drum: apothem, half chord, half length, facet angle
     drum: vec4<preal>,
     // drum: omega, phase at the submission's first step, omega*dt, circle radius^2

@@ -26,7 +26,7 @@ fn bond_update(@builtin(global_invocation_id) id: vec3<u32>) {
         let delta = length(q.xyz - p.xyz) - p.w - q.w;
         let vb = hist[base + k].w;
         if ((f & BOND) != 0u) {
-            if (vb > 0.0 && real(delta) > rupture_distance(real(P.liquid.z), vb)) {
+            if (vb > 0.0 && real(delta) > rupture_distance(real(P.law.theta), vb)) {
                 f &= ~BOND;
                 hist[base + k].w = 0.0;
             }

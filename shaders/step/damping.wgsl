@@ -7,8 +7,8 @@ fn damps(fl: u32) -> bool {
     if (VISCOUS != VISCOUS_SPLIT) {
         return false;
     }
-    let contacts = P.contact.z > 0.0 || P.contact.w > 0.0;
-    let bonds = WET && P.liquid.w > 0.0;
+    let contacts = damps_contacts(law_params());
+    let bonds = WET && P.law.viscosity > 0.0;
     return ((fl & CONTACT) != 0u && contacts) || ((fl & BOND) != 0u && bonds);
 }
 
@@ -41,7 +41,7 @@ fn damp_half_last(p: u32) -> u32 {
 // that `kick_drift` (or `kick`) applies later, as the same expression, and this step's
 // earlier sweeps.
 fn full_step(p: u32) -> Velocities {
-    let half = real(0.5 * P.misc.z);
+    let half = real(0.5 * P.step.x);
     let v = vel[p];
     let w = omg[p];
     let d = damped_so_far(p);
@@ -55,8 +55,8 @@ fn full_step(p: u32) -> Velocities {
 // One wall contact's impulse on particle i (its full-step velocities `u`), the wall's
 // normal and gap as the force pass found them, `m` its split mass, `spring` its spring
 // entry; adds the force-like impulse and the torque impulse to `acc`.
-fn wall_damping(law: LawParams, u: Velocities, x: vec3<preal>, radius: real, n: vec3<real>, delta: real, m: real,
-                spring: vec3<real>, acc: ForceTorque) -> ForceTorque {
+fn wall_damping(law: LawParams, c: PairConstants, u: Velocities, x: vec3<preal>, radius: real, n: vec3<real>,
+                delta: real, m: real, spring: vec3<real>, acc: ForceTorque) -> ForceTorque {
     let lever = radius * n;
     let cp = vec3<real>(x) + lever;
     let omega = real(P.drum2.x);
@@ -64,7 +64,8 @@ fn wall_damping(law: LawParams, u: Velocities, x: vec3<preal>, radius: real, n: 
     let rel = (u.v + cross(u.w, lever)) - vw;
     let vn = dot(rel, n);
     let kin = PairKinematics(n, delta, rel - vn * n, vn);
-    let imp = pair_damping(law, law.dt / real(SWEEPS), kin, m, false, 0.0, -law.kt * spring);
+    let sq = overlap_root(law, delta);
+    let imp = pair_damping(law, c, law.dt / real(SWEEPS), kin, m, false, -tangential_stiffness(law, c, sq) * spring);
     return ForceTorque(acc.f + (-imp.jn * n + imp.jt), acc.t + cross(lever, imp.jt));
 }
 
@@ -76,6 +77,8 @@ fn damp_walls(i: u32, law: LawParams, u: Velocities, m: real, acc: ForceTorque) 
     let d = DrumShape(P.drum.x, P.drum.y, P.drum.z, P.drum.w);
     let nf = u32(facet_count(d));
     let turn_at = P.ens.z;
+    let pr = props[i];
+    let c = wall_constants(law, pr.x, real(p.w), pr.z, pr.w);
     var out = acc;
     for (var q = 0u; q < WALL_SLOTS; q++) {
         let h = wall_hist[i * WALL_SLOTS + q];
@@ -93,7 +96,7 @@ fn damp_walls(i: u32, law: LawParams, u: Velocities, m: real, acc: ForceTorque) 
             n = vec3<real>(0.0, -1.0, 0.0);
             delta = real(d.half_len + x.y - p.w);
         }
-        out = wall_damping(law, u, x, real(p.w), n, delta, m, h.xyz, out);
+        out = wall_damping(law, c, u, x, real(p.w), n, delta, m, h.xyz, out);
     }
     return out;
 }
@@ -132,13 +135,14 @@ fn damp(@builtin(global_invocation_id) id: vec3<u32>) {
             let dist = length(dd);
             let kin = contact_kinematics(vec3<real>(dd / dist), real(dist - pi.w - pj.w), ui.v, uj.v, ui.w, uj.w, ri, rj);
             let m = split_mass(ni, inv_mi, u32(frc[j].w), vel[j].w);
-            let spring = -law.kt * hist[base + k].xyz;
-            let imp = pair_damping(law, law.dt / real(SWEEPS), kin, m, (fl & BOND) != 0u, sqrt(ri * rj), spring);
+            let c = pair_constants(law, props[i].x, props[j].x, ri, rj);
+            let spring = -tangential_stiffness(law, c, overlap_root(law, kin.delta)) * hist[base + k].xyz;
+            let imp = pair_damping(law, c, law.dt / real(SWEEPS), kin, m, (fl & BOND) != 0u, spring);
             acc.f += -imp.jn * kin.n + imp.jt;
             acc.t += cross(kin.n, imp.jt);
         }
         acc.t = ri * acc.t;
-        if (DRUM && (law.gamma_n > 0.0 || law.gamma_t > 0.0)) {
+        if (DRUM && damps_contacts(law)) {
             acc = damp_walls(i, law, ui, split_mass(ni, inv_mi, 0u, 0.0), acc);
         }
     }

@@ -2,8 +2,11 @@
 
 // The laws' parameters from the uniform block (src/model/laws.rs LawParams), in `real`.
 fn law_params() -> LawParams {
-    return LawParams(real(P.contact.x), real(P.contact.y), real(P.contact.z), real(P.contact.w), real(P.liquid.x),
-                     real(P.liquid.y), real(P.liquid.w), real(P.misc.x), real(P.misc.z), VISCOUS, CLAMP_NORMAL);
+    let u = P.law;
+    return LawParams(real(u.kn), real(u.kt), real(u.gamma_n), real(u.gamma_t), real(u.friction), real(u.kappa),
+                     real(u.viscosity), real(u.delta0), real(P.step.x), VISCOUS, CLAMP_NORMAL, real(u.theta),
+                     real(u.lambda_c), real(u.e_star), real(u.g_star), real(u.beta), NORMAL, DAMPING, TANGENTIAL,
+                     CAPILLARY);
 }
 
 struct ForceTorque {
@@ -44,18 +47,13 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
         let rj = real(pj.w);
         let kin = contact_kinematics(vec3<real>(dd / dist), real(dist - pi.w - pj.w), vi.xyz, vel[j].xyz, wi.xyz,
                                      omg[j].xyz, ri, rj);
-        let meff = effective_mass(mass, props[j].x);
-        let c = PairConstants(meff, effective_damping(law.gamma_n, meff, law.dt, VISCOUS),
-                              effective_damping(law.gamma_t, 2.0 / 7.0 * meff, law.dt, VISCOUS), sqrt(ri * rj));
+        let c = pair_constants(law, mass, props[j].x, ri, rj);
         var h = hist[base + k];
         var bridge = Bridge(0.0, 1.0);
         if (bonded) {
             let vb = bond_volume(props[i].y, nbonds[i], props[j].y, nbonds[j]);
             h.w = vb;
-            let rmin = min(ri, rj);
-            let rmax = max(ri, rj);
-            let rh = 2.0 * rmin * rmax / (rmin + rmax);
-            bridge = Bridge(rupture_distance(real(P.liquid.z), vb), capillary_lambda(real(P.misc.y), rmax / rmin, vb, rh));
+            bridge = bridge_of(law, min(ri, rj), max(ri, rj), vb);
         }
         let pf = pair_force(law, kin, c, bonded, bridge, h.xyz);
         fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
@@ -92,7 +90,9 @@ fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, o
             old = h.xyz;
         }
     }
-    let k = contact_force(law, n, delta, ut, vn, pr.z, pr.w, old);
+    let c = wall_constants(law, pr.x, real(p.w), pr.z, pr.w);
+    let sq = overlap_root(law, delta);
+    let k = contact(law, c, n, delta, ut, vn, normal_damping_applied(law, c, sq), sq, old);
     wall_hist_next[out_slot] = vec4<real>(k.xi, real(wall));
     return ForceTorque(-k.fnc * n + k.ft, cross(lever, k.ft));
 }
@@ -143,7 +143,7 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
         out.t += wf.t;
         nw += 1u;
     }
-    if (law.gamma_n > 0.0 || law.gamma_t > 0.0) {
+    if (damps_contacts(law)) {
         damped += nw;
     }
     // Entries fill from the first, so the old ones end at the first NO_WALL: a

@@ -6,7 +6,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!enter_stepping(i)) {
         return;
     }
-    let dt = P.misc.z;
+    let dt = P.step.x;
     let half = real(0.5 * dt);
     var v = vel[i];
     var w = omg[i];
@@ -47,7 +47,7 @@ fn kick_drift(@builtin(global_invocation_id) id: vec3<u32>) {
     // so a store only then (atomics on one address from every invocation were a tenth
     // of the step on lavapipe).
     let m = x - refp[i].xyz;
-    if (dot(m, m) > P.misc.w) {
+    if (dot(m, m) > P.step.y) {
         atomicStore(&ctrl[member_slot(P.ens.w, M_MOVED)], 1u);
     }
 }
@@ -61,7 +61,7 @@ fn kick(@builtin(global_invocation_id) id: vec3<u32>) {
     if (!enter_stepping(i)) {
         return;
     }
-    let half = real(0.5 * P.misc.z);
+    let half = real(0.5 * P.step.x);
     let v = vel[i];
     let w = omg[i];
     var vn = v.xyz + half * v.w * frc[i].xyz;

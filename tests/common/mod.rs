@@ -311,7 +311,8 @@ pub fn hertz_head_on_at(v: f64, e: f64, dt: Option<f64>) -> (CpuEngine, u64, f64
     (engine(pair(R, gap, v, false), prm, None), steps, t_c, peak)
 }
 
-/// A sphere of radius R on facet 0 of a drum at rest (1 m across: a plane under it),
+/// A sphere of radius R on facet 0 of a drum at rest (0.1 m across and 0.05 m long: a
+/// facet 6.5 mm wide under it, a plane for its millimetres of travel along the axis),
 /// gravity along the facet's outward normal `o`, Hertz-Mindlin of restitution `e` (epsd
 /// rolling with `mu_r`), friction `mu`, resting at the Hertz overlap of its weight,
 /// `(3 m g / (4 E* sqrt(R)))^(2/3)`, moving along y at `v` and spinning at `w` about
@@ -320,7 +321,7 @@ pub fn hertz_head_on_at(v: f64, e: f64, dt: Option<f64>) -> (CpuEngine, u64, f64
 /// `2 pi sqrt((2/7) m / (8 G* a))`. Returns the engine, `o`, the overlap and the period.
 pub fn sphere_on_a_plane(e: f64, mu: f64, mu_r: Option<f64>, v: f64, w: f64) -> (CpuEngine, DVec3, f64, f64) {
     use wetdem::model::laws;
-    let drum = Drum::new(1.0, 0.5, 48, 0.0);
+    let drum = Drum::new(0.1, 0.05, 48, 0.0);
     let a = 0.5 * drum.facet_angle;
     let o = DVec3::new(a.cos(), 0.0, -a.sin());
     let m = laws::sphere_mass(DENSITY, R);

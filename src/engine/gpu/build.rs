@@ -21,9 +21,9 @@ use wgpu::util::DeviceExt;
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Uniforms {
     pub gravity: [f64; 4],
-    pub contact: [f64; 4],
-    pub liquid: [f64; 4],
-    pub misc: [f64; 4],
+    pub law: layout::LawUniform<f64>,
+    /// dt, half the skin squared, unused, unused
+    pub step: [f64; 4],
     pub drum: [f64; 4],
     pub drum2: [f64; 4],
     pub grid: [f64; 4],
@@ -34,11 +34,13 @@ pub(super) struct Uniforms {
 }
 
 impl Uniforms {
-    /// The WGSL layout: eight vec4<preal>, then two vec4<u32>, the struct rounded up to
-    /// its alignment (32 bytes in f64): an element of `PM`.
+    /// The WGSL layout: a vec4<preal>, the `LawUniform` (16 preal), five vec4<preal>,
+    /// then two vec4<u32>, the struct rounded up to its alignment (32 bytes in f64): an
+    /// element of `PM`.
     pub fn bytes(&self, f64: bool) -> Vec<u8> {
-        let reals = [self.gravity, self.contact, self.liquid, self.misc, self.drum, self.drum2, self.grid, self.reach];
-        let mut b = pack(&reals, f64);
+        let mut b = pack(&[self.gravity], f64);
+        b.extend(self.law.bytes(f64));
+        b.extend(pack(&[self.step, self.drum, self.drum2, self.grid, self.reach], f64));
         b.extend_from_slice(bytemuck::cast_slice(&self.dims));
         b.extend_from_slice(bytemuck::cast_slice(&self.ens));
         b.resize(b.len().next_multiple_of(if f64 { 32 } else { 16 }), 0);
@@ -174,9 +176,8 @@ fn uniforms(e: &CpuEngine) -> Uniforms {
     let drum = e.drum.as_ref();
     Uniforms {
         gravity: v4(prm.gravity, 0.0),
-        contact: [prm.kn, prm.kt, prm.gamma_n, prm.gamma_t],
-        liquid: [prm.friction, prm.kappa, prm.theta, prm.viscosity],
-        misc: [prm.delta0, prm.lambda_c, prm.dt, (0.25 * skin * skin)],
+        law: layout::LawUniform::of(prm),
+        step: [prm.dt, (0.25 * skin * skin), 0.0, 0.0],
         drum: drum.map(|d| [d.apothem, d.half_chord, (0.5 * d.length), d.facet_angle]).unwrap_or_default(),
         drum2: drum
             .map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), (0.25 * d.diameter * d.diameter)])
@@ -410,7 +411,11 @@ fn pipelines(
             ("DRUM", e.drum.is_some() as u32 as f64),
             ("WG", opt.workgroup as f64),
             ("CLAMP_NORMAL", e.clamp_normal as u32 as f64),
-            ("VISCOUS", viscous_constant(e.viscous)),
+            ("VISCOUS", layout::viscous_tag(e.viscous) as f64),
+            ("NORMAL", e.models[0] as f64),
+            ("DAMPING", e.models[1] as f64),
+            ("TANGENTIAL", e.models[2] as f64),
+            ("CAPILLARY", e.models[3] as f64),
             ("RESORT", resort as u32 as f64),
             ("SWEEPS", sweeps as f64),
             ("DAMP_FROM", from as f64),
@@ -451,16 +456,6 @@ fn pipelines(
         damp: [0, 1, 2].map(|from| specialised_with("damp", &one, false, from)),
         kick: make("kick"),
         compact_bonds: make_with("compact_bonds", &two),
-    }
-}
-
-/// The `VISCOUS` override of a treatment (laws.wgsl's `VISCOUS_*`).
-fn viscous_constant(v: crate::model::laws::Viscous) -> f64 {
-    use crate::model::laws::Viscous;
-    match v {
-        Viscous::Exponential => 0.0,
-        Viscous::Explicit => 1.0,
-        Viscous::Split => 2.0,
     }
 }
 
@@ -515,6 +510,7 @@ impl GpuEngine {
             viscous: e.params.viscous,
             damping_sweeps: e.params.damping_sweeps,
             clamp_normal: e.params.clamp_normal,
+            models: layout::model_tags(&e.params),
             active: true,
         })
     }
@@ -671,31 +667,20 @@ fn check_members(members: &[Member]) -> Result<(), GpuError> {
         if e.clamp_normal != a.clamp_normal {
             return differ("the normal force clamp");
         }
+        if e.models != a.models {
+            return differ("the contact laws (material.normal, tangential, liquid.capillary)");
+        }
     }
     Ok(())
 }
 
-/// Why the kernels cannot run a scene's contact laws (None: they can): they have the
-/// paper's linear law and Richefeu's bridge so far.
+/// Why the kernels cannot run a scene's contact laws (None: they can): every sub-model
+/// but the rolling resistance, whose torque needs a history the GPU lists do not carry yet.
 pub fn unsupported_law(prm: &crate::model::laws::LawParams) -> Option<String> {
-    use crate::model::laws::{CapillaryModel, NormalModel, RollingModel, TangentialModel};
-    let mut other = Vec::new();
-    if prm.normal != NormalModel::Linear {
-        other.push(format!("material.normal = \"{}\"", prm.normal.name()));
-    }
-    if prm.tangential != TangentialModel::Linear {
-        other.push(format!("material.tangential = \"{}\"", prm.tangential.name()));
-    }
-    if prm.rolling != RollingModel::None {
-        other.push(format!("material.rolling = \"{}\"", prm.rolling.name()));
-    }
-    if prm.capillary != CapillaryModel::Richefeu {
-        other.push(format!("liquid.capillary = \"{}\"", prm.capillary.name()));
-    }
-    (!other.is_empty()).then(|| {
+    (prm.rolling != crate::model::laws::RollingModel::None).then(|| {
         format!(
-            "the GPU engine has the linear contact law and Richefeu's bridge only (not yet {}): run this scene with --backend cpu",
-            other.join(", ")
+            "the GPU engine has no rolling resistance yet (material.rolling = \"{}\"): run this scene with --backend cpu, or without the rolling law",
+            prm.rolling.name()
         )
     })
 }

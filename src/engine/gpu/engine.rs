@@ -170,6 +170,9 @@ pub(super) struct Member {
     pub viscous: crate::model::laws::Viscous,
     pub damping_sweeps: u32,
     pub clamp_normal: bool,
+    /// the sub-models' tags: normal, damping, tangential, capillary (the kernels'
+    /// `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`)
+    pub models: [u32; 4],
     /// still stepping (a retired member's particles are skipped)
     pub active: bool,
 }

@@ -4,6 +4,23 @@
 //! name in shaders/step/bindings.wgsl (`CTRL_*`, `ARGS_*`, `@binding(N) var ... name`);
 //! the test below reads the WGSL and holds the two equal.
 
+/// The laws: their combination and one file per sub-model (src/model/laws/'s twins).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! laws_source {
+    () => {
+        concat!(
+            include_str!("../../../shaders/laws.wgsl"),
+            include_str!("../../../shaders/laws/normal.wgsl"),
+            include_str!("../../../shaders/laws/damping.wgsl"),
+            include_str!("../../../shaders/laws/tangential.wgsl"),
+            include_str!("../../../shaders/laws/capillary.wgsl"),
+            include_str!("../../../shaders/laws/lubrication.wgsl"),
+            include_str!("../../../shaders/laws/rolling.wgsl"),
+        )
+    };
+}
+
 /// The step's source after its two precision preludes (`preal` for positions, `real`
 /// for the rest): the laws' library, the drum's walls, the step's interface and its
 /// phases, one file each.
@@ -12,7 +29,7 @@ macro_rules! step_source {
         concat!(
             include_str!(concat!("../../../shaders/", $position)),
             include_str!(concat!("../../../shaders/", $real)),
-            include_str!("../../../shaders/laws.wgsl"),
+            laws_source!(),
             include_str!("../../../shaders/drum.wgsl"),
             include_str!("../../../shaders/step/bindings.wgsl"),
             include_str!("../../../shaders/step/integrate.wgsl"),
@@ -32,6 +49,112 @@ pub const STEP_SOURCE_F32: &str = step_source!("position_f32.wgsl", "real_f32.wg
 pub const STEP_SOURCE_MIXED: &str = step_source!("position_f64.wgsl", "real_f32.wgsl");
 /// The same kernels in f64 (adapters with SHADER_F64).
 pub const STEP_SOURCE_F64: &str = step_source!("position_f64.wgsl", "real_f64.wgsl");
+
+/// Declares `LawUniform` with these members and its field list (`FIELDS`, `offsets`),
+/// so that the names the layout test compares are the struct's own.
+macro_rules! law_uniform {
+    ($($f:ident),* $(,)?) => {
+        /// A member's laws' parameters as the kernels read them: bindings.wgsl's
+        /// `LawUniform` in the positions' precision (`preal`), `T` = f32 or f64; the
+        /// sub-models' tags are override constants (`NORMAL`, `DAMPING`, `TANGENTIAL`,
+        /// `CAPILLARY`, `VISCOUS`). tests/gpu_layout.rs parses the WGSL with naga and holds
+        /// its members' names, offsets and size to this struct's, in both precisions.
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        pub struct LawUniform<T> {
+            $(pub $f: T,)*
+        }
+
+        impl<T> LawUniform<T> {
+            /// The members in order, as named in the WGSL.
+            pub const FIELDS: &'static [&'static str] = &[$(stringify!($f)),*];
+
+            /// Each member's byte offset (`offset_of!`), in `FIELDS`' order.
+            pub fn offsets() -> Vec<usize> {
+                vec![$(std::mem::offset_of!(LawUniform<T>, $f)),*]
+            }
+
+            /// The same members through `g` (to f32).
+            pub fn map<U>(self, g: impl Fn(T) -> U) -> LawUniform<U> {
+                LawUniform { $($f: g(self.$f),)* }
+            }
+
+            /// The members in order.
+            pub fn to_vec(self) -> Vec<T> {
+                vec![$(self.$f),*]
+            }
+        }
+    };
+}
+
+law_uniform!(
+    kn,
+    kt,
+    gamma_n,
+    gamma_t,
+    friction,
+    kappa,
+    theta,
+    viscosity,
+    delta0,
+    lambda_c,
+    e_star,
+    g_star,
+    beta,
+    rolling_friction,
+    unused0,
+    unused1,
+);
+
+impl LawUniform<f64> {
+    /// The kernels' copy of the laws' parameters.
+    pub fn of(prm: &crate::model::laws::LawParams) -> LawUniform<f64> {
+        LawUniform {
+            kn: prm.kn,
+            kt: prm.kt,
+            gamma_n: prm.gamma_n,
+            gamma_t: prm.gamma_t,
+            friction: prm.friction,
+            kappa: prm.kappa,
+            theta: prm.theta,
+            viscosity: prm.viscosity,
+            delta0: prm.delta0,
+            lambda_c: prm.lambda_c,
+            e_star: prm.e_star,
+            g_star: prm.g_star,
+            beta: prm.beta,
+            rolling_friction: prm.rolling_friction,
+            unused0: 0.0,
+            unused1: 0.0,
+        }
+    }
+
+    /// Its bytes in the positions' precision (every member one `preal`, no padding).
+    pub fn bytes(self, f64: bool) -> Vec<u8> {
+        let v = self.to_vec();
+        if f64 {
+            v.iter().flat_map(|x| x.to_le_bytes()).collect()
+        } else {
+            v.iter().flat_map(|&x| (x as f32).to_le_bytes()).collect()
+        }
+    }
+}
+
+/// The `VISCOUS` override of a treatment (laws/damping.wgsl's `VISCOUS_*`).
+pub fn viscous_tag(v: crate::model::laws::Viscous) -> u32 {
+    use crate::model::laws::Viscous;
+    match v {
+        Viscous::Exponential => 0,
+        Viscous::Explicit => 1,
+        Viscous::Split => 2,
+    }
+}
+
+/// The sub-models' override constants `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`:
+/// the enums' values, which are the WGSL's tag constants (tests/gpu_layout.rs).
+pub fn model_tags(prm: &crate::model::laws::LawParams) -> [u32; 4] {
+    [prm.normal as u32, prm.damping as u32, prm.tangential as u32, prm.capillary as u32]
+}
 
 /// How a binding is declared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

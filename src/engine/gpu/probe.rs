@@ -9,7 +9,7 @@ use wgpu::util::DeviceExt;
 pub const PROBE_SOURCE_F32: &str = concat!(
     include_str!("../../../shaders/position_f32.wgsl"),
     include_str!("../../../shaders/real_f32.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
+    crate::laws_source!(),
     include_str!("../../../shaders/drum.wgsl"),
     include_str!("../../../shaders/laws_probe.wgsl")
 );
@@ -17,7 +17,7 @@ pub const PROBE_SOURCE_F32: &str = concat!(
 pub const PROBE_SOURCE_F64: &str = concat!(
     include_str!("../../../shaders/position_f64.wgsl"),
     include_str!("../../../shaders/real_f64.wgsl"),
-    include_str!("../../../shaders/laws.wgsl"),
+    crate::laws_source!(),
     include_str!("../../../shaders/drum.wgsl"),
     include_str!("../../../shaders/laws_probe.wgsl")
 );
