@@ -1,9 +1,9 @@
 // The force laws of docs/model.md in WGSL (in `real`: f32 or f64, from the prelude), combined
 // once for pairs and walls from the sub-models of laws/*.wgsl (normal, damping, tangential,
-// capillary, lubrication: one file each, twins of src/model/laws/'s), with the same names
+// capillary, lubrication, rolling: one file each, twins of src/model/laws/'s), with the same names
 // and argument order as src/model/laws/mod.rs; tests/gpu_laws.rs holds the two equal on
 // random inputs. Which sub-model runs is a tag of LawParams, from the override constants
-// NORMAL, DAMPING, TANGENTIAL, CAPILLARY, VISCOUS in the step (specialised away at pipeline
+// NORMAL, DAMPING, TANGENTIAL, CAPILLARY, ROLLING, VISCOUS in the step (specialised away at pipeline
 // creation) and from each case in the probe. Sign convention (docs/model.md 2): a scalar
 // normal force F > 0 is repulsive; the force on i is -F n, on j +F n, n pointing from i to j.
 
@@ -67,6 +67,8 @@ struct LawParams {
     damping: u32,
     tangential: u32,
     capillary: u32,
+    rolling: u32,
+    rolling_friction: real,
 }
 
 // The pair's constants (src/model/laws/mod.rs PairConstants): the effective mass, the
@@ -107,27 +109,42 @@ fn overlap_root(law: LawParams, delta: real) -> real {
     return 0.0;
 }
 
+// A contact's history between steps: the tangential spring and the rolling torque.
+struct History {
+    xi: vec3<real>,
+    roll: vec3<real>,
+}
+
 struct Contact {
     fnc: real,
     ft: vec3<real>,
     xi: vec3<real>,
+    // the rolling torque M (on i -M; zero without a rolling law)
+    roll: vec3<real>,
 }
 
 // docs/model.md 3 for one contact, between two particles or a particle and a wall: the
 // normal sub-model's force with the applied normal dashpot gn, the tangential
-// spring-dashpot with the Coulomb limit from it (sq: the overlap's root, overlap_root).
+// spring-dashpot with the Coulomb limit from it (sq: the overlap's root, overlap_root),
+// the rolling torque from the relative spin wr.
 fn contact(law: LawParams, c: PairConstants, n: vec3<real>, delta: real, ut: vec3<real>, vn: real, gn: real,
-           sq: real, xi: vec3<real>) -> Contact {
-    let fnc = normal_contact_force(normal_stiffness(law, c, sq), gn, delta, vn, law.clamp_normal);
-    let t = tangential_force(xi, ut, n, law.dt, tangential_stiffness(law, c, sq),
+           sq: real, h: History, wr: vec3<real>) -> Contact {
+    let kn = normal_stiffness(law, c, sq);
+    let fnc = normal_contact_force(kn, gn, delta, vn, law.clamp_normal);
+    let t = tangential_force(h.xi, ut, n, law.dt, tangential_stiffness(law, c, sq),
                              tangential_damping_applied(law, c, sq), law.mu, fnc);
-    return Contact(fnc, t.ft, t.xi);
+    var roll = vec3<real>(0.0);
+    if (law.rolling == ROLLING_EPSD) {
+        roll = rolling_torque(law, kn, fnc, c.reff, wr, n, h.roll);
+    }
+    return Contact(fnc, t.ft, t.xi, roll);
 }
 
 struct PairForce {
     f_normal: real,
     ft: vec3<real>,
     xi: vec3<real>,
+    roll: vec3<real>,
     contact: bool,
 }
 
@@ -136,13 +153,13 @@ struct PairForce {
 // exponential saturation applies to its sum with the dashpot (section 6); under the
 // split treatment the dashpots and the lubrication are pair_damping's.
 fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: bool, bridge: Bridge,
-              xi: vec3<real>) -> PairForce {
+              h: History, wr: vec3<real>) -> PairForce {
     var c_lub: real = 0.0;
     if (bonded && law.viscosity > 0.0 && law.viscous != VISCOUS_SPLIT) {
         c_lub = lubrication_coefficient(c.rg, law.viscosity, kin.delta, law.delta0);
     }
     var c_lub_eff: real = 0.0;
-    var out = PairForce(0.0, vec3<real>(0.0), vec3<real>(0.0), false);
+    var out = PairForce(0.0, vec3<real>(0.0), vec3<real>(0.0), vec3<real>(0.0), false);
     if (kin.delta < 0.0) {
         let sq = overlap_root(law, kin.delta);
         var gn = normal_damping_applied(law, c, sq);
@@ -155,9 +172,10 @@ fn pair_force(law: LawParams, kin: PairKinematics, c: PairConstants, bonded: boo
         } else {
             c_lub_eff = c_lub;
         }
-        let k = contact(law, c, kin.n, kin.delta, kin.ut, kin.vn, gn, sq, xi);
+        let k = contact(law, c, kin.n, kin.delta, kin.ut, kin.vn, gn, sq, h, wr);
         out.ft = k.ft;
         out.xi = k.xi;
+        out.roll = k.roll;
         out.contact = true;
         out.f_normal += k.fnc;
     } else if (c_lub > 0.0) {

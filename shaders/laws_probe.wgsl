@@ -80,14 +80,15 @@ fn probe(@builtin(global_invocation_id) id: vec3<u32>) {
 // The case's laws: its treatment (flags.y: VISCOUS_*), its clamp.
 fn case_law(c: Case) -> LawParams {
     return LawParams(c.b.x, c.b.y, c.b.z, c.b.w, c.c.x, c.c.z, c.d.z, c.d.w, c.c.y, u32(c.flags.y), c.flags.z != 0.0,
-                     c.c.w, c.d.y, 0.0, 0.0, 0.0, NORMAL_LINEAR, DAMPING_DASHPOT, TANGENTIAL_LINEAR, CAPILLARY_RICHEFEU);
+                     c.c.w, c.d.y, 0.0, 0.0, 0.0, NORMAL_LINEAR, DAMPING_DASHPOT, TANGENTIAL_LINEAR, CAPILLARY_RICHEFEU,
+                     ROLLING_NONE, 0.0);
 }
 
 // The combined pair law on a case, its dashpots under the case's own treatment.
 fn pair_force_case(c: Case, kin: PairKinematics, meff: real, rg: real, bridge: Bridge) -> PairForce {
     let law = case_law(c);
     let pc = pair_constants(law, c.a.z, c.a.w, c.a.x, c.a.y);
-    return pair_force(law, kin, pc, c.flags.x != 0.0, bridge, c.xi.xyz);
+    return pair_force(law, kin, pc, c.flags.x != 0.0, bridge, History(c.xi.xyz, vec3<real>(0.0)), vec3<real>(0.0));
 }
 
 // ---- the drum's facet search (drum.wgsl) against `Drum::contacts` ----

@@ -163,17 +163,30 @@ fn a_finished_run_continued_to_a_longer_horizon_equals_the_run_to_it() {
 /// checkpoint is refused on the CPU engine, naming the backend that goes on with it.
 #[test]
 fn a_resumed_gpu_run_is_bit_identical_to_the_uninterrupted_one() {
+    resumed_gpu_runs_are_bit_identical("quick", QUICK_SCENE, &[]);
+}
+
+/// The same on the GPU under the hertz-drum preset's laws: the rolling torques are GPU
+/// state (`roll`, `wall_roll`) that its checkpoint holds only under a rolling law.
+#[test]
+fn a_resumed_gpu_run_under_the_rolling_law_is_bit_identical_to_the_uninterrupted_one() {
+    let text = wetdem::experiment::presets::preset("hertz-drum").unwrap();
+    resumed_gpu_runs_are_bit_identical("hertz-drum", text, &["bed.settle_rotations=0.15"]);
+}
+
+fn resumed_gpu_runs_are_bit_identical(name: &str, text: &str, more: &[&str]) {
     let mut sets: Vec<String> = SETS.map(String::from).to_vec();
     sets[4] = "time.rotations=0.3".into();
-    let (scene, src) = parse_scene("quick", QUICK_SCENE, &sets).unwrap();
+    sets.extend(more.iter().map(|s| s.to_string()));
+    let (scene, src) = parse_scene(name, text, &sets).unwrap();
     let gpu = |out: &Path| RunOptions { backend: BackendChoice::Gpu { adapter: None }, ..opts(out) };
-    let whole = tmp("gpu-whole");
+    let whole = tmp(&format!("{name}-gpu-whole"));
     let r = execute(&scene, &src, &gpu(&whole)).unwrap();
     assert_eq!(r.summary["backend"], "gpu");
     let settle = r.summary["settle_steps"].as_u64().unwrap();
     let steps = r.summary["steps"].as_u64().unwrap();
     let reference = files(&whole);
-    let dir = tmp("gpu-cut");
+    let dir = tmp(&format!("{name}-gpu-cut"));
     let mut o = gpu(&dir);
     for (k, at) in [settle / 2, settle + steps / 2 + 7].into_iter().enumerate() {
         o.stop_after = Some(at);

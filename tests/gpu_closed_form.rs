@@ -105,6 +105,7 @@ fn gpu_f64_closed_forms_follow_the_cpu() {
         ("hertz head-on", hertz_head_on(0.1, 0.5).0, hertz_head_on(0.1, 0.5).1),
         ("mindlin on a plane", sphere_on_a_plane(0.5, 0.5, None, 1e-3, 0.0).0, 3000),
         ("willett bond work", willett_pull().0, 9000),
+        ("epsd rolling on a plane", sphere_on_a_plane(0.5, 0.5, Some(0.1), 0.05, -0.05 / R).0, 20_000),
     ];
     let mut ctx = Some(gpu_context_f64());
     for (name, mut cpu, steps) in scenarios {
@@ -242,4 +243,31 @@ fn gpu_hertz_restitution_is_the_same_at_every_impact_speed() {
     for x in &es {
         assert!((x / 0.5 - 1.0).abs() < 0.01, "restitution {x} against the set 0.5");
     }
+}
+
+/// tests/contact_models.rs's rolling resistance on the f32 kernels: the epsd torque at its
+/// cap slows a sphere rolling on a plane at (5/7) mu_r g. Measured between 10 and 50 ms
+/// of the roll as on the CPU; f32 rounds the velocity (0.05 m/s) to 4e-9 m/s a step, a
+/// random walk of 1e-6 m/s over the 1e5 steps against a 0.028 m/s change: 0.5 % as the
+/// CPU test holds.
+#[test]
+fn gpu_rolling_resistance_slows_a_rolling_sphere_at_five_sevenths_mu_r_g() {
+    let (mu_r, v0) = (0.1, 0.05);
+    let (mut e, _, _, _) = sphere_on_a_plane(0.5, 0.5, Some(mu_r), v0, -v0 / R);
+    let dt = e.params.dt;
+    let mut g = GpuEngine::new(gpu_context(), &e, 16).unwrap();
+    let mut at = |t: f64, done: &mut u64| {
+        let steps = (t / dt).round() as u64 - *done;
+        g.run(steps).unwrap();
+        *done += steps;
+        g.download(&mut e);
+        (*done as f64 * dt, e.p.vel[0].y)
+    };
+    let mut done = 0;
+    let (t1, v1) = at(0.01, &mut done);
+    let (t2, v2) = at(0.05, &mut done);
+    let decel = (v1 - v2) / (t2 - t1);
+    let expected = 5.0 / 7.0 * mu_r * 9.81;
+    println!("GPU f32 deceleration {decel:.6} m/s^2, closed form {expected:.6}");
+    assert!((decel / expected - 1.0).abs() < 5e-3, "deceleration {decel} vs {expected}");
 }

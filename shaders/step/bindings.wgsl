@@ -47,6 +47,7 @@ override NORMAL: u32 = 0u;
 override DAMPING: u32 = 0u;
 override TANGENTIAL: u32 = 0u;
 override CAPILLARY: u32 = 0u;
+override ROLLING: u32 = 0u;
 
 // A member's laws' parameters (src/engine/gpu/layout.rs `LawUniform`, member by member:
 // tests/gpu_layout.rs parses this file with naga and holds the names, offsets and size
@@ -159,7 +160,8 @@ const M_RESORTS: u32 = 3u;        // re-sorts so far
 @group(0) @binding(19) var<storage, read_write> moved: array<vec4<preal>>;
 @group(0) @binding(22) var<storage, read_write> moved_u: array<u32>;
 @group(0) @binding(23) var<storage, read_write> orig: array<u32>;
-const PERMUTED: u32 = 10u;
+// 10 vec4s; 14 under a rolling law (the 4 wall contacts' torques follow the springs)
+override PERMUTED: u32 = 10u;
 // Steps of the submission done (written by `decide` alone, zeroed by the host at each
 // submission): a plain load for every invocation, where an atomic one cost more.
 // From CLOCK_DUE, written by the host: for each step s of the submission two u32s whose
@@ -174,6 +176,12 @@ const CLOCK_DUE: u32 = 4u;
 // room for more small neighbours); the rows stay where they are when the particles are
 // re-sorted, so that a row is found through `orig` (src/engine/gpu/build.rs row_widths).
 @group(0) @binding(28) var<storage, read> row_start: array<u32>;
+// Under a rolling law (ROLLING): each slot's rolling torque (xyz) beside its spring in
+// `hist`, the rebuild's copy, and each particle's WALL_SLOTS wall contacts' (in the order
+// of wall_hist's entries); a word each otherwise.
+@group(0) @binding(29) var<storage, read_write> roll: array<vec4<real>>;
+@group(0) @binding(30) var<storage, read_write> new_roll: array<vec4<real>>;
+@group(0) @binding(31) var<storage, read_write> wall_roll: array<vec4<real>>;
 // The split treatment's damping update of this step (`damp`): four a particle, two
 // halves of Δv, Δω summed over the sweeps so far, each sweep reading one half and
 // writing the other; the next `kick_drift` (or `kick`) adds the last sweep's half.

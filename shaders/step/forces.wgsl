@@ -6,7 +6,7 @@ fn law_params() -> LawParams {
     return LawParams(real(u.kn), real(u.kt), real(u.gamma_n), real(u.gamma_t), real(u.friction), real(u.kappa),
                      real(u.viscosity), real(u.delta0), real(P.step.x), VISCOUS, CLAMP_NORMAL, real(u.theta),
                      real(u.lambda_c), real(u.e_star), real(u.g_star), real(u.beta), NORMAL, DAMPING, TANGENTIAL,
-                     CAPILLARY);
+                     CAPILLARY, ROLLING, real(u.rolling_friction));
 }
 
 struct ForceTorque {
@@ -19,7 +19,9 @@ struct ForceTorque {
 // each listed pair within reach, the springs, contact flags and bond volumes written back;
 // summed in the row's order (sorted by j), so the sum is the same at every launch. The
 // normal and the gap come from the positions in their precision, the rest in `real`.
-// Under the split treatment it also counts the row's damped pairs (`damped`).
+// Under the split treatment it also counts the row's damped pairs (`damped`); under a
+// rolling law it sums the rolling torques on i (`rolled`: -M each, not scaled by the
+// radius as the tangential forces' n x Ft are).
 fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let pi = pos[i];
     let vi = vel[i];
@@ -39,6 +41,9 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
             if ((fl & CONTACT) != 0u) {
                 nbr[base + k] = fl & ~CONTACT;
                 hist[base + k] = vec4<real>(0.0, 0.0, 0.0, hist[base + k].w);
+                if (ROLLING != ROLLING_NONE) {
+                    roll[base + k] = vec4<real>(0.0);
+                }
             }
             continue;
         }
@@ -55,9 +60,17 @@ fn pair_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
             h.w = vb;
             bridge = bridge_of(law, min(ri, rj), max(ri, rj), vb);
         }
-        let pf = pair_force(law, kin, c, bonded, bridge, h.xyz);
+        var old_roll = vec3<real>(0.0);
+        if (ROLLING != ROLLING_NONE) {
+            old_roll = roll[base + k].xyz;
+        }
+        let pf = pair_force(law, kin, c, bonded, bridge, History(h.xyz, old_roll), wi.xyz - omg[j].xyz);
         fl = select(fl & ~CONTACT, fl | CONTACT, pf.contact);
         hist[base + k] = vec4<real>(pf.xi, h.w);
+        if (ROLLING != ROLLING_NONE) {
+            roll[base + k] = vec4<real>(pf.roll, 0.0);
+            rolled -= pf.roll;
+        }
         nbr[base + k] = fl;
         damped += u32(damps(fl));
         out.f += -pf.f_normal * kin.n + pf.ft;
@@ -83,21 +96,29 @@ fn wall_contact(i: u32, law: LawParams, wall: u32, n: vec3<real>, delta: real, o
     let vn = dot(u, n);
     let ut = u - vn * n;
     let pr = props[i];
-    var old = vec3<real>(0.0);
+    var old = History(vec3<real>(0.0), vec3<real>(0.0));
     for (var q = 0u; q < WALL_SLOTS; q++) {
         let h = wall_hist[i * WALL_SLOTS + q];
         if (h.w == real(wall)) {
-            old = h.xyz;
+            old.xi = h.xyz;
+            if (ROLLING != ROLLING_NONE) {
+                old.roll = wall_roll[i * WALL_SLOTS + q].xyz;
+            }
         }
     }
     let c = wall_constants(law, pr.x, real(p.w), pr.z, pr.w);
     let sq = overlap_root(law, delta);
-    let k = contact(law, c, n, delta, ut, vn, normal_damping_applied(law, c, sq), sq, old);
+    let k = contact(law, c, n, delta, ut, vn, normal_damping_applied(law, c, sq), sq, old,
+                    w - vec3<real>(0.0, omega, 0.0));
     wall_hist_next[out_slot] = vec4<real>(k.xi, real(wall));
-    return ForceTorque(-k.fnc * n + k.ft, cross(lever, k.ft));
+    wall_roll_next[out_slot] = k.roll;
+    return ForceTorque(-k.fnc * n + k.ft, cross(lever, k.ft) - k.roll);
 }
 
 var<private> wall_hist_next: array<vec4<real>, 4>;
+var<private> wall_roll_next: array<vec3<real>, 4>;
+// The rolling torques on the particle from its pairs (-M each), under a rolling law.
+var<private> rolled: vec3<real>;
 // The split treatment's count of particle i's damped pairs and walls, kept by `forces` in
 // frc[i].w for `damp` (src/model/laws.rs split_mass).
 var<private> damped: u32;
@@ -151,6 +172,9 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     for (var q = 0u; q < WALL_SLOTS; q++) {
         if (q < nw) {
             wall_hist[i * WALL_SLOTS + q] = wall_hist_next[q];
+            if (ROLLING != ROLLING_NONE) {
+                wall_roll[i * WALL_SLOTS + q] = vec4<real>(wall_roll_next[q], 0.0);
+            }
         } else if (wall_hist[i * WALL_SLOTS + q].w != NO_WALL) {
             wall_hist[i * WALL_SLOTS + q] = vec4<real>(0.0, 0.0, 0.0, NO_WALL);
         } else {
@@ -169,9 +193,13 @@ fn forces(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let law = law_params();
     damped = 0u;
+    rolled = vec3<real>(0.0);
     // Gravity, then the pairs in row order, then the walls: one fixed order of the sum.
     let pairs = pair_forces(i, law, ForceTorque(props[i].x * vec3<real>(P.gravity.xyz), vec3<real>(0.0)));
     var ft = ForceTorque(pairs.f, real(pos[i].w) * pairs.t);
+    if (ROLLING != ROLLING_NONE) {
+        ft.t += rolled;
+    }
     if (DRUM) {
         ft = wall_forces(i, law, ft);
     }

@@ -174,9 +174,15 @@ fn build(@builtin(global_invocation_id) id: vec3<u32>) {
         if (lo < old_n && (nbr[base + lo] & JMASK) == key) {
             new_nbr[base + k] = j | (nbr[base + lo] & ~JMASK);
             new_hist[base + k] = hist[base + lo];
+            if (ROLLING != ROLLING_NONE) {
+                new_roll[base + k] = roll[base + lo];
+            }
         } else {
             new_nbr[base + k] = j;
             new_hist[base + k] = vec4<real>(0.0);
+            if (ROLLING != ROLLING_NONE) {
+                new_roll[base + k] = vec4<real>(0.0);
+            }
         }
     }
     new_count[i] = n;
@@ -200,5 +206,8 @@ fn commit(@builtin(global_invocation_id) id: vec3<u32>) {
     for (var k = 0u; k < n; k++) {
         nbr[base + k] = new_nbr[base + k];
         hist[base + k] = new_hist[base + k];
+        if (ROLLING != ROLLING_NONE) {
+            roll[base + k] = new_roll[base + k];
+        }
     }
 }

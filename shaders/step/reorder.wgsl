@@ -42,6 +42,9 @@ fn permute(@builtin(global_invocation_id) id: vec3<u32>) {
     moved[m + 5u] = vec4<preal>(props[o]);
     for (var q = 0u; q < 4u; q++) {
         moved[m + 6u + q] = vec4<preal>(wall_hist[o * 4u + q]);
+        if (ROLLING != ROLLING_NONE) {
+            moved[m + 10u + q] = vec4<preal>(wall_roll[o * 4u + q]);
+        }
     }
     moved_u[o] = s;
     moved_u[n + s] = orig[o];
@@ -64,6 +67,9 @@ fn permute_commit(@builtin(global_invocation_id) id: vec3<u32>) {
     props[s] = vec4<real>(moved[m + 5u]);
     for (var q = 0u; q < 4u; q++) {
         wall_hist[s * 4u + q] = vec4<real>(moved[m + 6u + q]);
+        if (ROLLING != ROLLING_NONE) {
+            wall_roll[s * 4u + q] = vec4<real>(moved[m + 10u + q]);
+        }
     }
     orig[s] = moved_u[n + s];
 }

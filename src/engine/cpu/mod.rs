@@ -860,6 +860,18 @@ impl CpuEngine {
             .collect()
     }
 
+    /// The rolling torques of `pair_history`'s slots, in its order (each seen from its
+    /// slot's owner, whose torque is `-M`; zero without a rolling law).
+    pub fn pair_rolls(&self) -> Vec<DVec3> {
+        self.slots.iter().zip(&self.flags).filter(|(_, &f)| f & CONTACT_FLAGS != 0).map(|(s, _)| s.roll).collect()
+    }
+
+    /// The rolling torques of particle i's wall contacts, in `wall_springs`' order.
+    pub fn wall_rolls(&self, i: usize) -> Vec<DVec3> {
+        let h = &self.wall_hist[i];
+        h.roll[..h.n as usize].to_vec()
+    }
+
     /// Wall springs of particle i: (wall id, spring).
     pub fn wall_springs(&self, i: usize) -> Vec<(u32, DVec3)> {
         let h = &self.wall_hist[i];

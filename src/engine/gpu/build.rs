@@ -90,6 +90,8 @@ struct Rows {
     count: Vec<u32>,
     nbr: Vec<u32>,
     hist: Vec<[f64; 4]>,
+    /// the rolling torques, each seen from its row's particle
+    roll: Vec<[f64; 4]>,
 }
 
 pub(super) fn v4(v: DVec3, w: f64) -> [f64; 4] {
@@ -198,14 +200,17 @@ fn cells(u: &Uniforms) -> u32 {
 /// member's, and the end), its partners `first` on.
 fn member_rows(e: &CpuEngine, starts: &[u32], first: u32) -> Result<Rows, GpuError> {
     let n = e.len();
-    let mut rows: Vec<BTreeMap<u32, ([f64; 4], u32)>> = vec![BTreeMap::new(); n];
-    for (i, j, xi, vb, contact, bond) in e.pair_history() {
+    // Per particle, by partner: its spring and bond liquid, its rolling torque, its flags.
+    type Slot = ([f64; 4], [f64; 4], u32);
+    let mut rows: Vec<BTreeMap<u32, Slot>> = vec![BTreeMap::new(); n];
+    for ((i, j, xi, vb, contact, bond), m) in e.pair_history().into_iter().zip(e.pair_rolls()) {
         let fl = contact as u32 | ((bond as u32) << 1);
-        rows[i as usize].insert(j, (v4(xi, vb), fl));
-        rows[j as usize].insert(i, (v4(-xi, vb), fl));
+        rows[i as usize].insert(j, (v4(xi, vb), v4(m, 0.0), fl));
+        rows[j as usize].insert(i, (v4(-xi, vb), v4(-m, 0.0), fl));
     }
     let slots = starts[n] as usize;
-    let mut out = Rows { count: vec![0; n], nbr: vec![0; slots], hist: vec![[0.0; 4]; slots] };
+    let mut out =
+        Rows { count: vec![0; n], nbr: vec![0; slots], hist: vec![[0.0; 4]; slots], roll: vec![[0.0; 4]; slots] };
     for (i, row) in rows.iter().enumerate() {
         let (base, width) = (starts[i] as usize, (starts[i + 1] - starts[i]) as usize);
         if row.len() > width {
@@ -215,10 +220,11 @@ fn member_rows(e: &CpuEngine, starts: &[u32], first: u32) -> Result<Rows, GpuErr
                 row.len()
             )));
         }
-        for (q, (&j, &(h, f))) in row.iter().enumerate() {
+        for (q, (&j, &(h, m, f))) in row.iter().enumerate() {
             debug_assert!(first + j <= JMASK);
             out.nbr[base + q] = (first + j) | (f << 30);
             out.hist[base + q] = h;
+            out.roll[base + q] = m;
         }
         out.count[i] = row.len() as u32;
     }
@@ -244,6 +250,15 @@ fn turn_table(drums: &[Option<&Drum>], stride: usize) -> Vec<[f64; 2]> {
 
 /// Rows of `turn` a member: the steps of a submission, then the facets of the drum with
 /// the most.
+/// The re-sort's vec4s a particle (bindings.wgsl's PERMUTED).
+fn permuted(rolls: bool) -> usize {
+    if rolls {
+        14
+    } else {
+        10
+    }
+}
+
 fn turn_stride(members: &[Member]) -> usize {
     TURN_FACETS + members.iter().filter_map(|m| m.drum.as_ref()).map(|d| d.facets as usize).max().unwrap_or(0)
 }
@@ -256,6 +271,7 @@ fn turn_stride(members: &[Member]) -> usize {
 fn create_buffers(ctx: &GpuContext, members: &[Member], p: Precision, turn_stride: usize) -> Buffers {
     let dev = &ctx.device;
     let n: usize = members.iter().map(|m| m.n).sum();
+    let rolls = members[0].models[4] != 0;
     let pf64 = p.positions_f64();
     let ((rs, ps), slots) = (p.sizes(), members.iter().map(|m| m.slots() as u64).sum::<u64>());
     let ncell: u64 = members.iter().map(|m| cells(&m.params) as u64).sum();
@@ -303,13 +319,18 @@ fn create_buffers(ctx: &GpuContext, members: &[Member], p: Precision, turn_strid
         ("nbr_count", zeros("nbr_count", 4 * n as u64)),
         ("nbr", zeros("nbr", 4 * slots)),
         ("hist", zeros("hist", 4 * rs * slots)),
+        // The rolling torques' room only under a rolling law (a vec4 to bind otherwise).
+        ("roll", zeros("roll", 4 * rs * if rolls { slots } else { 1 })),
+        ("new_roll", zeros("new_roll", 4 * rs * if rolls { slots } else { 1 })),
+        ("wall_roll", vec4s("wall_roll", if rolls { 4 * n } else { 1 }, rs)),
         ("new_count", zeros("new_count", 4 * n as u64)),
         ("new_nbr", zeros("new_nbr", 4 * slots)),
         ("new_hist", zeros("new_hist", 4 * rs * slots)),
         ("turn", init("turn", &pack(&turn, pf64))),
-        // The re-sort's room: 10 vec4s a particle (reorder.wgsl's PERMUTED), two u32s,
+        // The re-sort's room: 10 vec4s a particle (bindings.wgsl's PERMUTED; 14 under a
+        // rolling law), two u32s,
         // and each particle's index at creation.
-        ("moved", vec4s("moved", 10 * n, ps)),
+        ("moved", vec4s("moved", permuted(rolls) * n, ps)),
         ("nbonds", zeros("nbonds", 4 * n as u64)),
         ("wall_hist", vec4s("wall_hist", 4 * n, rs)),
         ("moved_u", zeros("moved_u", 8 * n as u64)),
@@ -416,6 +437,8 @@ fn pipelines(
             ("DAMPING", e.models[1] as f64),
             ("TANGENTIAL", e.models[2] as f64),
             ("CAPILLARY", e.models[3] as f64),
+            ("ROLLING", e.models[4] as f64),
+            ("PERMUTED", permuted(e.models[4] != 0) as f64),
             ("RESORT", resort as u32 as f64),
             ("SWEEPS", sweeps as f64),
             ("DAMP_FROM", from as f64),
@@ -479,9 +502,6 @@ impl GpuEngine {
     /// agree in what the kernels are specialised for (a drum or none, the viscous
     /// treatment, the normal clamp); the liquid passes run if any member is wet.
     pub fn ensemble(ctx: GpuContext, members: &[&CpuEngine], opt: &GpuOptions) -> Result<GpuEngine, GpuError> {
-        if let Some(msg) = members.iter().find_map(|e| unsupported_law(&e.params)) {
-            return Err(GpuError(msg));
-        }
         let wet = members.iter().any(|e| e.p.wet.iter().filter(|&&w| w).count() >= 2);
         let opt = GpuOptions { all_passes: opt.all_passes || wet, ..*opt };
         let mut g = Self::allocate(ctx, members.iter().map(|e| Self::shape(e)).collect(), &opt)?;
@@ -568,9 +588,6 @@ impl GpuEngine {
     /// same scene later: after wetting): particles, springs, bonds and lists, its step;
     /// its cell grid and place stay. It rebuilds its lists at the next step.
     pub fn set_member(&mut self, k: usize, e: &CpuEngine) -> Result<(), GpuError> {
-        if let Some(msg) = unsupported_law(&e.params) {
-            return Err(GpuError(msg));
-        }
         let mb = &self.members[k];
         if e.len() != mb.n {
             return Err(GpuError(format!("member {k} holds {} particles, the engine given {}", mb.n, e.len())));
@@ -603,6 +620,16 @@ impl GpuEngine {
         self.members[k].row_starts = absolute;
         let v4s = |v: &[DVec3]| v.iter().map(|f| v4(*f, 0.0)).collect::<Vec<_>>();
         let identity: Vec<u32> = (first as u32..(first + n) as u32).collect();
+        if self.rolls() {
+            let mut wall_roll = vec![[0.0; 4]; 4 * n];
+            for i in 0..n {
+                for (q, m) in e.wall_rolls(i).into_iter().enumerate().take(4) {
+                    wall_roll[4 * i + q] = v4(m, 0.0);
+                }
+            }
+            self.put_state(k, "roll", &pack(&rows.roll, f64))?;
+            self.put_state(k, "wall_roll", &pack(&wall_roll, f64))?;
+        }
         for (name, bytes) in [
             ("pos", pack(&pos, pf64)),
             ("refp", pack(&pos, pf64)),
@@ -668,19 +695,8 @@ fn check_members(members: &[Member]) -> Result<(), GpuError> {
             return differ("the normal force clamp");
         }
         if e.models != a.models {
-            return differ("the contact laws (material.normal, tangential, liquid.capillary)");
+            return differ("the contact laws (material.normal, tangential, rolling, liquid.capillary)");
         }
     }
     Ok(())
-}
-
-/// Why the kernels cannot run a scene's contact laws (None: they can): every sub-model
-/// but the rolling resistance, whose torque needs a history the GPU lists do not carry yet.
-pub fn unsupported_law(prm: &crate::model::laws::LawParams) -> Option<String> {
-    (prm.rolling != crate::model::laws::RollingModel::None).then(|| {
-        format!(
-            "the GPU engine has no rolling resistance yet (material.rolling = \"{}\"): run this scene with --backend cpu, or without the rolling law",
-            prm.rolling.name()
-        )
-    })
 }

@@ -170,9 +170,9 @@ pub(super) struct Member {
     pub viscous: crate::model::laws::Viscous,
     pub damping_sweeps: u32,
     pub clamp_normal: bool,
-    /// the sub-models' tags: normal, damping, tangential, capillary (the kernels'
-    /// `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`)
-    pub models: [u32; 4],
+    /// the sub-models' tags: normal, damping, tangential, capillary, rolling (the
+    /// kernels' `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`, `ROLLING`)
+    pub models: [u32; 5],
     /// still stepping (a retired member's particles are skipped)
     pub active: bool,
 }
@@ -201,7 +201,7 @@ pub struct MemberState {
 /// A member's state on the device: the buffers `set_member` fills and a checkpoint
 /// holds, with their bytes a particle (a vec4 of `preal`, n vec4s of `real`, one u32) or a
 /// slot of the member's rows (a u32, a spring).
-const STATE_BUFFERS: [(&str, Weight); 14] = [
+const STATE_BUFFERS: [(&str, Weight); 16] = [
     ("pos", Weight::Positions),
     ("refp", Weight::Positions),
     ("vel", Weight::Reals(1)),
@@ -216,7 +216,17 @@ const STATE_BUFFERS: [(&str, Weight); 14] = [
     ("row_start", Weight::Starts),
     ("nbr", Weight::Row),
     ("hist", Weight::RowOfReals),
+    // Under a rolling law alone (`state_buffers`): the contacts' rolling torques.
+    ("roll", Weight::RowOfReals),
+    ("wall_roll", Weight::Reals(4)),
 ];
+
+/// `STATE_BUFFERS` of an engine that runs a rolling law (`rolls`) or not: without one the
+/// rolling torques' buffers hold a word each and are not state (a checkpoint without
+/// them, as every one before them, is a run without rolling torques).
+fn state_buffers(rolls: bool) -> impl Iterator<Item = &'static (&'static str, Weight)> {
+    STATE_BUFFERS.iter().filter(move |(name, _)| rolls || !matches!(*name, "roll" | "wall_roll"))
+}
 
 #[derive(Clone, Copy)]
 enum Weight {
@@ -741,11 +751,16 @@ impl GpuEngine {
         self.members[0].step
     }
 
+    /// Whether the kernels run a rolling law (the members agree on it).
+    pub fn rolls(&self) -> bool {
+        self.members[0].models[4] != crate::model::laws::RollingModel::None as u32
+    }
+
     /// Member `k`'s range of state buffer `name` (`STATE_BUFFERS`): its first byte and
     /// its bytes, by its particles or by the slots of its rows.
     fn state_range(&self, k: usize, name: &str) -> Result<(u64, u64), GpuError> {
         let (rs, ps) = self.precision.sizes();
-        let Some(&(_, w)) = STATE_BUFFERS.iter().find(|b| b.0 == name) else {
+        let Some(&(_, w)) = state_buffers(self.rolls()).find(|b| b.0 == name) else {
             return Err(GpuError(format!("{name} is not a state buffer")));
         };
         let mb = &self.members[k];
@@ -781,8 +796,7 @@ impl GpuEngine {
     pub fn save_member(&self, k: usize) -> MemberState {
         let mb = &self.members[k];
         let (first, slot) = (mb.first as u32, mb.row_starts[0]);
-        let buffers = STATE_BUFFERS
-            .iter()
+        let buffers = state_buffers(self.rolls())
             .map(|&(name, _)| {
                 let (at, len) = self.state_range(k, name).expect("a state buffer");
                 let bytes: Vec<u8> = self.read(self.bufs.get(name), at, len);

@@ -150,10 +150,10 @@ pub fn viscous_tag(v: crate::model::laws::Viscous) -> u32 {
     }
 }
 
-/// The sub-models' override constants `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`:
-/// the enums' values, which are the WGSL's tag constants (tests/gpu_layout.rs).
-pub fn model_tags(prm: &crate::model::laws::LawParams) -> [u32; 4] {
-    [prm.normal as u32, prm.damping as u32, prm.tangential as u32, prm.capillary as u32]
+/// The sub-models' override constants `NORMAL`, `DAMPING`, `TANGENTIAL`, `CAPILLARY`,
+/// `ROLLING`: the enums' values, which are the WGSL's tag constants (tests/gpu_layout.rs).
+pub fn model_tags(prm: &crate::model::laws::LawParams) -> [u32; 5] {
+    [prm.normal as u32, prm.damping as u32, prm.tangential as u32, prm.capillary as u32, prm.rolling as u32]
 }
 
 /// How a binding is declared.
@@ -165,7 +165,7 @@ pub enum Access {
 }
 
 /// Group 0: every kernel's bindings, by name (the WGSL variable's), in binding order.
-pub const GROUP0: [(&str, Access); 29] = [
+pub const GROUP0: [(&str, Access); 32] = [
     ("PM", Access::Uniform),
     ("pos", Access::ReadWrite),
     ("vel", Access::ReadWrite),
@@ -195,6 +195,9 @@ pub const GROUP0: [(&str, Access); 29] = [
     ("member_of", Access::ReadOnly),
     ("damp_dv", Access::ReadWrite),
     ("row_start", Access::ReadOnly),
+    ("roll", Access::ReadWrite),
+    ("new_roll", Access::ReadWrite),
+    ("wall_roll", Access::ReadWrite),
 ];
 
 /// Most members of an ensemble (`MEMBERS_MAX` in bindings.wgsl: the size of the
