@@ -97,7 +97,7 @@ fn four_lanes_give_the_scalar_law_bit_for_bit() {
         );
         for batch in 0..2000 {
             let ps: [LanePair; 4] = std::array::from_fn(|l| pair(&mut g, prm, ((batch + l) % 4) as u32));
-            let mut outs = vec![lanes_of(dry_contact::<wide::f64x4>(prm, &LaneIn::of(ps)))];
+            let mut outs = vec![lanes_of(dry_contact::<wide::f64x4>(prm, &LaneIn::of(prm, ps)))];
             outs.extend(dry_contact_in_avx(prm, ps).map(lanes_of));
             for o in &outs {
                 check_lanes(prm, &ps, o, &format!("{what}, batch {batch}"));

@@ -27,35 +27,40 @@ pub trait Lane: Real<Mask = Self> + Pick<Self> {
     fn blend(m: Self, a: Self, b: Self) -> Self;
 }
 
-/// `Real` for a lane type from its `Lane` operations (`$sqrt`, `$lt`, `$gt`, `$le`: its
-/// square root and comparisons).
+/// `Real` for a lane type from its operations, each written in place (no closures: an
+/// intrinsic in a closure is not inlined into the caller that enables AVX).
 macro_rules! real_lanes {
-    ($t:ty, $splat:expr, $sqrt:expr, $lt:expr, $gt:expr, $le:expr) => {
+    ($t:ty, splat: |$x:ident| $splat:expr, sqrt: |$q:ident| $sqrt:expr,
+     cmp: |$a:ident, $b:ident| $lt:expr, $gt:expr, $le:expr) => {
         impl Real for $t {
             type Mask = $t;
             #[inline(always)]
-            fn splat(x: f64) -> Self {
-                $splat(x)
+            fn splat($x: f64) -> Self {
+                $splat
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
-                $sqrt(self)
+                let $q = self;
+                $sqrt
             }
             #[inline(always)]
-            fn lt(self, o: Self) -> Self {
-                $lt(self, o)
+            fn lt(self, $b: Self) -> Self {
+                let $a = self;
+                $lt
             }
             #[inline(always)]
-            fn gt(self, o: Self) -> Self {
-                $gt(self, o)
+            fn gt(self, $b: Self) -> Self {
+                let $a = self;
+                $gt
             }
             #[inline(always)]
-            fn le(self, o: Self) -> Self {
-                $le(self, o)
+            fn le(self, $b: Self) -> Self {
+                let $a = self;
+                $le
             }
             #[inline(always)]
-            fn pick<T: Pick<Self>>(m: Self, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
-                T::select(m, a(), b())
+            fn decided(_: Self) -> Option<bool> {
+                None
             }
             #[inline(always)]
             fn lanewise(self, f: fn(f64) -> f64) -> Self {
@@ -87,8 +92,12 @@ impl Lane for f64x4 {
     }
 }
 
-real_lanes!(f64x4, f64x4::splat, f64x4::sqrt, |a: f64x4, b| a.simd_lt(b), |a: f64x4, b| a.simd_gt(b), |a: f64x4, b| a
-    .simd_le(b));
+real_lanes!(
+    f64x4,
+    splat: |x| f64x4::splat(x),
+    sqrt: |a| f64x4::sqrt(a),
+    cmp: |a, b| a.simd_lt(b), a.simd_gt(b), a.simd_le(b)
+);
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx::Avx;
@@ -166,13 +175,14 @@ mod avx {
         }
     }
 
+    // SAFETY (each intrinsic): an `Avx` exists only where AVX was detected.
     real_lanes!(
         Avx,
-        |x| unsafe { Avx(_mm256_set1_pd(x)) },
-        |a: Avx| unsafe { Avx(_mm256_sqrt_pd(a.0)) },
-        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_LT_OQ>(a.0, b.0)) },
-        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_GT_OQ>(a.0, b.0)) },
-        |a: Avx, b: Avx| unsafe { Avx(_mm256_cmp_pd::<_CMP_LE_OQ>(a.0, b.0)) }
+        splat: |x| unsafe { Avx(_mm256_set1_pd(x)) },
+        sqrt: |a| unsafe { Avx(_mm256_sqrt_pd(a.0)) },
+        cmp: |a, b| unsafe { Avx(_mm256_cmp_pd::<_CMP_LT_OQ>(a.0, b.0)) },
+            unsafe { Avx(_mm256_cmp_pd::<_CMP_GT_OQ>(a.0, b.0)) },
+            unsafe { Avx(_mm256_cmp_pd::<_CMP_LE_OQ>(a.0, b.0)) }
     );
 
     /// `dry_contact` of four pairs run in AVX registers where this processor has AVX (None
@@ -180,7 +190,7 @@ mod avx {
     pub fn dry_contact_in_avx(prm: &LawParams, ps: [LanePair; 4]) -> Option<LaneOut<f64x4>> {
         #[target_feature(enable = "avx")]
         unsafe fn run(prm: &LawParams, ps: [LanePair; 4]) -> LaneOut<f64x4> {
-            let o = dry_contact(prm, &LaneIn::<Avx>::of(ps));
+            let o = dry_contact(prm, &LaneIn::<Avx>::of(prm, ps));
             let w = |x: Avx| f64x4::from_array(x.to_array());
             let v = |v: V3<Avx>| V3 { x: w(v.x), y: w(v.y), z: w(v.z) };
             LaneOut { n: v(o.n), delta: w(o.delta), f: v(o.f), tq: v(o.tq), xi: v(o.xi), roll: v(o.roll) }
@@ -207,20 +217,31 @@ pub fn lane<F: Lane>(v: &V3<F>, l: usize) -> DVec3 {
     DVec3::new(v.x.to_array()[l], v.y.to_array()[l], v.z.to_array()[l])
 }
 
-/// Four pairs' constants, one a lane.
+/// Four pairs' constants, one a lane: those `prm`'s sub-models read (the dashpots always;
+/// the mass and stiffness constants under Hertz, Mindlin or the restitution, the rolling
+/// radius under a rolling law), the others zero (the linear law reads its stiffnesses
+/// from `prm`, and a dry contact no bridge radius).
 #[inline(always)]
-pub fn gather_constants<F: Lane>(c: impl Fn(usize) -> PairConstants) -> PairConstants<F> {
+pub fn gather_constants<F: Lane>(prm: &LawParams, c: impl Fn(usize) -> PairConstants) -> PairConstants<F> {
     let cs = [c(0), c(1), c(2), c(3)];
-    let s = |f: fn(&PairConstants) -> f64| F::from_array(cs.each_ref().map(f));
+    let zero = F::splat(0.0);
+    let (root, rolls) = (prm.needs_root(), prm.rolls());
+    // Field by field in place: through a function pointer per field the calls were not
+    // inlined (two thirds of the dry lanes' instructions, callgrind).
+    macro_rules! lanes_of {
+        ($f:ident) => {
+            F::from_array([cs[0].$f, cs[1].$f, cs[2].$f, cs[3].$f])
+        };
+    }
     PairConstants {
-        meff: s(|c| c.meff),
-        gn: s(|c| c.gn),
-        gt: s(|c| c.gt),
-        rg: s(|c| c.rg),
-        kn: s(|c| c.kn),
-        kt: s(|c| c.kt),
-        reff: s(|c| c.reff),
-        rcap: s(|c| c.rcap),
+        meff: if root { lanes_of!(meff) } else { zero },
+        gn: lanes_of!(gn),
+        gt: lanes_of!(gt),
+        rg: zero,
+        kn: if root { lanes_of!(kn) } else { zero },
+        kt: if root { lanes_of!(kt) } else { zero },
+        reff: if rolls { lanes_of!(reff) } else { zero },
+        rcap: zero,
     }
 }
 
@@ -257,8 +278,8 @@ pub struct LanePair {
 impl<F: Lane> LaneIn<F> {
     /// Four pairs, one a lane.
     #[inline(always)]
-    pub fn of(ps: [LanePair; 4]) -> LaneIn<F> {
-        let s = |f: fn(&LanePair) -> f64| F::from_array(ps.each_ref().map(f));
+    pub fn of(prm: &LawParams, ps: [LanePair; 4]) -> LaneIn<F> {
+        let r = |k: usize| F::from_array([ps[0].r[k], ps[1].r[k], ps[2].r[k], ps[3].r[k]]);
         LaneIn {
             pi: gather(|l| ps[l].p[0]),
             pj: gather(|l| ps[l].p[1]),
@@ -266,10 +287,10 @@ impl<F: Lane> LaneIn<F> {
             vj: gather(|l| ps[l].v[1]),
             wi: gather(|l| ps[l].w[0]),
             wj: gather(|l| ps[l].w[1]),
-            ri: s(|p| p.r[0]),
-            rj: s(|p| p.r[1]),
+            ri: r(0),
+            rj: r(1),
             xi: gather(|l| ps[l].xi),
-            c: gather_constants(|l| ps[l].c),
+            c: gather_constants(prm, |l| ps[l].c),
             roll: gather(|l| ps[l].roll),
         }
     }

@@ -6,7 +6,7 @@
 
 use super::*;
 use crate::model::drum::DrumPose;
-use crate::model::lanes::{self, Lane, LaneIn, LaneOut};
+use crate::model::lanes::{self, Lane, LaneIn};
 
 impl CpuEngine {
     /// Half kick with the stored forces, then drift; stability checks (docs/model.md 7).
@@ -283,28 +283,21 @@ impl CpuEngine {
         if self.avx {
             return self.pair_lanes_avx(v, ks, base, flags);
         }
-        self.pair_lanes_in::<wide::f64x4>(v, ks, base, flags, crate::model::lanes::dry_contact);
+        self.pair_lanes_in::<wide::f64x4>(v, ks, base, flags);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn pair_lanes_avx(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
         use crate::model::lanes::Avx;
-        self.pair_lanes_in::<Avx>(v, ks, base, flags, crate::model::lanes::dry_contact::<Avx>);
+        self.pair_lanes_in::<Avx>(v, ks, base, flags);
     }
 
-    /// `pair_lanes` in lanes `F` with `law` (`lanes::dry_contact` for them); a lane whose
+    /// `pair_lanes` in lanes `F` (`lanes::dry_contact`); a lane whose
     /// spheres do not overlap after all (the scan's test is on squared distances) is
     /// redone alone.
     #[inline(always)]
-    unsafe fn pair_lanes_in<F: Lane>(
-        &self,
-        v: &View,
-        ks: [usize; 4],
-        base: usize,
-        flags: &mut [u8],
-        law: impl Fn(&LawParams, &LaneIn<F>) -> LaneOut<F>,
-    ) {
+    unsafe fn pair_lanes_in<F: Lane>(&self, v: &View, ks: [usize; 4], base: usize, flags: &mut [u8]) {
         let (pos, vel, omega, radius) = (v.pos.all(), v.vel.all(), v.omega.all(), &self.p.radius[..]);
         let (owner, nbr) = (&self.list.owner[..], &self.list.nbr[..]);
         let ii = ks.map(|k| *owner.get_unchecked(k) as usize);
@@ -324,14 +317,16 @@ impl CpuEngine {
             ri: r4(ii),
             rj: r4(jj),
             xi: lanes::gather(|l| slots.get_unchecked(ks[l]).xi),
-            c: lanes::gather_constants(|l| slots.get_unchecked(ks[l]).c),
+            c: lanes::gather_constants(&self.params, |l| slots.get_unchecked(ks[l]).c),
             roll: if rolls {
                 lanes::gather(|l| slots.get_unchecked(ks[l]).roll)
             } else {
                 lanes::gather(|_| DVec3::ZERO)
             },
         };
-        let o = law(&self.params, &a);
+        // Called here, not passed in: through `Fn::call` the law was not inlined into the
+        // AVX caller, and its intrinsics became calls (callgrind: 2.5x the instructions).
+        let o = lanes::dry_contact::<F>(&self.params, &a);
         let delta = o.delta.to_array();
         for l in 0..4 {
             let (k, fl) = (ks[l], flags.get_unchecked_mut(ks[l] - base));

@@ -75,7 +75,7 @@ pub fn effective_damping<F: Real + Pick<F>>(c: F, m: F, dt: f64, viscous: Viscou
         Viscous::Exponential => {
             let dt = F::splat(dt);
             // -expm1 keeps full precision when c dt/m is tiny.
-            F::pick(c.le(zero), || zero, || -(m / dt) * (-c * dt / m).lanewise(f64::exp_m1))
+            crate::pick!(F, c.le(zero), zero, -(m / dt) * (-c * dt / m).lanewise(f64::exp_m1))
         }
     }
 }

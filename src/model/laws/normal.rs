@@ -49,7 +49,9 @@ pub fn stiffness_constant(prm: &LawParams, rstar: f64) -> f64 {
 #[inline(always)]
 pub fn stiffness<F: Real>(prm: &LawParams, c: &PairConstants<F>, sq: F) -> F {
     match prm.normal {
-        NormalModel::Linear => c.kn,
+        // The linear law's is the scene's (the pair's constant is the same number): the
+        // lanes then need not gather it.
+        NormalModel::Linear => F::splat(prm.kn),
         NormalModel::Hertz => c.kn * sq,
     }
 }
@@ -63,7 +65,7 @@ pub fn normal_force<F: Real + super::real::Pick<F>>(k: F, gamma_n: F, delta: F, 
     let f = k * (-delta) + gamma_n * vn;
     if clamp {
         let zero = F::splat(0.0);
-        F::pick(f.lt(zero), || zero, || f)
+        crate::pick!(F, f.lt(zero), zero, f)
     } else {
         f
     }

@@ -7,8 +7,11 @@
 //! scalar ones; no fused multiply-add is enabled), and the special functions lane by lane
 //! through the scalar's own (`lanewise`).
 //!
-//! A test is a mask; `pick` takes one branch for `f64` (so a scalar contact computes only
-//! the branch it takes) and both, selected per lane, for lanes.
+//! A test is a mask; `pick!` takes one branch for `f64` (so a scalar contact computes only
+//! the branch it takes) and both, selected per lane, for lanes. It is a macro, not a
+//! method taking closures: a closure the compiler does not inline is a function of its
+//! own, outside the AVX lanes' `target_feature` (measured: the tangential law's slip branch
+//! was one, 51e6 instructions over 300 steps of the dry drum, its intrinsics called).
 
 use glam::DVec3;
 use std::ops::{Add, Div, Mul, Neg, Sub};
@@ -24,13 +27,29 @@ pub trait Real:
     fn lt(self, o: Self) -> Self::Mask;
     fn gt(self, o: Self) -> Self::Mask;
     fn le(self, o: Self) -> Self::Mask;
-    /// `a()` where `m` holds, else `b()`: for `f64` only the branch taken is computed.
-    fn pick<T: Pick<Self>>(m: Self::Mask, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T;
+    /// The test's outcome where it is one for every lane (`f64`), else None (lanes):
+    /// what `pick!` branches on.
+    fn decided(m: Self::Mask) -> Option<bool>;
     /// `f` of each lane (the scalar's `exp_m1`, `exp`, `cbrt`: the same bits in every lane).
     fn lanewise(self, f: fn(f64) -> f64) -> Self;
 }
 
-/// What `Real::pick` can choose between: numbers, vectors of them and pairs.
+/// `a` where the mask `m` holds, else `b`, for the number type `F`: for `f64` only the
+/// branch taken is evaluated (`Real::decided` is always known there, and the other arm is
+/// dead code), for lanes both, selected per lane (`Pick::select`).
+#[macro_export]
+macro_rules! pick {
+    ($F:ty, $m:expr, $a:expr, $b:expr) => {{
+        let m = $m;
+        match <$F as $crate::model::laws::real::Real>::decided(m) {
+            Some(true) => $a,
+            Some(false) => $b,
+            None => $crate::model::laws::real::Pick::<$F>::select(m, $a, $b),
+        }
+    }};
+}
+
+/// What `pick!` can choose between: numbers, vectors of them and pairs.
 pub trait Pick<F: Real>: Sized {
     fn select(m: F::Mask, a: Self, b: Self) -> Self;
 }
@@ -58,12 +77,8 @@ impl Real for f64 {
         self <= o
     }
     #[inline(always)]
-    fn pick<T: Pick<f64>>(m: bool, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
-        if m {
-            a()
-        } else {
-            b()
-        }
+    fn decided(m: bool) -> Option<bool> {
+        Some(m)
     }
     #[inline(always)]
     fn lanewise(self, f: fn(f64) -> f64) -> f64 {

@@ -55,7 +55,7 @@ pub fn rolling_torque<F: Real + Pick<F>>(
     let kr = F::splat(2.25) * kn * (mu_r * mu_r) * (reff * reff);
     let wt = wr - n.scale(wr.dot(n));
     let m = old + wt.scale(kr * F::splat(prm.dt));
-    let cap = mu_r * reff * F::pick(fnc.lt(zero), || zero, || fnc);
+    let cap = mu_r * reff * crate::pick!(F, fnc.lt(zero), zero, fnc);
     let m2 = m.dot(m);
-    F::pick(m2.gt(cap * cap), || m.times(cap / m2.sqrt()), || m)
+    crate::pick!(F, m2.gt(cap * cap), m.times(cap / m2.sqrt()), m)
 }

@@ -57,7 +57,7 @@ pub fn constants(prm: &LawParams, meff: f64, rstar: f64) -> (f64, f64) {
 #[inline(always)]
 pub fn stiffness<F: Real>(prm: &LawParams, c: &PairConstants<F>, sq: F) -> F {
     match prm.tangential {
-        TangentialModel::Linear => c.kt,
+        TangentialModel::Linear => F::splat(prm.kt),
         TangentialModel::Mindlin => c.kt * sq,
     }
 }
@@ -106,32 +106,29 @@ pub fn tangential<F: Real + Pick<F>>(
     let len = s.length();
     let s = s - n.scale(s.dot(n));
     let len_new = s.length();
-    let s = F::pick(len_new.gt(zero), || s.times(len / len_new), || s);
+    let s = crate::pick!(F, len_new.gt(zero), s.times(len / len_new), s);
     let gut = ut.scale(gamma_t);
     let trial = s.scale(-kt) - gut;
-    let limit = F::splat(mu) * F::pick(fn_contact.lt(zero), || zero, || fn_contact);
+    let limit = F::splat(mu) * crate::pick!(F, fn_contact.lt(zero), zero, fn_contact);
     let t2 = trial.dot(trial);
-    F::pick(
+    crate::pick!(
+        F,
         t2.gt(limit * limit),
-        || {
+        {
             let ft = trial.times(limit / t2.sqrt());
             // The slip reset, then the clip: where the dashpot dominates the trial force
             // the reset alone can stretch the spring past what the Coulomb limit lets it
             // hold, creating elastic energy no force did work for (docs/model.md 3,
             // revised). Without a spring there is nothing to store.
-            let spring = F::pick(
-                kt.le(zero),
-                || V3::splat(0.0),
-                || {
-                    let s_slip = -(ft + gut) / kt;
-                    let cap = limit / kt;
-                    let l2 = s_slip.dot(s_slip);
-                    F::pick(l2.gt(cap * cap), || s_slip.times(cap / l2.sqrt()), || s_slip)
-                },
-            );
+            let spring = crate::pick!(F, kt.le(zero), V3::splat(0.0), {
+                let s_slip = -(ft + gut) / kt;
+                let cap = limit / kt;
+                let l2 = s_slip.dot(s_slip);
+                crate::pick!(F, l2.gt(cap * cap), s_slip.times(cap / l2.sqrt()), s_slip)
+            });
             (ft, spring)
         },
-        || (trial, s),
+        (trial, s)
     )
 }
 
