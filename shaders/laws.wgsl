@@ -98,7 +98,7 @@ fn pair_constants(law: LawParams, mi: real, mj: real, ri: real, rj: real) -> Pai
 // A sphere's constants against a wall (laws::wall_constants), its dashpot constants given
 // (the host's, per particle).
 fn wall_constants(law: LawParams, m: real, r: real, gn: real, gt: real) -> PairConstants {
-    return PairConstants(m, gn, gt, r, normal_stiffness_constant(law, r), tangential_constants(law, m, r).x, r, 0.0);
+    return PairConstants(m, gn, gt, r, normal_stiffness_constant(law, r), tangential_stiffness_constant(law, r), r, 0.0);
 }
 
 // sqrt(ov) where a sub-model reads it (Hertz, Mindlin, the restitution), else 0.

@@ -56,9 +56,9 @@ fn hertz_contact_time_and_peak_overlap() {
 /// with one dt, 2000 steps of the fastest contact (5000 of the slowest: velocity Verlet's
 /// error O((pi/2000)^2) ~ 2.5e-6, the dashpot on the half-step velocity and the contact's
 /// end on the step grid O(dt/t_c) ~ 5e-4 of e), they agree within 1 % (the issue's
-/// bound) and match the set `e` within 1 % too (its `beta` from `ln e` with the
-/// `sqrt(5/6)` factor, Tsuji et al.'s fit of the Hertz case, which measures exact here to
-/// a few 1e-4: printed).
+/// bound; measured 2e-4) and match the set `e` within 2e-3 (its `beta` from `ln e` with
+/// the `sqrt(5/6)` factor, Tsuji et al.'s fit of the Hertz case, measured 4e-4 off at
+/// worst over e = 0.3-0.9, on top of the step grid's 5e-4: printed).
 #[test]
 fn restitution_is_the_same_at_every_impact_speed() {
     let dt = hertz_head_on(1.0, 1.0).2 / 2000.0;
@@ -75,7 +75,7 @@ fn restitution_is_the_same_at_every_impact_speed() {
         println!("set e {e_set}: measured {es:.6?} at 0.01, 0.1, 1 m/s (spread {:.2e})", hi / lo - 1.0);
         assert!(hi / lo - 1.0 < 0.01, "restitution varies with speed: {es:?}");
         for x in &es {
-            assert!((x / e_set - 1.0).abs() < 0.01, "restitution {x} far from the set {e_set}");
+            assert!((x / e_set - 1.0).abs() < 2e-3, "restitution {x} far from the set {e_set}");
         }
     }
 }
@@ -112,7 +112,7 @@ fn mindlin_tangential_stiffness() {
 /// (`v = -w R`) give `(m + I/R^2) dv/dt = -M/R`. Measured as the slope of v over 10-50 ms of
 /// a roll that stops at 71 ms (the torque reaches its cap in 2e-5 s; the contact's normal
 /// and rolling springs ring down in the first ms); the rest of the error is the normal
-/// force's residual oscillation, below 1e-4 of m g, so 0.5 %.
+/// force's residual oscillation, below 1e-4 of m g, so 1e-3 (measured 1e-6).
 #[test]
 fn rolling_resistance_slows_a_rolling_sphere_at_five_sevenths_mu_r_g() {
     let (mu_r, v0) = (0.1, 0.05);
@@ -128,7 +128,7 @@ fn rolling_resistance_slows_a_rolling_sphere_at_five_sevenths_mu_r_g() {
     let decel = (v1 - v2) / (t2 - t1);
     let expected = 5.0 / 7.0 * mu_r * 9.81;
     println!("deceleration {decel:.6} m/s^2, closed form {expected:.6} (v {v1:.5} -> {v2:.5} m/s)");
-    assert!((decel / expected - 1.0).abs() < 5e-3, "deceleration {decel} vs {expected}");
+    assert!((decel / expected - 1.0).abs() < 1e-3, "deceleration {decel} vs {expected}");
     // Rolling without slip all along: the contact point at rest.
     let slip = (e.p.vel[0] + e.p.omega[0].cross(R * DVec3::new(1.0, 0.0, 0.0))).y;
     assert!(slip.abs() < 1e-3 * v0, "slip velocity {slip}");
@@ -139,7 +139,7 @@ fn rolling_resistance_slows_a_rolling_sphere_at_five_sevenths_mu_r_g() {
 /// `laws::willett_work`). The error is the step's: the force is integrated by velocity
 /// Verlet over the 6400 steps to rupture (O(1e-7)) and the bond breaks within one step
 /// past `d_rupt` (5.7e-4 m), where the force is 15 % of the contact's: over one step's 9e-8
-/// m that is at most 6e-5 of the work, so 5e-4 as for Richefeu's (tests/liquid_bridges.rs).
+/// m that is at most 6e-5 of the work, so 1e-4 (measured 3e-6).
 #[test]
 fn willett_work_of_separation() {
     let (mut e, work, d_rupt) = willett_pull();
@@ -147,7 +147,7 @@ fn willett_work_of_separation() {
     let (gap, lost) = pull_apart(&mut e);
     let err = (lost - work).abs() / work;
     println!("rupture at {gap:.4e} m (d_rupt {d_rupt:.4e}), work lost {lost:.6e} J, closed form {work:.6e} J, error {err:.2e}");
-    assert!(err < 5e-4);
+    assert!(err < 1e-4);
 }
 
 /// A key of another law is refused naming the law that uses it, and a chosen law's

@@ -226,8 +226,9 @@ fn gpu_mixed_resolves_the_resting_overlap() {
 
 /// tests/contact_models.rs's restitution on the f32 kernels: the Hertz impact with the
 /// restitution's damping rebounds at the set e = 0.5 at 0.01, 0.1 and 1 m/s with one dt.
-/// f32 rounds each step's velocity to 6e-8 of it and the contact spans 2000-5000 steps,
-/// a relative 3e-4 at most, beside the CPU's 4e-4 from the set value: 1 % as the CPU test.
+/// Measured 8e-4 off at 0.01 m/s and 2e-5 at 0.1 (f32 rounds the velocities and forces of
+/// each of the slowest contact's 5000 steps, the dashpot's share of the force largest
+/// there); held to the CPU test's bound on the spread, 1 %.
 #[test]
 fn gpu_hertz_restitution_is_the_same_at_every_impact_speed() {
     let dt = hertz_head_on(1.0, 1.0).2 / 2000.0;
@@ -247,9 +248,9 @@ fn gpu_hertz_restitution_is_the_same_at_every_impact_speed() {
 
 /// tests/contact_models.rs's rolling resistance on the f32 kernels: the epsd torque at its
 /// cap slows a sphere rolling on a plane at (5/7) mu_r g. Measured between 10 and 50 ms
-/// of the roll as on the CPU; f32 rounds the velocity (0.05 m/s) to 4e-9 m/s a step, a
-/// random walk of 1e-6 m/s over the 1e5 steps against a 0.028 m/s change: 0.5 % as the
-/// CPU test holds.
+/// of the roll as on the CPU. f32 positions 5 cm from the drum's centre resolve 3e-9 m,
+/// 1.3 % of the 2.3e-7 m overlap whose force sets the torque's cap; averaged over the roll
+/// that measured 0.26 % off: held to 0.5 %.
 #[test]
 fn gpu_rolling_resistance_slows_a_rolling_sphere_at_five_sevenths_mu_r_g() {
     let (mu_r, v0) = (0.1, 0.05);

@@ -8,7 +8,7 @@ const TANGENTIAL_MINDLIN: u32 = 1u;
 // m_t = 2/7 meff); mindlin 8 G* sqrt(R*) and beta sqrt(8 G* sqrt(R*) meff).
 fn tangential_constants(law: LawParams, meff: real, rstar: real) -> vec2<real> {
     if (law.tangential == TANGENTIAL_MINDLIN) {
-        let st = 8.0 * law.g_star * sqrt(rstar);
+        let st = tangential_stiffness_constant(law, rstar);
         var gt: real = 0.0;
         if (law.damping == DAMPING_RESTITUTION) {
             gt = law.beta * sqrt(st * meff);
@@ -16,6 +16,14 @@ fn tangential_constants(law: LawParams, meff: real, rstar: real) -> vec2<real> {
         return vec2<real>(st, gt);
     }
     return vec2<real>(law.kt, effective_damping(law.gamma_t, 2.0 / 7.0 * meff, law.dt, law.viscous));
+}
+
+// The pair's tangential stiffness constant (tangential_constants' first).
+fn tangential_stiffness_constant(law: LawParams, rstar: real) -> real {
+    if (law.tangential == TANGENTIAL_MINDLIN) {
+        return 8.0 * law.g_star * sqrt(rstar);
+    }
+    return law.kt;
 }
 
 // The tangential stiffness at this overlap (sq = sqrt(ov)).

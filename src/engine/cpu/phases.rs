@@ -7,6 +7,7 @@
 use super::*;
 use crate::model::drum::DrumPose;
 use crate::model::lanes::{self, Lane, LaneIn};
+use crate::model::laws::real::V3;
 
 impl CpuEngine {
     /// Half kick with the stored forces, then drift; stability checks (docs/model.md 7).
@@ -318,11 +319,7 @@ impl CpuEngine {
             rj: r4(jj),
             xi: lanes::gather(|l| slots.get_unchecked(ks[l]).xi),
             c: lanes::gather_constants(&self.params, |l| slots.get_unchecked(ks[l]).c),
-            roll: if rolls {
-                lanes::gather(|l| slots.get_unchecked(ks[l]).roll)
-            } else {
-                lanes::gather(|_| DVec3::ZERO)
-            },
+            roll: if rolls { lanes::gather(|l| slots.get_unchecked(ks[l]).roll) } else { V3::splat(0.0) },
         };
         // Called here, not passed in: through `Fn::call` the law was not inlined into the
         // AVX caller, and its intrinsics became calls (callgrind: 2.5x the instructions).

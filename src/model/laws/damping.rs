@@ -122,7 +122,7 @@ pub fn damping_coefficients(
 ) -> DampingCoefficients {
     let contact = kin.delta < 0.0;
     let ov = -kin.delta;
-    let sq = if contact && prm.needs_root() { ov.sqrt() } else { 0.0 };
+    let sq = if contact { prm.overlap_root(kin.delta) } else { 0.0 };
     let dash = if contact { normal_physical(prm, c, sq) } else { 0.0 };
     let lub = if bonded && prm.viscosity > 0.0 {
         super::lubrication::lubrication_coefficient(c.rg, prm.viscosity, kin.delta, prm.delta0)

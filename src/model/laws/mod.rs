@@ -160,6 +160,17 @@ impl LawParams {
         }
     }
 
+    /// `sqrt(-delta)` where a sub-model reads it (`needs_root`), else 0: what the
+    /// sub-models' overlap-dependent stiffnesses and dashpots take as `sq`.
+    #[inline(always)]
+    pub fn overlap_root<F: Real>(&self, delta: F) -> F {
+        if self.needs_root() {
+            (-delta).sqrt()
+        } else {
+            F::splat(0.0)
+        }
+    }
+
     /// Whether contacts carry a rolling torque.
     #[inline(always)]
     pub fn rolls(&self) -> bool {
@@ -351,8 +362,7 @@ pub struct ContactOut<F> {
 /// torque. Written once over `Real`: `f64` for one contact, lanes for four.
 #[inline(always)]
 pub fn contact<F: Real + Pick<F>>(prm: &LawParams, a: &ContactIn<F>, gn: Option<F>) -> ContactOut<F> {
-    // The overlap's root, where a sub-model reads it (Hertz, Mindlin, restitution).
-    let sq = if prm.needs_root() { (-a.delta).sqrt() } else { F::splat(0.0) };
+    let sq = prm.overlap_root(a.delta);
     let kn = normal::stiffness(prm, &a.c, sq);
     let gn = match gn {
         Some(g) => g,
@@ -416,7 +426,7 @@ pub fn pair_force(
     let mut out = PairForce { f_normal: 0.0, ft: DVec3::ZERO, xi: DVec3::ZERO, roll: DVec3::ZERO, contact: false };
     if kin.delta < 0.0 {
         let gn = if c_lub > 0.0 && prm.viscous == Viscous::Exponential {
-            let sq = if prm.needs_root() { (-kin.delta).sqrt() } else { 0.0 };
+            let sq = prm.overlap_root(kin.delta);
             let gamma_n = damping::normal_physical(prm, c, sq);
             let sum = gamma_n + c_lub;
             let ce = effective_damping(sum, c.meff, prm.dt, prm.viscous);
@@ -461,7 +471,7 @@ pub fn wall_contact(
 /// `xi`: its normal sub-model's and `kt |xi|^2 / 2` at this overlap.
 pub fn contact_energy(prm: &LawParams, c: &PairConstants, delta: f64, xi: DVec3) -> f64 {
     let ov = -delta;
-    let sq = ov.sqrt();
+    let sq = prm.overlap_root(delta);
     normal::elastic_energy(prm, c.kn, ov) + 0.5 * tangential::stiffness(prm, c, sq) * xi.length_squared()
 }
 

@@ -16,6 +16,8 @@ pub struct Prepared {
     pub dt: f64,
     pub treatment: Treatment,
     pub prepare_seconds: f64,
+    /// m/s, the impact speed of the stability check (`run::impact_speed`)
+    pub impact_speed: f64,
 }
 
 /// Pour, settle and wet a scene on the CPU engine, then hand its state over (the drum
@@ -38,6 +40,7 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
         seed = wet_bed(&mut st.engine, &plan).map(|s| s.0);
     }
     let e = &st.engine;
+    let impact_speed = crate::experiment::run::impact_speed(&scene, &src, &e.p, e.drum.as_ref())?;
     let mut drum = e.drum.clone();
     if let Some(d) = &mut drum {
         d.phase0 = d.phase(e.time);
@@ -54,6 +57,7 @@ pub fn prepare_overridden(path: &Path, sets: &[String], threads: usize) -> Resul
         treatment: Treatment { viscous: e.params.viscous, sweeps: e.params.damping_sweeps },
         scene,
         prepare_seconds: t.elapsed().as_secs_f64(),
+        impact_speed,
     }
     .with_collision_time())
 }
@@ -118,10 +122,7 @@ impl Prepared {
         let wet = if self.p.wet.iter().any(|&w| w) { &all_wet } else { &self.p.wet };
         let s = &self.scene;
         let (radius, has_drum) = (&self.p.radius, self.drum.is_some());
-        let v = self
-            .drum
-            .as_ref()
-            .map_or(0.0, |d| (2.0 * s.gravity.map(|g| g * g).iter().sum::<f64>().sqrt() * d.diameter).sqrt());
+        let v = self.impact_speed;
         let input = StabilityInput::new(&s.material, &s.liquid, radius, wet, self.d_min, has_drum, viscous, v);
         stability::margins(&input, dt)
     }
