@@ -106,6 +106,10 @@ struct StudyArgs {
     /// unfinished run has reached, into OUT/interim/; run nothing (safe while the study runs)
     #[arg(long, conflicts_with_all = ["list", "only", "report"])]
     interim: bool,
+    /// aggregate the study's records in CSV (a study.csv it wrote, such as those kept in
+    /// docs/studies/) into --out, as --report does from the run folders; run nothing
+    #[arg(long, value_name = "CSV", requires = "out", conflicts_with_all = ["list", "only", "report", "interim"])]
+    records: Option<PathBuf>,
     /// runs at once (default: study.jobs, else the cores / --threads)
     #[arg(long)]
     jobs: Option<usize>,
@@ -364,7 +368,7 @@ fn cmd_bench(scenes: Vec<PathBuf>, quick: bool, sweep: &SweepArgs, no_gpu: bool,
 /// `wetdem study`: load and check the study (exit 2 naming the key), then list, report
 /// or run it.
 fn cmd_study(a: StudyArgs) -> ExitCode {
-    let StudyArgs { study: path, out, list, only, report, interim, jobs, threads, backend, quiet } = a;
+    let StudyArgs { study: path, out, list, only, report, interim, records, jobs, threads, backend, quiet } = a;
     let study = match wetdem::experiment::study::load_study(&path) {
         Ok(s) => s,
         Err(e) => {
@@ -386,6 +390,12 @@ fn cmd_study(a: StudyArgs) -> ExitCode {
             wetdem::experiment::run::estimate::RATES_OF
         );
         return ExitCode::SUCCESS;
+    }
+    if let Some(csv) = records {
+        return finish(
+            wetdem::experiment::study::report::write_records(&study, &csv, &out).map(|md| println!("{md}")),
+            &out,
+        );
     }
     if report {
         return finish(wetdem::experiment::study::report::write(&study, &out).map(|md| println!("{md}")), &out);

@@ -1,9 +1,6 @@
-//! Least-squares fits of a growth curve y(x): a line `a + b x`, an exponential
-//! `A (exp(k x) - c)` (c = 0 for N_g, which starts at its seed; c = 1 for the cumulative
-//! counts, which start at 0), and where the growth levels off. Both fits have two
-//! parameters, so their residuals compare fairly. And the statistics over replicas: the
-//! mean with its standard error, and a line's slope with its 95 % interval (Student's t).
-//! Hand-written: two normal equations, a one-dimensional search and a table of 30 t
+//! The line `a + b x` by least squares (the rates; the curves' shapes are `shapes`), and
+//! the statistics over replicas: the mean with its standard error, and a line's slope with
+//! its 95 % interval (Student's t). Hand-written: two normal equations and a table of 30 t
 //! quantiles are less than a dependency.
 
 /// `y = a + b x`: (a, b, RMS residual).
@@ -22,35 +19,6 @@ pub fn linear(x: &[f64], y: &[f64]) -> (f64, f64, f64) {
 
 fn rms(x: &[f64], y: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     (x.iter().zip(y).map(|(u, v)| (v - f(*u)).powi(2)).sum::<f64>() / x.len().max(1) as f64).sqrt()
-}
-
-/// `y = A (exp(k x) - c)` with k > 0: (A, k, RMS residual). For each k, A is the linear
-/// least-squares amplitude; k is found on a log grid over (0, 20/x_max] and refined by
-/// golden sections.
-pub fn exponential(x: &[f64], y: &[f64], c: f64) -> (f64, f64, f64) {
-    let xmax = x.iter().cloned().fold(0.0, f64::max).max(1e-12);
-    let fit = |k: f64| {
-        let f: Vec<f64> = x.iter().map(|v| (k * v).exp() - c).collect();
-        let ff: f64 = f.iter().map(|v| v * v).sum();
-        let a = if ff > 0.0 { f.iter().zip(y).map(|(u, v)| u * v).sum::<f64>() / ff } else { 0.0 };
-        let r = (f.iter().zip(y).map(|(u, v)| (v - a * u).powi(2)).sum::<f64>() / x.len().max(1) as f64).sqrt();
-        (a, r)
-    };
-    let grid: Vec<f64> = (0..=60).map(|i| 1e-4 * 10f64.powf(i as f64 / 12.0) * 20.0 / xmax / 1e1).collect();
-    let best = grid.iter().cloned().min_by(|a, b| fit(*a).1.total_cmp(&fit(*b).1)).unwrap_or(1.0);
-    let (mut lo, mut hi) = (best / 1.25, best * 1.25);
-    let g = 0.618_033_988_749_895;
-    for _ in 0..60 {
-        let (m1, m2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        if fit(m1).1 < fit(m2).1 {
-            hi = m2;
-        } else {
-            lo = m1;
-        }
-    }
-    let k = 0.5 * (lo + hi);
-    let (a, r) = fit(k);
-    (a, k, r)
 }
 
 /// The mean of `v` and its standard error `s / sqrt(n)` (NaN for fewer than two values).
@@ -115,40 +83,16 @@ pub fn slope_interval(x: &[f64], y: &[f64]) -> Slope {
     Slope { b, se, lo: b - half, hi: b + half, n }
 }
 
-/// The first x at which y has made 90 % of its whole gain, if the last fifth of the
-/// horizon or more adds less than the remaining 10 % (the curve levels off); None when it
-/// grows to the end or does not grow.
-pub fn levels_off(x: &[f64], y: &[f64]) -> Option<f64> {
-    let (y0, y1) = (*y.first()?, *y.last()?);
-    let gain = y1 - y0;
-    if gain <= 0.0 {
-        return None;
-    }
-    let at = x.iter().zip(y).find(|(_, v)| **v - y0 >= 0.9 * gain).map(|(u, _)| *u)?;
-    (at <= 0.8 * x.last()?).then_some(at)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn fits_recover_their_own_curves() {
+    fn the_line_recovers_its_own_curve() {
         let x: Vec<f64> = (0..=50).map(|i| i as f64).collect();
         let line: Vec<f64> = x.iter().map(|v| 100.0 + 2.0 * v).collect();
         let (a, b, r) = linear(&x, &line);
         assert!((a - 100.0).abs() < 1e-9 && (b - 2.0).abs() < 1e-12 && r < 1e-9);
-        let growth: Vec<f64> = x.iter().map(|v| 100.0 * (0.014 * v).exp()).collect();
-        let (a, k, r) = exponential(&x, &growth, 0.0);
-        assert!((a - 100.0).abs() < 1e-4 && (k - 0.014).abs() < 1e-7 && r < 1e-4, "{a} {k} {r}");
-        assert!(r < linear(&x, &growth).2);
-        let accreted: Vec<f64> = x.iter().map(|v| 5.0 * ((0.05 * v).exp() - 1.0)).collect();
-        let (a, k, _) = exponential(&x, &accreted, 1.0);
-        assert!((a - 5.0).abs() < 1e-3 && (k - 0.05).abs() < 1e-6, "{a} {k}");
-        let plateau: Vec<f64> = x.iter().map(|v| 100.0 + 100.0 * (1.0 - (-v / 8.0).exp())).collect();
-        let at = levels_off(&x, &plateau).unwrap();
-        assert!((at - 19.0).abs() <= 1.0, "{at}");
-        assert_eq!(levels_off(&x, &line), None);
     }
 
     /// The interval's arithmetic on a case done by hand: y = (1, 3, 2, 4) at x = (1, 2, 3,

@@ -9,6 +9,7 @@ mod fit;
 pub mod plan;
 pub mod plot;
 pub mod report;
+pub mod shapes;
 
 pub use plan::{load_study, RunSpec, Study};
 

@@ -9,6 +9,7 @@
 use super::fit;
 use super::plan::{value_text, RunSpec, Study};
 use super::plot;
+use super::shapes::{self, RunFits, Shape, SHAPES};
 use super::{state_in, RunState};
 use crate::experiment::output;
 use crate::experiment::run::RunError;
@@ -159,6 +160,86 @@ fn load_run(r: &RunSpec, out: &Path, state: RunState) -> Option<RunResult> {
             .and_then(|t| t.get("bed")?.get("granule")?.as_integer())
             .map(|g| g as f64),
     })
+}
+
+/// The runs of `study` from a study.csv it wrote (the records committed in
+/// docs/studies/): every run the file has rows of, with its samples; the seed's size
+/// from the run's scene; no wall time (the records do not keep it).
+pub fn collect_records(study: &Study, csv: &Path) -> Result<Vec<RunResult>, RunError> {
+    let bad = |m: String| RunError::BadInput(format!("error: --records {}: {m}", csv.display()));
+    let text = std::fs::read_to_string(csv).map_err(|e| bad(format!("cannot read it ({e})")))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or_else(|| bad("empty".into()))?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let need = |name: &str| col(name).ok_or_else(|| bad(format!("no column `{name}` in its header")));
+    let (c_run, c_rot, c_ng, c_acc, c_ero, c_bonds, c_free) = (
+        need("run")?,
+        need("rotations")?,
+        need("n_g")?,
+        need("accreted")?,
+        need("eroded")?,
+        need("bonds")?,
+        need("free_wet")?,
+    );
+    let mut runs: Vec<RunResult> = Vec::new();
+    for (no, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |c: Option<usize>| c.and_then(|c| f.get(c)).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+        let name = *f.get(c_run).ok_or_else(|| bad(format!("line {}: no run name", no + 2)))?;
+        let sample = Sample {
+            rotations: num(Some(c_rot)),
+            n_g: num(Some(c_ng)),
+            accreted: num(Some(c_acc)),
+            eroded: num(Some(c_ero)),
+            bonds: num(Some(c_bonds)),
+            free_wet: num(Some(c_free)),
+            accreted_distinct: num(col("accreted_distinct")),
+            eroded_distinct: num(col("eroded_distinct")),
+            clustered_elsewhere: num(col("clustered_elsewhere")),
+            largest_other: num(col("largest_other")),
+        };
+        if !sample.rotations.is_finite() || !sample.n_g.is_finite() {
+            return Err(bad(format!("line {}: rotations and n_g must be numbers", no + 2)));
+        }
+        if let Some(r) = runs.iter_mut().find(|r| r.spec.name == name) {
+            r.samples.push(sample);
+            continue;
+        }
+        let spec = study
+            .runs
+            .iter()
+            .find(|r| r.name == name)
+            .ok_or_else(|| bad(format!("line {}: run `{name}` is not one of the study's (see --list)", no + 2)))?;
+        let seed_size = crate::experiment::scene::parse_scene(&study.base_name, &study.base_text, &spec.overrides)
+            .ok()
+            .and_then(|(scene, _)| scene.bed.map(|b| b.granule as f64));
+        runs.push(RunResult {
+            spec: spec.clone(),
+            samples: vec![sample],
+            wall_seconds: f64::NAN,
+            unstable: false,
+            seed_size,
+        });
+    }
+    Ok(runs)
+}
+
+/// Write the aggregate of a study's records (`collect_records`) into `out`: study.md,
+/// study.csv and the figures, as `--report` makes them from the run folders.
+pub fn write_records(study: &Study, csv: &Path, out: &Path) -> Result<String, RunError> {
+    let runs = collect_records(study, csv)?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::Other(format!("cannot create {}: {e}", out.display())))?;
+    // Records of runs short of the study's horizon are an interim aggregate's (cut at the
+    // least of them already, as --interim wrote them).
+    let last = |r: &RunResult| r.samples.last().map_or(0.0, |s| s.rotations);
+    let short = runs.iter().filter(|r| last(r) < study.rotations - 0.05).count();
+    let interim = (short > 0).then(|| Interim {
+        horizon: runs.iter().map(last).fold(f64::INFINITY, f64::min),
+        finished: runs.len() - short,
+        under_way: short,
+        without_samples: study.runs.len() - runs.len(),
+    });
+    write_into(study, out, &runs, interim)
 }
 
 /// What an interim aggregate (`wetdem study --interim`) holds.
@@ -324,8 +405,9 @@ fn write_into(study: &Study, dir: &Path, runs: &[RunResult], interim: Option<Int
 /// paper's growth levels off), or the whole run where it is shorter.
 pub const RATE_WINDOW: f64 = 30.0;
 
-/// One run's numbers: at the horizon, and its rates (a line fitted over `RATE_WINDOW`).
-#[derive(Debug, Clone, Copy)]
+/// One run's numbers: at the horizon, its rates (a line over `RATE_WINDOW`, and over its
+/// own growth phase) and the shapes fitted to its curves (`shapes`).
+#[derive(Debug, Clone)]
 struct RunStats {
     end: f64,
     plus: f64,
@@ -337,24 +419,37 @@ struct RunStats {
     free_wet: f64,
     elsewhere: f64,
     largest_other: f64,
-    /// N_g, N_g+ and N_g- per rotation
+    /// N_g, N_g+ and N_g- per rotation over the paper's window
     growth: f64,
     accretion: f64,
     erosion: f64,
-    /// the line fits N_g(N_r) better than the exponential (RMS residual), and for N_g- and
-    /// N_g+ the line and the exponential respectively
-    n_g_linear: bool,
-    erosion_linear: bool,
-    accretion_exponential: bool,
+    /// N_g per rotation over the growth phase: from wetting to where the run's best shape
+    /// levels off (the horizon where its best shape does not level off), and that end
+    growth_phase: f64,
+    phase_end: f64,
+    /// the five shapes fitted to N_g, N_g+ and N_g- against N_r
+    n_g: RunFits,
+    acc: RunFits,
+    ero: RunFits,
 }
 
-fn run_stats(r: &RunResult) -> RunStats {
+/// The noise variances of a group's N_g, N_g+ and N_g- curves from its replicas.
+type Noise = [Option<f64>; 3];
+
+fn run_stats(r: &RunResult, noise: Noise) -> RunStats {
     let col = |f: fn(&Sample) -> f64| r.samples.iter().map(f).collect::<Vec<f64>>();
     let (x, n_g, acc, ero) = (col(|s| s.rotations), col(|s| s.n_g), col(|s| s.accreted), col(|s| s.eroded));
     let w = x.iter().take_while(|&&t| t <= RATE_WINDOW + 1e-6).count().max(2).min(x.len());
     let rate = |y: &[f64]| fit::linear(&x[..w], &y[..w]).1;
     let last = r.samples.last().copied();
     let at_end = |f: fn(&Sample) -> f64| last.map(|s| f(&s)).unwrap_or(f64::NAN);
+    let fits = RunFits::new(&x, &n_g, noise[0]);
+    let x0 = x.first().copied().unwrap_or(0.0);
+    let best = fits.get(fits.best());
+    // a shape that levels off downwards ends no growth phase: the phase is the whole run
+    let level = best.levels_at().filter(|_| best.rises());
+    let phase_end = level.map_or(x.last().copied().unwrap_or(0.0), |l| x0 + l);
+    let p = x.iter().take_while(|&&t| t <= phase_end + 1e-6).count().max(2).min(x.len());
     RunStats {
         end: at_end(|s| s.n_g),
         plus: at_end(|s| s.accreted),
@@ -367,14 +462,22 @@ fn run_stats(r: &RunResult) -> RunStats {
         growth: rate(&n_g),
         accretion: rate(&acc),
         erosion: rate(&ero),
-        n_g_linear: fit::linear(&x, &n_g).2 <= fit::exponential(&x, &n_g, 0.0).2,
-        erosion_linear: ero.iter().any(|&e| e > 0.0) && fit::linear(&x, &ero).2 <= fit::exponential(&x, &ero, 1.0).2,
-        accretion_exponential: acc.iter().any(|&a| a > 0.0)
-            && fit::exponential(&x, &acc, 1.0).2 < fit::linear(&x, &acc).2,
+        growth_phase: fit::linear(&x[..p], &n_g[..p]).1,
+        phase_end,
+        n_g: fits,
+        acc: RunFits::new(&x, &acc, noise[1]),
+        ero: RunFits::new(&x, &ero, noise[2]),
     }
 }
 
-/// Per group: the mean curve's numbers and fits, and each run's.
+/// Where a run's best shape levels off, if it is a rising one that does (rotations since
+/// wetting).
+fn rising_level(f: &RunFits) -> Option<f64> {
+    let best = f.get(f.best());
+    best.levels_at().filter(|_| best.rises())
+}
+
+/// Per group: the mean curve's numbers and line, and each run's.
 struct GroupStats {
     label: String,
     x: Option<f64>,
@@ -382,8 +485,6 @@ struct GroupStats {
     horizon: f64,
     at: [Option<f64>; 3],
     lin: (f64, f64, f64),
-    exp: (f64, f64, f64),
-    level: Option<f64>,
     runs: Vec<RunStats>,
     first_n_g: (f64, f64),
     /// every replica's first sample is its seed's size
@@ -397,12 +498,20 @@ impl GroupStats {
         fit::mean_se(&self.runs.iter().map(f).collect::<Vec<f64>>())
     }
 
-    fn mean(&self, f: fn(&RunStats) -> f64) -> f64 {
-        self.mean_se(f).0
+    /// How many replicas' N_g each shape fits best, as "line 2, flat 1".
+    fn preferred(&self) -> String {
+        let mut counts: Vec<(Shape, usize)> =
+            SHAPES.iter().map(|&s| (s, self.runs.iter().filter(|r| r.n_g.best() == s).count())).collect();
+        counts.retain(|c| c.1 > 0);
+        counts.sort_by_key(|c| std::cmp::Reverse(c.1));
+        counts.iter().map(|(s, n)| format!("{} {n}", s.name())).collect::<Vec<_>>().join(", ")
     }
 
-    fn count(&self, f: fn(&RunStats) -> bool) -> usize {
-        self.runs.iter().filter(|r| f(r)).count()
+    /// The mean rotations at which the runs whose best N_g shape rises and levels off do
+    /// so, and how many of them there are.
+    fn levelling(&self) -> (Option<f64>, usize) {
+        let at: Vec<f64> = self.runs.iter().filter_map(|r| rising_level(&r.n_g)).collect();
+        ((!at.is_empty()).then(|| at.iter().sum::<f64>() / at.len() as f64), at.len())
     }
 }
 
@@ -411,6 +520,13 @@ fn stats(g: &Group) -> GroupStats {
     let (x, y): (Vec<f64>, Vec<f64>) = c.iter().map(|p| (p.0, p.1)).unzip();
     let at = |r: f64| c.iter().find(|p| p.0 >= r - 1e-6).map(|p| p.1);
     let firsts: Vec<f64> = g.runs.iter().filter_map(|r| r.samples.first()).map(|s| s.n_g).collect();
+    let curves =
+        |f: fn(&Sample) -> f64| -> Vec<Vec<f64>> { g.runs.iter().map(|r| r.samples.iter().map(f).collect()).collect() };
+    let noise = [
+        shapes::replica_noise(&curves(|s| s.n_g)),
+        shapes::replica_noise(&curves(|s| s.accreted)),
+        shapes::replica_noise(&curves(|s| s.eroded)),
+    ];
     GroupStats {
         label: g.label.clone(),
         x: g.x,
@@ -418,9 +534,7 @@ fn stats(g: &Group) -> GroupStats {
         horizon: x.last().copied().unwrap_or(0.0),
         at: [at(10.0), at(30.0), at(50.0)],
         lin: fit::linear(&x, &y),
-        exp: fit::exponential(&x, &y, 0.0),
-        level: fit::levels_off(&x, &y),
-        runs: g.runs.iter().map(run_stats).collect(),
+        runs: g.runs.iter().map(|r| run_stats(r, noise)).collect(),
         first_n_g: firsts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v))),
         starts_at_seed: g.runs.iter().all(|r| r.samples.first().map(|x| x.n_g) == r.seed_size && r.seed_size.is_some()),
         wall: g.runs.iter().map(|r| r.wall_seconds).sum::<f64>() / g.runs.len() as f64,
@@ -472,11 +586,12 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
     s.push_str(
         "Means over the replicas ± one standard error (docs/study.md, Statistics). The mean curve and its fits:\n\n",
     );
-    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | at the horizon | linear fit a + b N_r (rms) | exponential A e^(k N_r) (rms) | replicas the line fits better | levels off at | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str("| swept | replicas | N_g at 0 | at 10 | at 30 | at 50 | at the horizon | linear fit a + b N_r (rms) | best shape of N_g(N_r) (replicas, BIC) | levels off at (replicas) | wall s a run |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
+        let (level, levelling) = g.levelling();
         writeln!(
             s,
-            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {:.1} e^({:.4} N_r) ({:.2}) | {} of {} | {} | {} |",
+            "| {} | {} | {:.0}-{:.0} | {} | {} | {} | {} ({:.1} rotations) | {:.1} + {:.3} N_r ({:.2}) | {} | {} | {} |",
             g.label,
             g.replicas,
             g.first_n_g.0,
@@ -489,28 +604,26 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
             g.lin.0,
             g.lin.1,
             g.lin.2,
-            g.exp.0,
-            g.exp.1,
-            g.exp.2,
-            g.count(|r| r.n_g_linear),
-            g.replicas,
-            g.level.map(|r| format!("{r:.1} rotations")).unwrap_or_else(|| "not within the horizon".into()),
+            g.preferred(),
+            level.map(|r| format!("{r:.1} rotations ({levelling} of {})", g.replicas)).unwrap_or_else(|| "not within the horizon".into()),
             if g.wall.is_finite() { format!("{:.0}", g.wall) } else { "-".into() }
         )
         .unwrap();
     }
     writeln!(
         s,
-        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once; the wet particles bonded in clusters apart from the granule, and the largest of those, say whether what the granule could still take is left free (docs/study.md):\n"
+        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run; the growth also over each run's growth phase, from wetting to where its best shape levels off, or to the horizon) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once; the wet particles bonded in clusters apart from the granule, and the largest of those, say whether what the granule could still take is left free (docs/study.md):\n"
     )
     .unwrap();
-    s.push_str("| swept | growth dN_g/dN_r | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded | free wet | wet in other clusters | largest other cluster |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str("| swept | growth dN_g/dN_r | growth over its growth phase (to) | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded | free wet | wet in other clusters | largest other cluster |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             g.label,
             pm(g.mean_se(|r| r.growth), 2),
+            pm(g.mean_se(|r| r.growth_phase), 2),
+            pm(g.mean_se(|r| r.phase_end), 1),
             pm(g.mean_se(|r| r.accretion), 2),
             pm(g.mean_se(|r| r.erosion), 2),
             pm(g.mean_se(|r| r.plus), 1),
@@ -527,7 +640,8 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
     for (name, f) in [
         ("N_g+ at the horizon", (|r: &RunStats| r.plus) as fn(&RunStats) -> f64),
         ("N_g- at the horizon", |r| r.minus),
-        ("the growth rate", |r| r.growth),
+        ("the growth rate over the first 30 rotations", |r| r.growth),
+        ("the growth rate over the growth phase", |r| r.growth_phase),
     ] {
         if let Some(sl) = slope_over_runs(&st, f) {
             // Two runs fit any line exactly: no spread to give an interval from.
@@ -615,60 +729,66 @@ fn statements(study: &Study, st: &[GroupStats]) -> String {
     }
     alpha_trends(st, horizon, &mut t);
     shapes_in_time(st, horizon, &mut t);
+    t.0.push_str("\n## Beyond the paper's statements\n\n| finding | here | holds |\n| --- | --- | --- |\n");
+    findings(st, &mut t);
     t.0
 }
 
-/// The statements about alpha, decided with the replicas' uncertainty (docs/study.md,
-/// Statistics): the shapes by how many replicas' fits prefer which, the trends by whether
-/// the 95 % interval of the slope over every run excludes zero with the paper's sign.
+/// A trend's row text and verdict: the slope over every run with its 95 % interval
+/// (None as the verdict where two runs leave no residual for an interval); `sign` +1 for
+/// "rises", -1 for "falls".
+fn trend(sl: Option<fit::Slope>, unit: &str, sign: f64) -> Option<(String, Option<bool>)> {
+    sl.map(|s| {
+        if !s.se.is_finite() {
+            let here = format!("slope {:.3} {unit} through {} runs: no interval without a third", s.b, s.n);
+            return (here, None);
+        }
+        let verdict = if s.decides(1.0) {
+            "excludes 0: rises"
+        } else if s.decides(-1.0) {
+            "excludes 0: falls"
+        } else {
+            "includes 0: no trend resolved"
+        };
+        let here = format!(
+            "slope {:.3} ± {:.3} {unit}, 95 % interval [{:.3}, {:.3}] over {} runs ({verdict})",
+            s.b, s.se, s.lo, s.hi, s.n
+        );
+        (here, Some(s.decides(sign)))
+    })
+}
+
+/// The runs' fits of one curve (N_g, N_g+ or N_g-) over the groups `gs`.
+fn fits_of<'a>(gs: impl IntoIterator<Item = &'a GroupStats>, f: fn(&RunStats) -> &RunFits) -> Vec<RunFits> {
+    gs.into_iter().flat_map(|g| g.runs.iter().map(move |r| f(r).clone())).collect()
+}
+
+/// The statements about alpha: the shapes by model comparison over the runs they are
+/// about (`shapes::judge`), the trends by whether the 95 % interval of the slope over
+/// every run excludes zero with the paper's sign.
 fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
     let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
     let by_alpha: Vec<(f64, &GroupStats)> = st.iter().filter_map(|g| g.x.map(|x| (x, g))).collect();
-    if let Some((_, g1)) = by_alpha.iter().find(|(a, _)| *a == 1.0) {
-        let n = g1.count(|r| r.n_g_linear);
-        row(
-            "nearly linear for alpha = 1",
-            format!("the line fits N_g(N_r) better in {n} of {} replicas", g1.replicas),
-            Some(2 * n > g1.replicas),
-        );
+    let ones: Vec<&GroupStats> = by_alpha.iter().filter(|(a, _)| *a == 1.0).map(|(_, g)| *g).collect();
+    if !ones.is_empty() {
+        let j = shapes::judge(&[Shape::Line], true, &fits_of(ones, |r| &r.n_g));
+        row("nearly linear for alpha = 1", j.text, j.verdict.as_option());
     }
-    let above: Vec<&&GroupStats> = by_alpha.iter().filter(|(a, _)| *a > 1.0).map(|(_, g)| g).collect();
+    let above: Vec<&GroupStats> = by_alpha.iter().filter(|(a, _)| *a > 1.0).map(|(_, g)| *g).collect();
     if !above.is_empty() {
-        let n: usize = above.iter().map(|g| g.replicas - g.count(|r| r.n_g_linear)).sum();
-        let total: usize = above.iter().map(|g| g.replicas).sum();
-        row(
-            "exponential-like for alpha > 1",
-            format!("the exponential fits N_g(N_r) better in {n} of {total} runs"),
-            Some(2 * n > total),
-        );
+        let j = shapes::judge(&[Shape::Exponential], true, &fits_of(above, |r| &r.n_g));
+        row("exponential-like for alpha > 1", j.text, j.verdict.as_option());
     }
-    // (what to say, the verdict: None where two runs leave no residual for an interval)
-    let trend = |sl: Option<fit::Slope>, unit: &str| {
-        sl.map(|s| {
-            if !s.se.is_finite() {
-                let here = format!("slope {:.3} {unit} through {} runs: no interval without a third", s.b, s.n);
-                return (here, None);
-            }
-            let verdict = if s.decides(1.0) {
-                "excludes 0: rises"
-            } else if s.decides(-1.0) {
-                "excludes 0: falls"
-            } else {
-                "includes 0: no trend resolved"
-            };
-            let here = format!(
-                "slope {:.3} ± {:.3} {unit}, 95 % interval [{:.3}, {:.3}] over {} runs ({verdict})",
-                s.b, s.se, s.lo, s.hi, s.n
-            );
-            (here, Some(s.decides(1.0)))
-        })
-    };
-    if let Some((here, rises)) = trend(slope_over_runs(st, |r| r.growth), "per rotation per unit alpha") {
-        row("growth rate increases with alpha", here, rises);
+    let per_rotation = "per rotation per unit alpha";
+    if let Some((here, rises)) = trend(slope_over_runs(st, |r| r.growth_phase), per_rotation, 1.0) {
+        row("growth rate increases with alpha (over each run's growth phase)", here, rises);
+    }
+    if let Some((here, rises)) = trend(slope_over_runs(st, |r| r.growth), per_rotation, 1.0) {
+        row("growth rate increases with alpha (over the first 30 rotations)", here, rises);
     }
     for (name, f) in [("N_g+", (|r: &RunStats| r.plus) as fn(&RunStats) -> f64), ("N_g-", |r| r.minus)] {
         let what = format!("{name} after 50 rotations increases about linearly with alpha");
-        let Some((here, rises)) = trend(slope_over_runs(st, f), "per unit alpha") else { continue };
+        let Some((here, rises)) = trend(slope_over_runs(st, f), "per unit alpha", 1.0) else { continue };
         if horizon < 50.0 - 1e-6 {
             row(&what, format!("horizon {horizon:.1} rotations; there {here}"), None);
         } else {
@@ -678,42 +798,76 @@ fn alpha_trends(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
 }
 
 /// The statements about time: the levelling off, erosion linear and accretion
-/// exponential in N_r.
+/// exponential in N_r, each over every run of every group.
 fn shapes_in_time(st: &[GroupStats], horizon: f64, t: &mut Verdicts) {
     let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
-    let levels: Vec<f64> = st.iter().filter_map(|g| g.level).collect();
-    row(
-        "growth levels off after about 30 rotations",
-        if horizon < 40.0 {
-            format!("horizon {horizon:.1} rotations")
+    let n_g = fits_of(st, |r| &r.n_g);
+    let j = shapes::judge(&[Shape::Saturating, Shape::Logistic], true, &n_g);
+    let levels: Vec<f64> = n_g.iter().filter_map(rising_level).collect();
+    let mean_level = levels.iter().sum::<f64>() / levels.len().max(1) as f64;
+    // Yes: a levelling shape wins and levels off at 20-40 rotations, seen to 40 or more.
+    // No: another shape wins, seen to 40; or a levelling shape wins and levels off before
+    // 20, seen for half as long again after it.
+    let levelling = j.verdict == shapes::Verdict::Yes;
+    let ok = if levelling && mean_level < 20.0 && horizon >= 1.5 * mean_level {
+        Some(false)
+    } else if horizon < 40.0 {
+        None
+    } else if levelling {
+        Some((20.0..=40.0).contains(&mean_level))
+    } else {
+        j.verdict.as_option()
+    };
+    let here = match (horizon < 40.0 && ok.is_none(), levels.is_empty()) {
+        (true, _) => format!("horizon {horizon:.1} rotations"),
+        (false, true) => j.text,
+        (false, false) => {
+            format!("{}; levels off at {mean_level:.1} rotations (mean of {} runs)", j.text, levels.len())
+        }
+    };
+    row("growth levels off after about 30 rotations", here, ok);
+    for (what, stated, f) in [
+        (
+            "cumulative erosion grows about linearly with N_r",
+            Shape::Line,
+            (|r: &RunStats| &r.ero) as fn(&RunStats) -> &RunFits,
+        ),
+        ("cumulative accretion grows almost exponentially", Shape::Exponential, |r| &r.acc),
+    ] {
+        let j = shapes::judge(&[stated], true, &fits_of(st, f));
+        row(what, j.text, j.verdict.as_option());
+    }
+}
+
+/// What the data hold that the paper's statements do not say: the growth rate and the
+/// final N_g falling with alpha, and a step in N_g between the two smallest alphas
+/// (Welch's difference of the means against its standard error, Student's t).
+fn findings(st: &[GroupStats], t: &mut Verdicts) {
+    let mut row = |what: &str, here: String, ok: Option<bool>| t.row(what, here, ok);
+    let per_rotation = "per rotation per unit alpha";
+    if let Some((here, falls)) = trend(slope_over_runs(st, |r| r.growth_phase), per_rotation, -1.0) {
+        row("growth rate (growth phase) falls with alpha", here, falls);
+    }
+    if let Some((here, falls)) = trend(slope_over_runs(st, |r| r.end), "per unit alpha", -1.0) {
+        row("N_g at the horizon falls with alpha", here, falls);
+    }
+    let mut by_alpha: Vec<(f64, &GroupStats)> = st.iter().filter_map(|g| g.x.map(|x| (x, g))).collect();
+    by_alpha.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Only where each alpha is one group (a study that sweeps another key beside it has
+    // groups of one alpha that are different experiments).
+    let distinct = by_alpha.windows(2).all(|w| w[0].0 != w[1].0);
+    if let (true, [(a1, g1), (a2, g2), ..]) = (distinct, &by_alpha[..]) {
+        let ((m1, s1), (m2, s2)) = (g1.mean_se(|r| r.end), g2.mean_se(|r| r.end));
+        let what = format!("a step in N_g at the horizon between alpha {a1} and {a2}");
+        if s1.is_finite() && s2.is_finite() {
+            let se = (s1 * s1 + s2 * s2).sqrt();
+            let half = fit::t975(g1.replicas + g2.replicas - 2) * se;
+            let here = format!("{:+.1} ± {se:.1} (95 % half-width {half:.1})", m2 - m1);
+            row(&what, here, Some((m2 - m1).abs() > half));
         } else {
-            format!(
-                "levels off in {} of {} (at {})",
-                levels.len(),
-                st.len(),
-                levels.iter().map(|l| format!("{l:.0}")).collect::<Vec<_>>().join(", ")
-            )
-        },
-        (horizon >= 40.0).then(|| 2 * levels.iter().filter(|l| (20.0..=40.0).contains(*l)).count() > st.len()),
-    );
-    let runs: usize = st.iter().map(|g| g.replicas).sum();
-    let eroding: usize = st.iter().map(|g| g.count(|r| r.erosion_linear)).sum();
-    let accreting: usize = st.iter().map(|g| g.count(|r| r.accretion_exponential)).sum();
-    let any_erosion = st.iter().any(|g| g.mean(|r| r.minus) > 0.0);
-    row(
-        "cumulative erosion grows about linearly with N_r",
-        if any_erosion {
-            format!("the line fits N_g-(N_r) better in {eroding} of {runs} runs")
-        } else {
-            "no erosion in any run (N_g- = 0)".into()
-        },
-        Some(any_erosion && 2 * eroding > runs),
-    );
-    row(
-        "cumulative accretion grows almost exponentially",
-        format!("the exponential fits N_g+(N_r) better in {accreting} of {runs} runs"),
-        Some(2 * accreting > runs),
-    );
+            row(&what, format!("{:+.1}, one replica: no spread to judge it by", m2 - m1), None);
+        }
+    }
 }
 
 #[cfg(test)]
