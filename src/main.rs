@@ -57,7 +57,7 @@ impl SweepArgs {
 /// `wetdem run`'s arguments.
 #[derive(Args, Default)]
 struct RunArgs {
-    /// scene file (TOML)
+    /// scene file (TOML) or a built-in preset: quick, paper-mm, paper-table1, hertz-drum, bench/dry-5k, ... (a name that is neither lists them all)
     scene: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "auto")]
     backend: Backend,
@@ -134,7 +134,10 @@ enum Command {
     /// Check a scene without running it: validate, build the bed, print the start-up
     /// report (exit 0), or the error (exit 2)
     Check {
+        /// scene file (TOML) or a built-in preset (as `wetdem run` takes it); without one,
+        /// the quick scene
         scene: Option<PathBuf>,
+        /// override a scene key, e.g. --set bed.count=20000 (repeatable), as `wetdem run` takes it
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },

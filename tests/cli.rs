@@ -423,3 +423,23 @@ fn presets_resolve_outside_the_repository() {
     let out = wetdem().args(["check", "no-such-preset"]).current_dir(&d).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// A bed that cannot fit its drum is refused before the pour tries (which would run for
+/// hours at 2e6 particles): the dry 50k drum overfilled 4x and 40x, naming the fill asked
+/// for, how many fit and a diameter that holds them; and a bed that fits still pours.
+#[test]
+fn an_overfilled_drum_is_refused_before_the_pour() {
+    let scene = repo("configs/bench/dry-50k.toml");
+    for n in ["200000", "2000000"] {
+        let (code, err) = check_out(&scene, &[&format!("bed.count={n}")]);
+        assert_eq!(code, Some(2), "{err}");
+        for part in
+            ["`bed.count`", &format!("{n} particles"), "do not fit the drum", "a fill of", "fit, or a drum of diameter"]
+        {
+            assert!(err.contains(part), "bed.count={n}: no `{part}` in {err}");
+        }
+    }
+    // 5000 of them fit easily (a fill of 2 %)
+    let (code, err) = check_out(&scene, &["bed.count=5000"]);
+    assert_eq!(code, Some(0), "{err}");
+}

@@ -55,6 +55,42 @@ pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
     }
 }
 
+/// The solid fraction of the pour's region past which a random pour cannot finish:
+/// random sequential addition of equal spheres jams at 0.384 (Torquato et al. 2006), and
+/// tries grow without bound on the way there; a polydisperse bed poured largest first jams
+/// about as soon. bed.fill's largest, 0.5, is a solid fraction of 0.3 of the drum.
+pub const POUR_LIMIT: f64 = 0.36;
+
+/// Refuse at once a bed that no pour can fit into the drum (before `pour` spends its
+/// tries on it): its solid volume against the region the pour samples (the drum less a
+/// largest particle's margin at the walls), naming the fill it asks for, how many would
+/// fit and the diameter that holds it at a 20 % fill at this length.
+pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<(), String> {
+    let r = 0.5 * diameters.iter().cloned().fold(0.0, f64::max);
+    let (rho, len) = (drum.apothem - 1.05 * r, drum.length - 2.1 * r);
+    let region = std::f64::consts::PI * rho.max(0.0).powi(2) * len.max(0.0);
+    let solid = solid_volume(diameters, counts);
+    let share = solid / region;
+    if share <= POUR_LIMIT {
+        return Ok(());
+    }
+    let fill = solid / BED_SOLID_FRACTION / drum.volume();
+    let total: usize = counts.iter().sum();
+    let fits = (total as f64 * POUR_LIMIT / share).floor();
+    let wider = diameter_for_fill(solid, 0.2, Some(drum.length));
+    Err(format!(
+        "{total} particles (solid volume {solid:.3e} m^3) do not fit the drum (diameter {:.4e} m, length {:.4e} m): \
+         they ask for a fill of {:.0} % (bed volume at solid fraction {BED_SOLID_FRACTION} over the drum's), \
+         {:.0} % of the pour's region as solid, past the {:.0} % a random pour reaches; \
+         about {fits:.0} fit, or a drum of diameter {wider:.4e} m at this length holds them at a 20 % fill",
+        drum.diameter,
+        drum.length,
+        100.0 * fill,
+        100.0 * share,
+        100.0 * POUR_LIMIT
+    ))
+}
+
 /// Pour `diameters x counts` into the drum at random, without overlaps (random
 /// sequential addition, largest first), deterministic from `seed`. Returns positions
 /// and radii in the order placed, or an error saying how many fitted.

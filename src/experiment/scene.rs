@@ -600,6 +600,11 @@ pub fn load_scene_or_preset(path: &Path, overrides: &[String]) -> Result<(Scene,
         if let Some(text) = crate::experiment::presets::preset(&path.to_string_lossy()) {
             return parse_scene(&path.display().to_string(), text, overrides);
         }
+        // Neither a file nor a preset: say both, with the presets' names.
+        return load_scene(path, overrides).map_err(|mut e| {
+            e.message = format!("{} (nor is it a built-in preset: {})", e.message, crate::experiment::presets::names());
+            e
+        });
     }
     load_scene(path, overrides)
 }

@@ -13,11 +13,18 @@ use std::path::{Path, PathBuf};
 
 /// Write `data` to `path` atomically (temp file in the same directory, then rename).
 pub fn write_atomic(path: &Path, data: &[u8]) -> io::Result<()> {
+    // Named per process and call: two processes (or threads) writing the same file each
+    // write their own whole temporary, and the last rename wins whole.
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    tmp.push(format!(".{}-{n}.tmp", std::process::id()));
     let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, data)?;
-    std::fs::rename(&tmp, path)
+    let written = std::fs::write(&tmp, data).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
 }
 
 /// Files a run writes; a directory holding any of them holds results.

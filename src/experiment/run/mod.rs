@@ -6,6 +6,7 @@
 pub mod checkpoint;
 pub mod estimate;
 mod execute;
+pub mod lock;
 mod progress;
 pub mod results;
 mod setup;

@@ -142,6 +142,7 @@ fn drum_for_bed(b: &BedSpec, d: Option<f64>, length: Option<f64>, src: &Source) 
 fn particles(s: &Scene, src: &Source, drum: Option<&Drum>, plan: Option<&BedPlan>) -> Result<Particles, SceneError> {
     let mut particles = Particles::default();
     if let (Some(plan), Some(d)) = (plan, drum) {
+        bed::check_fits(d, &plan.class_diameters, &plan.class_counts).map_err(|m| src.error("bed.count", m))?;
         let (pos, rad) =
             bed::pour(d, &plan.class_diameters, &plan.class_counts, plan.seed).map_err(|m| src.error("bed.fill", m))?;
         for (p, r) in pos.into_iter().zip(rad) {

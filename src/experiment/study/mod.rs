@@ -17,6 +17,7 @@ use crate::engine::ensemble::Hub;
 use crate::engine::gpu::context::choose_adapter;
 use crate::engine::gpu::engine::{max_particles, GpuOptions, Precision};
 use crate::engine::gpu::{AdapterChoice, AdapterSummary, GpuContext};
+use crate::experiment::run::lock::{self, Lock};
 use crate::experiment::run::{execute, BackendChoice, RunError, RunOptions, Status};
 use crate::experiment::scene::{load_scene, parse_scene, Scene};
 use std::path::{Path, PathBuf};
@@ -251,6 +252,15 @@ fn run_one(
     display: &Arc<Display>,
     ensemble: Option<(Arc<Hub>, usize)>,
 ) -> Result<(), RunError> {
+    let _held = match take_run(&out.join(&r.name)) {
+        Ok(lock) => lock,
+        Err(e) => {
+            if let Some((hub, k)) = &ensemble {
+                hub.leave(*k);
+            }
+            return Err(e);
+        }
+    };
     let (scene, src, resume) = match prepare_one(study, r, out) {
         Ok(Some(v)) => v,
         other => {
@@ -285,6 +295,21 @@ fn run_one(
         }
         other => other,
     }
+}
+
+/// Take run folder `dir` for this process (`run::lock`), or say which process has it; a
+/// stale lock (its process gone) is taken over with a line saying so.
+fn take_run(dir: &Path) -> Result<Lock, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", dir.display())))?;
+    let path = dir.join(lock::RUN_LOCK);
+    // refused at once: a run is not waited for
+    lock::acquire(&path, dir, std::time::Duration::ZERO).map_err(|(held, m)| {
+        if held {
+            RunError::BadInput(m)
+        } else {
+            RunError::Other(m)
+        }
+    })
 }
 
 /// A run's scene and whether it resumes, or None when it has finished already.

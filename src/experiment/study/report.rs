@@ -12,6 +12,7 @@ use super::plot;
 use super::shapes::{self, RunFits, Shape, SHAPES};
 use super::{state_in, RunState};
 use crate::experiment::output;
+use crate::experiment::run::lock::{self, Lock};
 use crate::experiment::run::RunError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -363,8 +364,21 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
     s
 }
 
+/// The lock a study's aggregate is written under (docs/study.md, "Many processes on one
+/// study").
+pub const AGGREGATE_LOCK: &str = "aggregate.lock";
+
+/// Hold the study's aggregate lock, waiting while another process writes the aggregate:
+/// each writer collects and writes under it, so the last to write has collected after
+/// every other's run finished, and the aggregate left holds every finished run.
+fn aggregate_lock(out: &Path) -> Result<Lock, RunError> {
+    let path = out.join(AGGREGATE_LOCK);
+    lock::acquire(&path, out, std::time::Duration::from_secs(600)).map_err(|(_, m)| RunError::Other(m))
+}
+
 /// Write the aggregate of what has finished; returns study.md.
 pub fn write(study: &Study, out: &Path) -> Result<String, RunError> {
+    let _held = aggregate_lock(out)?;
     write_into(study, out, &collect(study, out), None)
 }
 
@@ -382,6 +396,7 @@ pub fn write_interim(study: &Study, out: &Path) -> Result<String, RunError> {
     }
     let dir = out.join(INTERIM);
     std::fs::create_dir_all(&dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", dir.display())))?;
+    let _held = aggregate_lock(out)?;
     let (runs, interim) = collect_interim(study, out);
     write_into(study, &dir, &runs, Some(interim))
 }
