@@ -284,13 +284,19 @@ fn a_bed_run_writes_all_outputs_and_never_overwrites() {
     let mut lines = g.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,time,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct"
+        "step,time,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,granule_y,other_y,axial_msd"
     );
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert!(rows.len() >= 3);
+    let half = 0.5 * summary["drum"]["length"].as_f64().unwrap();
     for r in &rows {
         assert_eq!(r[3], 50.0 + r[4] - r[5], "N_g = 50 + N_g+ - N_g- at {r:?}");
+        // the granule's centroid lies inside the drum; the displacement since wetting is
+        // zero at wetting and at most the drum's length squared
+        assert!(r[10].abs() <= half && r[12] >= 0.0 && r[12] <= 4.0 * half * half, "{r:?}");
     }
+    assert_eq!(rows[0][12], 0.0, "the axial displacement at wetting");
+    assert_eq!(summary["axial"]["granule_y"].as_f64(), Some(rows[rows.len() - 1][10]));
     let state = std::fs::read_to_string(d.join("state_final.csv")).unwrap();
     assert!(state.starts_with("id,x,y,z,vx,vy,vz,wx,wy,wz,radius,wet,granule\n"));
     assert_eq!(state.lines().count(), 1001);

@@ -91,6 +91,12 @@ pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<()
     ))
 }
 
+/// Drum diameter (m) for a fill with the drum's length `aspect` times its diameter:
+/// `pi D^2/4 * aspect D = bed volume / fill`.
+pub fn diameter_for_fill_aspect(solid: f64, fill: f64, aspect: f64) -> f64 {
+    (4.0 * solid / BED_SOLID_FRACTION / fill / (std::f64::consts::PI * aspect)).cbrt()
+}
+
 /// Pour `diameters x counts` into the drum at random, without overlaps (random
 /// sequential addition, largest first), deterministic from `seed`. Returns positions
 /// and radii in the order placed, or an error saying how many fitted.

@@ -55,7 +55,7 @@ pub fn label_components(n: usize, bonds: &[(u32, u32)]) -> Vec<i64> {
 }
 
 /// One row of `granule.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct GranuleSample {
     /// size of the tracked granule
     pub n_g: usize,

@@ -192,9 +192,13 @@ pub struct DrumSpec {
     /// m (optional with bed.fill)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub diameter: Option<f64>,
-    /// m (optional; default = diameter)
+    /// m (optional; default = diameter, or `aspect` times it)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub length: Option<f64>,
+    /// length / diameter, instead of `length` (with bed.fill the diameter follows from the
+    /// bed at this aspect)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aspect: Option<f64>,
     /// number of planar facets
     #[serde(default = "default_facets")]
     pub facets: u32,
@@ -815,6 +819,12 @@ fn validate_drum(s: &Scene, src: &Source) -> Result<(), SceneError> {
     }
     if let Some(v) = d.length {
         positive(v, src, "drum.length", "m")?;
+    }
+    if let Some(v) = d.aspect {
+        positive(v, src, "drum.aspect", "(length / diameter)")?;
+        check(d.length.is_none(), src, "drum.aspect", || {
+            "give either drum.length (m) or drum.aspect (length / diameter), not both".into()
+        })?;
     }
     check(d.facets >= 3, src, "drum.facets", || format!("must be at least 3, got {}", d.facets))?;
     check(!(d.froude.is_some() && d.omega.is_some()), src, "drum.omega", || {

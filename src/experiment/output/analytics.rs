@@ -138,3 +138,61 @@ pub fn granules_row(step: u64, rotations: f64, p: &Population) -> String {
         p.coordination, p.liquid_bridges, p.liquid_films, p.granule_rg
     )
 }
+
+/// Each particle's axial coordinate (y), by id.
+pub fn axial_by_id(e: &CpuEngine) -> Vec<f64> {
+    let mut y = vec![0.0; e.len()];
+    for (i, &id) in e.p.id.iter().enumerate() {
+        y[id as usize] = e.p.pos[i].y;
+    }
+    y
+}
+
+/// Along the drum's axis: the centroid of the tracked granule `chosen` (as
+/// `GranuleTracker::choose` gives it: a component's label, or `-id - 2` for one particle)
+/// and that of the largest wet cluster of two or more apart from it (NaN without one; the
+/// smaller label on a tie), from labels and wetness by id.
+pub fn axial_centroids(y: &[f64], wet: &[bool], labels: &[i64], chosen: i64) -> (f64, f64) {
+    let mut sums: BTreeMap<i64, (f64, usize)> = BTreeMap::new();
+    for id in 0..y.len() {
+        if wet[id] && labels[id] >= 0 {
+            let s = sums.entry(labels[id]).or_insert((0.0, 0));
+            (s.0, s.1) = (s.0 + y[id], s.1 + 1);
+        }
+    }
+    let granule = if chosen >= 0 {
+        sums.get(&chosen).map_or(f64::NAN, |s| s.0 / s.1 as f64)
+    } else {
+        y.get((-chosen - 2) as usize).copied().unwrap_or(f64::NAN)
+    };
+    let other = sums
+        .iter()
+        .filter(|(l, s)| **l != chosen && s.1 >= 2)
+        .max_by(|a, b| a.1 .1.cmp(&b.1 .1).then(b.0.cmp(a.0)))
+        .map_or(f64::NAN, |(_, s)| s.0 / s.1 as f64);
+    (granule, other)
+}
+
+/// The mean squared axial displacement of every particle from `y0` (m^2).
+pub fn axial_msd(y: &[f64], y0: &[f64]) -> f64 {
+    y.iter().zip(y0).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / y.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod axial_tests {
+    use super::*;
+
+    /// Two wet clusters (labels 0 and 5) and a dry particle: the chosen granule's centroid,
+    /// the other's, and with nothing else bonded, NaN.
+    #[test]
+    fn centroids_of_the_granule_and_of_the_largest_other_cluster() {
+        let y = [1.0, 3.0, -2.0, -4.0, -6.0, 10.0];
+        let wet = [true, true, true, true, true, false];
+        let labels = [0, 0, 5, 5, 5, 0];
+        assert_eq!(axial_centroids(&y, &wet, &labels, 0), (2.0, -4.0));
+        assert_eq!(axial_centroids(&y, &wet, &labels, 5), (-4.0, 2.0));
+        let (g, o) = axial_centroids(&y, &wet, &[0, 0, -1, -1, -1, -1], 0);
+        assert!(g == 2.0 && o.is_nan());
+        assert_eq!(axial_msd(&[1.0, 2.0], &[0.0, 0.0]), 2.5);
+    }
+}

@@ -201,6 +201,7 @@ pub fn execute(scene: &Scene, src: &Source, opts: &RunOptions) -> Result<RunRepo
         margins,
         book,
         label,
+        axial0: None,
     };
     if let Some(st) = &gpu_state {
         r.sim.load_gpu(st).map_err(|e| RunError::BadInput(format!("error: --resume {}: {e}", r.dir.display())))?;
@@ -272,6 +273,9 @@ struct Runner<'a> {
     margins: Margins,
     book: RunBook,
     label: EngineLabel,
+    /// each particle's axial coordinate at wetting, by id (`AXIAL_REFERENCE`): None until
+    /// the first sample reads or writes it, Some(None) for a run resumed from before it
+    axial0: Option<Option<Vec<f64>>>,
 }
 
 /// When a bond list was read: (steps done in all, wetted).

@@ -79,12 +79,14 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
 /// number) and the bed's plan (settling steps are filled in by `time_plan`).
 pub(super) fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<Drum>, Option<BedPlan>), SceneError> {
     let Some(ds) = &s.drum else { return Ok((None, None)) };
+    // the length given, or the aspect (or 1) times the diameter
+    let length_of = |d: f64| ds.length.unwrap_or(ds.aspect.unwrap_or(1.0) * d);
     let (diameter, length, bed_plan) = match (&s.bed, ds.diameter) {
         (Some(b), d) => {
-            let (dd, plan) = drum_for_bed(b, d, ds.length, src)?;
-            (dd, ds.length.unwrap_or(dd), Some(plan))
+            let (dd, plan) = drum_for_bed(b, d, ds.length, ds.aspect, src)?;
+            (dd, length_of(dd), Some(plan))
         }
-        (None, Some(d)) => (d, ds.length.unwrap_or(d), None),
+        (None, Some(d)) => (d, length_of(d), None),
         (None, None) => unreachable!("validated"),
     };
     let omega = match (ds.omega, ds.froude) {
@@ -101,8 +103,18 @@ pub(super) fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<
 }
 
 /// A bed's size classes and the drum diameter: given (and then consistent with the
-/// fill within 5 %), or from the fill.
-fn drum_for_bed(b: &BedSpec, d: Option<f64>, length: Option<f64>, src: &Source) -> Result<(f64, BedPlan), SceneError> {
+/// fill within 5 %), or from the fill (at the drum's length, or its aspect L/D).
+fn drum_for_bed(
+    b: &BedSpec,
+    d: Option<f64>,
+    length: Option<f64>,
+    aspect: Option<f64>,
+    src: &Source,
+) -> Result<(f64, BedPlan), SceneError> {
+    let for_fill = |solid: f64, f: f64| match (length, aspect) {
+        (None, Some(a)) => bed::diameter_for_fill_aspect(solid, f, a),
+        _ => bed::diameter_for_fill(solid, f, length),
+    };
     let dia = bed::class_diameters(b.d_min, b.size_ratio, b.classes);
     if b.classes == 1 && b.size_ratio != 1.0 {
         return Err(src.error("bed.classes", "one size class needs bed.size_ratio = 1 (or give 2 or more classes)"));
@@ -111,7 +123,7 @@ fn drum_for_bed(b: &BedSpec, d: Option<f64>, length: Option<f64>, src: &Source) 
     let solid = bed::solid_volume(&dia, &counts);
     let dd = match (d, b.fill) {
         (Some(d), Some(f)) => {
-            let want = bed::diameter_for_fill(solid, f, length);
+            let want = for_fill(solid, f);
             if (d / want - 1.0).abs() > 0.05 {
                 return Err(src.error(
                     "drum.diameter",
@@ -121,7 +133,7 @@ fn drum_for_bed(b: &BedSpec, d: Option<f64>, length: Option<f64>, src: &Source) 
             d
         }
         (Some(d), None) => d,
-        (None, Some(f)) => bed::diameter_for_fill(solid, f, length),
+        (None, Some(f)) => for_fill(solid, f),
         (None, None) => unreachable!("validated"),
     };
     let plan = BedPlan {

@@ -13,13 +13,24 @@ impl Runner<'_> {
             let drift = (liquid_in_bonds_and_films(e, &bonds) - total).abs() / total;
             self.book.liquid_drift_max = self.book.liquid_drift_max.max(drift);
         }
+        let first = self.book.glog.as_ref().is_some_and(|g| g.rows.is_empty());
+        let y = analytics::axial_by_id(e);
+        if self.axial0.is_none() && self.book.glog.is_some() {
+            self.axial0 = Some(axial_reference(&self.dir, &y, first).map_err(|err| self.io_err(err))?);
+        }
         if let (Some(t), Some(g)) = (self.book.tracker.as_mut(), self.book.glog.as_mut()) {
             let labels = label_components(e.len(), &bonds);
-            let s = t.sample(&labels, &e.wet_by_id(), bonds.len());
+            let wet = e.wet_by_id();
+            let s = t.sample(&labels, &wet, bonds.len());
             let time = step as f64 * e.params.dt - self.book.t0;
             let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
             let rotations = omega * time / std::f64::consts::TAU;
-            g.push(step - self.book.step0, time, rotations, s);
+            let (granule_y, other_y) = analytics::axial_centroids(&y, &wet, &labels, t.choose(&labels));
+            let msd = match self.axial0.as_ref().and_then(Option::as_ref) {
+                Some(y0) => analytics::axial_msd(&y, y0),
+                None => f64::NAN,
+            };
+            g.push(step - self.book.step0, time, rotations, s, output::Axial { granule_y, other_y, msd });
             g.write(&self.dir).map_err(|e| RunError::Other(format!("writing granule.csv: {e}")))?;
             let pop = analytics::population(e, &bonds, &labels, Some(t.choose(&labels)));
             let row = analytics::granules_row(step - self.book.step0, rotations, &pop);
@@ -155,6 +166,7 @@ impl Runner<'_> {
                 free_wet: s.free_wet,
                 seed_point: book.seed_point,
             }),
+            axial: AxialSummary::of(book.glog.as_ref(), e.drum.as_ref().map(|d| d.length)),
             exit: "ok",
         };
         let text = to_json(&summary);
@@ -181,6 +193,28 @@ impl Runner<'_> {
         let summary = serde_json::from_str(&text).expect("our own JSON");
         Ok(RunReport { dir: self.dir, summary })
     }
+}
+
+/// The file holding each particle's axial coordinate at wetting (id order), the
+/// reference of granule.csv's `axial_msd`.
+pub(super) const AXIAL_REFERENCE: &str = "axial0.csv";
+
+/// The axial coordinates at wetting: written at the first sample (`first`, from `y`),
+/// read back at a later one (a resumed run); None where a resumed run has none (a run
+/// begun before they were recorded: its `axial_msd` is NaN).
+fn axial_reference(dir: &Path, y: &[f64], first: bool) -> std::io::Result<Option<Vec<f64>>> {
+    let path = dir.join(AXIAL_REFERENCE);
+    if first {
+        let mut text = String::from("y\n");
+        for v in y {
+            text.push_str(&format!("{v:?}\n"));
+        }
+        output::write_atomic(&path, text.as_bytes())?;
+        return Ok(Some(y.to_vec()));
+    }
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
+    let v: Vec<f64> = text.lines().skip(1).filter_map(|l| l.parse().ok()).collect();
+    Ok((v.len() == y.len()).then_some(v))
 }
 
 /// Each phase's share of the CPU engine's stepping time, in percent, largest first (as
@@ -234,7 +268,37 @@ pub(super) struct Summary<'a> {
     energy: Energy,
     liquid: LiquidSummary,
     granule: Option<GranuleSummary>,
+    axial: Option<AxialSummary>,
     exit: &'static str,
+}
+
+/// Axial mixing over the run (docs/scene.md, summary.json): the particles' dispersion
+/// coefficient along the drum's axis, the centroids of the granule and of the largest
+/// other wet cluster at the last sample and how far apart they are.
+#[derive(Serialize)]
+pub(super) struct AxialSummary {
+    /// m^2/s (None where granule.csv has no `axial_msd`, or too few samples before it saturates)
+    dispersion: Option<f64>,
+    /// samples the dispersion was fitted over
+    dispersion_samples: usize,
+    granule_y: f64,
+    other_y: f64,
+    separation: f64,
+}
+
+impl AxialSummary {
+    fn of(g: Option<&output::GranuleLog>, length: Option<f64>) -> Option<AxialSummary> {
+        let (g, length) = (g?, length?);
+        let last = g.last_axial()?;
+        let fit = g.axial_dispersion(length);
+        Some(AxialSummary {
+            dispersion: fit.map(|f| f.0),
+            dispersion_samples: fit.map_or(0, |f| f.1),
+            granule_y: last.granule_y,
+            other_y: last.other_y,
+            separation: (last.granule_y - last.other_y).abs(),
+        })
+    }
 }
 
 #[derive(Serialize)]
