@@ -62,15 +62,13 @@ pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
 pub const POUR_LIMIT: f64 = 0.36;
 
 /// Refuse at once a bed that no pour can fit into the drum (before `pour` spends its
-/// tries on it): its solid volume against the region the pour samples (the drum less a
-/// largest particle's margin at the walls), naming the fill it asks for, how many would
-/// fit and the diameter that holds it at a 20 % fill at this length.
+/// tries on it): its solid volume as a share of the drum's, past what a random pour
+/// reaches in bulk (a necessary condition: walls only lower it, so a bed that fits is never
+/// refused), naming the fill it asks for, how many would fit and the diameter that holds it
+/// at a 20 % fill at this length.
 pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<(), String> {
-    let r = 0.5 * diameters.iter().cloned().fold(0.0, f64::max);
-    let (rho, len) = (drum.apothem - 1.05 * r, drum.length - 2.1 * r);
-    let region = std::f64::consts::PI * rho.max(0.0).powi(2) * len.max(0.0);
     let solid = solid_volume(diameters, counts);
-    let share = solid / region;
+    let share = solid / drum.volume();
     if share <= POUR_LIMIT {
         return Ok(());
     }
@@ -81,7 +79,7 @@ pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<()
     Err(format!(
         "{total} particles (solid volume {solid:.3e} m^3) do not fit the drum (diameter {:.4e} m, length {:.4e} m): \
          they ask for a fill of {:.0} % (bed volume at solid fraction {BED_SOLID_FRACTION} over the drum's), \
-         {:.0} % of the pour's region as solid, past the {:.0} % a random pour reaches; \
+         {:.0} % of the drum as solid, past the {:.0} % a random pour reaches; \
          about {fits:.0} fit, or a drum of diameter {wider:.4e} m at this length holds them at a 20 % fill",
         drum.diameter,
         drum.length,

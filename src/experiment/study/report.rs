@@ -35,6 +35,12 @@ pub struct Sample {
     /// the same step (NaN without one)
     pub clustered_elsewhere: f64,
     pub largest_other: f64,
+    /// along the drum's axis (m): the granule's centroid and that of the largest wet
+    /// cluster apart from it, and the particles' mean squared displacement since wetting
+    /// (m^2), granule.csv's axial columns (NaN in one written before them)
+    pub granule_y: f64,
+    pub other_y: f64,
+    pub axial_msd: f64,
 }
 
 /// A finished run's samples.
@@ -61,6 +67,9 @@ pub struct Group {
 /// until `add_clusters`.
 fn read_granules(path: &Path) -> Option<Vec<(u64, Sample)>> {
     let text = std::fs::read_to_string(path).ok()?;
+    let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
+    let named = |n: &str| header.iter().position(|h| *h == n).unwrap_or(usize::MAX);
+    let (gy, oy, msd) = (named("granule_y"), named("other_y"), named("axial_msd"));
     let mut v = Vec::new();
     for line in text.lines().skip(1) {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
@@ -77,6 +86,9 @@ fn read_granules(path: &Path) -> Option<Vec<(u64, Sample)>> {
                 eroded_distinct: at(9),
                 clustered_elsewhere: f64::NAN,
                 largest_other: f64::NAN,
+                granule_y: at(gy),
+                other_y: at(oy),
+                axial_msd: at(msd),
             };
             v.push((f[0] as u64, sample));
         }
@@ -198,6 +210,9 @@ pub fn collect_records(study: &Study, csv: &Path) -> Result<Vec<RunResult>, RunE
             eroded_distinct: num(col("eroded_distinct")),
             clustered_elsewhere: num(col("clustered_elsewhere")),
             largest_other: num(col("largest_other")),
+            granule_y: num(col("granule_y")),
+            other_y: num(col("other_y")),
+            axial_msd: num(col("axial_msd")),
         };
         if !sample.rotations.is_finite() || !sample.n_g.is_finite() {
             return Err(bad(format!("line {}: rotations and n_g must be numbers", no + 2)));
@@ -337,13 +352,13 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
     for (k, _) in &study.sweep {
         write!(s, "{k},").unwrap();
     }
-    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other\n");
+    s.push_str("replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other,granule_y,other_y,axial_msd\n");
     for r in runs {
         let values: String = r.spec.values.iter().map(|v| format!("{},", value_text(v).replace(',', ";"))).collect();
         for x in &r.samples {
             writeln!(
                 s,
-                "{},{values}{},{},{:?},{},{},{},{},{},{},{},{},{}",
+                "{},{values}{},{},{:?},{},{},{},{},{},{},{},{},{},{:?},{:?},{:?}",
                 r.spec.name,
                 r.spec.replica,
                 r.spec.seed,
@@ -356,7 +371,10 @@ fn csv(study: &Study, runs: &[RunResult]) -> String {
                 x.accreted_distinct,
                 x.eroded_distinct,
                 x.clustered_elsewhere,
-                x.largest_other
+                x.largest_other,
+                x.granule_y,
+                x.other_y,
+                x.axial_msd
             )
             .unwrap();
         }
@@ -434,6 +452,10 @@ struct RunStats {
     free_wet: f64,
     elsewhere: f64,
     largest_other: f64,
+    /// at the horizon: the granule's and the largest other cluster's distance along the
+    /// axis (m), and the particles' mean squared axial displacement since wetting (m^2)
+    apart: f64,
+    axial_msd: f64,
     /// N_g, N_g+ and N_g- per rotation over the paper's window
     growth: f64,
     accretion: f64,
@@ -474,6 +496,8 @@ fn run_stats(r: &RunResult, noise: Noise) -> RunStats {
         free_wet: at_end(|s| s.free_wet),
         elsewhere: at_end(|s| s.clustered_elsewhere),
         largest_other: at_end(|s| s.largest_other),
+        apart: at_end(|s| (s.granule_y - s.other_y).abs()),
+        axial_msd: at_end(|s| s.axial_msd),
         growth: rate(&n_g),
         accretion: rate(&acc),
         erosion: rate(&ero),
@@ -558,7 +582,10 @@ fn stats(g: &Group) -> GroupStats {
 
 /// `mean +- SE` (the mean alone for one replica).
 fn pm((m, se): (f64, f64), digits: usize) -> String {
-    if se.is_finite() {
+    if m.is_nan() {
+        // not recorded (a run written before the column), or no such cluster
+        "-".into()
+    } else if se.is_finite() {
         format!("{m:.digits$} ± {se:.digits$}")
     } else {
         format!("{m:.digits$}")
@@ -627,14 +654,14 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
     }
     writeln!(
         s,
-        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run; the growth also over each run's growth phase, from wetting to where its best shape levels off, or to the horizon) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once; the wet particles bonded in clusters apart from the granule, and the largest of those, say whether what the granule could still take is left free (docs/study.md):\n"
+        "\nRates per rotation (each run's line over its first {RATE_WINDOW} rotations, or the whole run; the growth also over each run's growth phase, from wetting to where its best shape levels off, or to the horizon) and the counts at the horizon: N_g+ and N_g- book every crossing of the granule's border between samples, the distinct counts each particle once; the wet particles bonded in clusters apart from the granule, and the largest of those, say whether what the granule could still take is left free; how far apart the granule and the largest other cluster are along the drum's axis, and the particles' mean squared axial displacement since wetting (docs/study.md; - where not recorded, or where a run has no other cluster):\n"
     )
     .unwrap();
-    s.push_str("| swept | growth dN_g/dN_r | growth over its growth phase (to) | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded | free wet | wet in other clusters | largest other cluster |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str("| swept | growth dN_g/dN_r | growth over its growth phase (to) | accretion dN_g+/dN_r | erosion dN_g-/dN_r | N_g+ | N_g- | distinct accreted | distinct eroded | free wet | wet in other clusters | largest other cluster | apart along the axis (mm) | axial msd (mm^2) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for g in &st {
         writeln!(
             s,
-            "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             g.label,
             pm(g.mean_se(|r| r.growth), 2),
             pm(g.mean_se(|r| r.growth_phase), 2),
@@ -647,7 +674,9 @@ fn markdown(study: &Study, runs: &[RunResult], gs: &[Group], interim: Option<Int
             pm(g.mean_se(|r| r.minus_distinct), 1),
             pm(g.mean_se(|r| r.free_wet), 1),
             pm(g.mean_se(|r| r.elsewhere), 1),
-            pm(g.mean_se(|r| r.largest_other), 1)
+            pm(g.mean_se(|r| r.largest_other), 1),
+            pm(g.mean_se(|r| 1e3 * r.apart), 1),
+            pm(g.mean_se(|r| 1e6 * r.axial_msd), 1)
         )
         .unwrap();
     }
