@@ -99,7 +99,7 @@ fn list_only_report_and_a_resumed_study() {
     let csv = std::fs::read_to_string(whole.join("study.csv")).unwrap();
     assert!(
         csv.starts_with(
-            "run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other\n"
+            "run,bed.size_ratio,replica,seed,rotations,n_g,accreted,eroded,bonds,free_wet,accreted_distinct,eroded_distinct,clustered_elsewhere,largest_other,granule_y,other_y,axial_msd\n"
         ),
         "{csv}"
     );
