@@ -140,6 +140,13 @@ enum Command {
         /// override a scene key, e.g. --set bed.count=20000 (repeatable), as `wetdem run` takes it
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+        /// gpu: also say what a GPU run needs (device memory and the largest binding, in
+        /// each precision) against the adapter's limits (exit 2 without an adapter)
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: CheckBackend,
+        /// the GPU adapter to check against (a substring of its name, as `wetdem info` lists)
+        #[arg(long)]
+        adapter: Option<String>,
     },
     /// Show the compute devices found and the one a run would use
     Info,
@@ -192,7 +199,7 @@ fn main() -> ExitCode {
     match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(a) => cmd_run(a),
         Command::Study(a) => cmd_study(a),
-        Command::Check { scene, sets } => cmd_check(&scene, &sets),
+        Command::Check { scene, sets, backend, adapter } => cmd_check(&scene, &sets, backend, adapter),
         Command::Info => cmd_info(),
         Command::Stress { quick, horizon, sweep_only, viscous, beds, sweep } => {
             cmd_stress(StressParts { quick, horizon, sweep: sweep_only }, viscous, beds, &sweep)
@@ -259,8 +266,49 @@ fn is_horizon(set: &str) -> bool {
     parse_override(set).is_ok_and(|(key, _)| HORIZON_KEYS.contains(&key.as_str()))
 }
 
+/// What `wetdem check` checks a scene for.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum CheckBackend {
+    /// the CPU engine (the start-up report)
+    Cpu,
+    /// and a GPU run's needs against the adapter's limits
+    Gpu,
+}
+
+/// `wetdem check --backend gpu`: a GPU run's memory and largest binding in each precision
+/// against the adapter's limits; an error (exit 2) without an adapter.
+fn check_gpu(sc: &scene::Scene, st: &wetdem::experiment::run::Setup, adapter: Option<String>) -> Result<(), String> {
+    use wetdem::engine::gpu::engine::{max_particles, memory_needed, Precision};
+    let choice = wetdem::engine::gpu::AdapterChoice { name: adapter, allow_software: true };
+    let a = wetdem::engine::gpu::context::choose_adapter(&choice).map_err(|e| format!("--backend gpu: {e}"))?;
+    let a = wetdem::engine::gpu::AdapterSummary::of(&a);
+    let limit = a.max_storage_binding_bytes.min(a.max_buffer_bytes);
+    let k = scene::gpu_slots_for(sc);
+    let (radii, skin) = (&st.engine.p.radius, st.engine.skin());
+    println!("  GPU ({}; largest binding allowed {} MiB):", a.name, limit >> 20);
+    for p in [Precision::F32, Precision::Mixed, Precision::F64] {
+        if p != Precision::F32 && !a.shader_f64 {
+            println!("    {}: needs SHADER_F64, which this adapter lacks", p.name());
+            continue;
+        }
+        let (total, largest) = memory_needed(radii, skin, k, p);
+        let verdict = if largest <= limit {
+            "fits".to_string()
+        } else {
+            format!("does not fit: about {} particles would", max_particles(limit, k, p))
+        };
+        println!(
+            "    {}: {:.1} MiB of device memory, largest binding {:.1} MiB ({verdict})",
+            p.name(),
+            total as f64 / 1048576.0,
+            largest as f64 / 1048576.0
+        );
+    }
+    Ok(())
+}
+
 /// `wetdem check`: validate, build the bed, print the start-up report.
-fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
+fn cmd_check(scene: &Option<PathBuf>, sets: &[String], backend: CheckBackend, adapter: Option<String>) -> ExitCode {
     let (sc, src) = match load(scene, sets) {
         Ok(v) => v,
         Err(code) => return code,
@@ -279,6 +327,12 @@ fn cmd_check(scene: &Option<PathBuf>, sets: &[String]) -> ExitCode {
             }
             if let Ok(e) = estimate {
                 println!("  {}", e.line());
+            }
+            if backend == CheckBackend::Gpu {
+                if let Err(m) = check_gpu(&sc, &st, adapter) {
+                    eprintln!("error: {m}");
+                    return ExitCode::from(2);
+                }
             }
             ExitCode::SUCCESS
         }

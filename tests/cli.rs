@@ -449,3 +449,22 @@ fn an_overfilled_drum_is_refused_before_the_pour() {
     let (code, err) = check_out(&scene, &["bed.count=5000"]);
     assert_eq!(code, Some(0), "{err}");
 }
+
+/// `check --backend gpu` says what the GPU run needs against the adapter's limits (on the
+/// software adapter the tests run on: lavapipe's 128 MiB binding), and fails naming the
+/// adapter asked for where there is none of that name. The quick scene's 3000 particles at
+/// 29 slots in f32: a largest binding of 4 bytes x 29 slots x their rows, well inside.
+#[test]
+fn check_says_what_a_gpu_run_needs() {
+    let out = wetdem().args(["check", "quick", "--backend", "gpu"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{text} (a GPU adapter is needed: apt-get install mesa-vulkan-drivers)");
+    for p in ["f32", "mixed", "f64"] {
+        let line = text.lines().find(|l| l.trim_start().starts_with(&format!("{p}:"))).unwrap_or_default();
+        assert!(line.contains("MiB of device memory") && line.contains("(fits)"), "{p}: {text}");
+    }
+    let out = wetdem().args(["check", "quick", "--backend", "gpu", "--adapter", "no-such-card"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no-such-card"), "{err}");
+}

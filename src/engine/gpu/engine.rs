@@ -80,6 +80,17 @@ pub fn binding_bytes_per_particle(k: u32, p: Precision) -> u64 {
     (4 * rs * k as u64).max(40 * ps)
 }
 
+/// What a GPU run of particles of `radii` needs (`wetdem check --backend gpu`): device
+/// bytes in all and in the largest binding, in precision `p`, for rows of `k` slots for the
+/// smallest particle and the others sized as `rows::row_widths` sizes them (`skin` m).
+pub fn memory_needed(radii: &[f64], skin: f64, k: u32, p: Precision) -> (u64, u64) {
+    let (rs, ps) = p.sizes();
+    let n = radii.len() as u64;
+    let slots: u64 = super::rows::row_widths(radii, skin, k).iter().map(|&w| w as u64).sum();
+    let total = n * bytes_per_particle(0, p) + slots * (12 + 8 * rs);
+    (total, (4 * rs * slots).max(40 * ps * n))
+}
+
 /// The most particles an adapter's binding and buffer limits allow at `k` slots.
 pub fn max_particles(limit_bytes: u64, k: u32, p: Precision) -> u64 {
     (limit_bytes / binding_bytes_per_particle(k, p)).min(1 << 30)
