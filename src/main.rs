@@ -278,7 +278,7 @@ enum CheckBackend {
 /// `wetdem check --backend gpu`: a GPU run's memory and largest binding in each precision
 /// against the adapter's limits; an error (exit 2) without an adapter.
 fn check_gpu(sc: &scene::Scene, st: &wetdem::experiment::run::Setup, adapter: Option<String>) -> Result<(), String> {
-    use wetdem::engine::gpu::engine::{max_particles, memory_needed, Precision};
+    use wetdem::engine::gpu::engine::{memory_needed, Precision};
     let choice = wetdem::engine::gpu::AdapterChoice { name: adapter, allow_software: true };
     let a = wetdem::engine::gpu::context::choose_adapter(&choice).map_err(|e| format!("--backend gpu: {e}"))?;
     let a = wetdem::engine::gpu::AdapterSummary::of(&a);
@@ -292,10 +292,11 @@ fn check_gpu(sc: &scene::Scene, st: &wetdem::experiment::run::Setup, adapter: Op
             continue;
         }
         let (total, largest) = memory_needed(radii, skin, k, p);
+        // The bed's own rows scaled down (not the smallest particle's k for every one).
         let verdict = if largest <= limit {
             "fits".to_string()
         } else {
-            format!("does not fit: about {} particles would", max_particles(limit, k, p))
+            format!("does not fit: about {} particles like these would", radii.len() as u64 * limit / largest)
         };
         println!(
             "    {}: {:.1} MiB of device memory, largest binding {:.1} MiB ({verdict})",

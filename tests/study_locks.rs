@@ -135,3 +135,30 @@ fn only_k_processes_at_once_leave_an_aggregate_of_every_run() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// The aggregate is written under `aggregate.lock`: while another process holds it (this
+/// test, alive), `--report` waits and writes nothing; once it is let go, the report is
+/// written. (Without the lock the report takes a fraction of a second: two seconds of
+/// waiting can only fail to show a missing lock on a very slow machine, never fail a
+/// correct one.)
+#[test]
+fn the_aggregate_waits_for_its_lock() {
+    let d = scratch("aggregate");
+    let study = tiny_study(&d);
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let held = Lock::take(&out.join(wetdem::experiment::study::report::AGGREGATE_LOCK)).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wetdem"))
+        .args(["study", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "--report", "-q"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    assert!(child.try_wait().unwrap().is_none(), "--report did not wait for the aggregate's lock");
+    assert!(!out.join("study.md").exists(), "the aggregate was written under another process's lock");
+    drop(held);
+    assert!(child.wait().unwrap().success());
+    assert!(out.join("study.md").is_file() && !out.join("aggregate.lock").exists());
+    std::fs::remove_dir_all(&d).ok();
+}

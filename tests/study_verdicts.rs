@@ -144,7 +144,10 @@ fn random_curves_are_never_judged_the_wrong_way() {
             decided += (v != Verdict::Undecided) as u32;
         }
     }
-    assert!(yes >= 50 && decided >= 250, "{yes} of 60 yes for their own shape, {decided} of 300 decided");
+    // Every curve's shape is distinct over the horizon (the ranges above) and its noise at
+    // most 15 on a rise of at least 50: each of the 300 verdicts is decided, and each curve
+    // is yes for its own shape (measured: all of them).
+    assert!(yes == 60 && decided == 300, "{yes} of 60 yes for their own shape, {decided} of 300 decided");
 }
 
 /// Curves of no fitted shape: a square root (concave, never levelling), a ramp that stops

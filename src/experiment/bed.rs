@@ -48,10 +48,9 @@ pub const BED_SOLID_FRACTION: f64 = 0.6;
 /// length given or equal to the diameter. Uses the circle's area (the facets' area is
 /// within 0.3 % of it at 48 facets).
 pub fn diameter_for_fill(solid: f64, fill: f64, length: Option<f64>) -> f64 {
-    let drum_volume = solid / BED_SOLID_FRACTION / fill;
     match length {
-        Some(l) => (4.0 * drum_volume / (std::f64::consts::PI * l)).sqrt(),
-        None => (4.0 * drum_volume / std::f64::consts::PI).cbrt(),
+        Some(l) => (4.0 * (solid / BED_SOLID_FRACTION / fill) / (std::f64::consts::PI * l)).sqrt(),
+        None => diameter_for_fill_aspect(solid, fill, 1.0),
     }
 }
 
@@ -72,7 +71,7 @@ pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<()
     if share <= POUR_LIMIT {
         return Ok(());
     }
-    let fill = solid / BED_SOLID_FRACTION / drum.volume();
+    let fill = share / BED_SOLID_FRACTION;
     let total: usize = counts.iter().sum();
     let fits = (total as f64 * POUR_LIMIT / share).floor();
     let wider = diameter_for_fill(solid, 0.2, Some(drum.length));
@@ -92,7 +91,9 @@ pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<()
 /// Drum diameter (m) for a fill with the drum's length `aspect` times its diameter:
 /// `pi D^2/4 * aspect D = bed volume / fill`.
 pub fn diameter_for_fill_aspect(solid: f64, fill: f64, aspect: f64) -> f64 {
-    (4.0 * solid / BED_SOLID_FRACTION / fill / (std::f64::consts::PI * aspect)).cbrt()
+    // The drum's volume first, as `diameter_for_fill` takes it (aspect 1 gives its bits).
+    let drum_volume = solid / BED_SOLID_FRACTION / fill;
+    (4.0 * drum_volume / (std::f64::consts::PI * aspect)).cbrt()
 }
 
 /// Pour `diameters x counts` into the drum at random, without overlaps (random

@@ -69,26 +69,34 @@ impl Precision {
 /// torques, properties and 4 wall springs in `real`), 7 u32s, and per slot two list
 /// entries, two springs and a compacted bond (docs/gpu.md, Memory per particle).
 pub fn bytes_per_particle(k: u32, p: Precision) -> u64 {
-    let (rs, ps) = p.sizes();
-    12 * 4 * ps + 9 * 4 * rs + 28 + k as u64 * (12 + 8 * rs)
+    device_bytes(1, k as u64, p)
 }
 
-/// The largest binding's bytes a particle: one list's springs, or the re-sort's room
-/// (10 vec4s) at few slots.
-pub fn binding_bytes_per_particle(k: u32, p: Precision) -> u64 {
+/// Device bytes of `n` particles with `slots` neighbour slots in all (`bytes_per_particle`).
+fn device_bytes(n: u64, slots: u64, p: Precision) -> u64 {
     let (rs, ps) = p.sizes();
-    (4 * rs * k as u64).max(40 * ps)
+    n * (12 * 4 * ps + 9 * 4 * rs + 28) + slots * (12 + 8 * rs)
+}
+
+/// The largest binding's bytes of `n` particles with `slots` slots in all: one list's
+/// springs, or the re-sort's room (10 vec4s a particle) at few slots.
+fn binding_bytes(n: u64, slots: u64, p: Precision) -> u64 {
+    let (rs, ps) = p.sizes();
+    (4 * rs * slots).max(40 * ps * n)
+}
+
+/// The largest binding's bytes a particle at `k` slots.
+pub fn binding_bytes_per_particle(k: u32, p: Precision) -> u64 {
+    binding_bytes(1, k as u64, p)
 }
 
 /// What a GPU run of particles of `radii` needs (`wetdem check --backend gpu`): device
 /// bytes in all and in the largest binding, in precision `p`, for rows of `k` slots for the
 /// smallest particle and the others sized as `rows::row_widths` sizes them (`skin` m).
 pub fn memory_needed(radii: &[f64], skin: f64, k: u32, p: Precision) -> (u64, u64) {
-    let (rs, ps) = p.sizes();
     let n = radii.len() as u64;
     let slots: u64 = super::rows::row_widths(radii, skin, k).iter().map(|&w| w as u64).sum();
-    let total = n * bytes_per_particle(0, p) + slots * (12 + 8 * rs);
-    (total, (4 * rs * slots).max(40 * ps * n))
+    (device_bytes(n, slots, p), binding_bytes(n, slots, p))
 }
 
 /// The most particles an adapter's binding and buffer limits allow at `k` slots.

@@ -294,6 +294,9 @@ pub struct Judgement {
 /// falls in most), else "not decided".
 pub fn judge(stated: &[Shape], rising: bool, runs: &[RunFits]) -> Judgement {
     let bic = SHAPES.map(|s| runs.iter().map(|r| r.bic(s)).sum::<f64>());
+    if runs.is_empty() {
+        return Judgement { verdict: Verdict::Undecided, bic, text: "no runs".into() };
+    }
     let pick = |inside: bool| {
         SHAPES
             .iter()
@@ -303,11 +306,8 @@ pub fn judge(stated: &[Shape], rising: bool, runs: &[RunFits]) -> Judgement {
             .map(|(s, v)| (*s, v))
     };
     let (Some((mine, a_mine)), Some((other, a_other))) = (pick(true), pick(false)) else {
-        return Judgement { verdict: Verdict::Undecided, bic, text: "no runs".into() };
+        return Judgement { verdict: Verdict::Undecided, bic, text: "the statement names every shape or none".into() };
     };
-    if runs.is_empty() {
-        return Judgement { verdict: Verdict::Undecided, bic, text: "no runs".into() };
-    }
     let falling = runs.iter().filter(|r| !r.get(mine).rises()).count();
     let d = a_other - a_mine;
     // Where the statement says growth, the stated shape must rise in most runs.
@@ -347,12 +347,14 @@ mod tests {
             let y: Vec<f64> = x.iter().map(|&v| a + b * s.basis(v, p)).collect();
             let f = fit(s, &x, &y);
             let rel = |u: f64, v: f64| (u - v).abs() / v.abs().max(1.0);
-            // The searches refine to 1e-8 of the log of the bounds' ratio (40 golden
-            // sections), the logistic's midpoint to 1e-6 of X (30 about its grid's best): parameters
-            // to 1e-3 relative are far inside either.
-            assert!(rel(f.a, a) < 1e-3 && rel(f.b, b) < 1e-3, "{s:?}: {f:?}");
-            assert!(rel(f.p.0, p.0) < 1e-3 && rel(f.p.1, p.1) < 1e-3, "{s:?}: {f:?}");
-            assert!(f.rss < 1e-3, "{s:?}: {f:?}");
+            // Bounded by the searches' last brackets: the logistic's midpoint, 30 golden
+            // sections of two grid steps (2 X/32 = 3.1), 3.1 * 0.618^30 = 1.7e-6, 9e-8 of
+            // x0 = 20; each tau or width, 40 sections of two log-grid steps (at most
+            // 2 ln(100)/32 = 0.29), 0.29 * 0.618^40 = 1.3e-9 relative; a and b follow
+            // linearly. Measured: 8e-9 at most (the logistic), RSS 1.6e-11.
+            assert!(rel(f.a, a) < 1e-6 && rel(f.b, b) < 1e-6, "{s:?}: {f:?}");
+            assert!(rel(f.p.0, p.0) < 1e-6 && rel(f.p.1, p.1) < 1e-6, "{s:?}: {f:?}");
+            assert!(f.rss < 1e-8, "{s:?}: {f:?}");
         }
     }
 }

@@ -13,29 +13,32 @@ impl Runner<'_> {
             let drift = (liquid_in_bonds_and_films(e, &bonds) - total).abs() / total;
             self.book.liquid_drift_max = self.book.liquid_drift_max.max(drift);
         }
-        let first = self.book.glog.as_ref().is_some_and(|g| g.rows.is_empty());
+        let Some(first) = self.book.glog.as_ref().filter(|_| self.book.tracker.is_some()).map(|g| g.rows.is_empty())
+        else {
+            return Ok(());
+        };
         let y = analytics::axial_by_id(e);
-        if self.axial0.is_none() && self.book.glog.is_some() {
+        if self.axial0.is_none() {
             self.axial0 = Some(axial_reference(&self.dir, &y, first).map_err(|err| self.io_err(err))?);
         }
-        if let (Some(t), Some(g)) = (self.book.tracker.as_mut(), self.book.glog.as_mut()) {
-            let labels = label_components(e.len(), &bonds);
-            let wet = e.wet_by_id();
-            let s = t.sample(&labels, &wet, bonds.len());
-            let time = step as f64 * e.params.dt - self.book.t0;
-            let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
-            let rotations = omega * time / std::f64::consts::TAU;
-            let (granule_y, other_y) = analytics::axial_centroids(&y, &wet, &labels, t.choose(&labels));
-            let msd = match self.axial0.as_ref().and_then(Option::as_ref) {
-                Some(y0) => analytics::axial_msd(&y, y0),
-                None => f64::NAN,
-            };
-            g.push(step - self.book.step0, time, rotations, s, output::Axial { granule_y, other_y, msd });
-            g.write(&self.dir).map_err(|e| RunError::Other(format!("writing granule.csv: {e}")))?;
-            let pop = analytics::population(e, &bonds, &labels, Some(t.choose(&labels)));
-            let row = analytics::granules_row(step - self.book.step0, rotations, &pop);
-            self.granules.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing granules.csv: {e}")))?;
-        }
+        let (Some(t), Some(g)) = (self.book.tracker.as_mut(), self.book.glog.as_mut()) else { return Ok(()) };
+        let labels = label_components(e.len(), &bonds);
+        let wet = e.wet_by_id();
+        let s = t.sample(&labels, &wet, bonds.len());
+        let chosen = t.choose(&labels);
+        let time = step as f64 * e.params.dt - self.book.t0;
+        let omega = e.drum.as_ref().map(|d| d.omega).unwrap_or(0.0);
+        let rotations = omega * time / std::f64::consts::TAU;
+        let (granule_y, other_y) = analytics::axial_centroids(&y, &wet, &labels, chosen);
+        let msd = match self.axial0.as_ref().and_then(Option::as_ref) {
+            Some(y0) => analytics::axial_msd(&y, y0),
+            None => f64::NAN,
+        };
+        g.push(step - self.book.step0, time, rotations, s, output::Axial { granule_y, other_y, msd });
+        g.write(&self.dir).map_err(|e| RunError::Other(format!("writing granule.csv: {e}")))?;
+        let pop = analytics::population(e, &bonds, &labels, Some(chosen));
+        let row = analytics::granules_row(step - self.book.step0, rotations, &pop);
+        self.granules.push(&self.dir, &row).map_err(|e| RunError::Other(format!("writing granules.csv: {e}")))?;
         Ok(())
     }
 
