@@ -120,30 +120,33 @@ fn vtk_files_hold_the_state_they_were_written_from() {
 #[test]
 fn paraview_opens_and_renders_the_series() {
     let dir = run_with_vtk();
-    let have = |c: &str| {
-        Command::new("sh").args(["-c", &format!("command -v {c}")]).output().is_ok_and(|o| o.status.success())
-    };
-    assert!(
-        have("pvpython"),
-        "pvpython not found: install ParaView (Debian: apt-get install paraview xvfb) to run this test"
-    );
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/paraview/check_and_render.py");
-    let png = dir.join("frame.png");
-    // A private Xvfb whenever one is installed, even where DISPLAY is set: an inherited
-    // DISPLAY may name no server (CI's `:0` did, and pvpython aborts on it). `-displayfd`
-    // prints its display number once it accepts clients (xvfb-run's fixed wait lost that
-    // race on a loaded machine). Without Xvfb, the inherited display.
-    let mut cmd = Command::new("pvpython");
-    let xvfb = have("Xvfb").then(Xvfb::start);
-    if let Some(x) = &xvfb {
-        cmd.env("DISPLAY", &x.display);
-    }
-    let out = cmd.arg(&script).arg(&dir).arg(&png).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    println!("{text}");
-    let hint = if xvfb.is_none() { "\n(no Xvfb: install it, Debian: apt-get install xvfb)" } else { "" };
-    assert!(out.status.success() && text.contains("ok: "), "{text}{hint}");
-    assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no picture: {text}");
+    pvpython("check_and_render.py", &dir, &dir.join("frame.png"));
+}
+
+/// A drum from a mesh (configs/lifter-drum.toml, its four lifter bars) in ParaView: every
+/// drum frame holds the mesh's triangles, turned about +y by omega times the frames' time
+/// apart (to f32 points' rounding: 2e-8 rad measured, 1e-5 asserted), and it renders
+/// (tests/paraview/check_mesh.py).
+#[test]
+fn paraview_shows_the_mesh_drum_turning() {
+    let dir = std::env::temp_dir().join(format!("wetdem-vtk-mesh-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_wetdem"))
+        .args(["run", "configs/lifter-drum.toml", "--backend", "cpu", "-q", "--out"])
+        .arg(&dir)
+        .args(["--set", "bed.count=600", "--set", "bed.granule=40", "--set", "bed.free_wet=60"])
+        .args(["--set", "bed.settle_rotations=0.2", "--set", "time.rotations=0.3", "--set", "output.state_every=2000"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let steps = summary["steps"].as_u64().unwrap();
+    let d = piece(&dir.join(format!("vtk/drum_{steps}.vtp")));
+    assert_eq!(d.polys.as_ref().unwrap().num_cells() as u64, summary["drum"]["mesh"]["triangles"].as_u64().unwrap());
+    pvpython("check_mesh.py", &dir, &dir.join("mesh.png"));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// thermo.csv and granules.csv against the run's bookkeeping: the liquid in bridges plus
@@ -187,6 +190,35 @@ fn thermo_and_granule_logs_match_the_bookkeeping() {
         assert!(f[5].parse::<usize>().unwrap() >= ng, "{row}: largest below N_g {ng}");
     }
     assert!(dir.join("granule.png").is_file());
+}
+
+/// Run tests/paraview/SCRIPT with pvpython on a run's folder, writing a picture to `png`:
+/// it must say "ok: " and leave a picture. Without pvpython the test fails saying how to
+/// install it.
+fn pvpython(script: &str, dir: &Path, png: &Path) {
+    let have = |c: &str| {
+        Command::new("sh").args(["-c", &format!("command -v {c}")]).output().is_ok_and(|o| o.status.success())
+    };
+    assert!(
+        have("pvpython"),
+        "pvpython not found: install ParaView (Debian: apt-get install paraview xvfb) to run this test"
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/paraview").join(script);
+    // A private Xvfb whenever one is installed, even where DISPLAY is set: an inherited
+    // DISPLAY may name no server (CI's `:0` did, and pvpython aborts on it). `-displayfd`
+    // prints its display number once it accepts clients (xvfb-run's fixed wait lost that
+    // race on a loaded machine). Without Xvfb, the inherited display.
+    let mut cmd = Command::new("pvpython");
+    let xvfb = have("Xvfb").then(Xvfb::start);
+    if let Some(x) = &xvfb {
+        cmd.env("DISPLAY", &x.display);
+    }
+    let out = cmd.arg(&script).arg(dir).arg(png).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    println!("{text}");
+    let hint = if xvfb.is_none() { "\n(no Xvfb: install it, Debian: apt-get install xvfb)" } else { "" };
+    assert!(out.status.success() && text.contains("ok: "), "{text}{hint}");
+    assert!(std::fs::metadata(png).map(|m| m.len() > 10_000).unwrap_or(false), "no picture: {text}");
 }
 
 /// A private X server for pvpython, stopped when dropped.

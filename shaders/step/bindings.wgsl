@@ -28,6 +28,8 @@
 
 override WET: bool = true;
 override DRUM: bool = true;
+// the drum's walls from a mesh (shaders/mesh.wgsl) instead of its facets
+override MESH: bool = false;
 // invocations a workgroup of the per-particle kernels (the host dispatches n / WG groups)
 override WG: u32 = 64u;
 override CLAMP_NORMAL: bool = false;
@@ -100,7 +102,8 @@ struct Ensemble {
     n: u32,
     cells: u32,
     members: u32,
-    unused: u32,
+    // where a drum's mesh starts in `turn` (shaders/mesh.wgsl)
+    mesh_at: u32,
 }
 
 const MEMBERS_MAX: u32 = 64u;
@@ -150,7 +153,9 @@ const M_RESORTS: u32 = 3u;        // re-sorts so far
 @group(0) @binding(21) var<storage, read_write> wall_hist: array<vec4<real>>; // 4 per particle: xi, wall index
 // The drum's turn, from the host in f64: (cos, sin) of its phase at step s of the
 // submission at index s, and of facet k's angle in the drum at TURN_FACETS + k; a facet's
-// normal is their product, so the kernels need no sine or cosine.
+// normal is their product, so the kernels need no sine or cosine. After every member's
+// rows, from E.mesh_at, a drum mesh's triangles (shaders/mesh.wgsl; they share this
+// binding, as the bins share member_of's, within the adapters' 32 storage buffers).
 @group(0) @binding(18) var<storage, read> turn: array<vec2<preal>>;
 // The re-sort (`permute`, `permute_commit`): the moved particles' vec4s, PERMUTED a
 // particle (in `preal`, which holds every real exactly), before they are copied back;
@@ -169,7 +174,8 @@ override PERMUTED: u32 = 10u;
 @group(0) @binding(24) var<storage, read_write> clock: array<u32>;
 const CLOCK_DUE: u32 = 4u;
 @group(0) @binding(25) var<uniform> E: Ensemble;
-// Each particle's member (the re-sort moves particles within their member only).
+// Each particle's member (the re-sort moves particles within their member only); after
+// the n particles', a drum mesh's bins (shaders/mesh.wgsl).
 @group(0) @binding(26) var<storage, read> member_of: array<u32>;
 // Each particle's row, by its index at creation (`orig`): slots row_start[c] ..
 // row_start[c + 1] of the lists, sized by the host from its radius (a larger sphere has

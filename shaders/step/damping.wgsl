@@ -88,7 +88,13 @@ fn damp_walls(i: u32, law: LawParams, u: Velocities, m: real, acc: ForceTorque) 
         let wall = u32(h.w);
         var n = vec3<real>(0.0, 1.0, 0.0);
         var delta = real(d.half_len - x.y - p.w);
-        if (wall < nf) {
+        if (MESH) {
+            // The force pass found this patch at these positions: it finds it again.
+            let rot = turn[turn_at + clock[0]];
+            let g = mesh_patch_gap(to_drum(x, rot), p.w, wall);
+            n = vec3<real>(to_lab(g.n, rot));
+            delta = real(g.delta);
+        } else if (wall < nf) {
             let g = facet_gap(d, x, p.w, wall, turn[turn_at + clock[0]], turn_at + TURN_FACETS);
             n = vec3<real>(g.n);
             delta = real(g.delta);

@@ -125,7 +125,7 @@ var<private> damped: u32;
 
 // The walls particle i touches at this step of the submission added to `acc`, in the
 // order of `Drum::contacts` (the three facets nearest its angle, the +y and -y end
-// planes), their springs kept in its WALL_SLOTS history entries. The gaps in the
+// planes; a mesh's walls as `mesh_contacts` keeps them), their springs kept in its WALL_SLOTS history entries. The gaps in the
 // positions' precision, the contact law in `real`.
 fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let p = pos[i];
@@ -135,7 +135,16 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     let s_now = clock[0];
     var out = acc;
     var nw = 0u;
-    if (near_mantle(d, x, radius)) {
+    if (MESH) {
+        let rot = turn[P.ens.z + s_now];
+        mesh_contacts(to_drum(x, rot), radius);
+        for (var q = 0u; q < mesh_count; q++) {
+            let wf = wall_contact(i, law, mesh_wall[q], vec3<real>(to_lab(mesh_n[q], rot)), real(mesh_delta[q]), nw);
+            out.f += wf.f;
+            out.t += wf.t;
+            nw += 1u;
+        }
+    } else if (near_mantle(d, x, radius)) {
         let k0 = nearest_facet(d, x, P.drum2.y + preal(s_now) * P.drum2.z);
         let turn_at = P.ens.z;
         for (var dk = -1; dk <= 1; dk++) {
@@ -151,14 +160,14 @@ fn wall_forces(i: u32, law: LawParams, acc: ForceTorque) -> ForceTorque {
     }
     let nf = u32(facet_count(d));
     let dp = d.half_len - x.y - radius;
-    if (dp < 0.0 && nw < WALL_SLOTS) {
+    if (!MESH && dp < 0.0 && nw < WALL_SLOTS) {
         let wf = wall_contact(i, law, nf, vec3<real>(0.0, 1.0, 0.0), real(dp), nw);
         out.f += wf.f;
         out.t += wf.t;
         nw += 1u;
     }
     let dm = d.half_len + x.y - radius;
-    if (dm < 0.0 && nw < WALL_SLOTS) {
+    if (!MESH && dm < 0.0 && nw < WALL_SLOTS) {
         let wf = wall_contact(i, law, nf + 1u, vec3<real>(0.0, -1.0, 0.0), real(dm), nw);
         out.f += wf.f;
         out.t += wf.t;

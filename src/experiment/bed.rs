@@ -3,6 +3,7 @@
 
 use crate::model::drum::Drum;
 use crate::model::laws;
+use crate::model::mesh::Mesh;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -74,12 +75,22 @@ pub fn check_fits(drum: &Drum, diameters: &[f64], counts: &[usize]) -> Result<()
     let fill = share / BED_SOLID_FRACTION;
     let total: usize = counts.iter().sum();
     let fits = (total as f64 * POUR_LIMIT / share).floor();
-    let wider = diameter_for_fill(solid, 0.2, Some(drum.length));
+    let larger = match &drum.mesh {
+        Some(m) => format!(
+            "the mesh {} scaled by {:.3} more (drum.mesh_scale) holds them at a 20 % fill",
+            m.source,
+            (fill / 0.2).cbrt()
+        ),
+        None => format!(
+            "a drum of diameter {:.4e} m at this length holds them at a 20 % fill",
+            diameter_for_fill(solid, 0.2, Some(drum.length))
+        ),
+    };
     Err(format!(
         "{total} particles (solid volume {solid:.3e} m^3) do not fit the drum (diameter {:.4e} m, length {:.4e} m): \
          they ask for a fill of {:.0} % (bed volume at solid fraction {BED_SOLID_FRACTION} over the drum's), \
          {:.0} % of the drum as solid, past the {:.0} % a random pour reaches; \
-         about {fits:.0} fit, or a drum of diameter {wider:.4e} m at this length holds them at a 20 % fill",
+         about {fits:.0} fit, or {larger}",
         drum.diameter,
         drum.length,
         100.0 * fill,
@@ -100,6 +111,9 @@ pub fn diameter_for_fill_aspect(solid: f64, fill: f64, aspect: f64) -> f64 {
 /// sequential addition, largest first), deterministic from `seed`. Returns positions
 /// and radii in the order placed, or an error saying how many fitted.
 pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+    if let Some(m) = &drum.mesh {
+        return pour_mesh(m, diameters, counts, seed);
+    }
     let half = DVec3::new(0.5 * drum.diameter, 0.5 * drum.length, 0.5 * drum.diameter);
     random_sequential(half, diameters, counts, seed, "the drum", "lower bed.fill or bed.count", |rng, d| {
         let r = 0.5 * d;
@@ -115,6 +129,34 @@ pub fn pour(drum: &Drum, diameters: &[f64], counts: &[usize], seed: u64) -> Resu
         let ang = a * std::f64::consts::TAU;
         Ok(DVec3::new(rho * ang.cos(), (2.0 * yy - 1.0) * y_max, rho * ang.sin()))
     })
+}
+
+/// `pour` into a mesh: candidates uniform in its box (centred on the axis), kept when
+/// inside it and 5 % of their radius clear of every triangle (at t = 0 the drum frame is
+/// the lab's).
+fn pour_mesh(m: &Mesh, diameters: &[f64], counts: &[usize], seed: u64) -> Result<(Vec<DVec3>, Vec<f64>), String> {
+    let (y0, y1) = m.y_range;
+    let half = DVec3::new(m.radius, y0.abs().max(y1.abs()), m.radius);
+    let what = format!("the mesh {}", m.source);
+    random_sequential(
+        half,
+        diameters,
+        counts,
+        seed,
+        &what,
+        "lower bed.count, or check that the mesh encloses the bed",
+        |rng, d| {
+            let clear = 0.525 * d;
+            for _ in 0..100_000 {
+                let (x, y, z): (f64, f64, f64) = (rng.gen(), rng.gen(), rng.gen());
+                let p = DVec3::new((2.0 * x - 1.0) * m.radius, y0 + (y1 - y0) * y, (2.0 * z - 1.0) * m.radius);
+                if m.holds(p, clear) {
+                    return Ok(p);
+                }
+            }
+            Err(format!("no place for a particle of diameter {d:.3e} m inside the mesh {} in 100000 tries: does it enclose the bed?", m.source))
+        },
+    )
 }
 
 /// Radius (m) of the ball that holds `diameters x counts` at solid fraction `packing`.

@@ -8,6 +8,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("paper-mm", include_str!("../../configs/paper-mm.toml")),
     ("paper-table1", include_str!("../../configs/paper-table1.toml")),
     ("hertz-drum", include_str!("../../configs/hertz-drum.toml")),
+    ("lifter-drum", include_str!("../../configs/lifter-drum.toml")),
     ("bench/cluster-5k", include_str!("../../configs/bench/cluster-5k.toml")),
     ("bench/dry-50k", include_str!("../../configs/bench/dry-50k.toml")),
     ("bench/dry-5k", include_str!("../../configs/bench/dry-5k.toml")),

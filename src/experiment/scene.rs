@@ -8,7 +8,7 @@ pub use crate::model::material::{Liquid, Material};
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A bad scene: what is wrong, which key, where.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,6 +208,14 @@ pub struct DrumSpec {
     /// rad/s, instead of froude
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub omega: Option<f64>,
+    /// an STL file (ASCII or binary) whose triangles replace the facets and end planes,
+    /// relative to the scene file (made absolute when the scene is read, so that the run's
+    /// recorded scene.toml finds it too)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
+    /// metres per unit of the mesh file (default 1)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh_scale: Option<f64>,
 }
 
 fn one() -> f64 {
@@ -581,8 +589,30 @@ pub fn parse_scene(name: &str, text: &str, overrides: &[String]) -> Result<(Scen
         })?;
     }
     let source = Source { name: name.to_string(), text: text.to_string(), overridden };
+    if let Some(m) = scene.drum.as_mut().and_then(|d| d.mesh.as_mut()) {
+        *m = mesh_path(name, m).display().to_string();
+    }
     validate(&scene, &source)?;
     Ok((scene, source))
+}
+
+/// A mesh file named in the scene `scene_name`: absolute as given, else relative to the
+/// scene file's folder; a built-in preset's (no such folder here) from the configs/ of the
+/// checkout this wetdem was built from.
+fn mesh_path(scene_name: &str, mesh: &str) -> PathBuf {
+    let m = Path::new(mesh);
+    if m.is_absolute() {
+        return m.to_path_buf();
+    }
+    let dir = Path::new(scene_name).parent().unwrap_or(Path::new(""));
+    let here = dir.join(m);
+    let here = std::path::absolute(&here).unwrap_or(here);
+    if here.exists() || crate::experiment::presets::preset(scene_name).is_none() {
+        return here;
+    }
+    let n = scene_name.strip_prefix("configs/").unwrap_or(scene_name);
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(n);
+    built.parent().unwrap_or(Path::new("")).join(m)
 }
 
 /// Load a scene file.
@@ -836,8 +866,29 @@ fn validate_drum(s: &Scene, src: &Source) -> Result<(), SceneError> {
     if let Some(w) = d.omega {
         check(w.is_finite(), src, "drum.omega", || format!("must be a finite number of rad/s, got {w}"))?;
     }
+    if d.mesh.is_some() {
+        return validate_mesh_keys(d, src);
+    }
     check(d.diameter.is_some() || s.bed.as_ref().is_some_and(|b| b.fill.is_some()), src, "drum.diameter", || {
         "missing: give drum.diameter (m), or bed.fill so that the diameter follows from the bed".into()
+    })?;
+    check(d.mesh_scale.is_none(), src, "drum.mesh_scale", || {
+        "is the unit of a drum.mesh; give drum.mesh too, or leave it out".into()
+    })?;
+    Ok(())
+}
+
+/// A drum from a mesh: its size comes from the mesh (checked against it in `setup`), the
+/// facets and the aspect are the built-in drum's.
+fn validate_mesh_keys(d: &DrumSpec, src: &Source) -> Result<(), SceneError> {
+    if let Some(v) = d.mesh_scale {
+        positive(v, src, "drum.mesh_scale", "metres per unit of the mesh file")?;
+    }
+    check(!src.has_key("drum.facets"), src, "drum.facets", || {
+        "is the built-in drum's; a drum.mesh brings its own walls: leave drum.facets out".into()
+    })?;
+    check(d.aspect.is_none(), src, "drum.aspect", || {
+        "is the built-in drum's; a drum.mesh has its own length: leave drum.aspect out".into()
     })?;
     Ok(())
 }

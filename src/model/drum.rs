@@ -4,9 +4,15 @@
 //!
 //! Angles are measured from +x towards -z, the sense in which a rotation about +y turns
 //! the x-z plane, so the drum frame is the lab frame turned by `phase = omega t`.
+//!
+//! A drum from a mesh (`Drum::from_mesh`, docs/model.md 8b) replaces the facets and end
+//! planes with the mesh's triangles, which turn the same way; `contacts` then finds them in
+//! the drum frame.
 
+use super::mesh::Mesh;
 use glam::DVec3;
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub struct Drum {
@@ -25,6 +31,8 @@ pub struct Drum {
     pub half_chord: f64,
     /// angle at t = 0 (rad): a run restarted from a state continues the drum's turn
     pub phase0: f64,
+    /// the walls from a mesh instead of the facets (then `facets` is 0)
+    pub mesh: Option<Arc<Mesh>>,
 }
 
 /// A particle-wall contact, as the contact laws need it.
@@ -50,6 +58,23 @@ impl Drum {
             apothem: 0.5 * diameter * (0.5 * facet_angle).cos(),
             half_chord: 0.5 * diameter * (0.5 * facet_angle).sin(),
             phase0: 0.0,
+            mesh: None,
+        }
+    }
+
+    /// A drum whose walls are `mesh`'s triangles, `diameter` and `length` its extent across
+    /// and along the axis (for the Froude number and the fill).
+    pub fn from_mesh(mesh: Arc<Mesh>, diameter: f64, length: f64, omega: f64) -> Drum {
+        Drum {
+            diameter,
+            length,
+            facets: 0,
+            omega,
+            facet_angle: 0.0,
+            apothem: mesh.radius,
+            half_chord: 0.0,
+            phase0: 0.0,
+            mesh: Some(mesh),
         }
     }
 
@@ -77,6 +102,9 @@ impl Drum {
     /// The bounds a particle centre leaves the drum past, (squared radius, half length):
     /// computed once for a loop over many centres (`beyond`).
     pub fn escape_limits(&self) -> (f64, f64) {
+        if let Some(m) = &self.mesh {
+            return (m.radius * m.radius, m.y_range.0.abs().max(m.y_range.1.abs()));
+        }
         let rr = 0.5 * self.diameter;
         (rr * rr, 0.5 * self.length)
     }
@@ -90,12 +118,16 @@ impl Drum {
 
     /// The facets' orientation at a phase, computed once per step for every contact test.
     pub fn pose(&self, phase: f64) -> DrumPose {
-        DrumPose { phase, facets: (0..self.facets).map(|k| self.facet_frame(k, phase)).collect() }
+        let (s, c) = phase.sin_cos();
+        DrumPose { phase, facets: (0..self.facets).map(|k| self.facet_frame(k, phase)).collect(), rot: (c, s) }
     }
 
-    /// Whether a centre lies inside the facet prism at the given phase (for validating
-    /// explicit particles).
+    /// Whether a centre lies inside the facet prism (or the mesh) at the given phase (for
+    /// validating explicit particles).
     pub fn contains(&self, r: DVec3, phase: f64) -> bool {
+        if let Some(m) = &self.mesh {
+            return m.inside(self.pose(phase).to_drum(r));
+        }
         if r.y.abs() > 0.5 * self.length {
             return false;
         }
@@ -122,6 +154,13 @@ impl Drum {
     /// never counted twice.
     #[inline]
     pub fn contacts(&self, r: DVec3, radius: f64, pose: &DrumPose, out: &mut [WallContact; 4]) -> usize {
+        if let Some(m) = &self.mesh {
+            let n = m.contacts(pose.to_drum(r), radius, out);
+            for c in &mut out[..n] {
+                c.n = pose.to_lab(c.n);
+            }
+            return n;
+        }
         // Far from the mantle: no facet can be touched (the cheap, common case).
         let mut count = 0;
         if self.near_mantle(r, radius) {
@@ -167,7 +206,10 @@ impl Drum {
     /// Whether a sphere can touch any wall: near the mantle or overlapping an end plane
     /// (the same tests as `contacts`, which finds none when this is false).
     #[inline(always)]
-    pub fn may_touch(&self, r: DVec3, radius: f64) -> bool {
+    pub fn may_touch(&self, r: DVec3, radius: f64, pose: &DrumPose) -> bool {
+        if let Some(m) = &self.mesh {
+            return !m.near(pose.to_drum(r)).is_empty();
+        }
         let h = 0.5 * self.length;
         self.near_mantle(r, radius) || h - r.y - radius < 0.0 || h + r.y - radius < 0.0
     }
@@ -263,8 +305,11 @@ impl Drum {
         }
     }
 
-    /// Drum volume (m^3) of the faceted prism.
+    /// Drum volume (m^3) of the faceted prism (or that the mesh encloses).
     pub fn volume(&self) -> f64 {
+        if let Some(m) = &self.mesh {
+            return m.volume;
+        }
         0.5 * self.facets as f64 * self.diameter * self.diameter * 0.25 * self.facet_angle.sin() * self.length
     }
 }
@@ -274,6 +319,25 @@ impl Drum {
 pub struct DrumPose {
     pub phase: f64,
     facets: Vec<(DVec3, DVec3)>,
+    /// (cos, sin) of the phase: the turn from the drum frame to the lab
+    rot: (f64, f64),
+}
+
+impl DrumPose {
+    /// A lab point in the drum frame (turned back by the phase about +y).
+    #[inline(always)]
+    pub fn to_drum(&self, r: DVec3) -> DVec3 {
+        let (c, s) = self.rot;
+        DVec3::new(r.x * c - r.z * s, r.y, r.x * s + r.z * c)
+    }
+
+    /// A drum-frame vector in the lab (turned by the phase about +y: angles grow from +x
+    /// towards -z).
+    #[inline(always)]
+    pub fn to_lab(&self, v: DVec3) -> DVec3 {
+        let (c, s) = self.rot;
+        DVec3::new(v.x * c + v.z * s, v.y, -v.x * s + v.z * c)
+    }
 }
 
 #[cfg(test)]

@@ -480,7 +480,7 @@ impl CpuEngine {
             }
             if let Some((d, pose)) = &walls {
                 // Most spheres touch no wall and remember none: two distance tests.
-                if hist[k].n != 0 || d.may_touch(pos[k], radius[k]) {
+                if hist[k].n != 0 || d.may_touch(pos[k], radius[k], pose) {
                     let mut geo = [(DVec3::ZERO, 0.0); WALL_SLOTS];
                     let state = (pos[k], vel[k], omega[k], radius[k]);
                     let (wf, wt) = wall_forces(d, pose, prm, state, &self.wall_c[i], &mut hist[k], &mut geo);

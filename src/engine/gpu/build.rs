@@ -165,7 +165,9 @@ fn uniforms(e: &CpuEngine) -> Uniforms {
     let cell = 2.0 * rmax + skin;
     let (lo, hi) = match &e.drum {
         Some(d) => {
-            let half = DVec3::new(0.5 * d.diameter, 0.5 * d.length, 0.5 * d.diameter);
+            // The box the centres may not leave (a mesh's may be off centre in y).
+            let (r2, h) = d.escape_limits();
+            let half = DVec3::new(r2.sqrt(), h, r2.sqrt());
             (-half, half)
         }
         None => {
@@ -180,10 +182,8 @@ fn uniforms(e: &CpuEngine) -> Uniforms {
         gravity: v4(prm.gravity, 0.0),
         law: layout::LawUniform::of(prm),
         step: [prm.dt, (0.25 * skin * skin), 0.0, 0.0],
-        drum: drum.map(|d| [d.apothem, d.half_chord, (0.5 * d.length), d.facet_angle]).unwrap_or_default(),
-        drum2: drum
-            .map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), (0.25 * d.diameter * d.diameter)])
-            .unwrap_or_default(),
+        drum: drum.map(|d| [d.apothem, d.half_chord, d.escape_limits().1, d.facet_angle]).unwrap_or_default(),
+        drum2: drum.map(|d| [d.omega, d.phase(e.time), (d.omega * prm.dt), d.escape_limits().0]).unwrap_or_default(),
         grid: v4(lo, cell),
         dims: [dims.x, dims.y, dims.z, e.len() as u32],
         reach: [0.0, skin, 0.0, 0.0],
@@ -248,6 +248,26 @@ fn turn_table(drums: &[Option<&Drum>], stride: usize) -> Vec<[f64; 2]> {
     turn
 }
 
+/// The members' mesh (one for all: `check_members`) as shaders/mesh.wgsl reads it: two
+/// header rows (the bins' corner and cell; their dims and where the items start in
+/// `mesh_bins`), then four a triangle (corner and patch, two edges, normal); none without
+/// a mesh.
+fn mesh_rows(members: &[Member]) -> Vec<[f64; 4]> {
+    let Some(m) = members[0].drum.as_ref().and_then(|d| d.mesh.as_ref()) else { return Vec::new() };
+    let b = &m.bins;
+    let mut rows = vec![v4(b.lo, b.cell), [b.dims[0] as f64, b.dims[1] as f64, b.dims[2] as f64, b.start.len() as f64]];
+    for (t, p) in m.tris.iter().zip(&m.patch) {
+        rows.extend([v4(t.a, *p as f64), v4(t.e1, 0.0), v4(t.e2, 0.0), v4(t.n, 0.0)]);
+    }
+    rows
+}
+
+/// The mesh's bins: each cell's first item, then the items.
+fn mesh_bins(members: &[Member]) -> Vec<u32> {
+    let Some(m) = members[0].drum.as_ref().and_then(|d| d.mesh.as_ref()) else { return Vec::new() };
+    [m.bins.start.as_slice(), m.bins.items.as_slice()].concat()
+}
+
 /// Rows of `turn` a member: the steps of a submission, then the facets of the drum with
 /// the most.
 /// The re-sort's vec4s a particle (bindings.wgsl's PERMUTED).
@@ -295,10 +315,14 @@ fn create_buffers(ctx: &GpuContext, members: &[Member], p: Precision, turn_strid
     let uniform_init = |label: &str, contents: &[u8]| {
         dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage: uniform })
     };
-    let ensemble = [n as u32, ncell as u32, members.len() as u32, 0];
-    let stride = members[0].params.bytes(pf64).len();
     let drums: Vec<Option<&Drum>> = members.iter().map(|m| m.drum.as_ref()).collect();
-    let turn = turn_table(&drums, turn_stride);
+    let mut turn = turn_table(&drums, turn_stride);
+    // A drum's mesh after the members' turn rows (two vec2s a vec4 row), its bins after
+    // the particles' members.
+    let ensemble = [n as u32, ncell as u32, members.len() as u32, turn.len() as u32];
+    turn.extend(mesh_rows(members).iter().flat_map(|r| [[r[0], r[1]], [r[2], r[3]]]));
+    let member_of: Vec<u32> = [member_of, mesh_bins(members)].concat();
+    let stride = members[0].params.bytes(pf64).len();
     let clock_bytes = 4 * (layout::CLOCK_DUE + 2 * (TURN_FACETS + 1)) as u64;
     let vec4s = |label: &str, count: usize, size: u64| zeros(label, 4 * size * count as u64);
     let named: BTreeMap<&'static str, wgpu::Buffer> = [
@@ -430,6 +454,7 @@ fn pipelines(
         [
             ("WET", wet as u32 as f64),
             ("DRUM", e.drum.is_some() as u32 as f64),
+            ("MESH", e.drum.as_ref().is_some_and(|d| d.mesh.is_some()) as u32 as f64),
             ("WG", opt.workgroup as f64),
             ("CLAMP_NORMAL", e.clamp_normal as u32 as f64),
             ("VISCOUS", layout::viscous_tag(e.viscous) as f64),
@@ -684,6 +709,12 @@ fn check_members(members: &[Member]) -> Result<(), GpuError> {
         };
         if e.drum.is_some() != a.drum.is_some() {
             return differ("having a drum");
+        }
+        let mesh = |m: &Member| m.drum.as_ref().and_then(|d| d.mesh.clone());
+        match (mesh(e), mesh(a)) {
+            (None, None) => {}
+            (Some(x), Some(y)) if std::sync::Arc::ptr_eq(&x, &y) || (x.tris == y.tris && x.reach == y.reach) => {}
+            _ => return differ("the drum's mesh (drum.mesh: one mesh for an ensemble)"),
         }
         if e.viscous != a.viscous {
             return differ("the viscous treatment (time.viscous)");

@@ -32,6 +32,7 @@ macro_rules! step_source {
             laws_source!(),
             include_str!("../../../shaders/drum.wgsl"),
             include_str!("../../../shaders/step/bindings.wgsl"),
+            include_str!("../../../shaders/mesh.wgsl"),
             include_str!("../../../shaders/step/integrate.wgsl"),
             include_str!("../../../shaders/step/lists.wgsl"),
             include_str!("../../../shaders/step/binning.wgsl"),

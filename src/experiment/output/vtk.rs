@@ -9,8 +9,9 @@
 use crate::engine::cpu::neighbor::{CellGrid, SearchInput};
 use crate::engine::cpu::CpuEngine;
 use crate::experiment::output;
-use crate::model::drum::Drum;
+use crate::model::drum::{Drum, DrumPose};
 use crate::model::laws;
+use crate::model::mesh::Mesh;
 use std::path::Path;
 use vtkio::model::{Attribute, Attributes, ByteOrder, DataSet, IOBuffer, PolyDataPiece, Version, VertexNumbers, Vtk};
 use vtkio::xml::Compressor;
@@ -163,6 +164,9 @@ pub fn bridges(e: &CpuEngine, f: &Frame) -> Result<Vec<u8>, String> {
 /// D) and the two end planes, at the drum's angle at `time`; cell data `wall` (facet
 /// index; `facets` for the +y end, `facets + 1` for the -y end, as the contacts number them).
 pub fn drum(d: &Drum, time: f64) -> Result<Vec<u8>, String> {
+    if let Some(m) = &d.mesh {
+        return mesh(m, &d.pose(d.phase(time)));
+    }
     let nf = d.facets as u64;
     let (r, h) = (0.5 * d.diameter, 0.5 * d.length);
     let phase = d.phase(time);
@@ -181,6 +185,22 @@ pub fn drum(d: &Drum, time: f64) -> Result<Vec<u8>, String> {
     let polys = cells(facets.chain(ends));
     let mut data = Attributes::new();
     data.cell = vec![ints("wall", (0..nf as i32 + 2).collect())];
+    xml(polydata(points, [None, None, Some(polys)], data))
+}
+
+/// `drum_<step>.vtp` of a drum from a mesh: its triangles turned to the drum's angle, cell
+/// data `wall` (the patch, as the contacts and their history number the walls).
+fn mesh(m: &Mesh, pose: &DrumPose) -> Result<Vec<u8>, String> {
+    let mut points = Vec::with_capacity(9 * m.tris.len());
+    for t in &m.tris {
+        for v in [t.a, t.a + t.e1, t.a + t.e2] {
+            let p = pose.to_lab(v);
+            points.extend([p.x as f32, p.y as f32, p.z as f32]);
+        }
+    }
+    let polys = cells((0..m.tris.len() as u64).map(|k| vec![3 * k, 3 * k + 1, 3 * k + 2]));
+    let mut data = Attributes::new();
+    data.cell = vec![ints("wall", m.patch.iter().map(|&p| p as i32).collect())];
     xml(polydata(points, [None, None, Some(polys)], data))
 }
 

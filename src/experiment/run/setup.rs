@@ -6,10 +6,11 @@ use crate::engine::cpu::{CpuEngine, Particles};
 use crate::engine::EngineConfig;
 use crate::experiment::bed;
 use crate::experiment::output;
-use crate::experiment::scene::{BedSpec, Dt, Scene, SceneError, Source};
+use crate::experiment::scene::{BedSpec, DrumSpec, Dt, Scene, SceneError, Source};
 use crate::model::drum::Drum;
 use crate::model::laws;
 use crate::model::laws::{LawParams, Treatment};
+use crate::model::mesh::Mesh;
 use crate::model::stability::{self, Margins, StabilityInput};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -79,6 +80,11 @@ pub fn setup(s: &Scene, src: &Source) -> Result<Setup, SceneError> {
 /// number) and the bed's plan (settling steps are filled in by `time_plan`).
 pub(super) fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<Drum>, Option<BedPlan>), SceneError> {
     let Some(ds) = &s.drum else { return Ok((None, None)) };
+    if let Some(file) = &ds.mesh {
+        let (mesh, plan) = mesh_and_bed(s, src, file)?;
+        let omega = drum_omega(ds, src, g, mesh.diameter)?;
+        return Ok((Some(Drum { omega, ..mesh }), plan));
+    }
     // the length given, or the aspect (or 1) times the diameter
     let length_of = |d: f64| ds.length.unwrap_or(ds.aspect.unwrap_or(1.0) * d);
     let (diameter, length, bed_plan) = match (&s.bed, ds.diameter) {
@@ -89,17 +95,63 @@ pub(super) fn drum_and_bed(s: &Scene, src: &Source, g: DVec3) -> Result<(Option<
         (None, Some(d)) => (d, length_of(d), None),
         (None, None) => unreachable!("validated"),
     };
-    let omega = match (ds.omega, ds.froude) {
-        (Some(w), _) => w,
+    let omega = drum_omega(ds, src, g, diameter)?;
+    Ok((Some(Drum::new(diameter, length, ds.facets, omega)), bed_plan))
+}
+
+/// The drum's speed: drum.omega, or from the Froude number (default 0.5) at its diameter.
+fn drum_omega(ds: &DrumSpec, src: &Source, g: DVec3, diameter: f64) -> Result<f64, SceneError> {
+    match (ds.omega, ds.froude) {
+        (Some(w), _) => Ok(w),
         (None, fr) => {
             let fr = fr.unwrap_or(0.5);
             if g.length() == 0.0 && fr > 0.0 {
                 return Err(src.error("drum.froude", "a Froude number needs gravity; give drum.omega (rad/s) instead"));
             }
-            Drum::omega_from_froude(fr, g.length(), diameter)
+            Ok(Drum::omega_from_froude(fr, g.length(), diameter))
         }
-    };
-    Ok((Some(Drum::new(diameter, length, ds.facets, omega)), bed_plan))
+    }
+}
+
+/// A drum from drum.mesh (at rest: `drum_and_bed` sets its speed), binned for the largest
+/// particle the scene holds, its diameter and length from the mesh (and checked against
+/// drum.diameter and drum.length where given), and the bed's plan (bed.fill, where given,
+/// checked against the mesh's volume).
+fn mesh_and_bed(s: &Scene, src: &Source, file: &str) -> Result<(Drum, Option<BedPlan>), SceneError> {
+    let ds = s.drum.as_ref().expect("a drum");
+    let dia = s.bed.as_ref().map(|b| bed::class_diameters(b.d_min, b.size_ratio, b.classes)).unwrap_or_default();
+    let rmax = dia.iter().map(|d| 0.5 * d).chain(s.particles.iter().map(|p| p.radius)).fold(0.0, f64::max);
+    // 10 % past the largest radius: the pour keeps 5 % clear of the walls.
+    let mesh = Mesh::from_stl(Path::new(file), ds.mesh_scale.unwrap_or(1.0), 1.1 * rmax)
+        .map_err(|m| src.error("drum.mesh", m))?;
+    let (diameter, length) = (2.0 * mesh.radius, mesh.y_range.1 - mesh.y_range.0);
+    for (key, given, have, what) in [
+        ("drum.diameter", ds.diameter, diameter, "across the axis (twice its farthest vertex from the y axis)"),
+        ("drum.length", ds.length, length, "along the axis (its vertices' extent in y)"),
+    ] {
+        if let Some(v) = given.filter(|v| (v / have - 1.0).abs() > 0.01) {
+            return Err(src.error(
+                key,
+                format!("{v:.4e} m disagrees with the mesh, which is {have:.4e} m {what}: leave {key} out, or check drum.mesh_scale"),
+            ));
+        }
+    }
+    let drum = Drum::from_mesh(std::sync::Arc::new(mesh), diameter, length, 0.0);
+    let Some(b) = &s.bed else { return Ok((drum, None)) };
+    let counts = bed::class_counts(b.count, &dia);
+    let fill = bed::solid_volume(&dia, &counts) / bed::BED_SOLID_FRACTION / drum.volume();
+    if let Some(f) = b.fill.filter(|f| (fill / f - 1.0).abs() > 0.05) {
+        return Err(src.error(
+            "bed.fill",
+            format!(
+                "{f} disagrees with bed.count = {} in this mesh (volume {:.4e} m^3), which is a fill of {fill:.3}: give only bed.count                  (a mesh's volume is fixed), or about {:.0} particles for this fill",
+                b.count,
+                drum.volume(),
+                b.count as f64 * f / fill
+            ),
+        ));
+    }
+    Ok((drum, Some(bed_plan(b, dia, counts))))
 }
 
 /// A bed's size classes and the drum diameter: given (and then consistent with the
@@ -136,7 +188,12 @@ fn drum_for_bed(
         (None, Some(f)) => for_fill(solid, f),
         (None, None) => unreachable!("validated"),
     };
-    let plan = BedPlan {
+    Ok((dd, bed_plan(b, dia, counts)))
+}
+
+/// The bed's plan from its spec and classes (settling steps filled in by `time_plan`).
+fn bed_plan(b: &BedSpec, dia: Vec<f64>, counts: Vec<usize>) -> BedPlan {
+    BedPlan {
         settle_steps: 0,
         granule: b.granule,
         free_wet: b.free_wet,
@@ -145,8 +202,7 @@ fn drum_for_bed(
         size_ratio: b.size_ratio,
         class_diameters: dia,
         class_counts: counts,
-    };
-    Ok((dd, plan))
+    }
 }
 
 /// The particles: the poured bed, the cluster, the explicit ones (checked inside the
@@ -176,6 +232,9 @@ fn particles(s: &Scene, src: &Source, drum: Option<&Drum>, plan: Option<&BedPlan
 /// The drum holds the largest particle, and every explicit particle starts inside it.
 fn check_inside(s: &Scene, src: &Source, d: &Drum, particles: &Particles) -> Result<(), SceneError> {
     let rmax = particles.radius.iter().cloned().fold(0.0, f64::max);
+    if let Some(m) = &d.mesh {
+        return check_inside_mesh(s, src, m, particles);
+    }
     if 2.0 * d.apothem <= 2.0 * rmax || d.length <= 2.0 * rmax {
         return Err(src.error(
             "drum.diameter",
@@ -197,6 +256,30 @@ fn check_inside(s: &Scene, src: &Source, d: &Drum, particles: &Particles) -> Res
                     sp.pos,
                     d.apothem,
                     0.5 * d.length
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Every explicit particle starts inside the mesh and clear of its walls.
+fn check_inside_mesh(s: &Scene, src: &Source, m: &Mesh, particles: &Particles) -> Result<(), SceneError> {
+    let first = particles.len() - s.particles.len();
+    for (i, sp) in s.particles.iter().enumerate() {
+        let (p, r) = (particles.pos[first + i], particles.radius[first + i]);
+        if !m.inside(p) {
+            return Err(
+                src.error(&format!("particle[{i}].pos"), format!("{:?} is outside the mesh {}", sp.pos, m.source))
+            );
+        }
+        let mut out = [crate::model::drum::WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+        if m.contacts(p, r, &mut out) > 0 {
+            return Err(src.error(
+                &format!("particle[{i}].pos"),
+                format!(
+                    "{:?} (radius {r:.3e} m) overlaps the mesh's wall by {:.3e} m: start it clear of the walls",
+                    sp.pos, -out[0].delta
                 ),
             ));
         }
@@ -359,11 +442,22 @@ pub fn startup_report(st: &Setup, backend: &str, threads: usize) -> Vec<String> 
         ));
     }
     if let Some(d) = &e.drum {
+        let walls = match &d.mesh {
+            Some(m) => format!(
+                "mesh {} ({} triangles in {} patches, {:.4e} m^3, {} bins of {:.2e} m)",
+                m.source,
+                m.tris.len(),
+                m.patches,
+                m.volume,
+                m.bins.start.len() - 1,
+                m.bins.cell
+            ),
+            None => format!("{} facets", d.facets),
+        };
         v.push(format!(
-            "  drum D {:.4e} m, L {:.4e} m, {} facets, omega {:.4} rad/s{}",
+            "  drum D {:.4e} m, L {:.4e} m, {walls}, omega {:.4} rad/s{}",
             d.diameter,
             d.length,
-            d.facets,
             d.omega,
             st.steps_per_rotation.map(|s| format!(", {s:.0} steps per rotation")).unwrap_or_default()
         ));

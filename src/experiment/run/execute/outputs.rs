@@ -150,6 +150,12 @@ impl Runner<'_> {
                 diameter: d.diameter,
                 length: d.length,
                 facets: d.facets,
+                mesh: d.mesh.as_ref().map(|m| MeshSummary {
+                    file: m.source.clone(),
+                    triangles: m.tris.len(),
+                    patches: m.patches,
+                    volume: m.volume,
+                }),
                 omega: d.omega,
                 steps_per_rotation: self.steps_per_rotation,
             }),
@@ -309,8 +315,19 @@ pub(super) struct DrumSummary {
     diameter: f64,
     length: f64,
     facets: u32,
+    /// the drum's mesh file, its triangles and patches (drum.mesh)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mesh: Option<MeshSummary>,
     omega: f64,
     steps_per_rotation: Option<f64>,
+}
+
+#[derive(Serialize)]
+pub(super) struct MeshSummary {
+    file: String,
+    triangles: usize,
+    patches: u32,
+    volume: f64,
 }
 
 #[derive(Serialize)]
