@@ -94,9 +94,12 @@ fn closest_on(t: u32, p: vec3<preal>) -> vec4<preal> {
 // The gap from a sphere to triangle t when it overlaps it from the front (`mesh::gap`).
 fn tri_gap(t: u32, p: vec3<preal>, radius: preal) -> MeshGap {
     let none = MeshGap(false, 0.0, vec3<preal>(0.0));
-    let n = mesh_tri(5u + 4u * t).xyz;
-    let depth = dot(mesh_tri(2u + 4u * t).xyz - p, n);
-    if (!(depth >= 0.0 && depth < radius)) {
+    let nrow = mesh_tri(5u + 4u * t);
+    let n = nrow.xyz;
+    let ap = p - mesh_tri(2u + 4u * t).xyz;
+    let depth = -dot(ap, n);
+    let reach = radius + nrow.w;
+    if (!(depth >= 0.0 && depth < radius) || dot(ap, ap) >= reach * reach) {
         return none;
     }
     let q = closest_on(t, p);

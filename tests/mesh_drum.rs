@@ -175,3 +175,58 @@ fn the_built_in_drum_and_its_stl_give_the_same_trajectories() {
     assert!(walls > 200, "the spheres must ride the walls ({walls} contacts seen)");
     assert!(moved > 2.0 * radius, "the spheres must roll over the walls (moved {moved:e} m)");
 }
+
+/// configs/meshes/lifters-4mm.stl (60 section corners: 48 facet corners less the four
+/// under the bars, and each bar's four): the mantle's 48 chords are one patch each (they
+/// meet in concave edges), each bar's three faces one patch (joined through its two convex
+/// ridges), each end cap's fan one: 54. A sphere on a bar's ridge is pushed once; in the
+/// corner of a bar's foot, twice. The inside test against the section's own geometry:
+/// within the circle less the bars' trapezoids, between the caps.
+#[test]
+fn a_lifter_drum_has_its_patches_and_its_inside() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/meshes/lifters-4mm.stl");
+    let m = Mesh::from_stl(std::path::Path::new(path), 1.0, 1.1e-3).unwrap();
+    assert_eq!((m.tris.len(), m.patches), (240, 54));
+    let (r, h, hw, lift): (f64, f64, f64, f64) = (0.02, 0.012, 0.0015, 0.004);
+    let foot = (hw / r).asin();
+    let mut out = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+    // The bar at angle 0 (x > 0, z = 0): its inner face at x = r - lift (inside the foot's
+    // angle), its ridges at z = +-(r - lift) tan(0.7 foot).
+    let s_in = (r - lift) * (0.7 * foot).tan();
+    let ridge = DVec3::new(r - lift, 0.0, s_in);
+    let radius = 5e-4;
+    // Centre beyond the ridge diagonally, overlapping it: one contact, the bar's.
+    let p = ridge + DVec3::new(-0.7, 0.0, 0.7).normalize() * 0.9 * radius;
+    assert_eq!(m.contacts(p, radius, &mut out), 1, "on the ridge: {:?}", &out[..1]);
+    // On the inner face: one; in the foot's corner (against the side and the mantle): two.
+    assert_eq!(m.contacts(DVec3::new(r - lift - 0.9 * radius, 0.0, 0.0), radius, &mut out), 1);
+    let foot_pt = DVec3::new((r * r - hw * hw).sqrt(), 0.0, hw);
+    let corner = foot_pt + DVec3::new(-0.7 * radius, 0.0, 0.5 * radius);
+    assert_eq!(m.contacts(corner, radius, &mut out), 2, "in the foot's corner: {:?}", &out[..2]);
+    assert_ne!(out[0].wall, out[1].wall);
+    // Inside: the circle (chords: within the inscribed circle), between the caps, outside
+    // every bar's trapezoid (away from its boundary by a margin, where the test is exact).
+    let mut rng = Rng(3);
+    let (mut inside, mut outside) = (0, 0);
+    for _ in 0..20_000 {
+        let p = DVec3::new(rng.range(-0.021, 0.021), rng.range(-0.013, 0.013), rng.range(-0.021, 0.021));
+        let rho = (p.x * p.x + p.z * p.z).sqrt();
+        let ang = (-p.z).atan2(p.x);
+        let near_bar = (0..4).any(|k| {
+            let c = k as f64 * std::f64::consts::FRAC_PI_2;
+            let rel = (ang - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            rel.abs() < foot + 0.01 && rho > r - lift - 1e-4
+        });
+        let apothem = r * (std::f64::consts::PI / 48.0).cos();
+        let clear_in = rho < apothem - 1e-4 && p.y.abs() < h - 1e-4 && !near_bar;
+        let clear_out = rho > r + 1e-4 || p.y.abs() > h + 1e-4;
+        if clear_in {
+            assert!(m.inside(p), "{p:?} should be inside");
+            inside += 1;
+        } else if clear_out {
+            assert!(!m.inside(p), "{p:?} should be outside");
+            outside += 1;
+        }
+    }
+    assert!(inside > 8000 && outside > 3000, "{inside} inside, {outside} outside");
+}

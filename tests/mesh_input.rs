@@ -155,3 +155,34 @@ fn bad_meshes_exit_2_naming_the_file_and_the_fault() {
     assert_eq!(out.status.code(), Some(2), "{text}");
     assert!(text.contains("drum.mesh") && text.contains("none.stl: cannot read the mesh"), "{text}");
 }
+
+/// A mesh drum's run continued from its checkpoint (the recorded scene.toml names the mesh
+/// by its absolute path and the wall histories are keyed by patch) ends in the same bits as
+/// the run made in one go.
+#[test]
+fn a_mesh_drum_run_resumes_to_the_same_bits() {
+    let d = dir("resume");
+    let run = |out: &str, rotations: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_wetdem"))
+            .args(["run", "configs/lifter-drum.toml", "-q", "--out"])
+            .arg(d.join(out))
+            .args(["--set", "bed.count=300", "--set", "bed.granule=20", "--set", "bed.free_wet=20"])
+            .args(["--set", "bed.settle_rotations=0.1", "--set", "output.vtk=false", "--set"])
+            .arg(format!("time.rotations={rotations}"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run("whole", "0.3");
+    run("parts", "0.15");
+    let o = Command::new(env!("CARGO_BIN_EXE_wetdem"))
+        .args(["run", "-q", "--resume"])
+        .arg(d.join("parts"))
+        .args(["--set", "time.rotations=0.3"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let state = |k: &str| std::fs::read_to_string(d.join(k).join("state_final.csv")).unwrap();
+    assert_eq!(state("whole"), state("parts"), "the resumed run's final state differs");
+}

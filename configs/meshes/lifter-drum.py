@@ -2,7 +2,7 @@
 """Write the STL of a drum with lifter bars (docs/scene.md, drum.mesh).
 
     configs/meshes/lifter-drum.py [--diameter 0.04] [--length 0.024] [--lifters 4]
-        [--height 0.004] [--width 0.003] [--facets 48] OUT.stl
+        [--height 0.004] [--width 0.003] [--facets 48] [--rings 1] OUT.stl
 
 A drum of `facets` flat facets on the circle of `diameter` (m), `length` long along y
 (centred on the origin), with `lifters` bars (`width` wide at the mantle, `height` high, of trapezoidal
@@ -42,14 +42,16 @@ def section(r, facets, lifters, height, width):
     return [p for _, cs in items for p in cs]
 
 
-def triangles(sec, length):
+def triangles(sec, length, rings=1):
     h = 0.5 * length
     rim = lambda k, y: (sec[k % len(sec)][0], y, -sec[k % len(sec)][1])
+    ys = [h - length * j / rings for j in range(rings)] + [-h]
     out = []
     n = len(sec)
     for k in range(n):
-        p0, p1, q0, q1 = rim(k, h), rim(k + 1, h), rim(k, -h), rim(k + 1, -h)
-        out += [(p0, q0, q1), (p0, q1, p1)]
+        for y0, y1 in zip(ys, ys[1:]):
+            p0, p1, q0, q1 = rim(k, y0), rim(k + 1, y0), rim(k, y1), rim(k + 1, y1)
+            out += [(p0, q0, q1), (p0, q1, p1)]
     for y, flip in ((h, False), (-h, True)):
         c = (0.0, y, 0.0)
         for k in range(n):
@@ -66,11 +68,12 @@ def main():
     ap.add_argument("--height", type=float, default=0.004)
     ap.add_argument("--width", type=float, default=0.003)
     ap.add_argument("--facets", type=int, default=48)
+    ap.add_argument("--rings", type=int, default=1, help="the mantle cut into this many rings along y (a finer mesh)")
     ap.add_argument("out")
     a = ap.parse_args()
     if a.height >= 0.5 * a.diameter or a.width >= a.diameter or a.height < 0:
         ap.error("the lifters must fit the drum: 0 <= height < diameter / 2, width < diameter")
-    tris = triangles(section(0.5 * a.diameter, a.facets, a.lifters, a.height, a.width), a.length)
+    tris = triangles(section(0.5 * a.diameter, a.facets, a.lifters, a.height, a.width), a.length, a.rings)
     f = lambda x: f"{x:.12e}"
     with open(a.out + ".tmp", "w") as o:
         o.write(f"solid lifter-drum\n")

@@ -186,6 +186,10 @@ fn default_facets() -> u32 {
     48
 }
 
+fn is_default_facets(f: &u32) -> bool {
+    *f == default_facets()
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DrumSpec {
@@ -199,8 +203,9 @@ pub struct DrumSpec {
     /// bed at this aspect)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aspect: Option<f64>,
-    /// number of planar facets
-    #[serde(default = "default_facets")]
+    /// number of planar facets (not written when it is the default, so that the recorded
+    /// scene of a drum from a mesh, which refuses the key, reads back)
+    #[serde(default = "default_facets", skip_serializing_if = "is_default_facets")]
     pub facets: u32,
     /// Froude number Omega^2 D / (2 g) (default 0.5 when omega is not given)
     #[serde(default, skip_serializing_if = "Option::is_none")]

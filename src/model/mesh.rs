@@ -31,13 +31,16 @@ const MAX_BIN_ITEMS: usize = 1 << 27;
 pub const MAX_TRIANGLES: usize = 1 << 24;
 
 /// One triangle in the drum frame: corner `a`, edges `e1 = b - a`, `e2 = c - a`, unit
-/// normal `n` pointing out of the drum (away from the particles).
+/// normal `n` pointing out of the drum (away from the particles), and `span`, the longer
+/// edge from `a` (the ball about `a` of that radius holds the triangle: a fine mesh lists
+/// hundreds of triangles a cell, and this rejects most before their nearest point).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tri {
     pub a: DVec3,
     pub e1: DVec3,
     pub e2: DVec3,
     pub n: DVec3,
+    pub span: f64,
 }
 
 /// The uniform grid the triangles are binned into: cell `(ix, iy, iz)` spans
@@ -95,7 +98,8 @@ impl Mesh {
                     at(c[2])
                 ));
             }
-            tris.push(Tri { a: c[0], e1: c[1] - c[0], e2: c[2] - c[0], n: n.normalize() });
+            let (e1, e2) = (c[1] - c[0], c[2] - c[0]);
+            tris.push(Tri { a: c[0], e1, e2, n: n.normalize(), span: e1.length().max(e2.length()) });
         }
         let edges = edge_map(&ids);
         check_closed(source, &edges, &verts)?;
@@ -103,7 +107,7 @@ impl Mesh {
         if volume < 0.0 {
             // Wound inwards: turn every triangle round so that normals point out of the drum.
             for t in &mut tris {
-                *t = Tri { a: t.a, e1: t.e2, e2: t.e1, n: -t.n };
+                *t = Tri { a: t.a, e1: t.e2, e2: t.e1, n: -t.n, span: t.span };
             }
             volume = -volume;
         }
@@ -208,7 +212,7 @@ impl Mesh {
 #[inline(always)]
 pub fn gap(t: &Tri, p: DVec3, radius: f64) -> Option<(f64, DVec3)> {
     let depth = (t.a - p).dot(t.n);
-    if !(0.0..radius).contains(&depth) {
+    if !(0.0..radius).contains(&depth) || (p - t.a).length_squared() >= (radius + t.span) * (radius + t.span) {
         return None;
     }
     let (q, face) = closest(t, p);
@@ -439,8 +443,13 @@ fn patches(
 }
 
 /// Bin the triangles into a grid over the axes `axes` (the others span one cell): each
-/// cell lists the triangles whose box, grown by `reach`, meets it. The cell is about two
-/// reaches, widened until there are at most about 8 cells a triangle and 2^21 in all.
+/// cell lists the triangles whose box, grown by `reach`, meets it.
+///
+/// A cell lists about `(cell + 2 reach)^2 / A` triangles of area A where the surface
+/// crosses it, so on a mesh finer than the particles small cells keep a sphere's candidates
+/// near the least, `(2 reach)^2 / A`: the cell is half a reach (2 reaches cost 2.6 times the
+/// candidates), widened to stay within 2^21 cells and `MAX_BIN_ITEMS` entries. Without a
+/// reach (the inside test's columns) about 8 cells a triangle.
 fn bin<const A: usize>(source: &str, tris: &[Tri], reach: f64, axes: [usize; A]) -> Result<Bins, String> {
     let boxes: Vec<(DVec3, DVec3)> = tris
         .iter()
@@ -452,65 +461,71 @@ fn bin<const A: usize>(source: &str, tris: &[Tri], reach: f64, axes: [usize; A])
     let lo = boxes.iter().fold(DVec3::INFINITY, |m, b| m.min(b.0));
     let hi = boxes.iter().fold(DVec3::NEG_INFINITY, |m, b| m.max(b.1));
     let span = hi - lo;
-    let room = (8.0 * tris.len() as f64).clamp(64.0, (1u64 << 21) as f64);
     let volume: f64 = axes.iter().map(|&a| span[a]).product();
-    let mut cell = (2.0 * reach).max((volume / room).powf(1.0 / A as f64));
-    let mut dims = [1u32; 3];
+    let most_cells = (1u64 << 21) as f64;
+    let mut cell = if reach > 0.0 {
+        (0.5 * reach).max((volume / most_cells).powf(1.0 / A as f64))
+    } else {
+        (volume / (8.0 * tris.len() as f64).clamp(64.0, most_cells)).powf(1.0 / A as f64)
+    };
     loop {
+        let mut dims = [1u32; 3];
         for &a in &axes {
             dims[a] = ((span[a] / cell).ceil() as u32).max(1);
         }
-        if dims.iter().map(|&d| d as u64).product::<u64>() <= 1 << 22 {
-            break;
+        let ranges: Vec<[(u32, u32); 3]> = boxes
+            .iter()
+            .map(|&(bl, bh)| {
+                [0, 1, 2].map(|a| {
+                    if !axes.contains(&a) {
+                        return (0, 0);
+                    }
+                    let f = |x: f64| (((x - lo[a]) / cell).floor().max(0.0) as u32).min(dims[a] - 1);
+                    (f(bl[a]), f(bh[a]))
+                })
+            })
+            .collect();
+        let entries = |r: &[(u32, u32); 3]| r.iter().map(|&(a, b)| (b - a + 1) as usize).product::<usize>();
+        let total: usize = ranges.iter().map(entries).sum();
+        let cells = dims.iter().map(|&d| d as usize).product::<usize>();
+        if total > MAX_BIN_ITEMS || cells as f64 > 2.0 * most_cells {
+            if cell > 4.0 * reach.max(1e-300) && total > MAX_BIN_ITEMS {
+                return Err(format!(
+                    "{source}: {} triangles need {total} bin entries ({} MB) even in cells of {cell:.3e} m, past the {} a mesh may use: \
+                     use a coarser mesh",
+                    tris.len(),
+                    (total * 4) >> 20,
+                    MAX_BIN_ITEMS
+                ));
+            }
+            cell *= 1.5;
+            continue;
         }
-        cell *= 1.25;
-    }
-    let cells = dims.iter().map(|&d| d as usize).product::<usize>();
-    let mut count = vec![0u32; cells + 1];
-    let range = |lo_b: DVec3, hi_b: DVec3, a: usize| -> (u32, u32) {
-        if !axes.contains(&a) {
-            return (0, 0);
-        }
-        let f = |x: f64| (((x - lo[a]) / cell).floor().max(0.0) as u32).min(dims[a] - 1);
-        (f(lo_b[a]), f(hi_b[a]))
-    };
-    let each = |f: &mut dyn FnMut(usize, u32)| {
-        for (t, &(bl, bh)) in boxes.iter().enumerate() {
-            let (x, y, z) = (range(bl, bh, 0), range(bl, bh, 1), range(bl, bh, 2));
-            for iz in z.0..=z.1 {
-                for iy in y.0..=y.1 {
-                    for ix in x.0..=x.1 {
-                        f(((iz * dims[1] + iy) * dims[0] + ix) as usize, t as u32);
+        let mut start = vec![0u32; cells + 1];
+        let index = |ix: u32, iy: u32, iz: u32| ((iz * dims[1] + iy) * dims[0] + ix) as usize;
+        let each = |f: &mut dyn FnMut(usize, u32)| {
+            for (t, [x, y, z]) in ranges.iter().enumerate() {
+                for iz in z.0..=z.1 {
+                    for iy in y.0..=y.1 {
+                        for ix in x.0..=x.1 {
+                            f(index(ix, iy, iz), t as u32);
+                        }
                     }
                 }
             }
+        };
+        each(&mut |c, _| start[c + 1] += 1);
+        for c in 0..cells {
+            start[c + 1] += start[c];
         }
-    };
-    let mut total = 0usize;
-    each(&mut |c, _| {
-        count[c + 1] += 1;
-        total += 1;
-    });
-    if total > MAX_BIN_ITEMS {
-        return Err(format!(
-            "{source}: {} triangles need {total} bin entries ({} MB), past the {} a mesh may use: use a coarser mesh",
-            tris.len(),
-            (total * 4) >> 20,
-            MAX_BIN_ITEMS
-        ));
+        let mut items = vec![0u32; total];
+        let mut fill = start.clone();
+        each(&mut |c, t| {
+            items[fill[c] as usize] = t;
+            fill[c] += 1;
+        });
+        return Ok(Bins { lo, cell, dims, start, items });
     }
-    for c in 0..cells {
-        count[c + 1] += count[c];
-    }
-    let start = count.clone();
-    let mut items = vec![0u32; total];
-    let mut fill = count;
-    each(&mut |c, t| {
-        items[fill[c] as usize] = t;
-        fill[c] += 1;
-    });
-    let lo = DVec3::new(lo.x, lo.y, lo.z);
-    Ok(Bins { lo, cell, dims, start, items })
 }
 
 /// The triangles of an STL file (binary when its size is 84 + 50 n bytes for the n its

@@ -250,14 +250,14 @@ fn turn_table(drums: &[Option<&Drum>], stride: usize) -> Vec<[f64; 2]> {
 
 /// The members' mesh (one for all: `check_members`) as shaders/mesh.wgsl reads it: two
 /// header rows (the bins' corner and cell; their dims and where the items start in
-/// `mesh_bins`), then four a triangle (corner and patch, two edges, normal); none without
+/// `mesh_bins`), then four a triangle (corner and patch, two edges, normal and span); none without
 /// a mesh.
 fn mesh_rows(members: &[Member]) -> Vec<[f64; 4]> {
     let Some(m) = members[0].drum.as_ref().and_then(|d| d.mesh.as_ref()) else { return Vec::new() };
     let b = &m.bins;
     let mut rows = vec![v4(b.lo, b.cell), [b.dims[0] as f64, b.dims[1] as f64, b.dims[2] as f64, b.start.len() as f64]];
     for (t, p) in m.tris.iter().zip(&m.patch) {
-        rows.extend([v4(t.a, *p as f64), v4(t.e1, 0.0), v4(t.e2, 0.0), v4(t.n, 0.0)]);
+        rows.extend([v4(t.a, *p as f64), v4(t.e1, 0.0), v4(t.e2, 0.0), v4(t.n, t.span)]);
     }
     rows
 }

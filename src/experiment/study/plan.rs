@@ -99,6 +99,10 @@ pub fn value_text(v: &toml::Value) -> String {
 /// A value for a folder name: numbers and strings as written, without quotes.
 fn value_label(v: &toml::Value) -> String {
     match v {
+        // A path (drum.mesh) by its file's stem: a run folder's name holds no '/'.
+        toml::Value::String(s) if s.contains('/') => {
+            Path::new(s).file_stem().map_or_else(|| s.replace('/', "_"), |f| f.to_string_lossy().into_owned())
+        }
         toml::Value::String(s) => s.clone(),
         toml::Value::Float(f) => format!("{f}"),
         other => other.to_string(),
