@@ -6,9 +6,17 @@
 # 10 rings, 2000 x 25: 11 000 and 104 000 triangles) and with four 4 mm lifters. On a quiet
 # machine; prints each run's particle-steps a second (2 threads) and its ratio to the
 # built-in drum's, and the phases' shares.
-#   benches/mesh/run.sh [WETDEM]
+# With --gpu, the same on the GPU engine (any adapter; 0.2 settling and 0.3 rotations).
+#   benches/mesh/run.sh [--gpu] [WETDEM]
 set -e
 root=$(cd "$(dirname "$0")/../.." && pwd)
+backend="--backend cpu --set numerics.threads=2"
+span="--set bed.settle_rotations=0.3 --set time.rotations=1"
+if [ "$1" = "--gpu" ]; then
+  backend="--backend gpu"
+  span="--set bed.settle_rotations=0.2 --set time.rotations=0.3"
+  shift
+fi
 wetdem=${1:-$root/target/release/wetdem}
 work=$(mktemp -d /tmp/wetdem-mesh-bench.XXXXXX)
 mkdir -p "$work/meshes"
@@ -24,8 +32,8 @@ done
 base=""
 printf '%-10s %12s %8s  %s\n' drum "p-steps/s" ratio "phases"
 for s in built-in stl-48 stl-11k stl-104k lifters; do
-  out=$("$wetdem" run "$work/$s.toml" --out "$work/run-$s" --set bed.settle_rotations=0.3 --set time.rotations=1 \
-        --set output.vtk=false --set numerics.threads=2 2>&1)
+  out=$("$wetdem" run "$work/$s.toml" --out "$work/run-$s" $span $backend \
+        --set output.vtk=false --set output.state_every=0 2>&1)
   rate=$(echo "$out" | sed -n 's/.*(\([0-9.e+]*\) particle-steps\/s).*/\1/p' | tail -1)
   phases=$(echo "$out" | sed -n 's/.*time by phase: //p' | tail -1)
   [ -z "$base" ] && base=$rate
