@@ -291,7 +291,8 @@ fn check_gpu(sc: &scene::Scene, st: &wetdem::experiment::run::Setup, adapter: Op
             println!("    {}: needs SHADER_F64, which this adapter lacks", p.name());
             continue;
         }
-        let (total, largest) = memory_needed(radii, skin, k, p);
+        let mesh = st.engine.drum.as_ref().and_then(|d| d.mesh.as_deref());
+        let (total, largest) = memory_needed(radii, skin, k, p, mesh);
         // The bed's own rows scaled down (not the smallest particle's k for every one).
         let verdict = if largest <= limit {
             "fits".to_string()

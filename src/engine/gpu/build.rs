@@ -133,6 +133,29 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
     Ok(())
 }
 
+/// Whether the members' drum mesh fits the adapter's largest binding, in `turn` (its rows
+/// after the members' turn rows) and in `member_of` (its bins after the n particles').
+fn check_mesh(ctx: &GpuContext, members: &[Member], n: usize, p: Precision) -> Result<(), GpuError> {
+    let Some(m) = members[0].drum.as_ref().and_then(|d| d.mesh.as_ref()) else { return Ok(()) };
+    let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
+    let rows = (2 + 4 * m.tris.len() as u64) * 4 * p.sizes().1 + (TURN_FACETS * members.len()) as u64 * 2 * p.sizes().1;
+    let bins = 4 * (n + m.bins.start.len() + m.bins.items.len()) as u64;
+    let need = rows.max(bins);
+    if need <= limit {
+        return Ok(());
+    }
+    Err(GpuError(format!(
+        "the drum mesh {} ({} triangles, {} bin entries) needs {} MiB in one binding; {} allows {} MiB: \
+         use a coarser mesh, or the CPU engine (--backend cpu)",
+        m.source,
+        m.tris.len(),
+        m.bins.items.len(),
+        need >> 20,
+        ctx.adapter.name,
+        limit >> 20
+    )))
+}
+
 /// Whether `n` particles with `slots` list slots in all fit the adapter's largest binding
 /// (the springs: 4 reals a slot; or the re-sort's room, 10 vec4s of positions a particle).
 fn check_capacity(ctx: &GpuContext, n: usize, slots: u64, k: u32, p: Precision) -> Result<(), GpuError> {
@@ -584,6 +607,7 @@ impl GpuEngine {
             }
         }
         check_capacity(&ctx, n, first_slot, opt.slots, opt.precision)?;
+        check_mesh(&ctx, &members, n, opt.precision)?;
         let bufs = create_buffers(&ctx, &members, opt.precision, stride);
         let (step_layout, bind) = bind_group(&ctx.device, "step", &GROUP0, &bufs);
         let (args_layout, args_bind) = bind_group(&ctx.device, "args", &GROUP1, &bufs);

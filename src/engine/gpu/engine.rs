@@ -11,6 +11,7 @@ use super::{GpuContext, GpuError};
 use crate::engine::cpu::{CpuEngine, Instability};
 use crate::engine::Stop;
 use crate::model::drum::Drum;
+use crate::model::mesh::Mesh;
 use bytemuck::Pod;
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -93,10 +94,16 @@ pub fn binding_bytes_per_particle(k: u32, p: Precision) -> u64 {
 /// What a GPU run of particles of `radii` needs (`wetdem check --backend gpu`): device
 /// bytes in all and in the largest binding, in precision `p`, for rows of `k` slots for the
 /// smallest particle and the others sized as `rows::row_widths` sizes them (`skin` m).
-pub fn memory_needed(radii: &[f64], skin: f64, k: u32, p: Precision) -> (u64, u64) {
+pub fn memory_needed(radii: &[f64], skin: f64, k: u32, p: Precision, mesh: Option<&Mesh>) -> (u64, u64) {
     let n = radii.len() as u64;
     let slots: u64 = super::rows::row_widths(radii, skin, k).iter().map(|&w| w as u64).sum();
-    (device_bytes(n, slots, p), binding_bytes(n, slots, p))
+    let (total, largest) = (device_bytes(n, slots, p), binding_bytes(n, slots, p));
+    let Some(m) = mesh else { return (total, largest) };
+    // A drum mesh rides in `turn` (four rows of four positions' reals a triangle, after two
+    // header rows) and `member_of` (its bins after the particles' words): build.rs.
+    let rows = (2 + 4 * m.tris.len() as u64) * 4 * p.sizes().1;
+    let bins = 4 * (m.bins.start.len() + m.bins.items.len()) as u64;
+    (total + rows + bins, largest.max(rows).max(4 * n + bins))
 }
 
 /// The most particles an adapter's binding and buffer limits allow at `k` slots.
