@@ -230,3 +230,50 @@ fn a_lifter_drum_has_its_patches_and_its_inside() {
     }
     assert!(inside > 8000 && outside > 3000, "{inside} inside, {outside} outside");
 }
+
+/// A particle's kept triangles (`NearCache`, the CPU engine's) give exactly the contacts of
+/// its cell's full list, bit for bit and in order, along random walks near the walls of a
+/// fine mesh (400 facets) and of the lifter drum: steps from 1 um to 0.3 mm, so that walks
+/// cross their margins (0.1-0.9 mm) at every pace, spheres from a fifth of the reach to the
+/// largest. (With the margin taken as the whole reach it fails.)
+#[test]
+fn kept_triangles_give_the_same_contacts() {
+    let lifters = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/meshes/lifters-4mm.stl");
+    let meshes = [
+        Mesh::new("fine", &mesh::faceted_drum(0.02, 0.016, 400), 1.1e-3).unwrap(),
+        Mesh::from_stl(std::path::Path::new(lifters), 0.5, 1.1e-3).unwrap(),
+    ];
+    let mut rng = Rng(5);
+    let (mut contacts, mut refills) = (0usize, 0usize);
+    for m in &meshes {
+        let r_wall = 0.5 * (m.radius + m.radius * (std::f64::consts::PI / 48.0).cos());
+        for _ in 0..200 {
+            let radius = rng.range(0.2e-3, 1e-3);
+            let mut kept = wetdem::model::mesh::NearCache::default();
+            let ang = rng.range(0.0, std::f64::consts::TAU);
+            let mut p =
+                DVec3::new((r_wall - radius) * ang.cos(), rng.range(-0.7, 0.7) * 0.008, (r_wall - radius) * ang.sin());
+            for _ in 0..200 {
+                // Steps from 1 um to 0.3 mm (log-uniform), kept in a band along the wall.
+                let size = 1e-6 * 300.0f64.powf(rng.next_f64());
+                p += rng.vec(size);
+                let rho = (p.x * p.x + p.z * p.z).sqrt();
+                let band = rho.clamp(r_wall - 1.5 * radius, r_wall - 0.5 * radius);
+                p = DVec3::new(p.x * band / rho, p.y.clamp(-0.0075, 0.0075), p.z * band / rho);
+                let mut a = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
+                let mut b = a;
+                let before = format!("{kept:?}");
+                let na = m.contacts_near(p, radius, &mut kept, &mut a);
+                refills += (format!("{kept:?}") != before) as usize;
+                let nb = m.contacts(p, radius, &mut b);
+                assert_eq!(na, nb, "{} at {p:?}", m.source);
+                for (x, y) in a[..na].iter().zip(&b[..nb]) {
+                    assert!(x.wall == y.wall && x.n == y.n && x.delta.to_bits() == y.delta.to_bits());
+                }
+                contacts += na;
+            }
+        }
+    }
+    println!("{contacts} contacts, {refills} refills in 80 000 steps");
+    assert!(contacts > 20_000 && refills > 1_000 && refills < 40_000, "{contacts} contacts, {refills} refills");
+}

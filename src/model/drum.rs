@@ -9,7 +9,7 @@
 //! planes with the mesh's triangles, which turn the same way; `contacts` then finds them in
 //! the drum frame.
 
-use super::mesh::Mesh;
+use super::mesh::{Mesh, NearCache};
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -178,6 +178,25 @@ impl Drum {
             count += 1;
         }
         count
+    }
+
+    /// `contacts` through a particle's kept triangles (`mesh::NearCache`; the facets of the
+    /// built-in drum keep none): the same contacts.
+    #[inline]
+    pub fn contacts_kept(
+        &self,
+        r: DVec3,
+        radius: f64,
+        pose: &DrumPose,
+        kept: &mut NearCache,
+        out: &mut [WallContact; 4],
+    ) -> usize {
+        let Some(m) = &self.mesh else { return self.contacts(r, radius, pose, out) };
+        let n = m.contacts_near(pose.to_drum(r), radius, kept, out);
+        for c in &mut out[..n] {
+            c.n = pose.to_lab(c.n);
+        }
+        n
     }
 
     /// The facets `k0 - 1`, `k0`, `k0 + 1` that a sphere overlaps, in that order, written

@@ -43,6 +43,30 @@ pub struct Tri {
     pub span: f64,
 }
 
+/// Triangles a particle keeps between steps (CPU engine): those of its cell within
+/// `radius + margin` of `at` (drum frame), valid while the centre stays within `margin` of
+/// `at` (then every triangle it can touch is among them, `Mesh::contacts_near`). A particle
+/// riding the wall turns with the drum and keeps them for many steps; on a fine mesh that
+/// saves scanning its cell's hundreds of candidates each step.
+#[derive(Debug, Clone, Copy)]
+pub struct NearCache {
+    at: DVec3,
+    margin2: f64,
+    len: u8,
+    tris: [u32; NEAR_CAP],
+}
+
+/// Most triangles a `NearCache` holds (more: the cell's list is scanned, as without one).
+pub const NEAR_CAP: usize = 31;
+const STALE: u8 = u8::MAX;
+const OVERFLOW: u8 = u8::MAX - 1;
+
+impl Default for NearCache {
+    fn default() -> Self {
+        NearCache { at: DVec3::ZERO, margin2: 0.0, len: STALE, tris: [0; NEAR_CAP] }
+    }
+}
+
 /// The uniform grid the triangles are binned into: cell `(ix, iy, iz)` spans
 /// `lo + cell * (ix, iy, iz)` to one cell further; `start[c]..start[c + 1]` of `items` are the
 /// triangles within `reach` of cell c, ascending.
@@ -158,6 +182,43 @@ impl Mesh {
             keep(out, &mut m, WallContact { wall: self.patch[t as usize], n, delta });
         }
         m
+    }
+
+    /// `contacts` through a particle's kept triangles, found again when it has moved past
+    /// their margin: the same contacts in the same order (the kept list is the cell's,
+    /// filtered to the triangles that a centre within the margin can touch, in the cell's
+    /// ascending order), so the bits do not depend on it (tests/mesh_drum.rs).
+    #[inline]
+    pub fn contacts_near(&self, p: DVec3, radius: f64, kept: &mut NearCache, out: &mut [WallContact; SLOTS]) -> usize {
+        if kept.len == STALE || (p - kept.at).length_squared() >= kept.margin2 {
+            self.keep_near(p, radius, kept);
+        }
+        let list: &[u32] = if kept.len == OVERFLOW { self.near(p) } else { &kept.tris[..kept.len as usize] };
+        let mut m = 0;
+        for &t in list {
+            let Some((delta, n)) = gap(&self.tris[t as usize], p, radius) else { continue };
+            keep(out, &mut m, WallContact { wall: self.patch[t as usize], n, delta });
+        }
+        m
+    }
+
+    /// Fill `kept` at `p`: a tenth of the radius as the margin (a wide one would keep most
+    /// of a fine mesh's cell), at most what the cell's reach leaves past the radius (every
+    /// triangle within `radius + margin` of `p` must be in its cell's list).
+    fn keep_near(&self, p: DVec3, radius: f64, kept: &mut NearCache) {
+        let margin = (0.1 * radius).min(self.reach - radius).max(0.0);
+        let within = (radius + margin) * (radius + margin);
+        (kept.at, kept.margin2, kept.len) = (p, margin * margin, 0);
+        for &t in self.near(p) {
+            if closest(&self.tris[t as usize], p).0.distance_squared(p) < within {
+                if kept.len as usize == NEAR_CAP {
+                    kept.len = OVERFLOW;
+                    return;
+                }
+                kept.tris[kept.len as usize] = t;
+                kept.len += 1;
+            }
+        }
     }
 
     /// The gap to patch `wall` and the normal (drum frame) from the centre's cell: its nearest

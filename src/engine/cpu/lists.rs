@@ -184,6 +184,9 @@ impl CpuEngine {
         apply(&mut self.nbonds, &perm);
         apply(&mut self.share, &perm);
         apply(&mut self.wall_hist, &perm);
+        if !self.wall_near.is_empty() {
+            apply(&mut self.wall_near, &perm);
+        }
         if !self.pair_table.class.is_empty() {
             apply(&mut self.pair_table.class, &perm);
         }

@@ -30,6 +30,7 @@ use crate::engine::cpu::team::{balanced_bounds, Raw};
 use crate::engine::EngineConfig;
 use crate::model::drum::{Drum, WallContact};
 use crate::model::laws::{self, Bridge, LawParams, PairConstants};
+use crate::model::mesh::NearCache;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -282,6 +283,9 @@ pub struct CpuEngine {
     /// (written whole by `carry_rows`, so never cleared)
     spare: (Vec<Slot>, Vec<u8>),
     wall_hist: Vec<WallHistory>,
+    /// each particle's kept triangles of a drum mesh, none without one (derived: not in a
+    /// checkpoint, and the results do not depend on it)
+    wall_near: Vec<NearCache>,
     pub time: f64,
     pub step: u64,
     /// density, liquid content, skin, threads, re-sort interval
@@ -394,6 +398,7 @@ struct View {
     nbonds: Raw<u32>,
     share: Raw<f64>,
     wall_hist: Raw<WallHistory>,
+    wall_near: Raw<NearCache>,
     damp_count: Raw<u32>,
     damp_f: Raw<DVec3>,
     damp_t: Raw<DVec3>,
@@ -464,6 +469,7 @@ impl CpuEngine {
             share: vec![0.0; n],
             spare: (Vec::new(), Vec::new()),
             wall_hist: vec![WallHistory::default(); n],
+            wall_near: vec![NearCache::default(); if drum.as_ref().is_some_and(|d| d.mesh.is_some()) { n } else { 0 }],
             time: 0.0,
             step: 0,
             config: config.clone(),
@@ -658,6 +664,7 @@ impl CpuEngine {
         (self.liquid, self.slots, self.flags) = (s.liquid, s.slots, s.flags);
         (self.out, self.force, self.torque, self.nbonds, self.wall_hist) =
             (s.out, s.force, s.torque, s.nbonds, s.wall_hist);
+        self.wall_near = vec![NearCache::default(); self.wall_near.len()];
         (self.time, self.step, self.any_wet, self.lost_history, self.timings) =
             (s.time, s.step, s.any_wet, s.lost_history, s.timings);
         // Derived from the radii alone, in the restored order: the constants a checkpoint
@@ -716,6 +723,7 @@ impl CpuEngine {
             nbonds: Raw::of(&mut self.nbonds),
             share: Raw::of(&mut self.share),
             wall_hist: Raw::of(&mut self.wall_hist),
+            wall_near: Raw::of(&mut self.wall_near),
             damp_count: Raw::of(&mut self.damping.count),
             damp_f: Raw::of(&mut self.damping.row_f),
             damp_t: Raw::of(&mut self.damping.row_t),

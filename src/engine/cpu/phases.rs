@@ -456,6 +456,9 @@ impl CpuEngine {
         let (vel, omega) = (&mut v.vel.part(r.clone())[..n], &mut v.omega.part(r.clone())[..n]);
         let (force, torque) = (&mut v.force.part(r.clone())[..n], &mut v.torque.part(r.clone())[..n]);
         let hist = &mut v.wall_hist.part(r.clone())[..n];
+        // A mesh's kept triangles per particle (the built-in drum keeps none: a stand-in).
+        let near = if v.wall_near.is_empty() { &mut [][..] } else { &mut v.wall_near.part(r.clone())[..n] };
+        let mut none = NearCache::default();
         let (mass, radius) = (&self.mass[r.clone()][..n], &self.p.radius[r.clone()][..n]);
         let (inv_m, inv_i) = (&self.inv_mass[r.clone()][..n], &self.inv_inertia[r.clone()][..n]);
         // Under a rolling law the gather is by hits (`finish_install`), with the torques'
@@ -483,7 +486,9 @@ impl CpuEngine {
                 if hist[k].n != 0 || d.may_touch(pos[k], radius[k], pose) {
                     let mut geo = [(DVec3::ZERO, 0.0); WALL_SLOTS];
                     let state = (pos[k], vel[k], omega[k], radius[k]);
-                    let (wf, wt) = wall_forces(d, pose, prm, state, &self.wall_c[i], &mut hist[k], &mut geo);
+                    let kept = if near.is_empty() { &mut none } else { &mut near[k] };
+                    let wall = (&self.wall_c[i], &mut hist[k], kept);
+                    let (wf, wt) = wall_forces(d, pose, prm, state, wall, &mut geo);
                     if split && hist[k].n != 0 {
                         v.damp_walls.part(i..i + 1)[0] = geo;
                         v.damp_count.part(i..i + 1)[0] += hist[k].n as u32 * self.damping.contacts as u32;
@@ -551,12 +556,11 @@ fn wall_forces(
     pose: &DrumPose,
     prm: &LawParams,
     (r, v, w, radius): (DVec3, DVec3, DVec3, f64),
-    wc: &PairConstants,
-    hist: &mut WallHistory,
+    (wc, hist, near): (&PairConstants, &mut WallHistory, &mut NearCache),
     geo: &mut WallGeometry,
 ) -> (DVec3, DVec3) {
     let mut c = [WallContact { wall: 0, n: DVec3::ZERO, delta: 0.0 }; 4];
-    let m = d.contacts(r, radius, pose, &mut c);
+    let m = d.contacts_kept(r, radius, pose, near, &mut c);
     if m == 0 {
         // The common case: no wall, nothing to remember (and no 100-byte copy).
         hist.n = 0;

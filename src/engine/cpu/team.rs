@@ -64,6 +64,10 @@ impl<T> Raw<T> {
         Raw { ptr: v.as_mut_ptr(), len: v.len() }
     }
 
+    pub fn is_empty(self) -> bool {
+        self.len == 0
+    }
+
     /// # Safety
     /// No thread may write any element while the returned slice is alive.
     #[inline(always)]
