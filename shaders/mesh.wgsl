@@ -162,7 +162,8 @@ fn mesh_contacts(p: vec3<preal>, radius: preal) {
     }
 }
 
-// The gap to patch `wall` from the centre's cell (`Mesh::patch_gap`).
+// The gap to patch `wall` from the centre's cell, as `mesh_contacts` keeps it (the split
+// damping's sweeps find their walls again; the CPU keeps the force pass's gaps instead).
 fn mesh_patch_gap(p: vec3<preal>, radius: preal, wall: u32) -> MeshGap {
     var best = MeshGap(false, 0.0, vec3<preal>(0.0));
     let r = mesh_cell(p);

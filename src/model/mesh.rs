@@ -176,8 +176,14 @@ impl Mesh {
     /// the deepest (docs/model.md 8b).
     #[inline]
     pub fn contacts(&self, p: DVec3, radius: f64, out: &mut [WallContact; SLOTS]) -> usize {
+        self.contacts_among(self.near(p), p, radius, out)
+    }
+
+    /// The contacts with the triangles of `list` (ascending), kept by `keep`.
+    #[inline(always)]
+    fn contacts_among(&self, list: &[u32], p: DVec3, radius: f64, out: &mut [WallContact; SLOTS]) -> usize {
         let mut m = 0;
-        for &t in self.near(p) {
+        for &t in list {
             let Some((delta, n)) = gap(&self.tris[t as usize], p, radius) else { continue };
             keep(out, &mut m, WallContact { wall: self.patch[t as usize], n, delta });
         }
@@ -194,12 +200,7 @@ impl Mesh {
             self.keep_near(p, radius, kept);
         }
         let list: &[u32] = if kept.len == OVERFLOW { self.near(p) } else { &kept.tris[..kept.len as usize] };
-        let mut m = 0;
-        for &t in list {
-            let Some((delta, n)) = gap(&self.tris[t as usize], p, radius) else { continue };
-            keep(out, &mut m, WallContact { wall: self.patch[t as usize], n, delta });
-        }
-        m
+        self.contacts_among(list, p, radius, out)
     }
 
     /// Fill `kept` at `p`: a tenth of the radius as the margin (a wide one would keep most
@@ -219,23 +220,6 @@ impl Mesh {
                 kept.len += 1;
             }
         }
-    }
-
-    /// The gap to patch `wall` and the normal (drum frame) from the centre's cell: its nearest
-    /// triangle's, as `contacts` found it (None when the patch is no longer in reach).
-    pub fn patch_gap(&self, p: DVec3, radius: f64, wall: u32) -> Option<(f64, DVec3)> {
-        let mut best: Option<(f64, DVec3)> = None;
-        for &t in self.near(p) {
-            if self.patch[t as usize] != wall {
-                continue;
-            }
-            if let Some(g) = gap(&self.tris[t as usize], p, radius) {
-                if best.is_none_or(|b| g.0 < b.0) {
-                    best = Some(g);
-                }
-            }
-        }
-        best
     }
 
     /// Whether a point lies inside the closed surface: the parity of the triangles a ray
