@@ -138,9 +138,8 @@ fn check_options(ctx: &GpuContext, opt: &GpuOptions) -> Result<(), GpuError> {
 fn check_mesh(ctx: &GpuContext, members: &[Member], n: usize, p: Precision) -> Result<(), GpuError> {
     let Some(m) = members[0].drum.as_ref().and_then(|d| d.mesh.as_ref()) else { return Ok(()) };
     let limit = ctx.adapter.max_storage_binding_bytes.min(ctx.adapter.max_buffer_bytes);
-    let rows = (2 + 4 * m.tris.len() as u64) * 4 * p.sizes().1 + (TURN_FACETS * members.len()) as u64 * 2 * p.sizes().1;
-    let bins = 4 * (n + m.bins.start.len() + m.bins.items.len()) as u64;
-    let need = rows.max(bins);
+    let (rows, bins) = super::engine::mesh_bytes(m, p);
+    let need = (rows + (TURN_FACETS * members.len()) as u64 * 2 * p.sizes().1).max(4 * n as u64 + bins);
     if need <= limit {
         return Ok(());
     }

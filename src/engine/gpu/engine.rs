@@ -99,11 +99,15 @@ pub fn memory_needed(radii: &[f64], skin: f64, k: u32, p: Precision, mesh: Optio
     let slots: u64 = super::rows::row_widths(radii, skin, k).iter().map(|&w| w as u64).sum();
     let (total, largest) = (device_bytes(n, slots, p), binding_bytes(n, slots, p));
     let Some(m) = mesh else { return (total, largest) };
-    // A drum mesh rides in `turn` (four rows of four positions' reals a triangle, after two
-    // header rows) and `member_of` (its bins after the particles' words): build.rs.
-    let rows = (2 + 4 * m.tris.len() as u64) * 4 * p.sizes().1;
-    let bins = 4 * (m.bins.start.len() + m.bins.items.len()) as u64;
+    let (rows, bins) = mesh_bytes(m, p);
     (total + rows + bins, largest.max(rows).max(4 * n + bins))
+}
+
+/// A drum mesh's bytes on the device: its rows in `turn` (four rows of four positions'
+/// reals a triangle, after two header rows) and its bins in `member_of` (after the
+/// particles' words), as build.rs lays them out.
+pub(super) fn mesh_bytes(m: &Mesh, p: Precision) -> (u64, u64) {
+    ((2 + 4 * m.tris.len() as u64) * 4 * p.sizes().1, 4 * (m.bins.start.len() + m.bins.items.len()) as u64)
 }
 
 /// The most particles an adapter's binding and buffer limits allow at `k` slots.
